@@ -1,0 +1,92 @@
+//! The [`Policy`] trait every controller implements, and [`make_policy`], the one place that
+//! maps a policy name to an implementation.
+use std::sync::Arc;
+
+use nalgebra::Vector3;
+use swarm_world::geometry::ObstacleField;
+use swarm_world::scenario::Scenario;
+
+mod straight;
+
+pub use straight::Straight;
+
+/// Names accepted by [`make_policy`], for help texts and errors.
+pub const POLICY_NAMES: &[&str] = &["straight"];
+
+/// One sensed neighbour, as a policy sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensedNeighbour {
+    /// The neighbour's id (drones can tell each other apart, but not talk).
+    pub id: u32,
+    /// Neighbour position minus own position, metres.
+    pub relative_position_m: Vector3<f64>,
+}
+
+/// What a policy gets each tick: its sense frame, decoded. Nothing else.
+#[derive(Debug, Clone, Copy)]
+pub struct Observation<'a> {
+    /// Tick.
+    pub tick: u64,
+    /// Simulated time, seconds.
+    pub sim_time_s: f64,
+    /// Own position, metres.
+    pub own_position_m: Vector3<f64>,
+    /// Neighbours in range, nearest first (ties by id).
+    pub neighbours: &'a [SensedNeighbour],
+}
+
+/// What a policy answers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Decision {
+    /// Velocity command, m/s.
+    pub velocity_mps: Vector3<f64>,
+    /// Bend point S the drone flies toward (the goal when straight), metres.
+    pub bend_m: Vector3<f64>,
+    /// `STATUS_*` bits of `swarm_world::protocol`.
+    pub status: u32,
+    /// Speed along the own direction (α), m/s; 0 where not applicable.
+    pub alpha_mps: f64,
+    /// Slack used by the optimisation (0 when none).
+    pub slack: f64,
+}
+
+/// Everything static a drone's brain knows: its id, the map and its limits.
+#[derive(Debug, Clone)]
+pub struct DroneContext {
+    /// This drone's id.
+    pub drone: u32,
+    /// The resolved scenario (map, goal, limits, policy parameters).
+    pub scenario: Arc<Scenario>,
+    /// The obstacles as queryable shapes.
+    pub field: Arc<ObstacleField>,
+}
+
+/// A drone's controller. Pure: the same sequence of observations gives the same decisions,
+/// in any process (no clocks, no I/O, no unseeded randomness, no HashMap iteration).
+pub trait Policy: Send {
+    /// The policy's name as given to `--policy`.
+    fn name(&self) -> &'static str;
+    /// Computes this tick's command.
+    fn decide(&mut self, observation: &Observation<'_>) -> Decision;
+}
+
+/// The policy could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum PolicyError {
+    /// Unknown name.
+    #[error("unknown policy {name:?}; choose one of: {}", POLICY_NAMES.join(", "))]
+    Unknown {
+        /// The name given.
+        name: String,
+    },
+}
+
+/// Builds the policy named in `context.scenario.policy.name` for one drone.
+pub fn make_policy(context: DroneContext) -> Result<Box<dyn Policy>, PolicyError> {
+    match context.scenario.policy.name.as_str() {
+        "straight" => Ok(Box::new(Straight::new(context))),
+        other => Err(PolicyError::Unknown {
+            name: other.to_string(),
+        }),
+    }
+}

@@ -1,0 +1,14 @@
+//! Silent Swarm's world: the wire contract ([`protocol`]), scenarios ([`scenario`]), obstacle
+//! geometry ([`geometry`]), the pure ground-truth step ([`sim`]) and sensing ([`sensing`]),
+//! and the iceoryx2 node loop that runs them as `swarm world` ([`node`]).
+//!
+//! Only `node` (and `clock`) touch iceoryx2, files or clocks; everything else is pure and is
+//! shared with the orchestrator's in-process mode.
+
+pub mod clock;
+pub mod digest;
+pub mod geometry;
+pub mod protocol;
+pub mod scenario;
+pub mod sensing;
+pub mod sim;

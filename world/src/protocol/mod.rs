@@ -1,0 +1,28 @@
+//! The only cross-process types of Silent Swarm, their service names and the protocol version.
+//!
+//! Everything that crosses a process boundary is defined here: the fixed-size `#[repr(C)]`
+//! frames on the per-drone channels ([`SenseFrame`], [`Command`]), the per-tick [`TickReport`]
+//! header and [`Control`] messages, and the bincode bodies of the variable-size channels
+//! ([`MapMsg`], [`ReportBody`]), which go through [`codec`] only.
+//!
+//! A layout change is a protocol bump: change [`PROTOCOL_VERSION`] and every `type_name`.
+#![warn(missing_docs)]
+
+pub mod codec;
+pub mod report;
+pub mod services;
+#[allow(unsafe_code)] // derive(ZeroCopySend) expands to `unsafe impl`; contract: repr(C), no pointers.
+mod wire;
+
+pub use report::{MapMsg, ReportBody, TickRecord};
+pub use services::*;
+pub use wire::*;
+
+/// Version of the wire protocol; part of every service name and every `type_name`.
+pub const PROTOCOL_VERSION: u32 = 1;
+
+/// Capacity of [`SenseFrame::neighbours`]: at most this many neighbours per frame, nearest first.
+pub const MAX_NEIGHBOURS: usize = 255;
+
+/// The largest swarm the protocol holds (drone ids are `0..MAX_DRONES`).
+pub const MAX_DRONES: usize = 4096;

@@ -1,0 +1,137 @@
+//! Variable-size bodies (bincode, through [`super::codec`]): the map sent to agents and the
+//! per-tick records sent to the orchestrator.
+use serde::{Deserialize, Serialize};
+
+use crate::scenario::Scenario;
+
+/// The static map every agent receives on `map` (history 1): the resolved scenario minus
+/// nothing an agent may not know. Start positions of others are not secret (they are sensed
+/// at tick 0 anyway), but agents must not use them; the agent API gives them only the frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MapMsg {
+    /// Run id the map belongs to.
+    pub run_id: String,
+    /// The resolved scenario.
+    pub scenario: Scenario,
+}
+
+/// One drone's state in a [`TickRecord`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DroneRecord {
+    /// Position at the start of the tick, metres.
+    pub position_m: [f64; 3],
+    /// Velocity flown during the tick, m/s.
+    pub velocity_mps: [f64; 3],
+    /// `DRONE_*` status code.
+    pub status: u8,
+    /// The command the world applied (None if none arrived in time).
+    pub command: Option<CommandRecord>,
+    /// Neighbours sensed this tick (ids, nearest first).
+    pub sensed: u32,
+    /// Timestamps, monotonic ns: world send, agent receive, agent done, world receive (0 = none).
+    pub timestamps_ns: [u64; 4],
+}
+
+/// The part of a command worth recording.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CommandRecord {
+    /// Velocity as commanded (before clamping), m/s.
+    pub velocity_mps: [f64; 3],
+    /// Bend point S, metres.
+    pub bend_m: [f64; 3],
+    /// `STATUS_*` bits.
+    pub status: u32,
+    /// α, m/s.
+    pub alpha_mps: f64,
+    /// Slack.
+    pub slack: f64,
+}
+
+/// Drone status: flying under its agent's command.
+pub const DRONE_FLYING: u8 = 0;
+/// Drone status: arrived and landed.
+pub const DRONE_ARRIVED: u8 = 1;
+/// Drone status: agent lost; behaving per `on_agent_loss`.
+pub const DRONE_LOST: u8 = 2;
+/// Drone status: removed (lost with `land`).
+pub const DRONE_REMOVED: u8 = 3;
+
+/// Something that happened at a tick.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "event", rename_all = "snake_case")]
+pub enum Event {
+    /// Two drones came closer than `r_min` (counted once per pair when the loss begins).
+    SeparationLoss {
+        /// Lower id.
+        a: u32,
+        /// Higher id.
+        b: u32,
+        /// Centre distance, metres.
+        distance_m: f64,
+    },
+    /// A drone came closer than `r_min` to an obstacle (once per contact start).
+    ObstacleContact {
+        /// Drone.
+        drone: u32,
+        /// Obstacle index.
+        obstacle: u32,
+        /// Clearance, metres.
+        clearance_m: f64,
+    },
+    /// A drone arrived.
+    Arrived {
+        /// Drone.
+        drone: u32,
+    },
+    /// An agent was declared lost.
+    AgentLost {
+        /// Drone.
+        drone: u32,
+        /// Why.
+        reason: String,
+    },
+    /// A command was not applied as sent.
+    CommandRejected {
+        /// Drone.
+        drone: u32,
+        /// Why (stale tick, non-finite, over limit).
+        reason: String,
+    },
+    /// A port was refused (wrong process attached to a drone's channel).
+    IntruderRefused {
+        /// Drone whose channel was targeted.
+        drone: u32,
+        /// What was seen.
+        detail: String,
+    },
+}
+
+/// Everything the world knows about one tick; the recording is made from these.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TickRecord {
+    /// Tick.
+    pub tick: u64,
+    /// Simulated time at the start of the tick, seconds.
+    pub sim_time_s: f64,
+    /// Every drone, in id order.
+    pub drones: Vec<DroneRecord>,
+    /// Events of this tick.
+    pub events: Vec<Event>,
+    /// World step (integrate + checks) duration, ns.
+    pub world_step_ns: u64,
+}
+
+/// The body of a `world/report` sample.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum ReportBody {
+    /// All agents connected.
+    Ready,
+    /// One tick.
+    Tick(TickRecord),
+    /// A world checkpoint (opaque bytes, restored by the world).
+    Checkpoint(Vec<u8>),
+    /// The run ended; the world's final summary as JSON text.
+    Done(String),
+    /// The world could not run; the message.
+    Failed(String),
+}

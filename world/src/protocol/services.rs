@@ -1,0 +1,82 @@
+//! Service names and the per-run iceoryx2 configuration. Never format a service name elsewhere.
+use iceoryx2::config::Config;
+use iceoryx2::prelude::*;
+
+use super::PROTOCOL_VERSION;
+
+/// Error building a name or configuration from a run id.
+#[derive(Debug, thiserror::Error)]
+pub enum ServiceNameError {
+    /// The run id has characters iceoryx2 does not accept in a file name.
+    #[error("run id {run_id:?} is not usable as an iceoryx2 prefix (use letters, digits, '-' and '_')")]
+    BadRunId {
+        /// The offending run id.
+        run_id: String,
+    },
+    /// The service name was refused by iceoryx2.
+    #[error("service name {name:?} refused by iceoryx2")]
+    BadName {
+        /// The offending name.
+        name: String,
+    },
+}
+
+fn name(s: String) -> Result<ServiceName, ServiceNameError> {
+    ServiceName::new(&s).map_err(|_| ServiceNameError::BadName { name: s })
+}
+
+/// `drone/<i>/sense`: world → agent i. Pub-sub and event share the name.
+pub fn sense(drone: u32) -> Result<ServiceName, ServiceNameError> {
+    name(format!("swarm/v{PROTOCOL_VERSION}/drone/{drone}/sense"))
+}
+
+/// `drone/<i>/cmd`: agent i → world. Pub-sub and event share the name.
+pub fn cmd(drone: u32) -> Result<ServiceName, ServiceNameError> {
+    name(format!("swarm/v{PROTOCOL_VERSION}/drone/{drone}/cmd"))
+}
+
+/// `map`: world → every agent, the static map (history 1).
+pub fn map() -> Result<ServiceName, ServiceNameError> {
+    name(format!("swarm/v{PROTOCOL_VERSION}/map"))
+}
+
+/// `world/report`: world → orchestrator, one sample per tick.
+pub fn report() -> Result<ServiceName, ServiceNameError> {
+    name(format!("swarm/v{PROTOCOL_VERSION}/world/report"))
+}
+
+/// `world/control`: orchestrator → world.
+pub fn control() -> Result<ServiceName, ServiceNameError> {
+    name(format!("swarm/v{PROTOCOL_VERSION}/world/control"))
+}
+
+/// The iceoryx2 prefix of a run's resources (shm files and root-path files start with it).
+pub fn run_prefix(run_id: &str) -> String {
+    format!("swarm_{run_id}_")
+}
+
+/// The root path of a run's iceoryx2 files.
+pub fn run_root(run_id: &str) -> std::path::PathBuf {
+    std::path::PathBuf::from(format!("/tmp/silent-swarm/{run_id}/"))
+}
+
+/// The iceoryx2 configuration of one run: its own prefix and root path, built from the
+/// defaults (never from `Config::global_config()`, which reads `$PWD/config/`).
+pub fn run_config(run_id: &str) -> Result<Config, ServiceNameError> {
+    let bad = || ServiceNameError::BadRunId {
+        run_id: run_id.to_string(),
+    };
+    if run_id.is_empty()
+        || !run_id
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    {
+        return Err(bad());
+    }
+    let mut config = Config::default();
+    config.global.prefix = FileName::new(run_prefix(run_id).as_bytes()).map_err(|_| bad())?;
+    let root = run_root(run_id);
+    let root = Path::new(root.to_string_lossy().as_bytes()).map_err(|_| bad())?;
+    config.global.set_root_path(&root);
+    Ok(config)
+}

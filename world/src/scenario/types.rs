@@ -1,0 +1,165 @@
+//! The resolved scenario: what every part of Silent Swarm works from once a file has been
+//! parsed and validated. Only [`super::load`] and the generators produce it.
+use serde::{Deserialize, Serialize};
+
+/// A position or vector in metres, world frame, z up.
+pub type Vec3 = [f64; 3];
+
+/// The flyable box: ground at `min_m[2]`, ceiling at `max_m[2]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Arena {
+    /// Lower corner (x, y, ground z), metres.
+    pub min_m: Vec3,
+    /// Upper corner (x, y, ceiling z), metres.
+    pub max_m: Vec3,
+}
+
+/// A static obstacle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Obstacle {
+    /// A sphere.
+    Sphere {
+        /// Centre, metres.
+        centre_m: Vec3,
+        /// Radius, metres.
+        radius_m: f64,
+    },
+    /// An axis-aligned box.
+    Box {
+        /// Centre, metres.
+        centre_m: Vec3,
+        /// Half extents along x, y, z, metres.
+        half_extents_m: Vec3,
+    },
+    /// A vertical cylinder standing on `base_m` (its bottom centre).
+    Cylinder {
+        /// Centre of the bottom face, metres.
+        base_m: Vec3,
+        /// Radius, metres.
+        radius_m: f64,
+        /// Height, metres.
+        height_m: f64,
+    },
+}
+
+/// Where the drones go. Every drone is told the same region.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GoalRegion {
+    /// Centre G, metres. The planner plans to this point.
+    pub centre_m: Vec3,
+    /// A drone whose centre is within this distance of G has arrived, metres.
+    pub radius_m: f64,
+    /// Arrived drones land and leave the airspace (default true).
+    pub land_on_arrival: bool,
+}
+
+/// How a drone tracks its velocity command.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case")]
+pub enum Dynamics {
+    /// The velocity equals the command (after clamping) at once.
+    Ideal,
+    /// First-order lag toward the command with time constant `time_constant_s`, and an
+    /// optional acceleration limit.
+    FirstOrderLag {
+        /// Time constant, seconds (> 0).
+        time_constant_s: f64,
+        /// Acceleration limit, m/s² (None = unlimited).
+        accel_limit_mps2: Option<f64>,
+    },
+}
+
+/// What a lost drone does (its agent died or went silent).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum OnAgentLoss {
+    /// Stays where it is; the others must avoid it.
+    #[default]
+    Hover,
+    /// Keeps its last velocity.
+    Drift,
+    /// Is removed from the airspace.
+    Land,
+}
+
+/// What a drone does on a realtime deadline miss.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum OnMiss {
+    /// Keep the last command.
+    #[default]
+    Hold,
+    /// Stop (zero velocity).
+    Zero,
+}
+
+/// Parameters of the agents' policies (shared by all drones of a run).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PolicyParams {
+    /// Policy name: `straight`, `orca-alpha`, `vr-orca`, `orca-tracked`, `orca-zero`, `fixed-compute`.
+    pub name: String,
+    /// ORCA time horizon τ, seconds.
+    pub time_horizon_s: f64,
+    /// Extra clearance the planner keeps beyond `r_min` for tracking error, metres.
+    pub tracking_margin_m: f64,
+    /// Informed samples per planning call.
+    pub planner_samples: u32,
+    /// Busy compute time of the `fixed-compute` policy, microseconds.
+    pub fixed_compute_us: u32,
+}
+
+/// Run-time behaviour of the world.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunParams {
+    /// A silent agent is declared lost after this long, seconds.
+    pub loss_timeout_s: f64,
+    /// What a lost drone does.
+    pub on_agent_loss: OnAgentLoss,
+    /// What a drone does on a realtime deadline miss.
+    pub on_miss: OnMiss,
+    /// Checkpoint the world every this many ticks (0 = never).
+    pub checkpoint_every_ticks: u64,
+}
+
+/// A validated, fully resolved scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Scenario {
+    /// Name (file stem unless given).
+    pub name: String,
+    /// Seed of every random draw of the run.
+    pub seed: u64,
+    /// Flyable box.
+    pub arena: Arena,
+    /// Static obstacles (generated ones included).
+    pub obstacles: Vec<Obstacle>,
+    /// Start positions, one per drone, metres; drone i starts at `starts_m[i]`.
+    pub starts_m: Vec<Vec3>,
+    /// Goal region.
+    pub goal: GoalRegion,
+    /// Safety distance: centre-to-centre between drones, centre-to-surface to obstacles, metres.
+    pub r_min_m: f64,
+    /// Speed limit, m/s.
+    pub v_max_mps: f64,
+    /// Preferred speed α0, m/s (≤ v_max).
+    pub preferred_speed_mps: f64,
+    /// Fixed time step, seconds.
+    pub dt_s: f64,
+    /// The run ends after this many ticks at the latest.
+    pub max_ticks: u64,
+    /// Drones farther than this are not sensed, metres.
+    pub sensing_range_m: f64,
+    /// Drone dynamics.
+    pub dynamics: Dynamics,
+    /// Policy parameters.
+    pub policy: PolicyParams,
+    /// World run-time behaviour.
+    pub run: RunParams,
+}
+
+impl Scenario {
+    /// Number of drones.
+    pub fn drones(&self) -> usize {
+        self.starts_m.len()
+    }
+}
