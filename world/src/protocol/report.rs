@@ -26,8 +26,11 @@ pub struct DroneRecord {
     pub status: u8,
     /// The command the world applied (None if none arrived in time).
     pub command: Option<CommandRecord>,
-    /// Neighbours sensed this tick (ids, nearest first).
+    /// Neighbours sensed this tick.
     pub sensed: u32,
+    /// The sense frame's neighbours (id, relative position in metres), nearest first; empty
+    /// when the run does not record frames.
+    pub neighbours: Vec<(u32, [f64; 3])>,
     /// Timestamps, monotonic ns: world send, agent receive, agent done, world receive (0 = none).
     pub timestamps_ns: [u64; 4],
 }
