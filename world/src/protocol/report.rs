@@ -16,7 +16,7 @@ pub struct MapMsg {
 }
 
 /// One drone's state in a [`TickRecord`].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DroneRecord {
     /// Position at the start of the tick, metres.
     pub position_m: [f64; 3],
