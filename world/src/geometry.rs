@@ -1,20 +1,246 @@
 //! Obstacles as parry3d-f64 shapes, and the clearance queries the planner and the sim need.
-//! The only module that converts between nalgebra and parry's glam types.
+//! The only module that converts between nalgebra and parry's glam types: every public
+//! signature takes and returns nalgebra `Vector3<f64>`.
+//!
+//! Segment queries minimise the exact point distance along the segment instead of calling
+//! parry's GJK: the distance from a moving point to a convex set is convex in the segment
+//! parameter, so a golden-section search on parry's exact point projections converges to the
+//! true minimum (≈1e-12 m), where GJK on a curved cylinder stops at a relative gap of ≈1e-8
+//! and asserts on non-finite input. `segment_is_clear` and `segment_clearance` share that
+//! code, so they agree at the boundary.
 use nalgebra::Vector3;
+use parry3d_f64::math::{Pose, Vector};
+use parry3d_f64::query::PointQuery;
+use parry3d_f64::shape::{Ball, Cuboid, Cylinder};
 
-use crate::scenario::Obstacle;
+use crate::scenario::{Arena, Obstacle};
+
+/// Golden-section iterations: 0.618^70 ≈ 2e-15 of the segment length.
+const GOLDEN_ITERS: usize = 70;
+/// Bisection iterations for the first contact along a segment.
+const BISECT_ITERS: usize = 60;
+
+/// The closest approach of a segment to the obstacles.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentClearance {
+    /// Index of the obstacle (into [`ObstacleField::obstacles`]).
+    pub obstacle: usize,
+    /// Distance from the segment to that obstacle's surface, metres (0 when they touch).
+    pub distance_m: f64,
+    /// The closest point on the segment; on contact, the first point (from `a`) inside.
+    pub point_on_segment_m: Vector3<f64>,
+    /// The closest point on the obstacle (equal to `point_on_segment_m` on contact).
+    pub point_on_obstacle_m: Vector3<f64>,
+}
+
+#[derive(Debug, Clone)]
+enum Solid {
+    Ball(Ball),
+    Cuboid(Cuboid),
+    Cylinder(Cylinder),
+}
+
+#[derive(Debug, Clone)]
+struct Entry {
+    solid: Solid,
+    pose: Pose,
+    aabb_min_m: Vector3<f64>,
+    aabb_max_m: Vector3<f64>,
+    /// Bounding sphere (centre, radius): a cheap exact lower bound for segment queries.
+    bound_centre_m: Vector3<f64>,
+    bound_radius_m: f64,
+}
 
 /// The static obstacles of a scenario, ready for distance queries.
 #[derive(Debug, Clone)]
 pub struct ObstacleField {
     obstacles: Vec<Obstacle>,
+    entries: Vec<Entry>,
+}
+
+fn to_glam(v: &Vector3<f64>) -> Vector {
+    Vector::new(v.x, v.y, v.z)
+}
+
+fn to_na(v: Vector) -> Vector3<f64> {
+    Vector3::new(v.x, v.y, v.z)
+}
+
+/// A size that parry accepts: finite and ≥ 0 (parry's `Cylinder::new` asserts on it).
+/// Scenario validation refuses bad sizes before this; here they only must not panic.
+fn size(x: f64) -> f64 {
+    if x.is_finite() && x > 0.0 {
+        x
+    } else {
+        0.0
+    }
+}
+
+impl Obstacle {
+    /// The kind as written in scenario files: `sphere`, `box` or `cylinder`.
+    pub fn kind_name(&self) -> &'static str {
+        match self {
+            Obstacle::Sphere { .. } => "sphere",
+            Obstacle::Box { .. } => "box",
+            Obstacle::Cylinder { .. } => "cylinder",
+        }
+    }
+}
+
+fn entry(o: &Obstacle) -> Entry {
+    let (solid, centre, half) = match *o {
+        Obstacle::Sphere { centre_m, radius_m } => {
+            let r = size(radius_m);
+            (Solid::Ball(Ball::new(r)), centre_m, [r, r, r])
+        }
+        Obstacle::Box {
+            centre_m,
+            half_extents_m: h,
+        } => {
+            let h = [size(h[0]), size(h[1]), size(h[2])];
+            (
+                Solid::Cuboid(Cuboid::new(Vector::new(h[0], h[1], h[2]))),
+                centre_m,
+                h,
+            )
+        }
+        Obstacle::Cylinder {
+            base_m,
+            radius_m,
+            height_m,
+        } => {
+            let (r, hh) = (size(radius_m), size(height_m) / 2.0);
+            let centre = [base_m[0], base_m[1], base_m[2] + hh];
+            (Solid::Cylinder(Cylinder::new(hh, r)), centre, [r, r, hh])
+        }
+    };
+    let c = Vector3::from(centre);
+    let h = Vector3::from(half);
+    let pose = match solid {
+        // parry's cylinder axis is local Y; +π/2 about X turns it to world Z.
+        Solid::Cylinder(_) => Pose::new(
+            to_glam(&c),
+            Vector::new(std::f64::consts::FRAC_PI_2, 0.0, 0.0),
+        ),
+        _ => Pose::from_translation(to_glam(&c)),
+    };
+    Entry {
+        solid,
+        pose,
+        aabb_min_m: c - h,
+        aabb_max_m: c + h,
+        bound_centre_m: c,
+        bound_radius_m: match *o {
+            Obstacle::Sphere { .. } => half[0],
+            _ => h.norm(),
+        },
+    }
+}
+
+impl Entry {
+    fn project(&self, p: &Vector3<f64>) -> (f64, Vector3<f64>) {
+        let g = to_glam(p);
+        let proj = match &self.solid {
+            Solid::Ball(s) => s.project_point(&self.pose, g, true),
+            Solid::Cuboid(s) => s.project_point(&self.pose, g, true),
+            Solid::Cylinder(s) => s.project_point(&self.pose, g, true),
+        };
+        if proj.is_inside {
+            (0.0, *p)
+        } else {
+            let q = to_na(proj.point);
+            ((p - q).norm(), q)
+        }
+    }
+
+    fn distance(&self, p: &Vector3<f64>) -> f64 {
+        self.project(p).0
+    }
+
+    /// Exact lower bound on the distance from segment a→b to this obstacle.
+    fn segment_lower_bound(&self, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
+        let (_, q) = closest_on_segment(a, b, &self.bound_centre_m);
+        ((q - self.bound_centre_m).norm() - self.bound_radius_m).max(0.0)
+    }
+
+    fn aabb_overlaps(&self, lo: &Vector3<f64>, hi: &Vector3<f64>) -> bool {
+        (0..3).all(|i| lo[i] <= self.aabb_max_m[i] && hi[i] >= self.aabb_min_m[i])
+    }
+
+    /// Minimises the distance along a→b. With `stop_below`, returns early as soon as a
+    /// probe is closer than it (the value returned then is only an upper bound).
+    fn segment_min(&self, a: &Vector3<f64>, b: &Vector3<f64>, stop_below: f64) -> (f64, f64) {
+        let d = b - a;
+        let f = |t: f64| self.distance(&(a + d * t));
+        if let Solid::Ball(ball) = &self.solid {
+            // Closed form: the nearest segment point to the centre.
+            let (t, q) = closest_on_segment(a, b, &self.bound_centre_m);
+            return (t, ((q - self.bound_centre_m).norm() - ball.radius).max(0.0));
+        }
+        let inv_phi = (5f64.sqrt() - 1.0) / 2.0;
+        let (mut lo, mut hi) = (0.0f64, 1.0f64);
+        let mut c = hi - inv_phi * (hi - lo);
+        let mut e = lo + inv_phi * (hi - lo);
+        let (mut fc, mut fe) = (f(c), f(e));
+        let mut best = (0.0, f(0.0));
+        for (t, v) in [(1.0, f(1.0)), (c, fc), (e, fe)] {
+            if v < best.1 {
+                best = (t, v);
+            }
+        }
+        for _ in 0..GOLDEN_ITERS {
+            if best.1 < stop_below || best.1 == 0.0 {
+                break;
+            }
+            if fc <= fe {
+                hi = e;
+                e = c;
+                fe = fc;
+                c = hi - inv_phi * (hi - lo);
+                fc = f(c);
+                if fc < best.1 {
+                    best = (c, fc);
+                }
+            } else {
+                lo = c;
+                c = e;
+                fc = fe;
+                e = lo + inv_phi * (hi - lo);
+                fe = f(e);
+                if fe < best.1 {
+                    best = (e, fe);
+                }
+            }
+        }
+        best
+    }
+}
+
+/// The point of segment a→b nearest to `p`, as (parameter in [0, 1], point).
+fn closest_on_segment(a: &Vector3<f64>, b: &Vector3<f64>, p: &Vector3<f64>) -> (f64, Vector3<f64>) {
+    let d = b - a;
+    let len2 = d.norm_squared();
+    let t = if len2 > 0.0 {
+        ((p - a).dot(&d) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    // `clamp` passes NaN through; keep the result a point of the segment.
+    let t = if t.is_nan() { 0.0 } else { t };
+    (t, a + d * t)
+}
+
+fn finite(v: &Vector3<f64>) -> bool {
+    v.iter().all(|x| x.is_finite())
 }
 
 impl ObstacleField {
-    /// Builds the field.
+    /// Builds the field. Never panics: sizes that are negative or not finite (which scenario
+    /// validation refuses) are treated as 0.
     pub fn new(obstacles: &[Obstacle]) -> Self {
         ObstacleField {
             obstacles: obstacles.to_vec(),
+            entries: obstacles.iter().map(entry).collect(),
         }
     }
 
@@ -28,8 +254,180 @@ impl ObstacleField {
         self.obstacles.is_empty()
     }
 
-    /// Distance from `p` to the nearest obstacle surface (0 inside), with its index.
-    pub fn nearest(&self, _p: &Vector3<f64>) -> Option<(usize, f64)> {
-        None
+    /// The obstacles, in scenario order.
+    pub fn obstacles(&self) -> &[Obstacle] {
+        &self.obstacles
+    }
+
+    /// Axis-aligned bounding box (min, max) of obstacle `k`, metres. Panics-free: None if
+    /// `k` is out of range.
+    pub fn aabb_m(&self, k: usize) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        self.entries.get(k).map(|e| (e.aabb_min_m, e.aabb_max_m))
+    }
+
+    /// Distance from `p` to the surface of obstacle `k`, metres (0 inside; +inf if `k` is out
+    /// of range; NaN if `p` is not finite).
+    pub fn point_distance_m(&self, k: usize, p: &Vector3<f64>) -> f64 {
+        match self.entries.get(k) {
+            Some(e) if finite(p) => e.distance(p),
+            Some(_) => f64::NAN,
+            None => f64::INFINITY,
+        }
+    }
+
+    /// The nearest point on obstacle `k` to `p` (p itself inside), or None if out of range.
+    pub fn closest_point_m(&self, k: usize, p: &Vector3<f64>) -> Option<Vector3<f64>> {
+        self.entries.get(k).map(|e| e.project(p).1)
+    }
+
+    /// Index and distance (0 inside) of the obstacle nearest to `p`; ties go to the lower
+    /// index. None without obstacles or for a non-finite `p`.
+    pub fn nearest(&self, p: &Vector3<f64>) -> Option<(usize, f64)> {
+        if !finite(p) {
+            return None;
+        }
+        let mut best: Option<(usize, f64)> = None;
+        for (k, e) in self.entries.iter().enumerate() {
+            // The AABB distance is a lower bound: skip what cannot beat the best.
+            if let Some((_, d)) = best {
+                if aabb_distance(&e.aabb_min_m, &e.aabb_max_m, p) >= d {
+                    continue;
+                }
+            }
+            let d = e.distance(p);
+            if best.is_none_or(|(_, bd)| d < bd) {
+                best = Some((k, d));
+            }
+        }
+        best
+    }
+
+    /// The closest approach of segment a→b to any obstacle (the minimum over obstacles, ties
+    /// to the lower index). None without obstacles or for non-finite endpoints.
+    pub fn segment_clearance(
+        &self,
+        a: &Vector3<f64>,
+        b: &Vector3<f64>,
+    ) -> Option<SegmentClearance> {
+        if !finite(a) || !finite(b) {
+            return None;
+        }
+        let mut best: Option<(usize, f64, f64)> = None;
+        for (k, e) in self.entries.iter().enumerate() {
+            if let Some((_, _, d)) = best {
+                if e.segment_lower_bound(a, b) >= d {
+                    continue;
+                }
+            }
+            let (t, d) = e.segment_min(a, b, f64::NEG_INFINITY);
+            if best.is_none_or(|(_, _, bd)| d < bd) {
+                best = Some((k, t, d));
+            }
+        }
+        let (k, mut t, d) = best?;
+        let e = &self.entries[k];
+        if d == 0.0 {
+            // Contact: report the first point inside. The zero set of a convex function is an
+            // interval and the distance is positive before it, so bisection on [0, t] finds it.
+            let dir = b - a;
+            if e.distance(a) == 0.0 {
+                t = 0.0;
+            } else {
+                let (mut lo, mut hi) = (0.0, t);
+                for _ in 0..BISECT_ITERS {
+                    let mid = 0.5 * (lo + hi);
+                    if e.distance(&(a + dir * mid)) == 0.0 {
+                        hi = mid;
+                    } else {
+                        lo = mid;
+                    }
+                }
+                t = hi;
+            }
+            let p = a + dir * t;
+            return Some(SegmentClearance {
+                obstacle: k,
+                distance_m: 0.0,
+                point_on_segment_m: p,
+                point_on_obstacle_m: p,
+            });
+        }
+        let p = a + (b - a) * t;
+        let (_, q) = e.project(&p);
+        Some(SegmentClearance {
+            obstacle: k,
+            distance_m: d,
+            point_on_segment_m: p,
+            point_on_obstacle_m: q,
+        })
+    }
+
+    /// True when segment a→b keeps at least `clearance_m` from every obstacle surface.
+    /// Culls by AABB and bounding sphere, stops at the first violation. Non-finite endpoints
+    /// are never clear.
+    pub fn segment_is_clear(&self, a: &Vector3<f64>, b: &Vector3<f64>, clearance_m: f64) -> bool {
+        if !finite(a) || !finite(b) || clearance_m.is_nan() {
+            return false;
+        }
+        let lo = a.inf(b).add_scalar(-clearance_m);
+        let hi = a.sup(b).add_scalar(clearance_m);
+        self.entries.iter().all(|e| {
+            !e.aabb_overlaps(&lo, &hi)
+                || e.segment_lower_bound(a, b) >= clearance_m
+                || e.segment_min(a, b, clearance_m).1 >= clearance_m
+        })
+    }
+
+    /// True when point `p` keeps at least `clearance_m` from every obstacle surface.
+    pub fn point_is_clear(&self, p: &Vector3<f64>, clearance_m: f64) -> bool {
+        self.segment_is_clear(p, p, clearance_m)
+    }
+}
+
+/// Distance from `p` to an axis-aligned box (0 inside).
+fn aabb_distance(lo: &Vector3<f64>, hi: &Vector3<f64>, p: &Vector3<f64>) -> f64 {
+    let mut s = 0.0;
+    for i in 0..3 {
+        let d = (lo[i] - p[i]).max(p[i] - hi[i]).max(0.0);
+        s += d * d;
+    }
+    s.sqrt()
+}
+
+impl Arena {
+    /// Signed clearance of `p` to the arena's walls, ground and ceiling, metres: the distance
+    /// to the nearest face when inside, negative (the worst violation) when outside.
+    pub fn clearance_m(&self, p: &Vector3<f64>) -> f64 {
+        let mut c = f64::INFINITY;
+        for i in 0..3 {
+            c = c.min(p[i] - self.min_m[i]).min(self.max_m[i] - p[i]);
+        }
+        if p.iter().any(|x| x.is_nan()) {
+            f64::NAN
+        } else {
+            c
+        }
+    }
+
+    /// True when `p` is inside the arena with at least `margin_m` to every face (ground and
+    /// ceiling included). False for non-finite points.
+    pub fn contains_with_margin(&self, p: &Vector3<f64>, margin_m: f64) -> bool {
+        self.clearance_m(p) >= margin_m
+    }
+
+    /// True when the whole segment a→b is inside with `margin_m` (the arena is convex, so
+    /// checking the endpoints suffices).
+    pub fn segment_inside_with_margin(
+        &self,
+        a: &Vector3<f64>,
+        b: &Vector3<f64>,
+        margin_m: f64,
+    ) -> bool {
+        self.contains_with_margin(a, margin_m) && self.contains_with_margin(b, margin_m)
+    }
+
+    /// Size along x, y, z, metres.
+    pub fn extent_m(&self) -> Vector3<f64> {
+        Vector3::from(self.max_m) - Vector3::from(self.min_m)
     }
 }
