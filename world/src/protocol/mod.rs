@@ -14,7 +14,7 @@ pub mod services;
 #[allow(unsafe_code)] // derive(ZeroCopySend) expands to `unsafe impl`; contract: repr(C), no pointers.
 mod wire;
 
-pub use report::{MapMsg, ReportBody, TickRecord};
+pub use report::*;
 pub use services::*;
 pub use wire::*;
 

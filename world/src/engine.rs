@@ -1,0 +1,249 @@
+//! The tick core shared by the world node and the in-process twin: build the sense frames,
+//! take one command per drone, sanitise, step, and describe the tick as a [`TickRecord`].
+//! Pure: no I/O, no clocks (timestamps are passed in), so both modes are bit-identical.
+use std::sync::Arc;
+
+use nalgebra::Vector3;
+
+use crate::geometry::ObstacleField;
+use crate::protocol::{
+    Command, CommandRecord, DroneRecord, Event, SenseFrame, TickRecord, DRONE_FLYING, FRAME_ARRIVED,
+    FRAME_STOP,
+};
+use crate::scenario::Scenario;
+use crate::sensing::fill_frame;
+use crate::sim::{sanitize_command, step, Applied, SimState, StepReport};
+
+/// Why a command was not applied as sent.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rejection {
+    /// The command answered another tick.
+    Stale,
+    /// NaN or infinite velocity: dropped.
+    NonFinite,
+    /// Over `v_max`: clamped.
+    OverLimit,
+}
+
+/// Latency stamps of one drone for one tick (monotonic ns, 0 = none).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Stamps {
+    /// World published the frame.
+    pub world_send_ns: u64,
+    /// Agent took the frame.
+    pub agent_receive_ns: u64,
+    /// Agent finished computing.
+    pub agent_done_ns: u64,
+    /// World took the command.
+    pub world_receive_ns: u64,
+}
+
+/// The ground truth and the per-tick bookkeeping of one run.
+#[derive(Debug, Clone)]
+pub struct Engine {
+    scenario: Arc<Scenario>,
+    field: Arc<ObstacleField>,
+    state: SimState,
+    frames: Vec<SenseFrame>,
+    last_velocity: Vec<Option<Vector3<f64>>>,
+    pending_events: Vec<Event>,
+    record_frames: bool,
+}
+
+impl Engine {
+    /// A fresh engine at tick 0.
+    pub fn new(scenario: Arc<Scenario>, record_frames: bool) -> Self {
+        let state = SimState::new(&scenario);
+        Self::from_state(scenario, state, record_frames)
+    }
+
+    /// An engine resumed from a checkpointed state.
+    pub fn from_state(scenario: Arc<Scenario>, state: SimState, record_frames: bool) -> Self {
+        let field = Arc::new(ObstacleField::new(&scenario.obstacles));
+        let n = scenario.drones();
+        Engine {
+            frames: (0..n as u32).map(SenseFrame::empty).collect(),
+            last_velocity: vec![None; n],
+            pending_events: Vec::new(),
+            scenario,
+            field,
+            state,
+            record_frames,
+        }
+    }
+
+    /// The scenario.
+    pub fn scenario(&self) -> &Arc<Scenario> {
+        &self.scenario
+    }
+
+    /// The obstacle field.
+    pub fn field(&self) -> &Arc<ObstacleField> {
+        &self.field
+    }
+
+    /// The ground truth.
+    pub fn state(&self) -> &SimState {
+        &self.state
+    }
+
+    /// The current tick (the one the next frames belong to).
+    pub fn tick(&self) -> u64 {
+        self.state.tick
+    }
+
+    /// Number of drones.
+    pub fn drones(&self) -> usize {
+        self.frames.len()
+    }
+
+    /// True once no drone flies under its agent's command or `max_ticks` is reached.
+    pub fn is_finished(&self) -> bool {
+        self.state.tick >= self.scenario.max_ticks || !(0..self.drones()).any(|i| self.expects_command(i))
+    }
+
+    /// True when drone `i` is flying under its agent's command this tick.
+    pub fn expects_command(&self, i: usize) -> bool {
+        self.state.status[i] == DRONE_FLYING
+    }
+
+    /// Marks drone `i` as lost (its agent died or went silent); it behaves per `on_agent_loss`.
+    pub fn mark_lost(&mut self, i: usize, reason: &str) {
+        if self.state.mark_lost(i) {
+            self.pending_events.push(Event::AgentLost {
+                drone: i as u32,
+                reason: reason.to_string(),
+            });
+        }
+    }
+
+    /// Adds an event to this tick's record (e.g. a refused intruder).
+    pub fn push_event(&mut self, event: Event) {
+        self.pending_events.push(event);
+    }
+
+    /// Builds every drone's frame for the current tick. Drones that no longer fly get a
+    /// frame with `FRAME_STOP` (and `FRAME_ARRIVED` when they arrived).
+    pub fn build_frames(&mut self) -> &[SenseFrame] {
+        for i in 0..self.frames.len() {
+            let frame = &mut self.frames[i];
+            if self.state.status[i] == DRONE_FLYING {
+                fill_frame(&self.state, &self.scenario, i, frame);
+                frame.flags = 0;
+            } else {
+                frame.tick = self.state.tick;
+                frame.neighbour_count = 0;
+                frame.flags = FRAME_STOP
+                    | if self.state.status[i] == crate::protocol::DRONE_ARRIVED {
+                        FRAME_ARRIVED
+                    } else {
+                        0
+                    };
+            }
+        }
+        &self.frames
+    }
+
+    /// The frame of drone `i` built by the last [`Engine::build_frames`].
+    pub fn frame(&self, i: usize) -> &SenseFrame {
+        &self.frames[i]
+    }
+
+    /// Mutable access to drone `i`'s frame (the node stamps the send time).
+    pub fn frame_mut(&mut self, i: usize) -> &mut SenseFrame {
+        &mut self.frames[i]
+    }
+
+    /// Applies one command (or none) per drone, steps the world by `dt` and describes the
+    /// tick. `commands[i]` must already be for the current tick (the node drops stale ones
+    /// and reports them through `rejections`).
+    pub fn apply(
+        &mut self,
+        commands: &[Option<Command>],
+        stamps: &[Stamps],
+        rejections: &[(u32, Rejection)],
+        world_step_ns: u64,
+    ) -> (TickRecord, StepReport) {
+        let tick = self.state.tick;
+        let sim_time_s = self.state.sim_time_s;
+        let n = self.drones();
+        let mut events = std::mem::take(&mut self.pending_events);
+        for &(drone, why) in rejections {
+            events.push(rejected(drone, why));
+        }
+        let mut applied = Vec::with_capacity(n);
+        let mut drones = Vec::with_capacity(n);
+        for i in 0..n {
+            let command = commands.get(i).copied().flatten();
+            let mut act = Applied::Missing;
+            if let (Some(c), true) = (command, self.expects_command(i)) {
+                match sanitize_command(c.velocity_mps, self.scenario.v_max_mps) {
+                    Ok((v, clamped)) => {
+                        if clamped.is_some() {
+                            events.push(rejected(i as u32, Rejection::OverLimit));
+                        }
+                        act = Applied::Command(v);
+                        self.last_velocity[i] = Some(v);
+                    }
+                    Err(_) => events.push(rejected(i as u32, Rejection::NonFinite)),
+                }
+            }
+            applied.push(act);
+            let frame = &self.frames[i];
+            let s = stamps.get(i).copied().unwrap_or_default();
+            drones.push(DroneRecord {
+                position_m: self.state.positions_m[i].into(),
+                velocity_mps: [0.0; 3],
+                status: self.state.status[i],
+                command: command.map(|c| CommandRecord {
+                    velocity_mps: c.velocity_mps,
+                    bend_m: c.bend_m,
+                    status: c.status,
+                    alpha_mps: if c.alpha_mps.is_finite() { c.alpha_mps } else { 0.0 },
+                    slack: if c.slack.is_finite() { c.slack } else { 0.0 },
+                }),
+                sensed: frame.neighbour_count,
+                neighbours: if self.record_frames && self.state.status[i] == DRONE_FLYING {
+                    frame
+                        .neighbours()
+                        .iter()
+                        .map(|nb| (nb.id, nb.relative_position_m))
+                        .collect()
+                } else {
+                    Vec::new()
+                },
+                timestamps_ns: [
+                    s.world_send_ns,
+                    s.agent_receive_ns,
+                    s.agent_done_ns,
+                    s.world_receive_ns,
+                ],
+            });
+        }
+        let report = step(&mut self.state, &self.scenario, &self.field, &applied);
+        for (i, d) in drones.iter_mut().enumerate() {
+            d.velocity_mps = self.state.velocities_mps[i].into();
+        }
+        events.extend(report.events.iter().cloned());
+        let record = TickRecord {
+            tick,
+            sim_time_s,
+            drones,
+            events,
+            world_step_ns,
+        };
+        (record, report)
+    }
+}
+
+fn rejected(drone: u32, why: Rejection) -> Event {
+    let reason = match why {
+        Rejection::Stale => "stale: command for another tick",
+        Rejection::NonFinite => "non-finite velocity: dropped",
+        Rejection::OverLimit => "over speed limit: clamped",
+    };
+    Event::CommandRejected {
+        drone,
+        reason: reason.to_string(),
+    }
+}

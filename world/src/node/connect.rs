@@ -1,0 +1,163 @@
+//! Startup: wait until every drone's agent is attached to its own channels, and check that
+//! the ports on drone i's channels belong to the process the orchestrator spawned for drone i.
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+use iceoryx2::identifiers::UniqueNodeId;
+use iceoryx2::node::NodeView;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+
+use crate::protocol::{Control, Event, CONTROL_AGENT_PID, CONTROL_STOP};
+
+use super::ports::{DronePorts, RunPorts};
+use super::WorldError;
+
+/// What the world knows about each drone's agent process.
+#[derive(Debug, Clone, Default)]
+pub struct AgentRoster {
+    /// Pid the orchestrator spawned for each drone (0 = not told yet).
+    pub expected_pid: Vec<u32>,
+    /// Drones whose ports were verified to belong to the expected pid.
+    pub verified: Vec<bool>,
+    /// A stop was requested while connecting.
+    pub stop_requested: bool,
+}
+
+impl AgentRoster {
+    /// A roster for `n` drones.
+    pub fn new(n: usize) -> Self {
+        AgentRoster {
+            expected_pid: vec![0; n],
+            verified: vec![false; n],
+            stop_requested: false,
+        }
+    }
+
+    /// Applies one control message; returns the drone whose pid changed, if any.
+    pub fn apply(&mut self, c: &Control) -> Option<usize> {
+        match c.kind {
+            CONTROL_AGENT_PID if (c.drone as usize) < self.expected_pid.len() => {
+                self.expected_pid[c.drone as usize] = c.pid;
+                self.verified[c.drone as usize] = false;
+                Some(c.drone as usize)
+            }
+            CONTROL_STOP => {
+                self.stop_requested = true;
+                None
+            }
+            _ => None,
+        }
+    }
+}
+
+/// Drains the control channel into the roster.
+pub fn drain_control(run: &RunPorts, roster: &mut AgentRoster) -> Result<Vec<usize>, WorldError> {
+    let mut changed = Vec::new();
+    loop {
+        match run.control.receive() {
+            Ok(Some(sample)) => changed.extend(roster.apply(sample.payload())),
+            Ok(None) => return Ok(changed),
+            Err(e) => {
+                return Err(WorldError::Ipc {
+                    what: "receive control".into(),
+                    detail: format!("{e:?}"),
+                })
+            }
+        }
+    }
+}
+
+/// Pids of every live node of this run, by node id (one listing for all drones).
+pub fn live_node_pids(config: &Config) -> BTreeMap<UniqueNodeId, u32> {
+    let mut pids = BTreeMap::new();
+    let _ = Node::<ipc::Service>::list(config, |state| {
+        if let NodeState::Alive(view) = &state {
+            if let Some(details) = view.details() {
+                pids.insert(*view.id(), details.process_id().value() as u32);
+            }
+        }
+        CallbackProgression::Continue
+    });
+    pids
+}
+
+/// Checks drone `i`'s attached ports against the expected pid. `Ok(true)` when they all
+/// belong to it, `Ok(false)` while unknown, `Err(detail)` for an intruder.
+pub fn verify_owner(
+    ports: &DronePorts,
+    world_id: &UniqueNodeId,
+    expected_pid: u32,
+    pids: &BTreeMap<UniqueNodeId, u32>,
+) -> Result<bool, String> {
+    if expected_pid == 0 {
+        return Ok(false);
+    }
+    for id in ports.agent_node_ids(world_id) {
+        match pids.get(&id) {
+            Some(&pid) if pid == expected_pid => {}
+            Some(&pid) => {
+                return Err(format!(
+                    "a port of process {pid} is attached where only agent process {expected_pid} may be"
+                ))
+            }
+            None => return Ok(false),
+        }
+    }
+    Ok(true)
+}
+
+/// Waits until every drone's agent is attached and verified, publishing the map meanwhile.
+/// Intruders are reported as events (the run waits for the rightful agent).
+pub fn wait_for_agents(
+    node: &Node<ipc::Service>,
+    drones: &[DronePorts],
+    run: &RunPorts,
+    roster: &mut AgentRoster,
+    timeout: Duration,
+    events: &mut Vec<Event>,
+) -> Result<(), WorldError> {
+    let started = Instant::now();
+    let mut reported = vec![false; drones.len()];
+    loop {
+        drain_control(run, roster)?;
+        if roster.stop_requested {
+            return Ok(());
+        }
+        let _ = run.map.update_connections();
+        let pending: Vec<usize> = (0..drones.len())
+            .filter(|&i| !roster.verified[i] && drones[i].agent_attached())
+            .collect();
+        if !pending.is_empty() {
+            let pids = live_node_pids(node.config());
+            for i in pending {
+                match verify_owner(&drones[i], node.id(), roster.expected_pid[i], &pids) {
+                    Ok(ok) => roster.verified[i] = ok,
+                    Err(detail) => {
+                        if !reported[i] {
+                            tracing::warn!(drone = i, "{detail}");
+                            events.push(Event::IntruderRefused {
+                                drone: i as u32,
+                                detail,
+                            });
+                            reported[i] = true;
+                        }
+                    }
+                }
+            }
+        }
+        if roster.verified.iter().all(|&v| v) {
+            return Ok(());
+        }
+        if started.elapsed() > timeout {
+            let missing: Vec<u32> = (0..drones.len() as u32)
+                .filter(|&i| !roster.verified[i as usize])
+                .collect();
+            return Err(WorldError::ConnectTimeout {
+                missing,
+                waited_s: timeout.as_secs_f64(),
+            });
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}

@@ -1,0 +1,249 @@
+//! The iceoryx2 ports of the world: per-drone sense/cmd channels with one slot for the world
+//! and one for the drone's agent, the map, the report and the control channels.
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+
+use crate::protocol::{self, Command, Control, SenseFrame, TickReport, MAX_DRONES};
+
+use super::WorldError;
+
+/// Everything the world holds for one drone. Each service admits exactly one port besides
+/// the world's own (`max_* = 1`, `max_nodes = 2`): the slot of drone i's agent.
+pub struct DronePorts {
+    /// `drone/<i>/sense` pub-sub.
+    pub sense_service: publish_subscribe::PortFactory<ipc::Service, SenseFrame, ()>,
+    /// `drone/<i>/sense` event.
+    pub sense_event: event::PortFactory<ipc::Service>,
+    /// `drone/<i>/cmd` pub-sub.
+    pub cmd_service: publish_subscribe::PortFactory<ipc::Service, Command, ()>,
+    /// `drone/<i>/cmd` event.
+    pub cmd_event: event::PortFactory<ipc::Service>,
+    /// Frames out.
+    pub sense: Publisher<ipc::Service, SenseFrame, ()>,
+    /// Wake-up out.
+    pub sense_notifier: Notifier<ipc::Service>,
+    /// Commands in.
+    pub cmd: Subscriber<ipc::Service, Command, ()>,
+    /// Wake-up in.
+    pub cmd_listener: Listener<ipc::Service>,
+}
+
+/// Commands buffered per drone: enough to see (and count) a burst of stale commands.
+pub const CMD_BUFFER: usize = 8;
+
+fn ipc_err(what: impl Into<String>, e: impl std::fmt::Debug) -> WorldError {
+    WorldError::Ipc {
+        what: what.into(),
+        detail: format!("{e:?}"),
+    }
+}
+
+impl DronePorts {
+    /// Creates drone `i`'s four services and attaches the world's side.
+    pub fn create(node: &Node<ipc::Service>, i: u32) -> Result<Self, WorldError> {
+        let sense_name = protocol::sense(i).map_err(|e| ipc_err("sense name", e))?;
+        let cmd_name = protocol::cmd(i).map_err(|e| ipc_err("cmd name", e))?;
+        let sense_service = node
+            .service_builder(&sense_name)
+            .publish_subscribe::<SenseFrame>()
+            .max_publishers(1)
+            .max_subscribers(1)
+            .max_nodes(2)
+            .subscriber_max_buffer_size(2)
+            .history_size(0)
+            .enable_safe_overflow(true)
+            .create()
+            .map_err(|e| ipc_err(format!("create drone {i} sense"), e))?;
+        let sense_event = node
+            .service_builder(&sense_name)
+            .event()
+            .max_notifiers(1)
+            .max_listeners(1)
+            .max_nodes(2)
+            .create()
+            .map_err(|e| ipc_err(format!("create drone {i} sense event"), e))?;
+        let cmd_service = node
+            .service_builder(&cmd_name)
+            .publish_subscribe::<Command>()
+            .max_publishers(1)
+            .max_subscribers(1)
+            .max_nodes(2)
+            .subscriber_max_buffer_size(CMD_BUFFER)
+            .history_size(0)
+            .enable_safe_overflow(true)
+            .create()
+            .map_err(|e| ipc_err(format!("create drone {i} cmd"), e))?;
+        let cmd_event = node
+            .service_builder(&cmd_name)
+            .event()
+            .max_notifiers(1)
+            .max_listeners(1)
+            .max_nodes(2)
+            .create()
+            .map_err(|e| ipc_err(format!("create drone {i} cmd event"), e))?;
+        let sense = sense_service
+            .publisher_builder()
+            .create()
+            .map_err(|e| ipc_err(format!("drone {i} sense publisher"), e))?;
+        let sense_notifier = sense_event
+            .notifier_builder()
+            .create()
+            .map_err(|e| ipc_err(format!("drone {i} sense notifier"), e))?;
+        let cmd = cmd_service
+            .subscriber_builder()
+            .create()
+            .map_err(|e| ipc_err(format!("drone {i} cmd subscriber"), e))?;
+        let cmd_listener = cmd_event
+            .listener_builder()
+            .create()
+            .map_err(|e| ipc_err(format!("drone {i} cmd listener"), e))?;
+        Ok(DronePorts {
+            sense_service,
+            sense_event,
+            cmd_service,
+            cmd_event,
+            sense,
+            sense_notifier,
+            cmd,
+            cmd_listener,
+        })
+    }
+
+    /// True when the agent's four ports are attached (one subscriber, one listener, one
+    /// publisher, one notifier besides the world's).
+    pub fn agent_attached(&self) -> bool {
+        self.sense_service.dynamic_config().number_of_subscribers() == 1
+            && self.sense_event.dynamic_config().number_of_listeners() == 1
+            && self.cmd_service.dynamic_config().number_of_publishers() == 1
+            && self.cmd_event.dynamic_config().number_of_notifiers() == 1
+    }
+
+    /// Node ids of the agent-side ports (subscriber, listener, publisher, notifier).
+    pub fn agent_node_ids(&self, world: &iceoryx2::identifiers::UniqueNodeId) -> Vec<iceoryx2::identifiers::UniqueNodeId> {
+        let mut ids = Vec::with_capacity(4);
+        self.sense_service.dynamic_config().list_subscribers(|d| {
+            ids.push(d.node_id);
+            CallbackProgression::Continue
+        });
+        self.sense_event.dynamic_config().list_listeners(|d| {
+            ids.push(d.node_id);
+            CallbackProgression::Continue
+        });
+        self.cmd_service.dynamic_config().list_publishers(|d| {
+            ids.push(d.node_id);
+            CallbackProgression::Continue
+        });
+        self.cmd_event.dynamic_config().list_notifiers(|d| {
+            ids.push(d.node_id);
+            CallbackProgression::Continue
+        });
+        ids.retain(|id| id != world);
+        ids
+    }
+}
+
+/// The world's run-wide ports.
+pub struct RunPorts {
+    /// `map` publisher (history 1, so late agents get it).
+    pub map: Publisher<ipc::Service, [u8], ()>,
+    /// `world/report` publisher (TickReport header + bincode body).
+    pub report: Publisher<ipc::Service, [u8], TickReport>,
+    /// `world/control` subscriber.
+    pub control: Subscriber<ipc::Service, Control, ()>,
+    /// Keeps the services alive.
+    _services: (
+        publish_subscribe::PortFactory<ipc::Service, [u8], ()>,
+        publish_subscribe::PortFactory<ipc::Service, [u8], TickReport>,
+        publish_subscribe::PortFactory<ipc::Service, Control, ()>,
+    ),
+}
+
+/// Reports buffered for the orchestrator; the world waits (backpressure) rather than drop one.
+pub const REPORT_BUFFER: usize = 64;
+
+/// Opens or creates the control service with the QoS both sides agree on.
+pub fn control_service(
+    node: &Node<ipc::Service>,
+) -> Result<publish_subscribe::PortFactory<ipc::Service, Control, ()>, WorldError> {
+    node.service_builder(&protocol::control().map_err(|e| ipc_err("control name", e))?)
+        .publish_subscribe::<Control>()
+        .max_publishers(1)
+        .max_subscribers(1)
+        .subscriber_max_buffer_size(2 * MAX_DRONES)
+        .enable_safe_overflow(false)
+        .open_or_create()
+        .map_err(|e| ipc_err("open control", e))
+}
+
+/// Opens or creates the report service with the QoS both sides agree on.
+pub fn report_service(
+    node: &Node<ipc::Service>,
+) -> Result<publish_subscribe::PortFactory<ipc::Service, [u8], TickReport>, WorldError> {
+    node.service_builder(&protocol::report().map_err(|e| ipc_err("report name", e))?)
+        .publish_subscribe::<[u8]>()
+        .user_header::<TickReport>()
+        .max_publishers(1)
+        .max_subscribers(1)
+        .subscriber_max_buffer_size(REPORT_BUFFER)
+        .enable_safe_overflow(false)
+        .open_or_create()
+        .map_err(|e| ipc_err("open report", e))
+}
+
+impl RunPorts {
+    /// Creates the run-wide services: control first (the orchestrator may already publish),
+    /// then the map and the report.
+    pub fn create(node: &Node<ipc::Service>, drones: usize) -> Result<Self, WorldError> {
+        let control_svc = control_service(node)?;
+        let control = control_svc
+            .subscriber_builder()
+            .create()
+            .map_err(|e| ipc_err("control subscriber", e))?;
+        let map_svc = node
+            .service_builder(&protocol::map().map_err(|e| ipc_err("map name", e))?)
+            .publish_subscribe::<[u8]>()
+            .max_publishers(1)
+            .max_subscribers(drones.max(1) + 1)
+            .max_nodes(drones + 8)
+            .history_size(1)
+            .subscriber_max_buffer_size(1)
+            .create()
+            .map_err(|e| ipc_err("create map", e))?;
+        let map = map_svc
+            .publisher_builder()
+            .initial_max_slice_len(4096)
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .create()
+            .map_err(|e| ipc_err("map publisher", e))?;
+        let report_svc = report_service(node)?;
+        let report = report_svc
+            .publisher_builder()
+            .initial_max_slice_len(64 * 1024)
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+            .create()
+            .map_err(|e| ipc_err("report publisher", e))?;
+        Ok(RunPorts {
+            map,
+            report,
+            control,
+            _services: (map_svc, report_svc, control_svc),
+        })
+    }
+
+    /// Publishes one report: the fixed header and a body of bytes.
+    pub fn send_report(&self, header: TickReport, body: &[u8]) -> Result<(), WorldError> {
+        let mut sample = self
+            .report
+            .loan_slice_uninit(body.len())
+            .map_err(|e| ipc_err("loan report", e))?;
+        *sample.user_header_mut() = header;
+        let sample = sample.write_from_slice(body);
+        sample.send().map_err(|e| ipc_err("send report", e))?;
+        Ok(())
+    }
+}

@@ -1,0 +1,151 @@
+//! Fan-in: wait for this tick's command of every live agent, with a loss timeout. Wake-ups
+//! come from each drone's own `cmd` event (a WaitSet over the listeners); an agent whose
+//! process died is declared lost at once instead of after the timeout.
+use std::collections::HashMap;
+use std::time::{Duration, Instant};
+
+use iceoryx2::identifiers::UniqueNodeId;
+use iceoryx2::prelude::*;
+
+use crate::clock::monotonic_ns;
+use crate::engine::Rejection;
+use crate::protocol::Command;
+
+use super::connect::live_node_pids;
+use super::ports::DronePorts;
+use super::WorldError;
+
+/// The commands of one tick.
+#[derive(Debug, Default)]
+pub struct Collected {
+    /// This tick's command per drone (None = none arrived in time).
+    pub commands: Vec<Option<Command>>,
+    /// When the world took each command (monotonic ns, 0 = none).
+    pub received_ns: Vec<u64>,
+    /// Commands not applied: stale ones.
+    pub rejections: Vec<(u32, Rejection)>,
+    /// Drones whose agent was declared lost this tick, with the reason.
+    pub lost: Vec<(usize, String)>,
+}
+
+/// Waits for commands on every drone's `cmd` channel.
+pub struct CommandWaiter {
+    index: HashMap<WaitSetAttachmentId<ipc::Service>, usize>,
+    agent_nodes: Vec<Vec<UniqueNodeId>>,
+}
+
+/// How long the world waits before it checks whether a silent agent's process still lives.
+const LIVENESS_CHECK_AFTER: Duration = Duration::from_millis(100);
+
+impl CommandWaiter {
+    /// A waiter over the listeners attached to `waitset` by `guards` (guard k is drone k's).
+    pub fn new(
+        node: &Node<ipc::Service>,
+        drones: &[DronePorts],
+        guards: &[WaitSetGuard<'_, '_, ipc::Service>],
+    ) -> Self {
+        let index = guards
+            .iter()
+            .enumerate()
+            .map(|(i, g)| (WaitSetAttachmentId::from_guard(g), i))
+            .collect();
+        let agent_nodes = drones.iter().map(|d| d.agent_node_ids(node.id())).collect();
+        CommandWaiter { index, agent_nodes }
+    }
+
+    /// Collects the commands for `tick` from every drone with `expected[i]`, until all are in
+    /// or `loss_timeout` passed; silent or dead agents are reported in `lost`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn collect(
+        &mut self,
+        waitset: &WaitSet<ipc::Service>,
+        node: &Node<ipc::Service>,
+        drones: &[DronePorts],
+        tick: u64,
+        expected: &[bool],
+        loss_timeout: Duration,
+    ) -> Result<Collected, WorldError> {
+        let n = drones.len();
+        let mut out = Collected {
+            commands: vec![None; n],
+            received_ns: vec![0; n],
+            ..Collected::default()
+        };
+        let mut missing = expected.iter().filter(|&&e| e).count();
+        // Commands may already be waiting (a fast agent answered before we started waiting).
+        for i in 0..n {
+            if expected[i] {
+                missing -= drain(drones, i, tick, &mut out);
+            }
+        }
+        let started = Instant::now();
+        let deadline = started + loss_timeout;
+        let mut checked_liveness = false;
+        while missing > 0 {
+            let now = Instant::now();
+            if now >= deadline {
+                break;
+            }
+            let mut slice = deadline - now;
+            if !checked_liveness {
+                slice = slice.min(LIVENESS_CHECK_AFTER.saturating_sub(now - started).max(Duration::from_millis(1)));
+            }
+            let index = &self.index;
+            let mut got = 0usize;
+            waitset
+                .wait_and_process_once_with_timeout(
+                    |id| {
+                        if let Some(&i) = index.get(&id) {
+                            let _ = drones[i].cmd_listener.try_wait(|_| {});
+                            got += drain(drones, i, tick, &mut out);
+                        }
+                        CallbackProgression::Continue
+                    },
+                    slice,
+                )
+                .map_err(|e| WorldError::ipc("wait for commands", e))?;
+            missing -= got;
+            if missing > 0 && !checked_liveness && started.elapsed() >= LIVENESS_CHECK_AFTER {
+                checked_liveness = true;
+                let pids = live_node_pids(node.config());
+                for i in 0..n {
+                    if expected[i] && out.commands[i].is_none() {
+                        let alive = self.agent_nodes[i].iter().all(|id| pids.contains_key(id));
+                        if !alive {
+                            out.lost.push((i, "agent process died".to_string()));
+                            missing -= 1;
+                        }
+                    }
+                }
+                if !out.lost.is_empty() {
+                    let _ = node.try_cleanup_dead_nodes();
+                }
+            }
+        }
+        for i in 0..n {
+            if expected[i] && out.commands[i].is_none() && !out.lost.iter().any(|(d, _)| *d == i) {
+                out.lost.push((
+                    i,
+                    format!("no command within the loss timeout of {:.2} s", loss_timeout.as_secs_f64()),
+                ));
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// Takes every command waiting on drone `i`'s channel; returns 1 if this tick's arrived now.
+fn drain(drones: &[DronePorts], i: usize, tick: u64, out: &mut Collected) -> usize {
+    let mut got = 0;
+    while let Ok(Some(sample)) = drones[i].cmd.receive() {
+        let c = *sample.payload();
+        if c.tick == tick && out.commands[i].is_none() {
+            out.commands[i] = Some(c);
+            out.received_ns[i] = monotonic_ns();
+            got = 1;
+        } else {
+            out.rejections.push((i as u32, Rejection::Stale));
+        }
+    }
+    got
+}
