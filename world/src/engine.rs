@@ -231,6 +231,9 @@ impl Engine {
             drones,
             events,
             world_step_ns,
+            makespan_ns: 0,
+            min_separation_m: report.min_separation_m,
+            min_obstacle_clearance_m: report.min_obstacle_clearance_m,
         };
         (record, report)
     }

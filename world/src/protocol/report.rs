@@ -120,8 +120,16 @@ pub struct TickRecord {
     pub drones: Vec<DroneRecord>,
     /// Events of this tick.
     pub events: Vec<Event>,
-    /// World step (integrate + checks) duration, ns.
+    /// World step (integrate + checks) duration, ns (timing: not part of the digest).
     pub world_step_ns: u64,
+    /// Wall time from the first frame sent to the last command in (multi-process), or of the
+    /// policy phase (in-process), ns (timing: not part of the digest).
+    pub makespan_ns: u64,
+    /// Smallest centre distance between two airborne drones after this tick's step, metres
+    /// (infinite with fewer than two).
+    pub min_separation_m: f64,
+    /// Smallest drone–obstacle clearance after this tick's step, metres (infinite without obstacles).
+    pub min_obstacle_clearance_m: f64,
 }
 
 /// The body of a `world/report` sample.
