@@ -1,6 +1,10 @@
 //! Silent Swarm's agent: one drone's brain. The pure core ([`planner`], [`orca`], [`lp`],
-//! [`policy`]) takes its inputs and time as values; only [`node`] touches iceoryx2.
+//! [`policy`]) takes its inputs and time as values; only `node` touches iceoryx2.
 
+pub mod lp;
+pub mod orca;
 pub mod policy;
 
-pub use policy::{make_policy, Decision, DroneContext, Observation, Policy, PolicyError, SensedNeighbour};
+pub use policy::{
+    make_policy, Decision, DroneContext, Observation, Policy, PolicyError, SensedNeighbour,
+};
