@@ -36,7 +36,8 @@ use swarm_world::protocol::report::{
 use swarm_world::scenario::Scenario;
 
 pub use read::{
-    read_recording, read_ticks, scan_recording, RawMessage, ReadStatus, RecordedEvent, Recording,
+    read_recording, read_ticks, scan_metadata, scan_recording, RawMessage, ReadStatus,
+    RecordedEvent, Recording,
 };
 pub use scene::FRAME_ID;
 

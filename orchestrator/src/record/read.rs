@@ -105,6 +105,20 @@ pub struct Recording {
 /// Errors: the file cannot be opened, is not an MCAP file, or `on_message` failed.
 pub fn scan_recording(
     path: &Path,
+    on_message: impl FnMut(&RawMessage<'_>) -> Result<(), RecordError>,
+) -> Result<ReadStatus, RecordError> {
+    scan(path, false, on_message)
+}
+
+/// Reads only the metadata records at the front of a recording (run id, scenario), stopping
+/// at the first chunk.
+pub fn scan_metadata(path: &Path) -> Result<ReadStatus, RecordError> {
+    scan(path, true, |_| Ok(()))
+}
+
+fn scan(
+    path: &Path,
+    metadata_only: bool,
     mut on_message: impl FnMut(&RawMessage<'_>) -> Result<(), RecordError>,
 ) -> Result<ReadStatus, RecordError> {
     let io = |source| RecordError::Io {
@@ -165,6 +179,11 @@ pub fn scan_recording(
                     Record::Metadata(m) => {
                         status.metadata.insert(m.name, m.metadata);
                     }
+                    Record::Schema { .. } | Record::Channel(_) | Record::Message { .. }
+                        if metadata_only =>
+                    {
+                        break;
+                    }
                     Record::Channel(c) => {
                         in_chunk = true;
                         topics.insert(c.id, c.topic);
@@ -205,7 +224,7 @@ pub fn scan_recording(
             }
         }
     }
-    if !status.complete && status.stopped_by.is_none() {
+    if !status.complete && status.stopped_by.is_none() && !metadata_only {
         status.stopped_by = Some("the file ends before its data section does".into());
     }
     Ok(status)
