@@ -1,0 +1,156 @@
+//! Scenario errors: each names the file, the line and column (when the problem has a place
+//! in the file) and what to fix.
+use std::fmt;
+use std::ops::Range;
+
+/// A place in a scenario file, 1-based.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Location {
+    /// Line, from 1.
+    pub line: usize,
+    /// Column in characters, from 1.
+    pub col: usize,
+}
+
+impl Location {
+    /// The line and column of byte `offset` in `text` (clamped to the text; never panics).
+    pub fn of_offset(text: &str, offset: usize) -> Location {
+        let mut end = offset.min(text.len());
+        while !text.is_char_boundary(end) {
+            end -= 1;
+        }
+        let before = &text[..end];
+        let line = before.matches('\n').count() + 1;
+        let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+        let col = before[line_start..].chars().count() + 1;
+        Location { line, col }
+    }
+}
+
+/// Formats `origin:line:col` or just `origin`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Place {
+    /// File path or another name for the text (`<builtin default>`, `<string>`).
+    pub origin: String,
+    /// Where in the text, if the problem has a place.
+    pub location: Option<Location>,
+}
+
+impl Place {
+    pub(crate) fn new(origin: &str, text: &str, span: Option<Range<usize>>) -> Place {
+        Place {
+            origin: origin.to_string(),
+            location: span.map(|s| Location::of_offset(text, s.start)),
+        }
+    }
+}
+
+impl fmt::Display for Place {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.location {
+            Some(l) => write!(f, "{}:{}:{}", self.origin, l.line, l.col),
+            None => write!(f, "{}", self.origin),
+        }
+    }
+}
+
+/// Why a scenario was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("{path}: cannot read the scenario: {source}")]
+    Read {
+        /// The path given.
+        path: String,
+        /// The I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Not valid TOML, an unknown key, or a value of the wrong type.
+    #[error("{place}: {message}")]
+    Syntax {
+        /// Where.
+        place: Place,
+        /// What is wrong and how to fix it.
+        message: String,
+    },
+    /// Valid TOML that describes a scenario that cannot be flown.
+    #[error("{place}: {field}: {message}")]
+    Invalid {
+        /// Where (the offending value, or the generator that produced it).
+        place: Place,
+        /// The key or item, e.g. `dt_s`, `drones.starts_m[3]`, `obstacles[5]`.
+        field: String,
+        /// What is wrong and how to fix it.
+        message: String,
+    },
+}
+
+impl ScenarioError {
+    /// The place of the error, if it has one.
+    pub fn place(&self) -> Option<&Place> {
+        match self {
+            ScenarioError::Read { .. } => None,
+            ScenarioError::Syntax { place, .. } | ScenarioError::Invalid { place, .. } => {
+                Some(place)
+            }
+        }
+    }
+}
+
+/// The TOML table header (`[arena]`, `[[obstacles]]`) in force at `offset`, for context in
+/// messages about unknown keys.
+pub(crate) fn table_at(text: &str, offset: usize) -> Option<String> {
+    let mut end = offset.min(text.len());
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    text[..end]
+        .lines()
+        .rev()
+        .map(|l| match l.find('#') {
+            Some(i) => l[..i].trim(),
+            None => l.trim(),
+        })
+        .find(|l| is_header(l))
+        .map(str::to_string)
+}
+
+/// `[name]` or `[[name]]` (not a line of a multi-line array such as `[1.0, 2.0, 3.0],`).
+fn is_header(line: &str) -> bool {
+    let inner = line.trim_start_matches('[').trim_end_matches(']');
+    line.starts_with('[')
+        && line.ends_with(']')
+        && inner
+            .chars()
+            .next()
+            .is_some_and(|c| c.is_ascii_alphabetic() || c == '_' || c == '"')
+        && !inner.contains(',')
+}
+
+/// Turns a toml error into a [`ScenarioError::Syntax`] with line:col and table context.
+pub(crate) fn syntax(origin: &str, text: &str, err: &toml::de::Error) -> ScenarioError {
+    let span = err.span();
+    let raw = err.message().trim();
+    let message = match raw.strip_prefix("unknown field ") {
+        Some(rest) => {
+            // serde says "unknown field `x`, expected one of `a`, `b`": name the table too.
+            let (key, expected) = rest.split_once(", ").unwrap_or((rest, ""));
+            let table = match span.as_ref().and_then(|s| table_at(text, s.start)) {
+                Some(t) => format!("in {t}"),
+                None => "at the top level".to_string(),
+            };
+            let expected = if expected.is_empty() {
+                String::new()
+            } else {
+                format!(" ({expected})")
+            };
+            format!("unknown key {key} {table}{expected}: check the spelling against docs/scenario-format.md")
+        }
+        None => raw.to_string(),
+    };
+    ScenarioError::Syntax {
+        place: Place::new(origin, text, span),
+        message,
+    }
+}

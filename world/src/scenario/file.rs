@@ -1,0 +1,123 @@
+//! The scenario file as written: every key optional where a default exists, unknown keys
+//! refused, and the values wrapped in `Spanned` so validation errors can name line:col.
+//! Obstacles are one flat table (not a tagged enum) because serde's buffered enums lose spans.
+use serde::Deserialize;
+use toml::Spanned;
+
+/// `[x, y, z]` in metres.
+pub(crate) type V3 = [f64; 3];
+
+/// The whole file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawFile {
+    pub name: Option<Spanned<String>>,
+    pub seed: Option<Spanned<i64>>,
+    pub dt_s: Option<Spanned<f64>>,
+    pub max_ticks: Option<Spanned<i64>>,
+    pub r_min_m: Option<Spanned<f64>>,
+    pub v_max_mps: Option<Spanned<f64>>,
+    pub preferred_speed_mps: Option<Spanned<f64>>,
+    pub sensing_range_m: Option<Spanned<f64>>,
+    pub arena: Option<Spanned<RawArena>>,
+    #[serde(default)]
+    pub obstacles: Vec<Spanned<RawObstacle>>,
+    pub forest: Option<Spanned<RawForest>>,
+    pub drones: Option<Spanned<RawDrones>>,
+    pub goal: Option<Spanned<RawGoal>>,
+    pub dynamics: Option<Spanned<RawDynamics>>,
+    pub policy: Option<Spanned<RawPolicy>>,
+    pub run: Option<Spanned<RawRun>>,
+}
+
+/// `[arena]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawArena {
+    pub min_m: Spanned<V3>,
+    pub max_m: Spanned<V3>,
+}
+
+/// One `[[obstacles]]` entry; which keys apply depends on `kind`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawObstacle {
+    pub kind: Spanned<String>,
+    pub centre_m: Option<Spanned<V3>>,
+    pub radius_m: Option<Spanned<f64>>,
+    pub half_extents_m: Option<Spanned<V3>>,
+    pub min_m: Option<Spanned<V3>>,
+    pub max_m: Option<Spanned<V3>>,
+    pub base_m: Option<Spanned<V3>>,
+    pub height_m: Option<Spanned<f64>>,
+}
+
+/// `[forest]`: a seeded field of vertical cylinders standing on the ground.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawForest {
+    pub region_min_m: Spanned<[f64; 2]>,
+    pub region_max_m: Spanned<[f64; 2]>,
+    pub density: Spanned<f64>,
+    pub radius_m: Option<Spanned<[f64; 2]>>,
+    pub height_m: Option<Spanned<f64>>,
+    pub clear_margin_m: Option<Spanned<f64>>,
+    pub min_gap_m: Option<Spanned<f64>>,
+}
+
+/// `[drones]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawDrones {
+    pub count: Option<Spanned<i64>>,
+    pub starts_m: Option<Spanned<Vec<Spanned<V3>>>>,
+    pub start_region: Option<Spanned<RawStartRegion>>,
+}
+
+/// `[drones.start_region]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawStartRegion {
+    pub min_m: Spanned<V3>,
+    pub max_m: Spanned<V3>,
+    pub min_spacing_m: Option<Spanned<f64>>,
+}
+
+/// `[goal]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawGoal {
+    pub centre_m: Spanned<V3>,
+    pub radius_m: Option<Spanned<f64>>,
+    pub land_on_arrival: Option<bool>,
+}
+
+/// `[dynamics]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawDynamics {
+    pub model: Option<Spanned<String>>,
+    pub time_constant_s: Option<Spanned<f64>>,
+    pub accel_limit_mps2: Option<Spanned<f64>>,
+}
+
+/// `[policy]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawPolicy {
+    pub name: Option<Spanned<String>>,
+    pub time_horizon_s: Option<Spanned<f64>>,
+    pub tracking_margin_m: Option<Spanned<f64>>,
+    pub planner_samples: Option<Spanned<i64>>,
+    pub fixed_compute_us: Option<Spanned<i64>>,
+}
+
+/// `[run]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawRun {
+    pub loss_timeout_s: Option<Spanned<f64>>,
+    pub on_agent_loss: Option<Spanned<String>>,
+    pub on_miss: Option<Spanned<String>>,
+    pub checkpoint_every_ticks: Option<Spanned<i64>>,
+}

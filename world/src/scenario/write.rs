@@ -1,0 +1,137 @@
+//! The resolved scenario written back as a scenario file: explicit starts, explicit
+//! obstacles (generated trees included), every key. `load_str` reads it to the same
+//! [`Scenario`]: floats are written in Rust's shortest round-trip form.
+use std::fmt::Write;
+
+use super::types::{Dynamics, Obstacle, OnAgentLoss, OnMiss, Scenario, Vec3};
+
+fn f(x: f64) -> String {
+    if x.is_nan() {
+        "nan".into()
+    } else if x.is_infinite() {
+        if x > 0.0 { "inf" } else { "-inf" }.into()
+    } else {
+        // `{:?}` is the shortest text that parses back to the same bits, always with a `.`
+        // or an exponent, so TOML reads it as a float.
+        format!("{x:?}")
+    }
+}
+
+fn v3(v: &Vec3) -> String {
+    format!("[{}, {}, {}]", f(v[0]), f(v[1]), f(v[2]))
+}
+
+fn s(text: &str) -> String {
+    toml::Value::String(text.to_string()).to_string()
+}
+
+/// Writes `scenario` as a complete scenario file.
+pub fn to_toml(sc: &Scenario) -> String {
+    let mut o = String::new();
+    // `write!` into a String cannot fail; the results are ignored on purpose.
+    let _ = writeln!(
+        o,
+        "# Resolved scenario: every key explicit, generated obstacles and starts listed."
+    );
+    let _ = writeln!(o, "name = {}", s(&sc.name));
+    let _ = writeln!(o, "seed = {}", sc.seed);
+    let _ = writeln!(o, "dt_s = {}", f(sc.dt_s));
+    let _ = writeln!(o, "max_ticks = {}", sc.max_ticks);
+    let _ = writeln!(o, "r_min_m = {}", f(sc.r_min_m));
+    let _ = writeln!(o, "v_max_mps = {}", f(sc.v_max_mps));
+    let _ = writeln!(o, "preferred_speed_mps = {}", f(sc.preferred_speed_mps));
+    let _ = writeln!(o, "sensing_range_m = {}", f(sc.sensing_range_m));
+
+    let _ = writeln!(o, "\n[arena]");
+    let _ = writeln!(o, "min_m = {}", v3(&sc.arena.min_m));
+    let _ = writeln!(o, "max_m = {}", v3(&sc.arena.max_m));
+
+    let _ = writeln!(o, "\n[drones]");
+    let _ = writeln!(o, "count = {}", sc.starts_m.len());
+    let _ = writeln!(o, "starts_m = [");
+    for p in &sc.starts_m {
+        let _ = writeln!(o, "    {},", v3(p));
+    }
+    let _ = writeln!(o, "]");
+
+    let _ = writeln!(o, "\n[goal]");
+    let _ = writeln!(o, "centre_m = {}", v3(&sc.goal.centre_m));
+    let _ = writeln!(o, "radius_m = {}", f(sc.goal.radius_m));
+    let _ = writeln!(o, "land_on_arrival = {}", sc.goal.land_on_arrival);
+
+    let _ = writeln!(o, "\n[dynamics]");
+    match sc.dynamics {
+        Dynamics::Ideal => {
+            let _ = writeln!(o, "model = \"ideal\"");
+        }
+        Dynamics::FirstOrderLag {
+            time_constant_s,
+            accel_limit_mps2,
+        } => {
+            let _ = writeln!(o, "model = \"first_order_lag\"");
+            let _ = writeln!(o, "time_constant_s = {}", f(time_constant_s));
+            match accel_limit_mps2 {
+                Some(a) => {
+                    let _ = writeln!(o, "accel_limit_mps2 = {}", f(a));
+                }
+                None => {
+                    let _ = writeln!(o, "# accel_limit_mps2 absent: unlimited");
+                }
+            }
+        }
+    }
+
+    let p = &sc.policy;
+    let _ = writeln!(o, "\n[policy]");
+    let _ = writeln!(o, "name = {}", s(&p.name));
+    let _ = writeln!(o, "time_horizon_s = {}", f(p.time_horizon_s));
+    let _ = writeln!(o, "tracking_margin_m = {}", f(p.tracking_margin_m));
+    let _ = writeln!(o, "planner_samples = {}", p.planner_samples);
+    let _ = writeln!(o, "fixed_compute_us = {}", p.fixed_compute_us);
+
+    let r = &sc.run;
+    let loss = match r.on_agent_loss {
+        OnAgentLoss::Hover => "hover",
+        OnAgentLoss::Drift => "drift",
+        OnAgentLoss::Land => "land",
+    };
+    let miss = match r.on_miss {
+        OnMiss::Hold => "hold",
+        OnMiss::Zero => "zero",
+    };
+    let _ = writeln!(o, "\n[run]");
+    let _ = writeln!(o, "loss_timeout_s = {}", f(r.loss_timeout_s));
+    let _ = writeln!(o, "on_agent_loss = \"{loss}\"");
+    let _ = writeln!(o, "on_miss = \"{miss}\"");
+    let _ = writeln!(o, "checkpoint_every_ticks = {}", r.checkpoint_every_ticks);
+
+    for ob in &sc.obstacles {
+        let _ = writeln!(o, "\n[[obstacles]]");
+        match ob {
+            Obstacle::Sphere { centre_m, radius_m } => {
+                let _ = writeln!(o, "kind = \"sphere\"");
+                let _ = writeln!(o, "centre_m = {}", v3(centre_m));
+                let _ = writeln!(o, "radius_m = {}", f(*radius_m));
+            }
+            Obstacle::Box {
+                centre_m,
+                half_extents_m,
+            } => {
+                let _ = writeln!(o, "kind = \"box\"");
+                let _ = writeln!(o, "centre_m = {}", v3(centre_m));
+                let _ = writeln!(o, "half_extents_m = {}", v3(half_extents_m));
+            }
+            Obstacle::Cylinder {
+                base_m,
+                radius_m,
+                height_m,
+            } => {
+                let _ = writeln!(o, "kind = \"cylinder\"");
+                let _ = writeln!(o, "base_m = {}", v3(base_m));
+                let _ = writeln!(o, "radius_m = {}", f(*radius_m));
+                let _ = writeln!(o, "height_m = {}", f(*height_m));
+            }
+        }
+    }
+    o
+}
