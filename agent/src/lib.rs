@@ -3,6 +3,7 @@
 
 pub mod lp;
 pub mod orca;
+pub mod planner;
 pub mod policy;
 
 pub use policy::{

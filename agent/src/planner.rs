@@ -1,0 +1,877 @@
+//! The one-bend planner (the paper's Algorithm 2, made exact and closed-loop safe).
+//!
+//! Minimise `L(S) = ‖S − D‖ + ‖G − S‖` over bends `S` whose legs `D→S` and `S→G` keep a
+//! clearance `c = r_min + tracking_margin` from every obstacle, inside the arena. The method
+//! (`shared/reference/algorithms.md` §3.3):
+//!
+//! 1. **Straight** when the segment `D→G` is clear (and its predicted trajectory verifies).
+//! 2. **Informed sampling** (Gammell et al.) in the prolate spheroid with foci `D`, `G`:
+//!    growing shells until a feasible bend exists, then samples inside the spheroid of the
+//!    best length. The previous tick's bend is always a candidate (warm start). Draws come from
+//!    a ChaCha8 stream keyed by (scenario seed, drone, tick).
+//! 3. **SQP refinement** of the best distinct candidates: linearised leg-clearance constraints
+//!    (witness-point gradients), a trust region, a second-order correction back to
+//!    feasibility; only feasible iterates are accepted. The optimum sits on a corner of two
+//!    active constraints, where pattern search stalls at ~1e-3; this reaches ~1e-9.
+//! 4. **Closed-loop verification** of every bend before it is returned: the drone's own
+//!    controller (fly at `α0` toward S, switch to G) and dynamics model ([`step_dynamics`])
+//!    are simulated; every predicted step is within a measured tube `e` of the legs, so the
+//!    trajectory's clearance is at least `min(leg clearances) − e` (a certified bound, no
+//!    sampling of the trajectory against the obstacles), and every predicted point is
+//!    checked against the arena. When that bound is below `c`, the planner re-plans with
+//!    `c + e` (CL-RRT style) up to [`MAX_ROUNDS`] times.
+//!
+//! Outcomes are values ([`PlanStatus`]); nothing panics. Per tick, the warm path costs a few
+//! clearance queries: straight check, re-verification and (usually one) SQP step of the
+//! previous bend, and a handful of informed samples.
+use std::sync::Arc;
+
+use nalgebra::{Matrix3, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use swarm_world::geometry::ObstacleField;
+use swarm_world::scenario::{Arena, Dynamics, Scenario};
+
+/// Re-planning rounds with a widened clearance after a failed closed-loop check.
+pub const MAX_ROUNDS: usize = 4;
+/// Candidates refined per cold plan.
+const REFINE_CANDIDATES: usize = 3;
+/// Shell growth factor of the feasibility search.
+const SHELL_GROWTH: f64 = 1.3;
+
+/// Planner parameters (from the scenario; see [`PlannerConfig::from_scenario`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannerConfig {
+    /// Safety distance to obstacle surfaces, metres.
+    pub r_min_m: f64,
+    /// Extra clearance for tracking error, metres.
+    pub tracking_margin_m: f64,
+    /// Informed samples per shell on a cold plan.
+    pub samples: u32,
+    /// Informed samples per warm plan (besides the previous bend).
+    pub warm_samples: u32,
+    /// SQP iterations per candidate (cold).
+    pub max_sqp_iterations: u32,
+    /// Cruise speed of the predicted closed loop (α0), m/s.
+    pub speed_mps: f64,
+    /// Prediction step (the scenario's dt), seconds.
+    pub dt_s: f64,
+    /// The drone's dynamics model.
+    pub dynamics: Dynamics,
+    /// Scenario seed.
+    pub seed: u64,
+    /// This drone.
+    pub drone: u32,
+    /// Flyable box.
+    pub arena: Arena,
+}
+
+impl PlannerConfig {
+    /// The configuration of drone `drone` in `scenario`.
+    pub fn from_scenario(scenario: &Scenario, drone: u32) -> Self {
+        PlannerConfig {
+            r_min_m: scenario.r_min_m,
+            tracking_margin_m: scenario.policy.tracking_margin_m,
+            samples: scenario.policy.planner_samples.max(1),
+            warm_samples: 4,
+            max_sqp_iterations: 60,
+            speed_mps: scenario.preferred_speed_mps,
+            dt_s: scenario.dt_s,
+            dynamics: scenario.dynamics,
+            seed: scenario.seed,
+            drone,
+            arena: scenario.arena.clone(),
+        }
+    }
+}
+
+/// What the planner found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlanStatus {
+    /// The goal is visible with clearance: `S = G`.
+    Straight,
+    /// A bend `S ≠ G`.
+    Bend,
+    /// No verified one-bend path exists (within the search); the bend is the start (hover).
+    NoPath,
+}
+
+/// Work done by one call (for benchmarks and reports).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PlanWork {
+    /// Informed samples drawn.
+    pub samples: u32,
+    /// Segment clearance queries (each over the whole field).
+    pub clearance_queries: u32,
+    /// SQP iterations.
+    pub sqp_iterations: u32,
+    /// Closed-loop prediction steps simulated.
+    pub closed_loop_steps: u32,
+    /// Clearance rounds (1 unless the closed-loop check widened the clearance).
+    pub rounds: u32,
+    /// True when the warm path (previous bend) did not suffice and a cold search ran.
+    pub cold: bool,
+}
+
+/// A plan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plan {
+    /// The bend S (the goal when straight, the start when no path).
+    pub bend_m: Vector3<f64>,
+    /// `‖S − D‖ + ‖G − S‖` (0 when no path).
+    pub length_m: f64,
+    /// Outcome.
+    pub status: PlanStatus,
+    /// Certified lower bound of the predicted trajectory's obstacle clearance, metres
+    /// (`+inf` without obstacles; 0 when no path).
+    pub predicted_clearance_m: f64,
+    /// Work counters.
+    pub work: PlanWork,
+}
+
+/// One step of the drone dynamics model: new velocity from velocity `v` and command `cmd`.
+/// Ideal: the command. First-order lag: exact exponential step toward the command, with the
+/// change limited to `accel_limit · dt`. The position then advances by `v_new · dt`.
+pub fn step_dynamics(
+    dynamics: &Dynamics,
+    v: &Vector3<f64>,
+    cmd: &Vector3<f64>,
+    dt_s: f64,
+) -> Vector3<f64> {
+    match *dynamics {
+        Dynamics::Ideal => *cmd,
+        Dynamics::FirstOrderLag {
+            time_constant_s,
+            accel_limit_mps2,
+        } => {
+            let k = if time_constant_s > 0.0 {
+                1.0 - (-dt_s / time_constant_s).exp()
+            } else {
+                1.0
+            };
+            let mut dv = (cmd - v) * k;
+            if let Some(a) = accel_limit_mps2 {
+                let max = (a * dt_s).max(0.0);
+                let n = dv.norm();
+                if n > max && n > 0.0 {
+                    dv *= max / n;
+                }
+            }
+            v + dv
+        }
+    }
+}
+
+/// The controller the prediction assumes (and the policies use without neighbours): fly at
+/// `speed` toward `target`, slowing so as not to overshoot it within one step.
+pub fn seek_velocity(
+    p: &Vector3<f64>,
+    target: &Vector3<f64>,
+    speed: f64,
+    dt_s: f64,
+) -> Vector3<f64> {
+    let d = target - p;
+    let l = d.norm();
+    if l > 0.0 && l.is_finite() {
+        d * (speed.min(l / dt_s) / l)
+    } else {
+        Vector3::zeros()
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Eval {
+    s: Vector3<f64>,
+    length: f64,
+    /// Constraint values (≥ 0 feasible): leg 1, leg 2, arena.
+    g: [f64; 3],
+    grad: [Vector3<f64>; 3],
+    /// Raw leg clearances (metres).
+    leg_clearance: [f64; 2],
+}
+
+impl Eval {
+    fn feasible(&self) -> bool {
+        self.g.iter().all(|&g| g >= 0.0)
+    }
+}
+
+/// Search context of one call.
+struct Ctx<'a> {
+    field: &'a ObstacleField,
+    arena: &'a Arena,
+    d: Vector3<f64>,
+    goal: Vector3<f64>,
+    /// Obstacle clearance required of the legs.
+    c: f64,
+    /// Arena margin required of S.
+    c_arena: f64,
+    work: PlanWork,
+}
+
+impl Ctx<'_> {
+    fn leg(
+        &mut self,
+        a: &Vector3<f64>,
+        b: &Vector3<f64>,
+        s_end_is_b: bool,
+    ) -> (f64, Vector3<f64>, f64) {
+        self.work.clearance_queries += 1;
+        match self.field.segment_clearance(a, b) {
+            None => (f64::INFINITY, Vector3::zeros(), 0.0),
+            Some(sc) => {
+                if sc.distance_m <= 0.0 {
+                    return (0.0, Vector3::zeros(), sc.distance_m);
+                }
+                let m = (sc.point_on_segment_m - sc.point_on_obstacle_m) / sc.distance_m;
+                let ab = b - a;
+                let l2 = ab.norm_squared();
+                let t = if l2 > 0.0 {
+                    ((sc.point_on_segment_m - a).dot(&ab) / l2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                // d(dist)/dS: S is b (leg D→S) or a (leg S→G).
+                let w = if s_end_is_b { t } else { 1.0 - t };
+                (sc.distance_m, m * w, sc.distance_m)
+            }
+        }
+    }
+
+    fn eval(&mut self, s: &Vector3<f64>) -> Eval {
+        let (d, goal) = (self.d, self.goal);
+        let (c1, g1, _) = self.leg(&d, s, true);
+        let (c2, g2, _) = self.leg(s, &goal, false);
+        let (ca, ga) = arena_clearance(self.arena, s);
+        Eval {
+            s: *s,
+            length: (s - d).norm() + (goal - s).norm(),
+            g: [
+                finite_big(c1 - self.c),
+                finite_big(c2 - self.c),
+                finite_big(ca - self.c_arena),
+            ],
+            grad: [g1, g2, ga],
+            leg_clearance: [c1, c2],
+        }
+    }
+
+    /// Cheap feasibility screen (early-exit queries).
+    fn screen(&mut self, s: &Vector3<f64>) -> bool {
+        if !s.iter().all(|x| x.is_finite()) || arena_clearance(self.arena, s).0 < self.c_arena {
+            return false;
+        }
+        self.work.clearance_queries += 1;
+        if !self.field.segment_is_clear(&self.d, s, self.c) {
+            return false;
+        }
+        self.work.clearance_queries += 1;
+        self.field.segment_is_clear(s, &self.goal, self.c)
+    }
+}
+
+fn finite_big(x: f64) -> f64 {
+    if x.is_nan() {
+        -1.0
+    } else {
+        x.min(1e12)
+    }
+}
+
+/// Arena clearance of `p` and its gradient (the inward normal of the nearest face).
+fn arena_clearance(arena: &Arena, p: &Vector3<f64>) -> (f64, Vector3<f64>) {
+    let mut best = f64::INFINITY;
+    let mut grad = Vector3::zeros();
+    for i in 0..3 {
+        let lo = p[i] - arena.min_m[i];
+        if lo < best {
+            best = lo;
+            grad = Vector3::zeros();
+            grad[i] = 1.0;
+        }
+        let hi = arena.max_m[i] - p[i];
+        if hi < best {
+            best = hi;
+            grad = Vector3::zeros();
+            grad[i] = -1.0;
+        }
+    }
+    (best, grad)
+}
+
+/// Solves `min ½δᵀHδ + fᵀδ` s.t. `a_jᵀδ + g_j ≥ 0` (≤ 3 rows) by active-set enumeration.
+fn small_qp(
+    h: &Matrix3<f64>,
+    f: &Vector3<f64>,
+    rows: &[(Vector3<f64>, f64)],
+) -> Option<(Vector3<f64>, [f64; 3])> {
+    let hinv = h.try_inverse()?;
+    let m = rows.len().min(3);
+    let mut best: Option<(f64, Vector3<f64>, [f64; 3])> = None;
+    for mask in 0u32..(1 << m) {
+        let act: Vec<usize> = (0..m).filter(|j| mask & (1 << j) != 0).collect();
+        let k = act.len();
+        let mut lam = [0.0f64; 3];
+        let delta = if k == 0 {
+            -(hinv * f)
+        } else {
+            // A H⁻¹ Aᵀ λ = A H⁻¹ f − g.
+            let mut mm = nalgebra::DMatrix::<f64>::zeros(k, k);
+            let mut rhs = nalgebra::DVector::<f64>::zeros(k);
+            for (r, &i) in act.iter().enumerate() {
+                let hi = hinv * rows[i].0;
+                for (c, &j) in act.iter().enumerate() {
+                    mm[(r, c)] = rows[j].0.dot(&hi);
+                }
+                rhs[r] = hi.dot(f) - rows[i].1;
+            }
+            let lambda = match mm.lu().solve(&rhs) {
+                Some(l) => l,
+                None => continue,
+            };
+            if lambda.iter().any(|&l| l < -1e-12 || !l.is_finite()) {
+                continue;
+            }
+            let mut at_l = Vector3::zeros();
+            for (r, &i) in act.iter().enumerate() {
+                at_l += rows[i].0 * lambda[r];
+                lam[i] = lambda[r];
+            }
+            hinv * (at_l - f)
+        };
+        let ok = rows
+            .iter()
+            .all(|(a, g)| a.dot(&delta) + g >= -1e-12 * (1.0 + g.abs()));
+        if ok && delta.iter().all(|x| x.is_finite()) {
+            let obj = 0.5 * delta.dot(&(h * delta)) + f.dot(&delta);
+            if best.is_none_or(|(o, _, _)| obj < o) {
+                best = Some((obj, delta, lam));
+            }
+        }
+    }
+    best.map(|(_, d, l)| (d, l))
+}
+
+/// `∇²g_j` for the constraints with a positive multiplier, by forward differences of the
+/// analytic (witness-point) gradients.
+fn constraint_hessians(ctx: &mut Ctx<'_>, cur: &Eval, lambda: &[f64; 3]) -> Matrix3<f64> {
+    let mut total = Matrix3::zeros();
+    if lambda.iter().all(|&l| l <= 0.0) {
+        return total;
+    }
+    let h = 1e-7 * (1.0 + cur.s.norm());
+    let mut cols = [[Vector3::zeros(); 3]; 3];
+    for k in 0..3 {
+        let mut p = cur.s;
+        p[k] += h;
+        let e = ctx.eval(&p);
+        for (col, (ge, gc)) in cols.iter_mut().zip(e.grad.iter().zip(cur.grad.iter())) {
+            col[k] = (ge - gc) / h;
+        }
+    }
+    for (col, &l) in cols.iter().zip(lambda.iter()) {
+        if l > 0.0 {
+            let m = Matrix3::from_columns(col);
+            total += (m + m.transpose()) * (0.5 * l);
+        }
+    }
+    total
+}
+
+/// The symmetric matrix with its eigenvalues clamped to at least `floor`.
+fn positive_definite(m: &Matrix3<f64>, floor: f64) -> Matrix3<f64> {
+    let eig = m.symmetric_eigen();
+    let mut d = eig.eigenvalues;
+    for x in d.iter_mut() {
+        if x.is_nan() || *x < floor {
+            *x = floor;
+        }
+    }
+    let q = eig.eigenvectors;
+    let r = q * Matrix3::from_diagonal(&d) * q.transpose();
+    if r.iter().all(|x| x.is_finite()) {
+        r
+    } else {
+        Matrix3::identity() * floor.max(1e-9)
+    }
+}
+
+/// SQP refinement from a feasible evaluation; returns the best feasible point found.
+fn refine(ctx: &mut Ctx<'_>, start: Eval, max_iter: u32) -> Eval {
+    let mut cur = start;
+    let scale = (ctx.goal - ctx.d).norm().max(1e-9);
+    let mut radius = 0.1 * scale;
+    let mut lambda = [0.0f64; 3];
+    for _ in 0..max_iter {
+        ctx.work.sqp_iterations += 1;
+        let s = cur.s;
+        let (ra, rb) = (s - ctx.d, s - ctx.goal);
+        let (la, lb) = (ra.norm(), rb.norm());
+        if la < 1e-12 || lb < 1e-12 {
+            break;
+        }
+        let (a, b) = (ra / la, rb / lb);
+        let grad_l = a + b;
+        let i3 = Matrix3::identity();
+        // Hessian of the Lagrangian: L's curvature minus the multipliers times the
+        // constraints' curvature (the constraints bend as much as L does at a corner, so
+        // leaving them out gives only linear convergence), made positive definite.
+        let h_l = (i3 - a * a.transpose()) / la + (i3 - b * b.transpose()) / lb;
+        let h_g = constraint_hessians(ctx, &cur, &lambda);
+        let h = positive_definite(&(h_l - h_g), 1e-3 / cur.length.max(1e-9));
+        // Linearise the constraints that can become active within the trust region.
+        let idx: Vec<usize> = (0..3)
+            .filter(|&j| cur.g[j] < 4.0 * radius && cur.grad[j] != Vector3::zeros())
+            .collect();
+        let rows: Vec<(Vector3<f64>, f64)> = idx.iter().map(|&j| (cur.grad[j], cur.g[j])).collect();
+        let Some((mut delta, lam)) = small_qp(&h, &grad_l, &rows) else {
+            break;
+        };
+        let mut next_lambda = [0.0f64; 3];
+        for (r, &j) in idx.iter().enumerate() {
+            next_lambda[j] = lam[r];
+        }
+        let n = delta.norm();
+        if n <= 1e-13 * scale {
+            break;
+        }
+        if n > radius {
+            delta *= radius / n;
+        }
+        let mut trial = ctx.eval(&(s + delta));
+        if !trial.feasible() {
+            // Second-order correction: least-norm step back onto the violated constraints.
+            let viol: Vec<usize> = (0..3)
+                .filter(|&j| trial.g[j] < 0.0 && trial.grad[j] != Vector3::zeros())
+                .collect();
+            if !viol.is_empty() {
+                let k = viol.len();
+                let mut mm = nalgebra::DMatrix::<f64>::zeros(k, k);
+                let mut rhs = nalgebra::DVector::<f64>::zeros(k);
+                for (r, &i) in viol.iter().enumerate() {
+                    for (c, &j) in viol.iter().enumerate() {
+                        mm[(r, c)] = trial.grad[i].dot(&trial.grad[j]);
+                    }
+                    // Aim a hair inside (relative 1e-12) so rounding keeps it feasible.
+                    rhs[r] = -trial.g[i] + 1e-12 * scale;
+                }
+                if let Some(mu) = mm.lu().solve(&rhs) {
+                    let mut corr = Vector3::zeros();
+                    for (r, &i) in viol.iter().enumerate() {
+                        corr += trial.grad[i] * mu[r];
+                    }
+                    if corr.iter().all(|x| x.is_finite()) && corr.norm() < radius {
+                        trial = ctx.eval(&(trial.s + corr));
+                    }
+                }
+            }
+        }
+        if trial.feasible() && trial.length < cur.length {
+            let improvement = cur.length - trial.length;
+            cur = trial;
+            lambda = next_lambda;
+            radius = (radius * 2.0).min(0.5 * scale);
+            if improvement <= 1e-15 * scale {
+                break;
+            }
+        } else {
+            radius = delta.norm() * 0.25;
+            if radius < 1e-12 * scale {
+                break;
+            }
+        }
+    }
+    cur
+}
+
+/// The one-bend planner of one drone (keeps the previous bend between calls).
+#[derive(Debug, Clone)]
+pub struct Planner {
+    config: PlannerConfig,
+    field: Arc<ObstacleField>,
+    previous: Option<Vector3<f64>>,
+}
+
+/// The prolate spheroid `{S : ‖S − D‖ + ‖S − G‖ ≤ c}`: centre, rotation, radii.
+struct Spheroid {
+    centre: Vector3<f64>,
+    axes: [Vector3<f64>; 3],
+}
+
+impl Spheroid {
+    fn new(d: &Vector3<f64>, g: &Vector3<f64>, c: f64) -> Self {
+        let dg = g - d;
+        let f = dg.norm();
+        let e1 = if f > 0.0 { dg / f } else { Vector3::x() };
+        let e2 = crate::orca::antisymmetric_perpendicular(&e1);
+        let e3 = e1.cross(&e2);
+        let minor = (c * c - f * f).max(0.0).sqrt() / 2.0;
+        Spheroid {
+            centre: (d + g) / 2.0,
+            axes: [e1 * (c / 2.0), e2 * minor, e3 * minor],
+        }
+    }
+
+    fn sample(&self, rng: &mut ChaCha8Rng) -> Vector3<f64> {
+        let x = loop {
+            let x = Vector3::new(
+                rng.random_range(-1.0..=1.0),
+                rng.random_range(-1.0..=1.0),
+                rng.random_range(-1.0..=1.0),
+            );
+            if x.norm_squared() <= 1.0 {
+                break x;
+            }
+        };
+        self.centre + self.axes[0] * x.x + self.axes[1] * x.y + self.axes[2] * x.z
+    }
+}
+
+/// The RNG of (seed, drone, tick): one independent ChaCha8 stream per call.
+pub fn plan_rng(seed: u64, drone: u32, tick: u64) -> ChaCha8Rng {
+    let mut key = [0u8; 32];
+    key[..8].copy_from_slice(&seed.to_le_bytes());
+    key[8..12].copy_from_slice(&drone.to_le_bytes());
+    key[12..20].copy_from_slice(&tick.to_le_bytes());
+    key[20..32].copy_from_slice(b"one-bend-pln");
+    ChaCha8Rng::from_seed(key)
+}
+
+/// Result of a closed-loop prediction.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prediction {
+    /// Predicted positions, the start first.
+    pub points: Vec<Vector3<f64>>,
+    /// Largest distance of a predicted step from the legs (tube radius), metres.
+    pub tube_m: f64,
+    /// Smallest arena clearance of a predicted point, metres.
+    pub arena_clearance_m: f64,
+}
+
+impl Planner {
+    /// A planner over `field`.
+    pub fn new(config: PlannerConfig, field: Arc<ObstacleField>) -> Self {
+        Planner {
+            config,
+            field,
+            previous: None,
+        }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &PlannerConfig {
+        &self.config
+    }
+
+    /// The bend kept from the last call (None after a straight or no-path plan).
+    pub fn previous_bend(&self) -> Option<Vector3<f64>> {
+        self.previous
+    }
+
+    /// Forgets the previous bend (the next call is cold).
+    pub fn reset(&mut self) {
+        self.previous = None;
+    }
+
+    /// Predicts the closed loop start → bend → goal with the drone's controller
+    /// ([`seek_velocity`]) and dynamics ([`step_dynamics`]), starting at `start_velocity`.
+    pub fn predict(
+        &self,
+        start: &Vector3<f64>,
+        start_velocity: &Vector3<f64>,
+        bend: &Vector3<f64>,
+        goal: &Vector3<f64>,
+    ) -> Prediction {
+        let cfg = &self.config;
+        let dt = cfg.dt_s.max(1e-6);
+        let speed = cfg.speed_mps.max(1e-6);
+        let ideal = matches!(cfg.dynamics, Dynamics::Ideal);
+        let total = (bend - start).norm() + (goal - bend).norm();
+        let lag = match cfg.dynamics {
+            Dynamics::FirstOrderLag {
+                time_constant_s, ..
+            } => time_constant_s.max(0.0),
+            Dynamics::Ideal => 0.0,
+        };
+        let max_steps =
+            ((3.0 * total / (speed * dt)) + 20.0 * lag / dt + 100.0).min(200_000.0) as usize;
+        let switch = if ideal {
+            1e-9 * (1.0 + bend.norm())
+        } else {
+            speed * dt
+        };
+        let stop = if ideal {
+            1e-9 * (1.0 + goal.norm())
+        } else {
+            speed * dt
+        };
+        let (mut p, mut v) = (*start, *start_velocity);
+        if !v.iter().all(|x| x.is_finite()) {
+            v = Vector3::zeros();
+        }
+        let mut to_bend = (bend - start).norm() > switch;
+        let mut points = Vec::with_capacity(max_steps.min(4096) + 1);
+        points.push(p);
+        let (mut tube, mut arena_min) = (0.0f64, arena_clearance(&cfg.arena, &p).0);
+        let mut prev_dist = leg_distances(start, bend, goal, &p);
+        for _ in 0..max_steps {
+            if to_bend && ((bend - p).norm() <= switch || (bend - p).dot(&(bend - start)) <= 0.0) {
+                to_bend = false;
+            }
+            let target = if to_bend { bend } else { goal };
+            if !to_bend && (goal - p).norm() <= stop {
+                break;
+            }
+            let cmd = seek_velocity(&p, target, speed, dt);
+            v = step_dynamics(&cfg.dynamics, &v, &cmd, dt);
+            let q = p + v * dt;
+            let dist = leg_distances(start, bend, goal, &q);
+            // Tube bound of the step p→q: the distance to each (convex) leg is convex along
+            // the step, so every point of it is within max(d_i(p), d_i(q)) of leg i.
+            let bound = dist.0.max(prev_dist.0).min(dist.1.max(prev_dist.1));
+            tube = tube.max(bound);
+            arena_min = arena_min.min(arena_clearance(&cfg.arena, &q).0);
+            p = q;
+            prev_dist = dist;
+            points.push(p);
+        }
+        Prediction {
+            points,
+            tube_m: tube,
+            arena_clearance_m: arena_min,
+        }
+    }
+
+    /// Plans from `start` (moving at `start_velocity`, for the dynamics model) to `goal` at
+    /// tick `tick`. Deterministic in (config, field, previous bend, inputs, tick).
+    pub fn plan(
+        &mut self,
+        tick: u64,
+        start: &Vector3<f64>,
+        start_velocity: &Vector3<f64>,
+        goal: &Vector3<f64>,
+    ) -> Plan {
+        let mut work = PlanWork::default();
+        let no_path = |work: PlanWork| Plan {
+            bend_m: *start,
+            length_m: 0.0,
+            status: PlanStatus::NoPath,
+            predicted_clearance_m: 0.0,
+            work,
+        };
+        if !start.iter().chain(goal.iter()).all(|x| x.is_finite()) {
+            self.previous = None;
+            return no_path(work);
+        }
+        let v0 = if start_velocity.iter().all(|x| x.is_finite()) {
+            *start_velocity
+        } else {
+            Vector3::zeros()
+        };
+        let field = Arc::clone(&self.field);
+        let cfg = self.config.clone();
+        let c_nominal = cfg.r_min_m + cfg.tracking_margin_m.max(0.0);
+        // Never demand more than the endpoints have (a drone already too close must still be
+        // able to move away; a goal near an obstacle must stay reachable).
+        let end_clear = |p: &Vector3<f64>| field.nearest(p).map_or(f64::INFINITY, |(_, d)| d);
+        let c_floor = end_clear(start).min(end_clear(goal)) * (1.0 - 1e-9);
+        let a_floor = arena_clearance(&cfg.arena, start)
+            .0
+            .min(arena_clearance(&cfg.arena, goal).0)
+            .max(0.0);
+        let mut c_round = c_nominal;
+        let mut rng = plan_rng(cfg.seed, cfg.drone, tick);
+        for round in 0..MAX_ROUNDS {
+            work.rounds = round as u32 + 1;
+            let mut ctx = Ctx {
+                field: &field,
+                arena: &cfg.arena,
+                d: *start,
+                goal: *goal,
+                c: c_round.min(c_floor),
+                c_arena: cfg.r_min_m.min(a_floor),
+                work,
+            };
+            let result = self.search(&mut ctx, &mut rng, round == 0);
+            work = ctx.work;
+            let Some((bend, leg_clear, straight)) = result else {
+                self.previous = None;
+                return no_path(work);
+            };
+            let pred = self.predict(start, &v0, &bend, goal);
+            work.closed_loop_steps += pred.points.len() as u32;
+            let bound = leg_clear - pred.tube_m;
+            let need = c_nominal.min(c_floor);
+            let tol = 1e-9 * (1.0 + need);
+            let arena_ok = pred.arena_clearance_m >= ctx.c_arena - tol;
+            if bound >= need - tol && arena_ok {
+                self.previous = if straight { None } else { Some(bend) };
+                return Plan {
+                    bend_m: bend,
+                    length_m: (bend - start).norm() + (goal - bend).norm(),
+                    status: if straight {
+                        PlanStatus::Straight
+                    } else {
+                        PlanStatus::Bend
+                    },
+                    predicted_clearance_m: bound,
+                    work,
+                };
+            }
+            let arena_gap = (ctx.c_arena - pred.arena_clearance_m).max(0.0);
+            c_round =
+                c_round.max(ctx.c) + 1.1 * pred.tube_m.max(arena_gap) + 1e-6 * (1.0 + c_round);
+            if c_round > c_floor {
+                break;
+            }
+        }
+        self.previous = None;
+        no_path(work)
+    }
+
+    /// One search at clearance `ctx.c`: Some((bend, min leg clearance, straight)).
+    fn search(
+        &self,
+        ctx: &mut Ctx<'_>,
+        rng: &mut ChaCha8Rng,
+        allow_warm: bool,
+    ) -> Option<(Vector3<f64>, f64, bool)> {
+        let (d, goal) = (ctx.d, ctx.goal);
+        let f = (goal - d).norm();
+        // 1. Straight.
+        ctx.work.clearance_queries += 1;
+        let straight = ctx.field.segment_clearance(&d, &goal);
+        let straight_clear = straight.map_or(f64::INFINITY, |s| s.distance_m);
+        if f <= 1e-12 || straight_clear >= ctx.c {
+            return Some((goal, straight_clear, true));
+        }
+        let mut candidates: Vec<Eval> = Vec::new();
+        // 2a. Warm: the previous bend, refined, plus a few informed samples.
+        if allow_warm {
+            if let Some(prev) = self.previous {
+                let e = ctx.eval(&prev);
+                if e.feasible() {
+                    let refined = refine(ctx, e, self.config.max_sqp_iterations.min(8));
+                    let mut best = refined;
+                    let sph = Spheroid::new(&d, &goal, best.length);
+                    for _ in 0..self.config.warm_samples {
+                        ctx.work.samples += 1;
+                        let s = sph.sample(rng);
+                        if ctx.screen(&s) {
+                            let e = ctx.eval(&s);
+                            if e.feasible() {
+                                let r = refine(ctx, e, self.config.max_sqp_iterations);
+                                if r.length < best.length {
+                                    best = r;
+                                }
+                            }
+                        }
+                    }
+                    return Some((
+                        best.s,
+                        best.leg_clearance[0].min(best.leg_clearance[1]),
+                        false,
+                    ));
+                }
+            }
+        }
+        ctx.work.cold = true;
+        if let Some(prev) = self.previous {
+            let e = ctx.eval(&prev);
+            if e.feasible() {
+                candidates.push(e);
+            }
+        }
+        // 2b. Shells until something is feasible.
+        let diag = ctx.arena_diag();
+        let c_max = f + 2.0 * diag;
+        let mut c = f * 1.02 + 1e-9;
+        let n = self.config.samples;
+        while candidates.is_empty() && c <= c_max * SHELL_GROWTH {
+            let sph = Spheroid::new(&d, &goal, c.min(c_max));
+            for _ in 0..n {
+                ctx.work.samples += 1;
+                let s = sph.sample(rng);
+                if ctx.screen(&s) {
+                    let e = ctx.eval(&s);
+                    if e.feasible() {
+                        candidates.push(e);
+                    }
+                }
+            }
+            c *= SHELL_GROWTH;
+        }
+        if candidates.is_empty() {
+            return None;
+        }
+        // 2c. Informed samples within the best spheroid.
+        let best_len = candidates
+            .iter()
+            .map(|e| e.length)
+            .fold(f64::INFINITY, f64::min);
+        let sph = Spheroid::new(&d, &goal, best_len);
+        for _ in 0..n {
+            ctx.work.samples += 1;
+            let s = sph.sample(rng);
+            if ctx.screen(&s) {
+                let e = ctx.eval(&s);
+                if e.feasible() {
+                    candidates.push(e);
+                }
+            }
+        }
+        // 3. Refine the best distinct candidates (stable sort: ties keep sampling order).
+        candidates.sort_by(|a, b| a.length.total_cmp(&b.length));
+        let sep = 0.05 * f;
+        let mut chosen: Vec<Eval> = Vec::new();
+        for e in candidates {
+            if chosen.len() >= REFINE_CANDIDATES {
+                break;
+            }
+            if chosen.iter().all(|c| (c.s - e.s).norm() > sep) {
+                chosen.push(e);
+            }
+        }
+        let mut best: Option<Eval> = None;
+        for e in chosen {
+            let r = refine(ctx, e, self.config.max_sqp_iterations);
+            if best.is_none_or(|b| r.length < b.length) {
+                best = Some(r);
+            }
+        }
+        best.map(|b| (b.s, b.leg_clearance[0].min(b.leg_clearance[1]), false))
+    }
+}
+
+impl Ctx<'_> {
+    fn arena_diag(&self) -> f64 {
+        let e = Vector3::from(self.arena.max_m) - Vector3::from(self.arena.min_m);
+        let n = e.norm();
+        if n.is_finite() {
+            n
+        } else {
+            1e3
+        }
+    }
+}
+
+/// Distances of `p` to the legs `a→s` and `s→g`.
+fn leg_distances(
+    a: &Vector3<f64>,
+    s: &Vector3<f64>,
+    g: &Vector3<f64>,
+    p: &Vector3<f64>,
+) -> (f64, f64) {
+    (point_segment(a, s, p), point_segment(s, g, p))
+}
+
+fn point_segment(a: &Vector3<f64>, b: &Vector3<f64>, p: &Vector3<f64>) -> f64 {
+    let ab = b - a;
+    let l2 = ab.norm_squared();
+    let t = if l2 > 0.0 {
+        ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (a + ab * t - p).norm()
+}
