@@ -2,6 +2,7 @@
 //! [`policy`]) takes its inputs and time as values; only `node` touches iceoryx2.
 
 pub mod lp;
+pub mod node;
 pub mod orca;
 pub mod planner;
 pub mod policy;

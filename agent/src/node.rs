@@ -1,0 +1,348 @@
+//! `swarm agent --run RUN --id I`: one drone's brain as a process. It opens only drone I's
+//! channels (whose single agent slot iceoryx2 enforces), learns the map from the world, and
+//! answers each sense frame with a command. The only module of the crate that does I/O.
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use nalgebra::Vector3;
+use swarm_world::clock::monotonic_ns;
+use swarm_world::geometry::ObstacleField;
+use swarm_world::protocol::{self, codec, Command, MapMsg, SenseFrame, FRAME_STOP};
+
+use crate::policy::{make_policy, DroneContext, Observation, Policy, PolicyError, SensedNeighbour};
+
+/// Arguments of `swarm agent`.
+#[derive(Debug, Clone)]
+pub struct AgentArgs {
+    /// Run id.
+    pub run_id: String,
+    /// Drone id.
+    pub drone: u32,
+    /// Give up when the world's channels do not appear within this time, seconds.
+    pub attach_timeout_s: f64,
+    /// Exit when no frame arrives for this long, seconds (the world is gone).
+    pub idle_timeout_s: f64,
+}
+
+/// Why an agent stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum AgentError {
+    /// Another process already holds this drone's channels.
+    #[error("drone {drone} is already flying: its {channel} channel has no free slot (refused by iceoryx2: {detail})")]
+    AlreadyFlying {
+        /// Drone id.
+        drone: u32,
+        /// Which channel.
+        channel: &'static str,
+        /// iceoryx2's error.
+        detail: String,
+    },
+    /// The world's channels did not appear.
+    #[error("drone {drone}: the world's channels did not appear within {waited_s:.1} s (is a world running for run {run_id}?)")]
+    NoWorld {
+        /// Drone id.
+        drone: u32,
+        /// Run id.
+        run_id: String,
+        /// Waited.
+        waited_s: f64,
+    },
+    /// An iceoryx2 operation failed.
+    #[error("drone {drone}: iceoryx2: {what} failed: {detail}")]
+    Ipc {
+        /// Drone id.
+        drone: u32,
+        /// Operation.
+        what: String,
+        /// iceoryx2's error.
+        detail: String,
+    },
+    /// The map could not be decoded.
+    #[error("drone {drone}: {source}")]
+    Map {
+        /// Drone id.
+        drone: u32,
+        /// Codec error.
+        #[source]
+        source: codec::CodecError,
+    },
+    /// The policy could not be built.
+    #[error("drone {drone}: {source}")]
+    Policy {
+        /// Drone id.
+        drone: u32,
+        /// Policy error.
+        #[source]
+        source: PolicyError,
+    },
+}
+
+/// Decodes a sense frame into what a policy sees (shared with the in-process twin, so both
+/// modes feed policies bit-identical inputs).
+pub fn observation_from_frame<'a>(
+    frame: &SenseFrame,
+    scratch: &'a mut Vec<SensedNeighbour>,
+) -> Observation<'a> {
+    scratch.clear();
+    scratch.extend(frame.neighbours().iter().map(|n| SensedNeighbour {
+        id: n.id,
+        relative_position_m: Vector3::from(n.relative_position_m),
+    }));
+    Observation {
+        tick: frame.tick,
+        sim_time_s: frame.sim_time_s,
+        own_position_m: Vector3::from(frame.own_position_m),
+        neighbours: scratch,
+    }
+}
+
+/// Builds the command answering `frame` from a policy decision.
+pub fn command_for(
+    frame: &SenseFrame,
+    policy: &mut dyn Policy,
+    scratch: &mut Vec<SensedNeighbour>,
+) -> Command {
+    let observation = observation_from_frame(frame, scratch);
+    let d = policy.decide(&observation);
+    Command {
+        tick: frame.tick,
+        velocity_mps: d.velocity_mps.into(),
+        bend_m: d.bend_m.into(),
+        drone: frame.drone,
+        status: d.status,
+        agent_receive_ns: 0,
+        agent_done_ns: 0,
+        alpha_mps: d.alpha_mps,
+        slack: d.slack,
+    }
+}
+
+struct Ports {
+    sense: Subscriber<ipc::Service, SenseFrame, ()>,
+    sense_listener: Listener<ipc::Service>,
+    cmd: Publisher<ipc::Service, Command, ()>,
+    cmd_notifier: Notifier<ipc::Service>,
+}
+
+fn ipc(drone: u32, what: &str, e: impl std::fmt::Debug) -> AgentError {
+    AgentError::Ipc {
+        drone,
+        what: what.to_string(),
+        detail: format!("{e:?}"),
+    }
+}
+
+enum OpenFailure {
+    /// Still missing at the deadline.
+    Timeout,
+    /// Refused: the service's node slots are taken (another agent holds this drone).
+    Refused(String),
+}
+
+/// Retries `f` until it succeeds or the deadline passes (the world may still be starting);
+/// a refusal for lack of slots is final at once.
+fn retry<T, E: std::fmt::Debug>(
+    deadline: Instant,
+    mut f: impl FnMut() -> Result<T, E>,
+) -> Result<T, OpenFailure> {
+    loop {
+        match f() {
+            Ok(v) => return Ok(v),
+            Err(e) => {
+                let detail = format!("{e:?}");
+                if detail.contains("ExceedsMax") {
+                    return Err(OpenFailure::Refused(detail));
+                }
+                if Instant::now() >= deadline {
+                    return Err(OpenFailure::Timeout);
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        }
+    }
+}
+
+fn open_ports(
+    node: &Node<ipc::Service>,
+    args: &AgentArgs,
+    deadline: Instant,
+) -> Result<Ports, AgentError> {
+    let i = args.drone;
+    let fail = |channel: &'static str| {
+        move |f: OpenFailure| match f {
+            OpenFailure::Timeout => AgentError::NoWorld {
+                drone: i,
+                run_id: args.run_id.clone(),
+                waited_s: args.attach_timeout_s,
+            },
+            OpenFailure::Refused(detail) => AgentError::AlreadyFlying {
+                drone: i,
+                channel,
+                detail,
+            },
+        }
+    };
+    let taken = |channel: &'static str| {
+        move |e: &dyn std::fmt::Debug| AgentError::AlreadyFlying {
+            drone: i,
+            channel,
+            detail: format!("{e:?}"),
+        }
+    };
+    let sense_name = protocol::sense(i).map_err(|e| ipc(i, "sense name", e))?;
+    let cmd_name = protocol::cmd(i).map_err(|e| ipc(i, "cmd name", e))?;
+    // A refusal at open() because the node limit is reached also means the slot is taken.
+    let sense_svc = retry(deadline, || {
+        node.service_builder(&sense_name)
+            .publish_subscribe::<SenseFrame>()
+            .open()
+    })
+    .map_err(fail("sense"))?;
+    let sense = sense_svc
+        .subscriber_builder()
+        .create()
+        .map_err(|e| taken("sense")(&e))?;
+    let sense_event = retry(deadline, || {
+        node.service_builder(&sense_name).event().open()
+    })
+    .map_err(fail("sense event"))?;
+    let sense_listener = sense_event
+        .listener_builder()
+        .create()
+        .map_err(|e| taken("sense event")(&e))?;
+    let cmd_svc = retry(deadline, || {
+        node.service_builder(&cmd_name)
+            .publish_subscribe::<Command>()
+            .open()
+    })
+    .map_err(fail("cmd"))?;
+    let cmd = cmd_svc
+        .publisher_builder()
+        .create()
+        .map_err(|e| taken("cmd")(&e))?;
+    let cmd_event = retry(deadline, || node.service_builder(&cmd_name).event().open())
+        .map_err(fail("cmd event"))?;
+    let cmd_notifier = cmd_event
+        .notifier_builder()
+        .create()
+        .map_err(|e| taken("cmd event")(&e))?;
+    Ok(Ports {
+        sense,
+        sense_listener,
+        cmd,
+        cmd_notifier,
+    })
+}
+
+fn receive_map(
+    node: &Node<ipc::Service>,
+    args: &AgentArgs,
+    deadline: Instant,
+) -> Result<MapMsg, AgentError> {
+    let i = args.drone;
+    let name = protocol::map().map_err(|e| ipc(i, "map name", e))?;
+    let svc = retry(deadline, || {
+        node.service_builder(&name)
+            .publish_subscribe::<[u8]>()
+            .open()
+    })
+    .map_err(|_| AgentError::NoWorld {
+        drone: i,
+        run_id: args.run_id.clone(),
+        waited_s: args.attach_timeout_s,
+    })?;
+    let sub = svc
+        .subscriber_builder()
+        .create()
+        .map_err(|e| ipc(i, "map subscriber", e))?;
+    loop {
+        if let Some(sample) = sub.receive().map_err(|e| ipc(i, "receive map", e))? {
+            return codec::decode("map", sample.payload())
+                .map_err(|source| AgentError::Map { drone: i, source });
+        }
+        if Instant::now() >= deadline {
+            return Err(AgentError::NoWorld {
+                drone: i,
+                run_id: args.run_id.clone(),
+                waited_s: args.attach_timeout_s,
+            });
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+/// Runs one agent until the world says stop (or disappears).
+pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
+    let i = args.drone;
+    let config = protocol::run_config(&args.run_id).map_err(|e| ipc(i, "run config", e))?;
+    let node_name = NodeName::new(&format!("agent-{i}")).map_err(|e| ipc(i, "node name", e))?;
+    let node = NodeBuilder::new()
+        .name(&node_name)
+        .config(&config)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| ipc(i, "create node", e))?;
+    let deadline = Instant::now() + Duration::from_secs_f64(args.attach_timeout_s);
+    // Claim the drone's own channels first: a second agent for the same id fails here.
+    let ports = open_ports(&node, args, deadline)?;
+    let map = receive_map(&node, args, deadline)?;
+    let scenario = Arc::new(map.scenario);
+    let field = Arc::new(ObstacleField::new(&scenario.obstacles));
+    let mut policy = make_policy(DroneContext {
+        drone: i,
+        scenario,
+        field,
+    })
+    .map_err(|source| AgentError::Policy { drone: i, source })?;
+    let mut scratch = Vec::with_capacity(protocol::MAX_NEIGHBOURS);
+    let idle = Duration::from_secs_f64(args.idle_timeout_s);
+    let mut last_frame = Instant::now();
+    loop {
+        // Drain first, then sleep: a notification that lands in between is kept by the listener.
+        let mut latest: Option<SenseFrame> = None;
+        while let Some(sample) = ports
+            .sense
+            .receive()
+            .map_err(|e| ipc(i, "receive frame", e))?
+        {
+            let receive_ns = monotonic_ns();
+            let mut frame = *sample.payload();
+            // Reuse world_send_ns's slot locally to carry the receive stamp.
+            frame.world_send_ns = receive_ns;
+            latest = Some(frame);
+        }
+        if let Some(frame) = latest {
+            last_frame = Instant::now();
+            if frame.flags & FRAME_STOP != 0 {
+                return Ok(());
+            }
+            let receive_ns = frame.world_send_ns;
+            let mut cmd = command_for(&frame, policy.as_mut(), &mut scratch);
+            cmd.agent_receive_ns = receive_ns;
+            cmd.agent_done_ns = monotonic_ns();
+            ports
+                .cmd
+                .send_copy(cmd)
+                .map_err(|e| ipc(i, "send command", e))?;
+            let _ = ports.cmd_notifier.notify();
+            continue;
+        }
+        if last_frame.elapsed() > idle {
+            tracing::warn!(
+                drone = i,
+                "no frame for {:.1} s; the world is gone, exiting",
+                idle.as_secs_f64()
+            );
+            return Ok(());
+        }
+        ports
+            .sense_listener
+            .timed_wait(|_| {}, Duration::from_millis(500))
+            .map_err(|e| ipc(i, "wait for frame", e))?;
+    }
+}
