@@ -6,12 +6,28 @@ use nalgebra::Vector3;
 use swarm_world::geometry::ObstacleField;
 use swarm_world::scenario::Scenario;
 
+pub mod common;
+mod fixed_compute;
+pub mod orca_alpha;
+pub mod orca_full;
 mod straight;
+pub mod vr_orca;
 
+pub use fixed_compute::FixedCompute;
+pub use orca_alpha::OrcaAlpha;
+pub use orca_full::OrcaFull;
 pub use straight::Straight;
+pub use vr_orca::VrOrca;
 
 /// Names accepted by [`make_policy`], for help texts and errors.
-pub const POLICY_NAMES: &[&str] = &["straight"];
+pub const POLICY_NAMES: &[&str] = &[
+    "straight",
+    "orca-alpha",
+    "vr-orca",
+    "orca-tracked",
+    "orca-zero",
+    "fixed-compute",
+];
 
 /// One sensed neighbour, as a policy sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -85,6 +101,11 @@ pub enum PolicyError {
 pub fn make_policy(context: DroneContext) -> Result<Box<dyn Policy>, PolicyError> {
     match context.scenario.policy.name.as_str() {
         "straight" => Ok(Box::new(Straight::new(context))),
+        "orca-alpha" => Ok(Box::new(OrcaAlpha::new(context))),
+        "vr-orca" => Ok(Box::new(VrOrca::new(context))),
+        "orca-tracked" => Ok(Box::new(OrcaFull::tracked(context))),
+        "orca-zero" => Ok(Box::new(OrcaFull::zero(context))),
+        "fixed-compute" => Ok(Box::new(FixedCompute::new(context))),
         other => Err(PolicyError::Unknown {
             name: other.to_string(),
         }),

@@ -1,0 +1,222 @@
+//! Pieces every ORCA-type policy shares: the planner call, own-velocity estimation, canonical
+//! neighbour order, directions toward the bend, and obstacle half-spaces.
+use std::cmp::Ordering;
+use std::sync::Arc;
+
+use nalgebra::Vector3;
+use swarm_world::geometry::ObstacleField;
+use swarm_world::protocol::{STATUS_BEND, STATUS_NO_PATH, STATUS_SOLVER_FAILED, STATUS_STRAIGHT};
+
+use super::{Decision, DroneContext, Observation, SensedNeighbour};
+use crate::planner::{Plan, PlanStatus, Planner, PlannerConfig};
+
+/// Obstacle time horizon τ_o of the obstacle half-spaces (algorithms.md §1.8), seconds.
+pub const OBSTACLE_HORIZON_S: f64 = 1.0;
+
+/// Scalar parameters of a drone's controller, from the scenario.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    /// This drone.
+    pub drone: u32,
+    /// Safety distance (centre to centre between drones, centre to surface to obstacles).
+    pub r_min_m: f64,
+    /// Speed limit.
+    pub v_max_mps: f64,
+    /// Preferred speed α0.
+    pub alpha0_mps: f64,
+    /// Step.
+    pub dt_s: f64,
+    /// ORCA time horizon τ.
+    pub tau_s: f64,
+    /// Range within which pairs enter the joint problem (the sensing range).
+    pub pair_range_m: f64,
+}
+
+impl Limits {
+    /// From a drone context.
+    pub fn from_context(c: &DroneContext) -> Self {
+        let s = &c.scenario;
+        Limits {
+            drone: c.drone,
+            r_min_m: s.r_min_m,
+            v_max_mps: s.v_max_mps,
+            alpha0_mps: s.preferred_speed_mps.min(s.v_max_mps),
+            dt_s: s.dt_s.max(1e-6),
+            tau_s: s.policy.time_horizon_s.max(1e-6),
+            pair_range_m: s.sensing_range_m,
+        }
+    }
+}
+
+/// The neighbours in canonical order: by distance, then id (exact, total order).
+pub fn canonical(neighbours: &[SensedNeighbour], out: &mut Vec<SensedNeighbour>) {
+    out.clear();
+    out.extend_from_slice(neighbours);
+    out.sort_by(|a, b| {
+        a.relative_position_m
+            .norm_squared()
+            .total_cmp(&b.relative_position_m.norm_squared())
+            .then(a.id.cmp(&b.id))
+    });
+}
+
+/// Relative position with coincident drones separated deterministically and antisymmetrically
+/// (by id order), so ORCA always gets a direction.
+pub fn separated(rel: &Vector3<f64>, own: u32, other: u32) -> Vector3<f64> {
+    if rel.norm_squared() > 1e-18 {
+        return *rel;
+    }
+    let sign = match own.cmp(&other) {
+        Ordering::Less => 1.0,
+        Ordering::Greater => -1.0,
+        Ordering::Equal => 0.0,
+    };
+    rel + Vector3::x() * (1e-9 * sign)
+}
+
+/// Unit direction from `p` toward the bend `s` and the preferred speed along it: `α0`,
+/// clamped to `‖s − p‖/dt` so as not to overshoot within one step (corrections #1, #2 of
+/// docs/paper.md). At the bend itself: toward the goal; at the goal: zero.
+pub fn direction(
+    p: &Vector3<f64>,
+    s: &Vector3<f64>,
+    goal: &Vector3<f64>,
+    lim: &Limits,
+) -> (Vector3<f64>, f64) {
+    for t in [s, goal] {
+        let d = t - p;
+        let l = d.norm();
+        if l > 1e-9 && l.is_finite() {
+            return (d / l, lim.alpha0_mps.min(l / lim.dt_s));
+        }
+    }
+    (Vector3::zeros(), 0.0)
+}
+
+/// One obstacle half-space `m·v ≥ −(d − r_min)/τ_o` (m = unit from the closest obstacle
+/// point to the drone, d the distance): the drone reaches the tangent plane no sooner than
+/// τ_o. Returned as (m, rhs); only obstacles that can matter within τ_o at `v_max`.
+pub fn obstacle_half_spaces(
+    field: &ObstacleField,
+    p: &Vector3<f64>,
+    lim: &Limits,
+    out: &mut Vec<(Vector3<f64>, f64)>,
+) {
+    out.clear();
+    let range = lim.r_min_m + lim.v_max_mps * OBSTACLE_HORIZON_S;
+    for k in 0..field.len() {
+        let Some((lo, hi)) = field.aabb_m(k) else {
+            continue;
+        };
+        let mut s = 0.0;
+        for i in 0..3 {
+            let d = (lo[i] - p[i]).max(p[i] - hi[i]).max(0.0);
+            s += d * d;
+        }
+        if s > range * range {
+            continue;
+        }
+        let Some(c) = field.closest_point_m(k, p) else {
+            continue;
+        };
+        let diff = p - c;
+        let d = diff.norm();
+        if d >= range || d <= 1e-12 || !d.is_finite() {
+            continue;
+        }
+        out.push((diff / d, -(d - lim.r_min_m) / OBSTACLE_HORIZON_S));
+    }
+}
+
+/// Planner + own-state bookkeeping shared by the policies.
+#[derive(Debug, Clone)]
+pub struct Brain {
+    /// Limits.
+    pub lim: Limits,
+    /// Goal G.
+    pub goal: Vector3<f64>,
+    /// The planner.
+    pub planner: Planner,
+    /// Obstacles.
+    pub field: Arc<ObstacleField>,
+    last_own: Option<(u64, Vector3<f64>)>,
+}
+
+impl Brain {
+    /// For a drone context.
+    pub fn new(c: &DroneContext) -> Self {
+        Brain {
+            lim: Limits::from_context(c),
+            goal: Vector3::from(c.scenario.goal.centre_m),
+            planner: Planner::new(
+                PlannerConfig::from_scenario(&c.scenario, c.drone),
+                Arc::clone(&c.field),
+            ),
+            field: Arc::clone(&c.field),
+            last_own: None,
+        }
+    }
+
+    /// Own velocity from own position differences (zero on the first tick or a gap).
+    pub fn own_velocity(&mut self, obs: &Observation<'_>) -> Vector3<f64> {
+        let v = match self.last_own {
+            Some((t, p)) if obs.tick > t && obs.tick - t <= 3 => {
+                (obs.own_position_m - p) / ((obs.tick - t) as f64 * self.lim.dt_s)
+            }
+            _ => Vector3::zeros(),
+        };
+        self.last_own = Some((obs.tick, obs.own_position_m));
+        if v.iter().all(|x| x.is_finite()) {
+            v
+        } else {
+            Vector3::zeros()
+        }
+    }
+
+    /// Plans this tick: the plan and the planner's status bits.
+    pub fn plan(&mut self, obs: &Observation<'_>, own_velocity: &Vector3<f64>) -> (Plan, u32) {
+        let plan = self
+            .planner
+            .plan(obs.tick, &obs.own_position_m, own_velocity, &self.goal);
+        let bits = match plan.status {
+            PlanStatus::Straight => STATUS_STRAIGHT,
+            PlanStatus::Bend => STATUS_BEND,
+            PlanStatus::NoPath => STATUS_NO_PATH,
+        };
+        (plan, bits)
+    }
+}
+
+/// The hover decision (no path): zero velocity at the own position.
+pub fn hover(obs: &Observation<'_>, status: u32) -> Decision {
+    Decision {
+        velocity_mps: Vector3::zeros(),
+        bend_m: obs.own_position_m,
+        status,
+        alpha_mps: 0.0,
+        slack: 0.0,
+    }
+}
+
+/// Makes a decision safe to send: a non-finite velocity becomes zero (with
+/// `STATUS_SOLVER_FAILED`), and the speed is clamped to `v_max`.
+pub fn finite(mut d: Decision, v_max: f64) -> Decision {
+    if !d.velocity_mps.iter().all(|x| x.is_finite()) {
+        d.velocity_mps = Vector3::zeros();
+        d.status |= STATUS_SOLVER_FAILED;
+    }
+    let n = d.velocity_mps.norm();
+    if n > v_max && n > 0.0 {
+        d.velocity_mps *= v_max / n;
+    }
+    if !d.alpha_mps.is_finite() {
+        d.alpha_mps = 0.0;
+    }
+    if !d.slack.is_finite() {
+        d.slack = 0.0;
+    }
+    if !d.bend_m.iter().all(|x| x.is_finite()) {
+        d.bend_m = Vector3::zeros();
+    }
+    d
+}

@@ -1,0 +1,130 @@
+//! `orca-alpha`: the paper's Algorithm 3, corrected (docs/paper.md §IV).
+//!
+//! Drone k plans its bend S_k, assumes every sensed drone j flies toward S_k
+//! (`r_j = unit(S_k − d_j)`, `v_j^ref = α0 r_j`, clamped near S), builds the ORCA plane of each
+//! pair from those reference velocities and solves the 1-D LP in α_k in closed form
+//! ([`crate::lp::solve_alpha`]): `min |α − α0|` s.t. `(α r_k − (v_k^ref + u/2))·n ≥ 0`,
+//! `|α| ≤ v_max`, plus the obstacle half-spaces (§1.8) as hard rows. When the interval is
+//! empty, the α with the smallest largest violation (hard rows kept) is flown and
+//! `STATUS_INFEASIBLE` is set; `slack` reports that violation.
+use nalgebra::Vector3;
+use swarm_world::protocol::{STATUS_INFEASIBLE, STATUS_NO_PATH};
+
+use super::common::{self, Brain, Limits};
+use super::{Decision, DroneContext, Observation, Policy, SensedNeighbour};
+use crate::lp::{solve_alpha, AlphaRow, AlphaSolution};
+use crate::orca::orca_pair;
+
+/// The ORCA-α core for one drone: rows for every neighbour (canonical order expected) and
+/// obstacle half-space, then the closed-form LP. Pure; reuses `rows`.
+#[allow(clippy::too_many_arguments)]
+pub fn orca_alpha_solve(
+    own_id: u32,
+    own: &Vector3<f64>,
+    bend: &Vector3<f64>,
+    goal: &Vector3<f64>,
+    neighbours: &[SensedNeighbour],
+    obstacles: &[(Vector3<f64>, f64)],
+    lim: &Limits,
+    rows: &mut Vec<AlphaRow>,
+) -> (Vector3<f64>, AlphaSolution) {
+    let (r_k, speed_k) = common::direction(own, bend, goal, lim);
+    let v_k = r_k * speed_k;
+    rows.clear();
+    for (m, rhs) in obstacles {
+        rows.push(AlphaRow {
+            a: r_k.dot(m),
+            b: *rhs,
+        });
+    }
+    let num_hard = rows.len();
+    for nb in neighbours {
+        let p = common::separated(&nb.relative_position_m, own_id, nb.id);
+        let d_j = own + p;
+        let (r_j, speed_j) = common::direction(&d_j, bend, goal, lim);
+        let v = v_k - r_j * speed_j;
+        let pair = orca_pair(&p, &v, lim.r_min_m, lim.tau_s, lim.dt_s);
+        rows.push(AlphaRow {
+            a: r_k.dot(&pair.n),
+            b: (v_k + pair.u * 0.5).dot(&pair.n),
+        });
+    }
+    let sol = solve_alpha(rows, num_hard, speed_k, lim.v_max_mps);
+    (r_k, sol)
+}
+
+/// The `orca-alpha` policy.
+#[derive(Debug)]
+pub struct OrcaAlpha {
+    brain: Brain,
+    sorted: Vec<SensedNeighbour>,
+    rows: Vec<AlphaRow>,
+    obstacles: Vec<(Vector3<f64>, f64)>,
+    /// Use the obstacle half-spaces (default true).
+    pub obstacle_rows: bool,
+}
+
+impl OrcaAlpha {
+    /// For one drone.
+    pub fn new(context: DroneContext) -> Self {
+        OrcaAlpha {
+            brain: Brain::new(&context),
+            sorted: Vec::new(),
+            rows: Vec::new(),
+            obstacles: Vec::new(),
+            obstacle_rows: true,
+        }
+    }
+}
+
+impl Policy for OrcaAlpha {
+    fn name(&self) -> &'static str {
+        "orca-alpha"
+    }
+
+    fn decide(&mut self, obs: &Observation<'_>) -> Decision {
+        let v_own = self.brain.own_velocity(obs);
+        let (plan, mut status) = self.brain.plan(obs, &v_own);
+        if status & STATUS_NO_PATH != 0 {
+            return common::hover(obs, status);
+        }
+        common::canonical(obs.neighbours, &mut self.sorted);
+        if self.obstacle_rows {
+            common::obstacle_half_spaces(
+                &self.brain.field,
+                &obs.own_position_m,
+                &self.brain.lim,
+                &mut self.obstacles,
+            );
+        } else {
+            self.obstacles.clear();
+        }
+        let (r, sol) = orca_alpha_solve(
+            self.brain.lim.drone,
+            &obs.own_position_m,
+            &plan.bend_m,
+            &self.brain.goal,
+            &self.sorted,
+            &self.obstacles,
+            &self.brain.lim,
+            &mut self.rows,
+        );
+        if !sol.feasible {
+            status |= STATUS_INFEASIBLE;
+        }
+        common::finite(
+            Decision {
+                velocity_mps: r * sol.alpha,
+                bend_m: plan.bend_m,
+                status,
+                alpha_mps: sol.alpha,
+                slack: if sol.feasible {
+                    0.0
+                } else {
+                    sol.max_violation.max(0.0)
+                },
+            },
+            self.brain.lim.v_max_mps,
+        )
+    }
+}

@@ -1,0 +1,374 @@
+//! The policies: registry, finiteness, determinism, ORCA-α against clarabel, VR-ORCA's full
+//! u_ij, slack, canonical problems, and the tracked/zero baselines.
+mod common;
+
+use std::sync::Arc;
+
+use nalgebra::Vector3;
+use proptest::prelude::*;
+use swarm_agent::lp::AlphaRow;
+use swarm_agent::orca::{closest_approach, orca_pair};
+use swarm_agent::policy::common::Limits;
+use swarm_agent::policy::orca_alpha::orca_alpha_solve;
+use swarm_agent::policy::orca_full::Tracker;
+use swarm_agent::policy::vr_orca::{vr_orca_solve, VrOutcome, VrParams};
+use swarm_agent::policy::POLICY_NAMES;
+use swarm_agent::{make_policy, DroneContext, Observation, SensedNeighbour};
+use swarm_world::geometry::ObstacleField;
+use swarm_world::protocol::{STATUS_INFEASIBLE, STATUS_SLACK};
+use swarm_world::scenario::{builtin_default, Obstacle, Scenario};
+
+fn scenario(policy: &str) -> Scenario {
+    let mut s = builtin_default();
+    s.policy.name = policy.to_string();
+    s.obstacles = vec![Obstacle::Sphere {
+        centre_m: [0.0, 0.0, 5.0],
+        radius_m: 1.0,
+    }];
+    s.arena.min_m = [-50.0, -50.0, 0.0];
+    s.arena.max_m = [50.0, 50.0, 20.0];
+    s.goal.centre_m = [20.0, 0.0, 5.0];
+    s.policy.fixed_compute_us = 1;
+    s
+}
+
+fn context(policy: &str, drone: u32) -> DroneContext {
+    let s = scenario(policy);
+    let field = Arc::new(ObstacleField::new(&s.obstacles));
+    DroneContext {
+        drone,
+        scenario: Arc::new(s),
+        field,
+    }
+}
+
+fn lim() -> Limits {
+    Limits {
+        drone: 0,
+        r_min_m: 0.5,
+        v_max_mps: 2.0,
+        alpha0_mps: 2.0,
+        dt_s: 0.1,
+        tau_s: 3.0,
+        pair_range_m: 10.0,
+    }
+}
+
+#[test]
+fn every_name_builds_and_reports_its_name() {
+    for &name in POLICY_NAMES {
+        let p = make_policy(context(name, 0)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(p.name(), name);
+    }
+    assert!(make_policy(context("nope", 0)).is_err());
+}
+
+fn v3() -> impl Strategy<Value = Vector3<f64>> {
+    (-6.0f64..6.0, -6.0f64..6.0, -3.0f64..3.0).prop_map(|(x, y, z)| Vector3::new(x, y, z))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 40, ..ProptestConfig::default() })]
+
+    /// Finite, within v_max, for any neighbourhood (coincident and overlapping included), and
+    /// the same observations give bit-identical decisions in a second instance.
+    #[test]
+    fn finite_bounded_and_deterministic(own in v3(), rel in prop::collection::vec(v3(), 0..12),
+                                         coincide in any::<bool>()) {
+        let own = own + Vector3::new(-10.0, 0.0, 6.0);
+        let mut nbs: Vec<SensedNeighbour> = rel.iter().enumerate()
+            .map(|(i, r)| SensedNeighbour { id: i as u32 + 1, relative_position_m: *r }).collect();
+        if coincide && !nbs.is_empty() {
+            nbs[0].relative_position_m = Vector3::zeros();
+        }
+        for &name in POLICY_NAMES {
+            let mut a = make_policy(context(name, 0)).unwrap();
+            let mut b = make_policy(context(name, 0)).unwrap();
+            for tick in 0..3u64 {
+                let moved: Vec<SensedNeighbour> = nbs.iter()
+                    .map(|n| SensedNeighbour { id: n.id, relative_position_m: n.relative_position_m * (1.0 - 0.01 * tick as f64) })
+                    .collect();
+                let obs = Observation { tick, sim_time_s: tick as f64 * 0.1, own_position_m: own, neighbours: &moved };
+                let da = a.decide(&obs);
+                let db = b.decide(&obs);
+                prop_assert!(da.velocity_mps.iter().all(|x| x.is_finite()), "{}: {:?}", name, da);
+                prop_assert!(da.velocity_mps.norm() <= 2.0 + 1e-9, "{}: {:?}", name, da);
+                prop_assert_eq!(da, db, "{} not deterministic", name);
+            }
+        }
+    }
+
+    /// ORCA-α's closed form equals clarabel's QP optimum (feasible) or its min-max
+    /// violation (infeasible) on random neighbourhoods.
+    #[test]
+    fn orca_alpha_matches_clarabel(rel in prop::collection::vec(v3(), 1..15), bend in v3()) {
+        let own = Vector3::new(0.0, 0.0, 0.0);
+        let bend = bend * 3.0 + Vector3::new(20.0, 0.0, 0.0);
+        let goal = Vector3::new(40.0, 0.0, 0.0);
+        let nbs: Vec<SensedNeighbour> = rel.iter().enumerate()
+            .map(|(i, r)| SensedNeighbour { id: i as u32 + 1, relative_position_m: *r }).collect();
+        let mut rows: Vec<AlphaRow> = Vec::new();
+        let (_r, sol) = orca_alpha_solve(0, &own, &bend, &goal, &nbs, &[], &lim(), &mut rows);
+        let pairs: Vec<(f64, f64)> = rows.iter().map(|r| (r.a, r.b)).collect();
+        let delta = common::clarabel_alpha_min_max(&pairs, 2.0).unwrap();
+        if delta < -1e-6 {
+            prop_assert!(sol.feasible);
+            let exact = common::clarabel_alpha(&pairs, 2.0, 2.0).unwrap();
+            // clarabel is ~1e-4 accurate on degenerate active sets (algorithms.md §5).
+            prop_assert!((sol.alpha - exact).abs() <= 1e-4, "{} vs {}", sol.alpha, exact);
+        } else if delta > 1e-6 {
+            prop_assert!(!sol.feasible);
+            prop_assert!((sol.max_violation - delta).abs() <= 1e-7);
+        }
+    }
+}
+
+#[test]
+fn obstacle_rows_are_hard_in_orca_alpha() {
+    // Flying straight at a wall 0.6 m away: the obstacle row caps α at (d − r_min)/τ_o.
+    let own = Vector3::zeros();
+    let bend = Vector3::new(10.0, 0.0, 0.0);
+    let obstacles = [(Vector3::new(-1.0, 0.0, 0.0), -(0.6 - 0.5) / 1.0)];
+    // A neighbour behind pushing forward (soft) cannot override it.
+    let nbs = [SensedNeighbour {
+        id: 1,
+        relative_position_m: Vector3::new(-0.7, 0.0, 0.0),
+    }];
+    let mut rows = Vec::new();
+    let (r, sol) = orca_alpha_solve(0, &own, &bend, &bend, &nbs, &obstacles, &lim(), &mut rows);
+    assert!((r.x - 1.0).abs() < 1e-12);
+    assert!(sol.alpha <= 0.1 + 1e-12, "{sol:?}");
+}
+
+/// algorithms.md §2.3's example: p = (4, 0.5, 0), v = (2, 0, 0), R = 1, τ = 3.
+#[test]
+fn half_u_leaves_the_pair_inside_the_velocity_obstacle() {
+    let p = Vector3::new(4.0, 0.5, 0.0);
+    let v = Vector3::new(2.0, 0.0, 0.0);
+    let pair = orca_pair(&p, &v, 1.0, 3.0, 0.1);
+    let none = closest_approach(&p, &v, 3.0);
+    let half = closest_approach(&p, &(v + pair.u * 0.5), 3.0);
+    let full = closest_approach(&p, &(v + pair.u), 3.0);
+    assert!((none - 0.5).abs() < 1e-9, "{none}");
+    assert!(
+        (half - 0.75).abs() < 0.01 && half < 1.0 - 0.2,
+        "½u: closest approach {half}"
+    );
+    assert!((full - 1.0).abs() < 1e-9, "full u: closest approach {full}");
+}
+
+fn two_drone_case(u_scale: f64) -> (f64, f64) {
+    // Two drones converging on the same bend from opposite sides.
+    let members = [
+        (0u32, Vector3::new(0.0, 0.0, 5.0)),
+        (1u32, Vector3::new(6.0, 0.0, 5.0)),
+    ];
+    let bend = Vector3::new(3.0, 0.4, 5.0);
+    let goal = Vector3::new(3.0, 30.0, 5.0);
+    // α0 = 0.95: the reference relative velocity sits inside the cut-off sphere.
+    let l = Limits {
+        pair_range_m: 20.0,
+        alpha0_mps: 0.95,
+        ..lim()
+    };
+    let (r0, r1) = (
+        (bend - members[0].1).normalize(),
+        (bend - members[1].1).normalize(),
+    );
+    let pair = orca_pair(
+        &(members[1].1 - members[0].1),
+        &((r0 - r1) * 0.95),
+        0.5,
+        3.0,
+        0.1,
+    );
+    assert_eq!(pair.case, swarm_agent::orca::OrcaCase::Cutoff);
+    assert!(pair.u.dot(&pair.n) > 0.0, "reference inside the VO");
+    let sol = vr_orca_solve(
+        &members,
+        0,
+        &bend,
+        &goal,
+        &[],
+        &l,
+        &VrParams {
+            u_scale,
+            ..VrParams::default()
+        },
+    );
+    assert_eq!(sol.outcome, VrOutcome::Solved);
+    assert!(sol.slack < 1e-7, "slack {}", sol.slack);
+    let v_rel = sol.directions[0] * sol.alphas[0] - sol.directions[1] * sol.alphas[1];
+    let p = members[1].1 - members[0].1;
+    (closest_approach(&p, &v_rel, l.tau_s), l.r_min_m)
+}
+
+#[test]
+fn joint_qp_with_full_u_keeps_the_pair_out_of_the_vo_and_half_u_does_not() {
+    let (full, r) = two_drone_case(1.0);
+    assert!(full >= r - 1e-5, "full u: closest approach {full} < R {r}");
+    let (half, r) = two_drone_case(0.5);
+    assert!(
+        half < r - 1e-3,
+        "½u: closest approach {half} should be inside R {r}"
+    );
+}
+
+#[test]
+fn identical_inputs_give_identical_joint_problems() {
+    // Drone 0 and drone 1 sense the same neighbourhood and share a bend: their problems
+    // (members sorted by id) are the same, so their α agree bit for bit.
+    let members = [
+        (0u32, Vector3::new(0.0, 0.0, 5.0)),
+        (1u32, Vector3::new(2.0, 1.0, 5.0)),
+        (2u32, Vector3::new(1.0, -1.5, 5.5)),
+    ];
+    let bend = Vector3::new(8.0, 0.0, 5.0);
+    let goal = Vector3::new(20.0, 0.0, 5.0);
+    let a = vr_orca_solve(&members, 0, &bend, &goal, &[], &lim(), &VrParams::default());
+    let b = vr_orca_solve(&members, 1, &bend, &goal, &[], &lim(), &VrParams::default());
+    assert_eq!(a.alphas, b.alphas);
+    assert_eq!(a.pairs, 3);
+}
+
+#[test]
+fn infeasible_joint_problem_is_solved_with_slack() {
+    // Overlapping drones converging at v_max 0.1: no α can separate them within one step.
+    let members = [
+        (0u32, Vector3::new(0.0, 0.0, 5.0)),
+        (1u32, Vector3::new(0.3, 0.0, 5.0)),
+    ];
+    let bend = Vector3::new(0.15, 0.0, 5.0);
+    let goal = Vector3::new(0.15, 0.0, 5.0);
+    let l = Limits {
+        v_max_mps: 0.1,
+        alpha0_mps: 0.1,
+        ..lim()
+    };
+    let sol = vr_orca_solve(&members, 0, &bend, &goal, &[], &l, &VrParams::default());
+    assert!(matches!(
+        sol.outcome,
+        VrOutcome::Solved | VrOutcome::AlmostSolved
+    ));
+    assert!(sol.slack > 1e-3, "slack {}", sol.slack);
+    assert!(sol.alphas.iter().all(|a| a.abs() <= 0.1 + 1e-9));
+    // The policy reports it.
+    let mut s = scenario("vr-orca");
+    s.v_max_mps = 0.1;
+    s.preferred_speed_mps = 0.1;
+    s.obstacles.clear();
+    s.goal.centre_m = [0.15, 0.0, 5.0];
+    let ctx = DroneContext {
+        drone: 0,
+        field: Arc::new(ObstacleField::new(&[])),
+        scenario: Arc::new(s),
+    };
+    let mut p = make_policy(ctx).unwrap();
+    let nbs = [SensedNeighbour {
+        id: 1,
+        relative_position_m: Vector3::new(0.3, 0.0, 0.0),
+    }];
+    let d = p.decide(&Observation {
+        tick: 0,
+        sim_time_s: 0.0,
+        own_position_m: Vector3::new(0.0, 0.0, 5.0),
+        neighbours: &nbs,
+    });
+    assert!(d.status & STATUS_SLACK != 0, "{d:?}");
+    assert!(d.slack > 0.0);
+}
+
+#[test]
+fn tracker_estimates_velocities_by_id() {
+    let mut t = Tracker::default();
+    let mut out = Vec::new();
+    let own = Vector3::zeros();
+    let a = |x: f64, y: f64| {
+        vec![
+            SensedNeighbour {
+                id: 7,
+                relative_position_m: Vector3::new(x, 0.0, 0.0),
+            },
+            SensedNeighbour {
+                id: 3,
+                relative_position_m: Vector3::new(0.0, y, 0.0),
+            },
+        ]
+    };
+    t.update(0, &own, &a(5.0, 2.0), 0.1, &mut out);
+    assert_eq!(out, vec![Vector3::zeros(); 2]);
+    t.update(1, &own, &a(4.9, 2.05), 0.1, &mut out);
+    assert!((out[0] - Vector3::new(-1.0, 0.0, 0.0)).norm() < 1e-9);
+    assert!((out[1] - Vector3::new(0.0, 0.5, 0.0)).norm() < 1e-9);
+}
+
+#[test]
+fn orca_zero_is_never_infeasible_without_overlap() {
+    let mut p = make_policy(context("orca-zero", 0)).unwrap();
+    let own = Vector3::new(-10.0, 0.0, 6.0);
+    let nbs: Vec<SensedNeighbour> = (0..10)
+        .map(|i| {
+            let a = i as f64 * 0.63;
+            SensedNeighbour {
+                id: i + 1,
+                relative_position_m: Vector3::new(a.cos(), a.sin(), 0.1 * a)
+                    * (0.6 + 0.05 * i as f64),
+            }
+        })
+        .collect();
+    let d = p.decide(&Observation {
+        tick: 0,
+        sim_time_s: 0.0,
+        own_position_m: own,
+        neighbours: &nbs,
+    });
+    assert_eq!(d.status & STATUS_INFEASIBLE, 0, "{d:?}");
+}
+
+#[test]
+fn orca_tracked_avoids_a_tracked_oncoming_drone() {
+    // A neighbour flies head-on toward us at 2 m/s. Once it is tracked, the command lies in
+    // the ORCA half-space built from the estimates (own velocity from own positions) and
+    // turns away from the straight line.
+    let mut s = scenario("orca-tracked");
+    s.obstacles.clear();
+    let ctx = DroneContext {
+        drone: 0,
+        field: Arc::new(ObstacleField::new(&[])),
+        scenario: Arc::new(s),
+    };
+    let mut p = make_policy(ctx).unwrap();
+    let mut own = Vector3::new(0.0, 0.0, 5.0);
+    let mut prev_own = own;
+    let mut v_own = Vector3::zeros();
+    for tick in 0..4u64 {
+        let other = Vector3::new(6.0 - 0.2 * tick as f64, 0.05, 5.0);
+        let rel = other - own;
+        let nbs = [SensedNeighbour {
+            id: 9,
+            relative_position_m: rel,
+        }];
+        let d = p.decide(&Observation {
+            tick,
+            sim_time_s: 0.0,
+            own_position_m: own,
+            neighbours: &nbs,
+        });
+        if tick >= 2 {
+            let pair = orca_pair(&rel, &(v_own - Vector3::new(-2.0, 0.0, 0.0)), 0.5, 3.0, 0.1);
+            let plane = pair.half_plane(&v_own);
+            assert!(
+                plane.violation(&d.velocity_mps) <= 1e-9,
+                "tick {tick}: {d:?} outside {plane:?}"
+            );
+            assert!(
+                d.velocity_mps.y.abs() > 0.05,
+                "tick {tick}: no avoidance {d:?}"
+            );
+        }
+        prev_own = own;
+        own += d.velocity_mps * 0.1;
+        v_own = (own - prev_own) / 0.1;
+    }
+    let _ = prev_own;
+}
