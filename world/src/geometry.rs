@@ -13,7 +13,7 @@ use parry3d_f64::math::{Pose, Vector};
 use parry3d_f64::query::PointQuery;
 use parry3d_f64::shape::{Ball, Cuboid, Cylinder};
 
-use crate::scenario::{Arena, Obstacle};
+use crate::scenario::Obstacle;
 
 /// Golden-section iterations: 0.618^70 ≈ 2e-15 of the segment length.
 const GOLDEN_ITERS: usize = 70;
@@ -73,17 +73,6 @@ fn size(x: f64) -> f64 {
         x
     } else {
         0.0
-    }
-}
-
-impl Obstacle {
-    /// The kind as written in scenario files: `sphere`, `box` or `cylinder`.
-    pub fn kind_name(&self) -> &'static str {
-        match self {
-            Obstacle::Sphere { .. } => "sphere",
-            Obstacle::Box { .. } => "box",
-            Obstacle::Cylinder { .. } => "cylinder",
-        }
     }
 }
 
@@ -172,6 +161,9 @@ impl Entry {
     fn segment_min(&self, a: &Vector3<f64>, b: &Vector3<f64>, stop_below: f64) -> (f64, f64) {
         let d = b - a;
         let f = |t: f64| self.distance(&(a + d * t));
+        if d.norm_squared() == 0.0 {
+            return (0.0, f(0.0));
+        }
         if let Solid::Ball(ball) = &self.solid {
             // Closed form: the nearest segment point to the centre.
             let (t, q) = closest_on_segment(a, b, &self.bound_centre_m);
@@ -273,6 +265,33 @@ impl ObstacleField {
             Some(_) => f64::NAN,
             None => f64::INFINITY,
         }
+    }
+
+    /// Distance from segment a→b to the surface of obstacle `k`, metres (0 on contact; +inf
+    /// if `k` is out of range; NaN for non-finite endpoints).
+    pub fn segment_distance_m(&self, k: usize, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
+        match self.entries.get(k) {
+            Some(e) if finite(a) && finite(b) => e.segment_min(a, b, f64::NEG_INFINITY).1,
+            Some(_) => f64::NAN,
+            None => f64::INFINITY,
+        }
+    }
+
+    /// Indices of the obstacles whose bounding box comes within `margin_m` of the box
+    /// spanned by `a` and `b`, in index order (a superset of those within `margin_m`).
+    pub fn candidates_near_segment(
+        &self,
+        a: &Vector3<f64>,
+        b: &Vector3<f64>,
+        margin_m: f64,
+    ) -> impl Iterator<Item = usize> + '_ {
+        let lo = a.inf(b).add_scalar(-margin_m);
+        let hi = a.sup(b).add_scalar(margin_m);
+        self.entries
+            .iter()
+            .enumerate()
+            .filter(move |(_, e)| e.aabb_overlaps(&lo, &hi))
+            .map(|(k, _)| k)
     }
 
     /// The nearest point on obstacle `k` to `p` (p itself inside), or None if out of range.
@@ -392,42 +411,4 @@ fn aabb_distance(lo: &Vector3<f64>, hi: &Vector3<f64>, p: &Vector3<f64>) -> f64 
         s += d * d;
     }
     s.sqrt()
-}
-
-impl Arena {
-    /// Signed clearance of `p` to the arena's walls, ground and ceiling, metres: the distance
-    /// to the nearest face when inside, negative (the worst violation) when outside.
-    pub fn clearance_m(&self, p: &Vector3<f64>) -> f64 {
-        let mut c = f64::INFINITY;
-        for i in 0..3 {
-            c = c.min(p[i] - self.min_m[i]).min(self.max_m[i] - p[i]);
-        }
-        if p.iter().any(|x| x.is_nan()) {
-            f64::NAN
-        } else {
-            c
-        }
-    }
-
-    /// True when `p` is inside the arena with at least `margin_m` to every face (ground and
-    /// ceiling included). False for non-finite points.
-    pub fn contains_with_margin(&self, p: &Vector3<f64>, margin_m: f64) -> bool {
-        self.clearance_m(p) >= margin_m
-    }
-
-    /// True when the whole segment a→b is inside with `margin_m` (the arena is convex, so
-    /// checking the endpoints suffices).
-    pub fn segment_inside_with_margin(
-        &self,
-        a: &Vector3<f64>,
-        b: &Vector3<f64>,
-        margin_m: f64,
-    ) -> bool {
-        self.contains_with_margin(a, margin_m) && self.contains_with_margin(b, margin_m)
-    }
-
-    /// Size along x, y, z, metres.
-    pub fn extent_m(&self) -> Vector3<f64> {
-        Vector3::from(self.max_m) - Vector3::from(self.min_m)
-    }
 }

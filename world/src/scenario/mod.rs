@@ -7,6 +7,7 @@ pub mod defaults;
 mod error;
 mod file;
 pub mod generate;
+mod queries;
 mod resolve;
 mod resolve_layout;
 mod resolve_params;

@@ -1,0 +1,203 @@
+//! The ground-truth step: apply one command (or none) per drone, integrate `dt` with the
+//! scenario's dynamics, check separations, record arrivals. Pure: no I/O, no clock, no
+//! randomness, so the world node and the in-process mode produce bit-identical runs.
+mod dynamics;
+mod separation;
+mod state;
+
+use nalgebra::Vector3;
+
+pub use dynamics::integrate;
+pub use state::{CheckpointError, SimState};
+
+use crate::geometry::ObstacleField;
+use crate::protocol::{Event, DRONE_ARRIVED, DRONE_FLYING, DRONE_LOST, DRONE_REMOVED};
+use crate::scenario::{OnAgentLoss, Scenario};
+
+/// What the world applies to one drone this tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Applied {
+    /// A sanitized velocity command, m/s.
+    Command(Vector3<f64>),
+    /// No usable command: a flying drone holds its last command; a lost drone behaves per
+    /// `on_agent_loss`. (On a realtime miss with `on_miss = "zero"` the node passes
+    /// `Command(0)` instead.)
+    Missing,
+}
+
+/// What one step found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepReport {
+    /// Events of this tick: separation losses (by pair), obstacle contacts (by drone, then
+    /// obstacle), arrivals (by drone).
+    pub events: Vec<Event>,
+    /// Drone–drone separation losses that began this tick.
+    pub collisions_drone_drone: u32,
+    /// Drone–obstacle contacts that began this tick.
+    pub collisions_drone_obstacle: u32,
+    /// Smallest centre distance between two airborne drones during this tick, metres
+    /// (+inf with fewer than two).
+    pub min_separation_m: f64,
+    /// Smallest drone–obstacle clearance during this tick, metres (+inf without obstacles).
+    pub min_obstacle_clearance_m: f64,
+    /// Drones that arrived this tick.
+    pub arrived: u32,
+    /// Drones flying under their agents' commands after this tick.
+    pub live: u32,
+}
+
+/// Checks an agent's velocity command before it is applied: a non-finite one is refused
+/// (never applied), one over `v_max_mps` is scaled down to it, keeping its direction.
+pub fn sanitize_command(
+    v: [f64; 3],
+    v_max_mps: f64,
+) -> Result<(Vector3<f64>, Option<&'static str>), &'static str> {
+    if !v.iter().all(|x| x.is_finite()) {
+        return Err("non-finite velocity");
+    }
+    let v = Vector3::from(v);
+    let speed = v.norm();
+    if speed <= v_max_mps {
+        return Ok((v, None));
+    }
+    // Normalise through the largest component first: the norm of a huge finite vector can
+    // overflow to infinity and would lose the direction.
+    let biggest = v.amax();
+    let unit = (v / biggest).normalize();
+    let limit = if v_max_mps.is_finite() && v_max_mps > 0.0 {
+        v_max_mps
+    } else {
+        0.0
+    };
+    Ok((unit * limit, Some("over speed limit, clamped")))
+}
+
+/// Advances `state` by one tick of `scenario.dt_s`. `applied[i]` is drone i's input (missing
+/// entries count as [`Applied::Missing`]). Separation is checked along each drone's motion
+/// during the tick (straight segments), among the drones in the airspace at its start;
+/// arrival is the segment coming within the goal radius of the goal centre.
+pub fn step(
+    state: &mut SimState,
+    scenario: &Scenario,
+    field: &ObstacleField,
+    applied: &[Applied],
+) -> StepReport {
+    let n = state.drones();
+    let dt = scenario.dt_s;
+    let prev = state.positions_m.clone();
+    let lost_land = scenario.run.on_agent_loss == OnAgentLoss::Land;
+    for i in 0..n {
+        if state.status[i] == DRONE_LOST && lost_land {
+            state.status[i] = DRONE_REMOVED;
+            state.in_airspace[i] = false;
+        }
+        let v_old = state.velocities_mps[i];
+        let (v, dp) = match state.status[i] {
+            DRONE_FLYING => {
+                let cmd = match applied.get(i) {
+                    Some(Applied::Command(c)) => {
+                        match sanitize_command([c.x, c.y, c.z], scenario.v_max_mps) {
+                            Ok((c, _)) => Some(c),
+                            Err(_) => None,
+                        }
+                    }
+                    _ => None,
+                };
+                let cmd = cmd.unwrap_or_else(|| {
+                    state.held_commands += 1;
+                    state.last_command_mps[i]
+                });
+                state.last_command_mps[i] = cmd;
+                integrate(&scenario.dynamics, dt, v_old, cmd)
+            }
+            DRONE_LOST => match scenario.run.on_agent_loss {
+                OnAgentLoss::Drift => (v_old, v_old * dt),
+                OnAgentLoss::Hover | OnAgentLoss::Land => (Vector3::zeros(), Vector3::zeros()),
+            },
+            _ => (Vector3::zeros(), Vector3::zeros()),
+        };
+        state.velocities_mps[i] = v;
+        state.positions_m[i] += dp;
+        state.path_length_m[i] += dp.norm();
+    }
+
+    let airborne: Vec<usize> = (0..n).filter(|&i| state.in_airspace[i]).collect();
+    let r_min = scenario.r_min_m;
+    let next = &state.positions_m;
+    let (pairs, min_sep) = separation::drone_pairs(&prev, next, &airborne, r_min);
+    let (contacts, min_clear) = separation::obstacle_contacts(&prev, next, &airborne, field, r_min);
+
+    let mut events = Vec::new();
+    let mut new_pairs = 0;
+    for &(a, b, d) in &pairs {
+        if state.drone_contacts.binary_search(&(a, b)).is_err() {
+            new_pairs += 1;
+            events.push(Event::SeparationLoss {
+                a,
+                b,
+                distance_m: d,
+            });
+        }
+    }
+    let mut new_contacts = 0;
+    for &(drone, obstacle, d) in &contacts {
+        if state
+            .obstacle_contacts
+            .binary_search(&(drone, obstacle))
+            .is_err()
+        {
+            new_contacts += 1;
+            events.push(Event::ObstacleContact {
+                drone,
+                obstacle,
+                clearance_m: d,
+            });
+        }
+    }
+    state.drone_contacts = pairs.iter().map(|&(a, b, _)| (a, b)).collect();
+    state.obstacle_contacts = contacts.iter().map(|&(a, b, _)| (a, b)).collect();
+    state.separation_losses += new_pairs as u64;
+    state.obstacle_contact_count += new_contacts as u64;
+    state.min_separation_m = state.min_separation_m.min(min_sep);
+    state.min_obstacle_clearance_m = state.min_obstacle_clearance_m.min(min_clear);
+
+    let goal = Vector3::from(scenario.goal.centre_m);
+    let mut arrived = 0;
+    for (i, from) in prev.iter().enumerate() {
+        let to = &state.positions_m[i];
+        if state.status[i] == DRONE_FLYING
+            && segment_point_distance(from, to, &goal) <= scenario.goal.radius_m
+        {
+            state.status[i] = DRONE_ARRIVED;
+            state.arrival_tick[i] = Some(state.tick);
+            if scenario.goal.land_on_arrival {
+                state.in_airspace[i] = false;
+            }
+            arrived += 1;
+            events.push(Event::Arrived { drone: i as u32 });
+        }
+    }
+    state.arrived += arrived;
+    state.tick += 1;
+    state.sim_time_s = state.tick as f64 * dt;
+    StepReport {
+        events,
+        collisions_drone_drone: new_pairs,
+        collisions_drone_obstacle: new_contacts,
+        min_separation_m: min_sep,
+        min_obstacle_clearance_m: min_clear,
+        arrived,
+        live: state.live(),
+    }
+}
+
+fn segment_point_distance(a: &Vector3<f64>, b: &Vector3<f64>, p: &Vector3<f64>) -> f64 {
+    let d = b - a;
+    let len2 = d.norm_squared();
+    let t = if len2 > 0.0 {
+        ((p - a).dot(&d) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (a + d * t - p).norm()
+}

@@ -1,0 +1,167 @@
+//! Separation checks over one tick, swept: each drone moves along the straight segment from
+//! its old to its new position, so two drones that pass through each other inside a tick, or
+//! a drone that clips an obstacle's corner, are caught. Results do not depend on the search
+//! method: every pair closer than `r_min` is found and the minimum is exact.
+use nalgebra::Vector3;
+
+use crate::geometry::ObstacleField;
+
+/// Smallest distance during the tick between drones `a` and `b` moving linearly. Always
+/// computed with the lower id first, so the value is the same whichever way it is found.
+fn swept(prev: &[Vector3<f64>], next: &[Vector3<f64>], a: usize, b: usize) -> f64 {
+    let (i, j) = (a.min(b), a.max(b));
+    let r0 = prev[i] - prev[j];
+    let dr = (next[i] - next[j]) - r0;
+    let len2 = dr.norm_squared();
+    let t = if len2 > 0.0 {
+        (-r0.dot(&dr) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (r0 + dr * t).norm()
+}
+
+/// Pairs of `airborne` drones closer than `r_min_m` during the tick, as sorted
+/// `(lower id, higher id, distance)`, and the smallest pair distance (+inf for < 2 drones).
+///
+/// Sort and sweep along the axis where the drones spread most, with a window of
+/// max(best so far, r_min): a pair farther apart than that along the axis can be neither a
+/// loss nor the minimum. The first best comes from neighbours in sweep order, so the window
+/// is small from the start.
+pub(crate) fn drone_pairs(
+    prev: &[Vector3<f64>],
+    next: &[Vector3<f64>],
+    airborne: &[usize],
+    r_min_m: f64,
+) -> (Vec<(u32, u32, f64)>, f64) {
+    let mut best = f64::INFINITY;
+    let mut hits = Vec::new();
+    if airborne.len() < 2 {
+        return (hits, best);
+    }
+    let spread = |k: usize| {
+        let lo = airborne
+            .iter()
+            .map(|&i| next[i][k])
+            .fold(f64::INFINITY, f64::min);
+        let hi = airborne
+            .iter()
+            .map(|&i| next[i][k])
+            .fold(f64::NEG_INFINITY, f64::max);
+        hi - lo
+    };
+    let (x, y, z) = (spread(0), spread(1), spread(2));
+    let axis = if x >= y && x >= z {
+        0
+    } else if y >= z {
+        1
+    } else {
+        2
+    };
+    let mut items: Vec<(f64, f64, usize)> = airborne
+        .iter()
+        .map(|&i| {
+            let (a, b) = (prev[i][axis], next[i][axis]);
+            (a.min(b), a.max(b), i)
+        })
+        .collect();
+    items.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.2.cmp(&y.2)));
+    for w in items.windows(2) {
+        best = best.min(swept(prev, next, w[0].2, w[1].2));
+    }
+    for (x, &(_, hi_a, a)) in items.iter().enumerate() {
+        for &(lo_b, _, b) in &items[x + 1..] {
+            if lo_b - hi_a > best.max(r_min_m) {
+                break;
+            }
+            let d = swept(prev, next, a, b);
+            best = best.min(d);
+            if d < r_min_m {
+                hits.push((a.min(b) as u32, a.max(b) as u32, d));
+            }
+        }
+    }
+    hits.sort_by_key(|h| (h.0, h.1));
+    (hits, best)
+}
+
+/// (drone, obstacle) contacts closer than `r_min_m` during the tick, sorted, and the smallest
+/// drone–obstacle clearance (+inf without obstacles or drones).
+pub(crate) fn obstacle_contacts(
+    prev: &[Vector3<f64>],
+    next: &[Vector3<f64>],
+    airborne: &[usize],
+    field: &ObstacleField,
+    r_min_m: f64,
+) -> (Vec<(u32, u32, f64)>, f64) {
+    let mut best = f64::INFINITY;
+    let mut hits = Vec::new();
+    for &i in airborne {
+        let (a, b) = (&prev[i], &next[i]);
+        let Some(c) = field.segment_clearance(a, b) else {
+            continue;
+        };
+        best = best.min(c.distance_m);
+        if c.distance_m < r_min_m {
+            for k in field.candidates_near_segment(a, b, r_min_m) {
+                let d = field.segment_distance_m(k, a, b);
+                if d < r_min_m {
+                    hits.push((i as u32, k as u32, d));
+                }
+            }
+        }
+    }
+    (hits, best)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn crossing_inside_a_tick_is_caught() {
+        // Head-on at 4 m/s relative: they pass through each other between the two samples.
+        let prev = vec![Vector3::new(0.0, 0.0, 0.0), Vector3::new(0.3, 0.0, 0.0)];
+        let next = vec![Vector3::new(0.3, 0.0, 0.0), Vector3::new(0.0, 0.0, 0.0)];
+        let (hits, best) = drone_pairs(&prev, &next, &[0, 1], 0.5);
+        assert_eq!(hits.len(), 1);
+        assert_eq!(best, 0.0);
+    }
+
+    #[test]
+    fn sweep_matches_brute_force() {
+        let mut s: u64 = 12345;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for round in 0..20 {
+            let n = 50 + round * 10;
+            let prev: Vec<_> = (0..n)
+                .map(|_| Vector3::new(rnd() * 20.0, rnd() * 20.0, rnd() * (1.0 + round as f64)))
+                .collect();
+            let next: Vec<_> = prev
+                .iter()
+                .map(|p| p + Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 0.4)
+                .collect();
+            let ids: Vec<usize> = (0..n).filter(|i| i % 7 != 3).collect();
+            let (hits, best) = drone_pairs(&prev, &next, &ids, 0.8);
+            let mut want = Vec::new();
+            let mut want_best = f64::INFINITY;
+            for (x, &a) in ids.iter().enumerate() {
+                for &b in &ids[x + 1..] {
+                    let d = swept(&prev, &next, a, b);
+                    want_best = want_best.min(d);
+                    if d < 0.8 {
+                        want.push((a as u32, b as u32, d));
+                    }
+                }
+            }
+            want.sort_by_key(|h| (h.0, h.1));
+            assert_eq!(hits, want);
+            assert_eq!(best, want_best);
+        }
+    }
+}
