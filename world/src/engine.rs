@@ -7,11 +7,11 @@ use nalgebra::Vector3;
 
 use crate::geometry::ObstacleField;
 use crate::protocol::{
-    Command, CommandRecord, DroneRecord, Event, SenseFrame, TickRecord, DRONE_FLYING, FRAME_ARRIVED,
-    FRAME_STOP,
+    Command, CommandRecord, DroneRecord, Event, SenseFrame, TickRecord, DRONE_FLYING,
+    FRAME_ARRIVED, FRAME_STOP,
 };
 use crate::scenario::Scenario;
-use crate::sensing::fill_frame;
+use crate::sensing::{fill_frame_with, SenseGrid, SensorModel};
 use crate::sim::{sanitize_command, step, Applied, SimState, StepReport};
 
 /// Why a command was not applied as sent.
@@ -99,7 +99,8 @@ impl Engine {
 
     /// True once no drone flies under its agent's command or `max_ticks` is reached.
     pub fn is_finished(&self) -> bool {
-        self.state.tick >= self.scenario.max_ticks || !(0..self.drones()).any(|i| self.expects_command(i))
+        self.state.tick >= self.scenario.max_ticks
+            || !(0..self.drones()).any(|i| self.expects_command(i))
     }
 
     /// True when drone `i` is flying under its agent's command this tick.
@@ -125,10 +126,19 @@ impl Engine {
     /// Builds every drone's frame for the current tick. Drones that no longer fly get a
     /// frame with `FRAME_STOP` (and `FRAME_ARRIVED` when they arrived).
     pub fn build_frames(&mut self) -> &[SenseFrame] {
+        // The grid pays off once the linear scan (N² per tick) costs more than building it.
+        let grid = (self.frames.len() > 64).then(|| SenseGrid::new(&self.state, &self.scenario));
         for i in 0..self.frames.len() {
             let frame = &mut self.frames[i];
             if self.state.status[i] == DRONE_FLYING {
-                fill_frame(&self.state, &self.scenario, i, frame);
+                fill_frame_with(
+                    &self.state,
+                    &self.scenario,
+                    &SensorModel::Perfect,
+                    grid.as_ref(),
+                    i,
+                    frame,
+                );
                 frame.flags = 0;
             } else {
                 frame.tick = self.state.tick;
@@ -199,7 +209,11 @@ impl Engine {
                     velocity_mps: c.velocity_mps,
                     bend_m: c.bend_m,
                     status: c.status,
-                    alpha_mps: if c.alpha_mps.is_finite() { c.alpha_mps } else { 0.0 },
+                    alpha_mps: if c.alpha_mps.is_finite() {
+                        c.alpha_mps
+                    } else {
+                        0.0
+                    },
                     slack: if c.slack.is_finite() { c.slack } else { 0.0 },
                 }),
                 sensed: frame.neighbour_count,

@@ -7,8 +7,10 @@
 
 pub mod clock;
 pub mod digest;
+pub mod engine;
 pub mod geometry;
 pub mod protocol;
 pub mod scenario;
 pub mod sensing;
 pub mod sim;
+pub mod node;

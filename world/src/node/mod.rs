@@ -77,7 +77,8 @@ pub fn run(args: &WorldArgs) -> Result<(), WorldError> {
         &args.run_dir.join("scenario.toml"),
         &scenario::Overrides::default(),
     )?);
-    let config = crate::protocol::run_config(&args.run_id).map_err(|e| WorldError::ipc("run config", e))?;
+    let config =
+        crate::protocol::run_config(&args.run_id).map_err(|e| WorldError::ipc("run config", e))?;
     let node = NodeBuilder::new()
         .name(&NodeName::new("world").map_err(|e| WorldError::ipc("node name", e))?)
         .config(&config)
@@ -233,7 +234,10 @@ fn fly(
         lost,
         ..TickReport::default()
     };
-    run.send_report(done, &codec::encode("report", &ReportBody::Done(String::new()))?)?;
+    run.send_report(
+        done,
+        &codec::encode("report", &ReportBody::Done(String::new()))?,
+    )?;
     // Keep the report service alive until the orchestrator has read everything and says so.
     let deadline = std::time::Instant::now() + Duration::from_secs(10);
     while !roster.stop_requested && std::time::Instant::now() < deadline {

@@ -123,7 +123,10 @@ impl DronePorts {
     }
 
     /// Node ids of the agent-side ports (subscriber, listener, publisher, notifier).
-    pub fn agent_node_ids(&self, world: &iceoryx2::identifiers::UniqueNodeId) -> Vec<iceoryx2::identifiers::UniqueNodeId> {
+    pub fn agent_node_ids(
+        &self,
+        world: &iceoryx2::identifiers::UniqueNodeId,
+    ) -> Vec<iceoryx2::identifiers::UniqueNodeId> {
         let mut ids = Vec::with_capacity(4);
         self.sense_service.dynamic_config().list_subscribers(|d| {
             ids.push(d.node_id);
@@ -154,12 +157,10 @@ pub struct RunPorts {
     pub report: Publisher<ipc::Service, [u8], TickReport>,
     /// `world/control` subscriber.
     pub control: Subscriber<ipc::Service, Control, ()>,
-    /// Keeps the services alive.
-    _services: (
-        publish_subscribe::PortFactory<ipc::Service, [u8], ()>,
-        publish_subscribe::PortFactory<ipc::Service, [u8], TickReport>,
-        publish_subscribe::PortFactory<ipc::Service, Control, ()>,
-    ),
+    // The port factories keep the services alive as long as the ports.
+    _map_service: publish_subscribe::PortFactory<ipc::Service, [u8], ()>,
+    _report_service: publish_subscribe::PortFactory<ipc::Service, [u8], TickReport>,
+    _control_service: publish_subscribe::PortFactory<ipc::Service, Control, ()>,
 }
 
 /// Reports buffered for the orchestrator; the world waits (backpressure) rather than drop one.
@@ -231,7 +232,9 @@ impl RunPorts {
             map,
             report,
             control,
-            _services: (map_svc, report_svc, control_svc),
+            _map_service: map_svc,
+            _report_service: report_svc,
+            _control_service: control_svc,
         })
     }
 

@@ -88,7 +88,11 @@ impl CommandWaiter {
             }
             let mut slice = deadline - now;
             if !checked_liveness {
-                slice = slice.min(LIVENESS_CHECK_AFTER.saturating_sub(now - started).max(Duration::from_millis(1)));
+                slice = slice.min(
+                    LIVENESS_CHECK_AFTER
+                        .saturating_sub(now - started)
+                        .max(Duration::from_millis(1)),
+                );
             }
             let index = &self.index;
             let mut got = 0usize;
@@ -126,7 +130,10 @@ impl CommandWaiter {
             if expected[i] && out.commands[i].is_none() && !out.lost.iter().any(|(d, _)| *d == i) {
                 out.lost.push((
                     i,
-                    format!("no command within the loss timeout of {:.2} s", loss_timeout.as_secs_f64()),
+                    format!(
+                        "no command within the loss timeout of {:.2} s",
+                        loss_timeout.as_secs_f64()
+                    ),
                 ));
             }
         }
