@@ -287,3 +287,58 @@ fn a_thousand_drones_step_fast() {
     assert_eq!(st.separation_losses, 0);
     assert!((st.min_separation_m - 0.5).abs() < 1e-12);
 }
+
+mod fuzz {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn any_component() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            -5.0..5.0f64,
+            Just(f64::NAN),
+            Just(f64::INFINITY),
+            Just(1e308),
+            Just(-1e308),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// No input from agents can break the world: positions stay finite, speeds within
+        /// v_max, and the step never panics.
+        #[test]
+        fn any_commands_keep_the_world_sane(
+            cmds in prop::collection::vec(prop::array::uniform3(any_component()), 1..200),
+            lose in prop::collection::vec(any::<bool>(), 16),
+            lag in any::<bool>(),
+        ) {
+            let mut s = swarm_world::scenario::builtin_default();
+            if lag {
+                s.dynamics = swarm_world::scenario::Dynamics::FirstOrderLag {
+                    time_constant_s: 0.3,
+                    accel_limit_mps2: Some(4.0),
+                };
+            }
+            let f = ObstacleField::new(&s.obstacles);
+            let mut st = SimState::new(&s);
+            for (t, c) in cmds.iter().enumerate() {
+                let a: Vec<Applied> = (0..16)
+                    .map(|i| if (i + t) % 3 == 0 { Applied::Missing } else { Applied::Command(Vector3::from(*c)) })
+                    .collect();
+                if t == 5 {
+                    for (i, &l) in lose.iter().enumerate() {
+                        if l {
+                            st.mark_lost(i);
+                        }
+                    }
+                }
+                step(&mut st, &s, &f, &a);
+            }
+            for i in 0..16 {
+                prop_assert!(st.positions_m[i].iter().all(|x| x.is_finite()));
+                prop_assert!(st.velocities_mps[i].norm() <= s.v_max_mps * (1.0 + 1e-12));
+            }
+        }
+    }
+}
