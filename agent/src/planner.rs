@@ -490,6 +490,8 @@ pub struct Planner {
     config: PlannerConfig,
     field: Arc<ObstacleField>,
     previous: Option<Vector3<f64>>,
+    /// Where the drone was when `previous` was last confirmed.
+    previous_start: Option<Vector3<f64>>,
 }
 
 /// The prolate spheroid `{S : ‖S − D‖ + ‖S − G‖ ≤ c}`: centre, rotation, radii.
@@ -555,6 +557,7 @@ impl Planner {
             config,
             field,
             previous: None,
+            previous_start: None,
         }
     }
 
@@ -571,6 +574,7 @@ impl Planner {
     /// Forgets the previous bend (the next call is cold).
     pub fn reset(&mut self) {
         self.previous = None;
+        self.previous_start = None;
     }
 
     /// Predicts the closed loop start → bend → goal with the drone's controller
@@ -700,12 +704,26 @@ impl Planner {
             };
             let pred = self.predict(start, &v0, &bend, goal);
             work.closed_loop_steps += pred.points.len() as u32;
-            let bound = leg_clear - pred.tube_m;
             let need = c_nominal.min(c_floor);
             let tol = 1e-9 * (1.0 + need);
             let arena_ok = pred.arena_clearance_m >= ctx.c_arena - tol;
-            if bound >= need - tol && arena_ok {
+            // The legs keep `leg_clear` (the search clearance) and the trajectory stays within
+            // the tube, so it keeps `need` when the legs keep `need + tube`: a certified check
+            // by two early-exit queries.
+            let check = (need + pred.tube_m - tol).max(0.0);
+            let legs_ok = leg_clear >= check || {
+                work.clearance_queries += 2;
+                field.segment_is_clear(start, &bend, check)
+                    && field.segment_is_clear(&bend, goal, check)
+            };
+            let bound = if legs_ok {
+                need
+            } else {
+                leg_clear - pred.tube_m
+            };
+            if legs_ok && arena_ok {
                 self.previous = if straight { None } else { Some(bend) };
+                self.previous_start = if straight { None } else { Some(*start) };
                 return Plan {
                     bend_m: bend,
                     length_m: (bend - start).norm() + (goal - bend).norm(),
@@ -740,19 +758,31 @@ impl Planner {
         let f = (goal - d).norm();
         // 1. Straight.
         ctx.work.clearance_queries += 1;
-        let straight = ctx.field.segment_clearance(&d, &goal);
-        let straight_clear = straight.map_or(f64::INFINITY, |s| s.distance_m);
-        if f <= 1e-12 || straight_clear >= ctx.c {
-            return Some((goal, straight_clear, true));
+        if f <= 1e-12 || ctx.field.segment_is_clear(&d, &goal, ctx.c) {
+            return Some((goal, ctx.c, true));
         }
         let mut candidates: Vec<Eval> = Vec::new();
         // 2a. Warm: the previous bend, refined, plus a few informed samples.
         if allow_warm {
             if let Some(prev) = self.previous {
-                let e = ctx.eval(&prev);
-                if e.feasible() {
-                    let refined = refine(ctx, e, self.config.max_sqp_iterations.min(8));
-                    let mut best = refined;
+                if ctx.screen(&prev) {
+                    // On the previous first leg the optimum is unchanged (same tangent line):
+                    // skip the refinement; otherwise a few Newton-SQP steps re-converge.
+                    let on_leg = self
+                        .previous_start
+                        .is_some_and(|d0| point_segment(&d0, &prev, &d) <= 1e-9 * (1.0 + f));
+                    let mut best = if on_leg {
+                        Eval {
+                            s: prev,
+                            length: (prev - d).norm() + (goal - prev).norm(),
+                            g: [0.0; 3],
+                            grad: [Vector3::zeros(); 3],
+                            leg_clearance: [ctx.c; 2],
+                        }
+                    } else {
+                        let e = ctx.eval(&prev);
+                        refine(ctx, e, 3)
+                    };
                     let sph = Spheroid::new(&d, &goal, best.length);
                     for _ in 0..self.config.warm_samples {
                         ctx.work.samples += 1;
@@ -767,11 +797,7 @@ impl Planner {
                             }
                         }
                     }
-                    return Some((
-                        best.s,
-                        best.leg_clearance[0].min(best.leg_clearance[1]),
-                        false,
-                    ));
+                    return Some((best.s, ctx.c, false));
                 }
             }
         }
@@ -839,7 +865,7 @@ impl Planner {
                 best = Some(r);
             }
         }
-        best.map(|b| (b.s, b.leg_clearance[0].min(b.leg_clearance[1]), false))
+        best.map(|b| (b.s, ctx.c, false))
     }
 }
 

@@ -1,0 +1,295 @@
+//! Algorithm benchmarks (docs/performance.md, "Algorithm benchmarks").
+//! `cargo bench -p swarm-agent --bench algorithms -- --warm-up-time 1 --measurement-time 3`
+use std::hint::black_box;
+use std::sync::Arc;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT};
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use swarm_agent::lp::{AlphaRow, Plane};
+use swarm_agent::orca::orca_pair;
+use swarm_agent::planner::{PlanStatus, Planner, PlannerConfig};
+use swarm_agent::policy::common::Limits;
+use swarm_agent::policy::orca_alpha::orca_alpha_solve;
+use swarm_agent::policy::orca_full::orca_full_solve;
+use swarm_agent::policy::vr_orca::{vr_orca_solve, VrParams};
+use swarm_agent::SensedNeighbour;
+use swarm_world::geometry::ObstacleField;
+use swarm_world::scenario::{Arena, Dynamics, Obstacle};
+
+fn forest(n: usize) -> Vec<Obstacle> {
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let scale = (100.0 / n as f64).sqrt().min(2.0);
+    (0..n)
+        .map(|_| {
+            let x: f64 = rng.random_range(-50.0..50.0);
+            let y: f64 = rng.random_range(-50.0..50.0);
+            let r: f64 = rng.random_range(0.3..1.5) * scale;
+            (x, y, r)
+        })
+        .filter(|&(x, y, r)| {
+            let far = |a: f64, b: f64| ((x - a).powi(2) + (y - b).powi(2)).sqrt() > r + 2.0;
+            far(-20.0, -8.0) && far(20.0, 8.0)
+        })
+        .map(|(x, y, r)| Obstacle::Cylinder {
+            base_m: [x, y, 0.0],
+            radius_m: r,
+            height_m: 20.0,
+        })
+        .collect()
+}
+
+fn planner_config() -> PlannerConfig {
+    PlannerConfig {
+        r_min_m: 0.5,
+        tracking_margin_m: 0.1,
+        samples: 200,
+        warm_samples: 4,
+        max_sqp_iterations: 60,
+        speed_mps: 2.0,
+        dt_s: 0.1,
+        dynamics: Dynamics::Ideal,
+        seed: 0,
+        drone: 0,
+        arena: Arena {
+            min_m: [-60.0, -60.0, 0.0],
+            max_m: [60.0, 60.0, 15.0],
+        },
+    }
+}
+
+fn bench_planner(c: &mut Criterion) {
+    let mut g = c.benchmark_group("planner");
+    for n in [10usize, 100, 1000] {
+        let field = Arc::new(ObstacleField::new(&forest(n)));
+        let d = Vector3::new(-20.0, -8.0, 5.0);
+        let goal = Vector3::new(20.0, 8.0, 5.0);
+        let mut p = Planner::new(planner_config(), Arc::clone(&field));
+        let first = p.plan(0, &d, &Vector3::zeros(), &goal);
+        eprintln!(
+            "planner n={n}: {:?} L={:.3} work {:?}",
+            first.status, first.length_m, first.work
+        );
+        g.bench_with_input(BenchmarkId::new("cold", n), &n, |b, _| {
+            let mut tick = 0;
+            b.iter(|| {
+                p.reset();
+                tick += 1;
+                black_box(p.plan(tick, &d, &Vector3::zeros(), &goal))
+            })
+        });
+        // Warm: the drone flies its plan, one step per call, replanning every tick.
+        let mut warm = Planner::new(planner_config(), Arc::clone(&field));
+        let mut pos = d;
+        let mut tick = 0u64;
+        let mut plan = warm.plan(tick, &pos, &Vector3::zeros(), &goal);
+        let mut worst = plan.work;
+        let mut colds = 0u64;
+        let mut calls = 0u64;
+        g.bench_with_input(BenchmarkId::new("warm", n), &n, |b, _| {
+            b.iter(|| {
+                tick += 1;
+                let target = if plan.status == PlanStatus::NoPath {
+                    goal
+                } else {
+                    plan.bend_m
+                };
+                let (r, speed) =
+                    swarm_agent::policy::common::direction(&pos, &target, &goal, &lim());
+                pos += r * (speed * 0.1);
+                if (pos - goal).norm() < 1.0 {
+                    pos = d;
+                }
+                plan = warm.plan(tick, &pos, &Vector3::zeros(), &goal);
+                calls += 1;
+                if plan.work.cold {
+                    colds += 1;
+                }
+                if plan.work.clearance_queries > worst.clearance_queries {
+                    worst = plan.work;
+                }
+                black_box(plan)
+            })
+        });
+        eprintln!("planner n={n} warm: {colds} cold of {calls} calls; heaviest {worst:?}");
+    }
+    g.finish();
+}
+
+fn neighbours(rng: &mut ChaCha8Rng, k: usize) -> Vec<SensedNeighbour> {
+    let raw: Vec<SensedNeighbour> = (0..k)
+        .map(|i| SensedNeighbour {
+            id: i as u32 + 1,
+            relative_position_m: Vector3::new(
+                rng.random_range(-6.0..6.0),
+                rng.random_range(-6.0..6.0),
+                rng.random_range(-2.0..2.0),
+            ),
+        })
+        .collect();
+    let mut v = Vec::new();
+    swarm_agent::policy::common::canonical(&raw, &mut v);
+    v
+}
+
+fn lim() -> Limits {
+    Limits {
+        drone: 0,
+        r_min_m: 0.5,
+        v_max_mps: 2.0,
+        alpha0_mps: 2.0,
+        dt_s: 0.1,
+        tau_s: 3.0,
+        pair_range_m: 6.0,
+    }
+}
+
+fn bench_orca(c: &mut Criterion) {
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let own = Vector3::zeros();
+    let bend = Vector3::new(20.0, 3.0, 0.0);
+    let goal = Vector3::new(40.0, 0.0, 0.0);
+    let mut g = c.benchmark_group("per_drone");
+    for k in [10usize, 50] {
+        let nbs = neighbours(&mut rng, k);
+        let mut rows: Vec<AlphaRow> = Vec::new();
+        g.bench_with_input(BenchmarkId::new("orca_alpha", k), &k, |b, _| {
+            b.iter(|| {
+                black_box(orca_alpha_solve(
+                    0,
+                    &own,
+                    &bend,
+                    &goal,
+                    black_box(&nbs),
+                    &[],
+                    &lim(),
+                    &mut rows,
+                ))
+            })
+        });
+        let refs: Vec<Vector3<f64>> = (0..k)
+            .map(|i| Vector3::new((i as f64).sin(), (i as f64).cos(), 0.0))
+            .collect();
+        let mut planes: Vec<Plane> = Vec::new();
+        let own_ref = Vector3::new(1.5, 0.2, 0.0);
+        let pref = Vector3::new(2.0, 0.0, 0.0);
+        g.bench_with_input(BenchmarkId::new("orca_tracked", k), &k, |b, _| {
+            b.iter(|| {
+                black_box(orca_full_solve(
+                    0,
+                    &own_ref,
+                    &pref,
+                    black_box(&nbs),
+                    &refs,
+                    &[],
+                    &lim(),
+                    &mut planes,
+                ))
+            })
+        });
+    }
+    g.finish();
+}
+
+/// Drones on a shell around the bend, flying toward it (as in algorithms.md §5's timing),
+/// spaced so that each has about 10 others within the 6 m pair range.
+fn shell(n: usize) -> Vec<(u32, Vector3<f64>)> {
+    let radius = (n as f64 / 10.0).sqrt() * 5.5;
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    (0..n)
+        .map(|i| {
+            let z = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
+            let r = (1.0 - z * z).sqrt();
+            let a = golden * i as f64;
+            (i as u32, Vector3::new(r * a.cos(), r * a.sin(), z) * radius)
+        })
+        .collect()
+}
+
+/// The same QP handed to clarabel directly (matrices prebuilt; only new() + solve() timed):
+/// the scalar-α formulation of algorithms.md §2.4 without slacks, as in its timing table.
+fn direct_qp(members: &[(u32, Vector3<f64>)]) -> impl FnMut() -> f64 {
+    let l = lim();
+    let n = members.len();
+    let dirs: Vec<Vector3<f64>> = members.iter().map(|(_, p)| -p.normalize()).collect();
+    let (mut ii, mut jj, mut vv, mut bb) = (vec![], vec![], vec![], vec![]);
+    let mut row = 0;
+    for i in 0..n {
+        for j in i + 1..n {
+            let p = members[j].1 - members[i].1;
+            if p.norm() > l.pair_range_m {
+                continue;
+            }
+            let (vi, vj) = (dirs[i] * 2.0, dirs[j] * 2.0);
+            let pr = orca_pair(&p, &(vi - vj), 0.5, 3.0, 0.1);
+            ii.extend_from_slice(&[row, row]);
+            jj.extend_from_slice(&[i, j]);
+            vv.extend_from_slice(&[-dirs[i].dot(&pr.n), dirs[j].dot(&pr.n)]);
+            bb.push(-(vi - vj + pr.u).dot(&pr.n));
+            row += 1;
+        }
+    }
+    for i in 0..n {
+        ii.extend_from_slice(&[row, row + 1]);
+        jj.extend_from_slice(&[i, i]);
+        vv.extend_from_slice(&[1.0, -1.0]);
+        bb.extend_from_slice(&[2.0, 2.0]);
+        row += 2;
+    }
+    let a = CscMatrix::new_from_triplets(row, n, ii, jj, vv);
+    let p = CscMatrix::new_from_triplets(n, n, (0..n).collect(), (0..n).collect(), vec![2.0; n]);
+    let q = vec![-4.0; n];
+    move || {
+        let settings = DefaultSettings {
+            verbose: false,
+            max_threads: 1,
+            presolve_enable: false,
+            tol_gap_abs: 1e-7,
+            tol_gap_rel: 1e-7,
+            tol_feas: 1e-7,
+            ..DefaultSettings::default()
+        };
+        let mut s = DefaultSolver::new(&p, &q, &a, &bb, &[NonnegativeConeT(row)], settings)
+            .expect("valid QP");
+        s.solve();
+        s.solution.obj_val
+    }
+}
+
+fn bench_vr(c: &mut Criterion) {
+    let mut g = c.benchmark_group("vr_orca");
+    let bend = Vector3::zeros();
+    let goal = Vector3::new(0.0, 0.0, 50.0);
+    for n in [10usize, 50, 100, 200] {
+        let members = shell(n);
+        let sol = vr_orca_solve(&members, 0, &bend, &goal, &[], &lim(), &VrParams::default());
+        eprintln!(
+            "vr-orca n={n}: {} pairs, {:?}, slack {:.3e}",
+            sol.pairs, sol.outcome, sol.slack
+        );
+        g.bench_with_input(BenchmarkId::new("policy_qp", n), &n, |b, _| {
+            b.iter(|| {
+                black_box(vr_orca_solve(
+                    black_box(&members),
+                    0,
+                    &bend,
+                    &goal,
+                    &[],
+                    &lim(),
+                    &VrParams::default(),
+                ))
+            })
+        });
+        let mut direct = direct_qp(&members);
+        g.bench_with_input(BenchmarkId::new("direct_clarabel", n), &n, |b, _| {
+            b.iter(|| black_box(direct()))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench_orca, bench_planner, bench_vr);
+criterion_main!(benches);
