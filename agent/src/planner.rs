@@ -186,8 +186,6 @@ struct Eval {
     /// Constraint values (≥ 0 feasible): leg 1, leg 2, arena.
     g: [f64; 3],
     grad: [Vector3<f64>; 3],
-    /// Raw leg clearances (metres).
-    leg_clearance: [f64; 2],
 }
 
 impl Eval {
@@ -252,7 +250,6 @@ impl Ctx<'_> {
                 finite_big(ca - self.c_arena),
             ],
             grad: [g1, g2, ga],
-            leg_clearance: [c1, c2],
         }
     }
 
@@ -777,7 +774,6 @@ impl Planner {
                             length: (prev - d).norm() + (goal - prev).norm(),
                             g: [0.0; 3],
                             grad: [Vector3::zeros(); 3],
-                            leg_clearance: [ctx.c; 2],
                         }
                     } else {
                         let e = ctx.eval(&prev);
