@@ -43,9 +43,7 @@ impl Tracker {
         for nb in neighbours {
             let p = own + nb.relative_position_m;
             let v = match self.last.get(&nb.id) {
-                Some(&(t, q, _)) if tick > t && tick - t <= 3 => {
-                    (p - q) / ((tick - t) as f64 * dt)
-                }
+                Some(&(t, q, _)) if tick > t && tick - t <= 3 => (p - q) / ((tick - t) as f64 * dt),
                 Some(&(t, _, v_prev)) if tick == t => v_prev,
                 _ => Vector3::zeros(),
             };

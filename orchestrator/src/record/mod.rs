@@ -310,7 +310,7 @@ impl Recorder {
         };
         let file = File::create(path).map_err(io)?;
         let write_options = WriteOptions::new()
-            .compression(Some(Compression::Zstd))
+            .compression(Some(Compression::Lz4))
             .compression_threads(0)
             .compression_level(1)
             .chunk_size(None)
@@ -486,11 +486,7 @@ impl Recorder {
         for event in &record.events {
             let payload =
                 serde_json::to_value(event).map_err(|e| self.json_err(TOPIC_EVENTS, e))?;
-            let kind = payload
-                .get("event")
-                .and_then(|k| k.as_str())
-                .unwrap_or("unknown")
-                .to_string();
+            let kind = event.kind().to_string();
             let msg = EventMsg {
                 tick: record.tick,
                 sim_time_s: record.sim_time_s,

@@ -91,7 +91,7 @@ pub fn tick_record() -> Value {
             "events": {
                 "type": "array",
                 "description": "World events of this tick, tagged by `event`",
-                "items": { "type": "object", "properties": { "event": { "type": "string" } }, "required": ["event"] }
+                "items": { "type": "object", "description": "one event, externally tagged: {\"separation_loss\": {...}}", "minProperties": 1, "maxProperties": 1 }
             },
             "world_step_ns": integer("World step (integrate + checks) duration, ns"),
             "makespan_ns": integer("Wall time of the tick's policy phase, ns"),

@@ -644,10 +644,7 @@ pub(super) fn page(d: &RunData) -> String {
     // ---- scenario
     o.push_str("<section><h2>Scenario</h2>");
     if let Some(s) = sc {
-        let dynamics = serde_json::to_value(s.dynamics)
-            .ok()
-            .and_then(|v| v.get("model").and_then(Value::as_str).map(str::to_owned))
-            .unwrap_or_default();
+        let dynamics = s.dynamics.model_name().to_string();
         let _ = write!(
             o,
             "<p class=\"cap\">{} drones · {} obstacles · arena {} → {} m · goal {} m (radius {} m) · sensing range {} m · \
@@ -869,9 +866,12 @@ fn events_section(o: &mut String, d: &RunData) {
     );
     for e in r.events.iter().take(SHOWN) {
         let mut detail = match &e.payload {
+            // Events are externally tagged ({"kind": {fields}}): show the fields.
             Value::Object(m) => m
-                .iter()
-                .filter(|(k, _)| k.as_str() != "event")
+                .values()
+                .filter_map(Value::as_object)
+                .flatten()
+                .chain(m.iter().filter(|(_, v)| !v.is_object()))
                 .map(|(k, v)| format!("{k}={}", json_scalar(v)))
                 .collect::<Vec<_>>()
                 .join(", "),

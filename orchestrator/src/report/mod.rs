@@ -418,3 +418,5 @@ pub fn write_report(run_dir: &Path) -> Result<PathBuf, ReportError> {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tmp_real;

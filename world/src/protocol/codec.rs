@@ -31,7 +31,8 @@ fn config() -> bincode::config::Configuration {
 
 /// Encodes `value` into bytes.
 pub fn encode<T: Serialize>(what: &'static str, value: &T) -> Result<Vec<u8>, CodecError> {
-    bincode::serde::encode_to_vec(value, config()).map_err(|source| CodecError::Encode { what, source })
+    bincode::serde::encode_to_vec(value, config())
+        .map_err(|source| CodecError::Encode { what, source })
 }
 
 /// Decodes a `T` from `bytes`.

@@ -11,7 +11,8 @@
 pub mod codec;
 pub mod report;
 pub mod services;
-#[allow(unsafe_code)] // derive(ZeroCopySend) expands to `unsafe impl`; contract: repr(C), no pointers.
+#[allow(unsafe_code)]
+// derive(ZeroCopySend) expands to `unsafe impl`; contract: repr(C), no pointers.
 mod wire;
 
 pub use report::*;

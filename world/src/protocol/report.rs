@@ -61,7 +61,8 @@ pub const DRONE_REMOVED: u8 = 3;
 
 /// Something that happened at a tick.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "event", rename_all = "snake_case")]
+// Externally tagged: bincode cannot decode internally tagged enums. `kind()` names it.
+#[serde(rename_all = "snake_case")]
 pub enum Event {
     /// Two drones came closer than `r_min` (counted once per pair when the loss begins).
     SeparationLoss {
@@ -107,6 +108,20 @@ pub enum Event {
         /// What was seen.
         detail: String,
     },
+}
+
+impl Event {
+    /// The event's kind, as its JSON tag (`separation_loss`, `arrived`, …).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Event::SeparationLoss { .. } => "separation_loss",
+            Event::ObstacleContact { .. } => "obstacle_contact",
+            Event::Arrived { .. } => "arrived",
+            Event::AgentLost { .. } => "agent_lost",
+            Event::CommandRejected { .. } => "command_rejected",
+            Event::IntruderRefused { .. } => "intruder_refused",
+        }
+    }
 }
 
 /// Everything the world knows about one tick; the recording is made from these.

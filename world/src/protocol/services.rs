@@ -8,7 +8,7 @@ use super::PROTOCOL_VERSION;
 #[derive(Debug, thiserror::Error)]
 pub enum ServiceNameError {
     /// The run id has characters iceoryx2 does not accept in a file name.
-    #[error("run id {run_id:?} is not usable as an iceoryx2 prefix (use letters, digits, '-' and '_')")]
+    #[error("run id {run_id:?} is not usable as an iceoryx2 prefix (use at most 24 letters, digits, '-' and '_')")]
     BadRunId {
         /// The offending run id.
         run_id: String,
@@ -55,9 +55,15 @@ pub fn run_prefix(run_id: &str) -> String {
     format!("swarm_{run_id}_")
 }
 
+// Event sockets live at `<root><prefix><u128 listener id>.event` and a Unix socket path has
+// at most 107 bytes, so root and prefix stay short (ids of about 16 characters).
+
+/// The longest run id that keeps every iceoryx2 socket path within the Unix limit.
+pub const MAX_RUN_ID_LEN: usize = 24;
+
 /// The root path of a run's iceoryx2 files.
 pub fn run_root(run_id: &str) -> std::path::PathBuf {
-    std::path::PathBuf::from(format!("/tmp/silent-swarm/{run_id}/"))
+    std::path::PathBuf::from(format!("/tmp/ssw/{run_id}/"))
 }
 
 /// The iceoryx2 configuration of one run: its own prefix and root path, built from the
@@ -67,6 +73,7 @@ pub fn run_config(run_id: &str) -> Result<Config, ServiceNameError> {
         run_id: run_id.to_string(),
     };
     if run_id.is_empty()
+        || run_id.len() > MAX_RUN_ID_LEN
         || !run_id
             .chars()
             .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')

@@ -16,7 +16,9 @@ pub struct Arena {
 
 /// A static obstacle.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+// Externally tagged (not `tag = "kind"`): bincode, which carries the map and checkpoints,
+// cannot decode internally tagged enums.
+#[serde(rename_all = "snake_case")]
 pub enum Obstacle {
     /// A sphere.
     Sphere {
@@ -56,7 +58,7 @@ pub struct GoalRegion {
 
 /// How a drone tracks its velocity command.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "model", rename_all = "snake_case")]
+#[serde(rename_all = "snake_case")]
 pub enum Dynamics {
     /// The velocity equals the command (after clamping) at once.
     Ideal,
@@ -155,6 +157,16 @@ pub struct Scenario {
     pub policy: PolicyParams,
     /// World run-time behaviour.
     pub run: RunParams,
+}
+
+impl Dynamics {
+    /// The model's name as written in scenario files.
+    pub fn model_name(&self) -> &'static str {
+        match self {
+            Dynamics::Ideal => "ideal",
+            Dynamics::FirstOrderLag { .. } => "first_order_lag",
+        }
+    }
 }
 
 impl Scenario {

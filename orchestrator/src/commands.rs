@@ -1,0 +1,157 @@
+//! The subcommands, each a thin layer over the library.
+use std::path::Path;
+
+use swarm_world::scenario::{self, Overrides, Scenario};
+
+use crate::cli::{Cli, Cmd, RunArgs};
+use crate::run::{self, RunOptions};
+use crate::sink::SinkOptions;
+
+/// An error of a subcommand, with its exit code.
+#[derive(Debug, thiserror::Error)]
+pub enum CommandError {
+    /// Bad user input (scenario, arguments): exit 2.
+    #[error(transparent)]
+    Input(#[from] scenario::ScenarioError),
+    /// The run failed: exit 3.
+    #[error(transparent)]
+    Run(#[from] run::RunError),
+    /// The world process failed: exit 3.
+    #[error(transparent)]
+    World(#[from] swarm_world::node::WorldError),
+    /// The agent process failed: exit 3.
+    #[error(transparent)]
+    Agent(#[from] swarm_agent::node::AgentError),
+    /// Anything else: exit 3.
+    #[error(transparent)]
+    Other(#[from] anyhow::Error),
+}
+
+impl CommandError {
+    /// The process exit code.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            CommandError::Input(_) => 2,
+            _ => 3,
+        }
+    }
+}
+
+/// Loads the scenario a `swarm run` names (or the built-in default) with the CLI overrides.
+pub fn load_scenario(
+    file: Option<&Path>,
+    args: &RunArgs,
+) -> Result<Scenario, scenario::ScenarioError> {
+    let overrides = Overrides {
+        agents: args.agents,
+        seed: args.seed,
+        policy: args.policy.clone(),
+        max_ticks: args.max_ticks,
+    };
+    let mut s = match file {
+        Some(f) => scenario::load(f, &overrides)?,
+        None => scenario::load_str(
+            scenario::DEFAULT_TOML,
+            "scenarios/default.toml (built-in)",
+            &overrides,
+        )?,
+    };
+    if let Some(us) = args.fixed_compute_us {
+        s.policy.fixed_compute_us = us;
+    }
+    Ok(s)
+}
+
+/// Runs one subcommand.
+pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
+    match cli.command {
+        Cmd::Run(args) => run_command(&args),
+        Cmd::Validate { file, agents } => {
+            let s = scenario::load(
+                &file,
+                &Overrides {
+                    agents,
+                    ..Overrides::default()
+                },
+            )?;
+            println!(
+                "{}: ok — {} drones, {} obstacles, policy {}, dt {} s, max {} ticks",
+                file.display(),
+                s.drones(),
+                s.obstacles.len(),
+                s.policy.name,
+                s.dt_s,
+                s.max_ticks
+            );
+            Ok(())
+        }
+        Cmd::World {
+            run,
+            run_dir,
+            record_frames,
+            connect_timeout_s,
+        } => Ok(swarm_world::node::run(&swarm_world::node::WorldArgs {
+            run_id: run,
+            run_dir,
+            record_frames,
+            connect_timeout_s,
+        })?),
+        Cmd::Agent { run, id } => Ok(swarm_agent::node::run(&swarm_agent::node::AgentArgs {
+            run_id: run,
+            drone: id,
+            attach_timeout_s: 30.0,
+            idle_timeout_s: 120.0,
+        })?),
+    }
+}
+
+fn run_command(args: &RunArgs) -> Result<(), CommandError> {
+    let scenario = load_scenario(args.scenario.as_deref(), args)?;
+    // Refuse an unknown policy before any process starts.
+    if !swarm_agent::policy::POLICY_NAMES.contains(&scenario.policy.name.as_str()) {
+        return Err(anyhow::anyhow!(
+            "unknown policy {:?}; choose one of: {}",
+            scenario.policy.name,
+            swarm_agent::policy::POLICY_NAMES.join(", ")
+        )
+        .into());
+    }
+    let opts = RunOptions {
+        out: args.out.clone(),
+        in_process: args.in_process,
+        sink: SinkOptions {
+            record: true,
+            progress: !args.quiet && !args.json,
+        },
+        record_frames: !args.no_frames,
+    };
+    let (policy, dt_s, r_min_m) = (
+        scenario.policy.name.clone(),
+        scenario.dt_s,
+        scenario.r_min_m,
+    );
+    let outcome = run::run(scenario, &opts)?;
+    if args.json {
+        let v = serde_json::json!({
+            "run_dir": outcome.dir.path,
+            "run_id": outcome.dir.run_id,
+            "wall_s": outcome.wall_s,
+            "metrics": outcome.metrics,
+        });
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&v).map_err(anyhow::Error::from)?
+        );
+    } else if !args.quiet {
+        let mode = if args.in_process {
+            "in-process"
+        } else {
+            "multi-process"
+        };
+        println!(
+            "{}",
+            crate::summary::text(&outcome, &policy, mode, r_min_m, dt_s)
+        );
+    }
+    Ok(())
+}

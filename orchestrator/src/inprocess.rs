@@ -1,0 +1,69 @@
+//! The in-process twin: the same engine and the same policies in one process, no IPC. The
+//! drones' policy steps run in parallel on every core and are gathered in drone order, so
+//! the digest equals the lockstep multi-process run's.
+use std::sync::Arc;
+use std::time::Instant;
+
+use rayon::prelude::*;
+use swarm_agent::node::command_for;
+use swarm_agent::{make_policy, DroneContext, Policy, PolicyError};
+use swarm_world::engine::{Engine, Stamps};
+use swarm_world::protocol::{Command, TickRecord, MAX_NEIGHBOURS};
+use swarm_world::scenario::Scenario;
+
+/// Flies `scenario` to the end, handing every tick record to `sink` in order.
+pub fn fly<E>(
+    scenario: Arc<Scenario>,
+    record_frames: bool,
+    mut sink: impl FnMut(&TickRecord) -> Result<(), E>,
+) -> Result<Result<(), E>, PolicyError> {
+    let mut engine = Engine::new(scenario.clone(), record_frames);
+    let field = engine.field().clone();
+    let n = scenario.drones();
+    let mut policies: Vec<Box<dyn Policy>> = (0..n as u32)
+        .map(|drone| {
+            make_policy(DroneContext {
+                drone,
+                scenario: scenario.clone(),
+                field: field.clone(),
+            })
+        })
+        .collect::<Result<_, _>>()?;
+    while !engine.is_finished() {
+        engine.build_frames();
+        let expects: Vec<bool> = (0..n).map(|i| engine.expects_command(i)).collect();
+        let started = Instant::now();
+        let engine_ref = &engine;
+        let answers: Vec<Option<(Command, u64)>> = policies
+            .par_iter_mut()
+            .enumerate()
+            .map_init(
+                || Vec::with_capacity(MAX_NEIGHBOURS),
+                |scratch, (i, policy)| {
+                    expects[i].then(|| {
+                        let t0 = Instant::now();
+                        let cmd = command_for(engine_ref.frame(i), policy.as_mut(), scratch);
+                        (cmd, t0.elapsed().as_nanos() as u64)
+                    })
+                },
+            )
+            .collect();
+        let makespan_ns = started.elapsed().as_nanos() as u64;
+        let commands: Vec<Option<Command>> = answers.iter().map(|a| a.map(|(c, _)| c)).collect();
+        let stamps: Vec<Stamps> = answers
+            .iter()
+            .map(|a| Stamps {
+                agent_done_ns: a.map_or(0, |(_, ns)| ns.max(1)),
+                ..Stamps::default()
+            })
+            .collect();
+        let step_started = Instant::now();
+        let (mut record, _) = engine.apply(&commands, &stamps, &[], 0);
+        record.world_step_ns = step_started.elapsed().as_nanos() as u64;
+        record.makespan_ns = makespan_ns;
+        if let Err(e) = sink(&record) {
+            return Ok(Err(e));
+        }
+    }
+    Ok(Ok(()))
+}

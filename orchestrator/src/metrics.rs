@@ -1,0 +1,298 @@
+//! Run metrics, computed from the stream of [`TickRecord`]s only, so that the live run, the
+//! in-process twin and `swarm replay` (from the recording) compute them the same way.
+use std::collections::BTreeMap;
+
+use hdrhistogram::Histogram;
+use serde::{Deserialize, Serialize};
+use swarm_world::digest::RunDigest;
+use swarm_world::protocol::{
+    Event, TickRecord, DRONE_FLYING, STATUS_INFEASIBLE, STATUS_NO_PATH, STATUS_SLACK,
+    STATUS_SOLVER_FAILED,
+};
+use swarm_world::scenario::Scenario;
+
+/// Percentiles of one latency stage, microseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct Percentiles {
+    /// Samples.
+    pub count: u64,
+    /// Median.
+    pub p50: f64,
+    /// 90th percentile.
+    pub p90: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// 99.9th percentile.
+    pub p999: f64,
+    /// Maximum.
+    pub max: f64,
+}
+
+/// The stages of one tick whose latency is profiled.
+pub const STAGES: [&str; 5] = [
+    "transport_out",
+    "compute",
+    "transport_back",
+    "world_step",
+    "tick",
+];
+
+/// One drone's latency summary, microseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct DroneLatency {
+    /// Drone id.
+    pub drone: u32,
+    /// Compute p50.
+    pub compute_p50_us: f64,
+    /// Compute p99.
+    pub compute_p99_us: f64,
+    /// Round trip (world send → world receive) p99.
+    pub round_trip_p99_us: f64,
+}
+
+/// The metrics of one run (`metrics.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct Metrics {
+    /// Number of drones.
+    pub drones: usize,
+    /// Ticks flown.
+    pub ticks: u64,
+    /// Drones arrived.
+    pub arrived: usize,
+    /// Drone–drone separation losses (a pair coming closer than r_min; once per episode).
+    pub collisions_drone_drone: u64,
+    /// Drone–obstacle separation losses (once per episode).
+    pub collisions_drone_obstacle: u64,
+    /// Smallest centre distance between two airborne drones, metres (null if never two).
+    pub min_separation_m: Option<f64>,
+    /// Smallest drone–obstacle clearance, metres (null without obstacles).
+    pub min_obstacle_clearance_m: Option<f64>,
+    /// Commands for another tick (never applied).
+    pub stale_commands: u64,
+    /// Commands not applied as sent (non-finite dropped, over-limit clamped) plus stale ones.
+    pub rejected_commands: u64,
+    /// Agents declared lost.
+    pub lost_agents: u64,
+    /// Flying drones without a command at a tick (realtime deadline misses; in lockstep only
+    /// at the tick an agent is lost).
+    pub deadline_misses: u64,
+    /// Sim time of the last arrival, seconds (null if none arrived).
+    pub makespan_s: Option<f64>,
+    /// Mean flown path length of arrived drones divided by their straight start–goal distance.
+    pub path_length_ratio: Option<f64>,
+    /// Commands whose avoidance problem was infeasible (fallback used).
+    pub infeasible_commands: u64,
+    /// Commands that needed slack (VR-ORCA).
+    pub slack_commands: u64,
+    /// Commands after a solver failure.
+    pub solver_failures: u64,
+    /// Commands whose planner found no one-bend path.
+    pub no_path_commands: u64,
+    /// Per-drone rejected commands (drone → count), only drones with any.
+    pub rejected_by_drone: BTreeMap<u32, u64>,
+    /// Hex digest over every tick's positions (f64 bits).
+    pub digest: String,
+    /// Latency percentiles per stage, microseconds (absent when not profiled).
+    pub latency_us: BTreeMap<String, Percentiles>,
+    /// Per-drone latency summaries.
+    pub latency_per_drone_us: Vec<DroneLatency>,
+}
+
+/// Accumulates [`Metrics`] over tick records.
+pub struct MetricsAccumulator {
+    m: Metrics,
+    digest: RunDigest,
+    starts_m: Vec<[f64; 3]>,
+    goal_m: [f64; 3],
+    last_position_m: Vec<[f64; 3]>,
+    path_m: Vec<f64>,
+    arrived: Vec<bool>,
+    stages: BTreeMap<&'static str, Histogram<u64>>,
+    per_drone_compute: Vec<Histogram<u64>>,
+    per_drone_round_trip: Vec<Histogram<u64>>,
+    positions: Vec<[f64; 3]>,
+    dt_s: f64,
+}
+
+fn histogram() -> Histogram<u64> {
+    Histogram::new_with_bounds(1, 3_600_000_000_000, 3).expect("static histogram bounds are valid")
+}
+
+fn percentiles(h: &Histogram<u64>) -> Percentiles {
+    let us = |ns: u64| ns as f64 / 1000.0;
+    Percentiles {
+        count: h.len(),
+        p50: us(h.value_at_quantile(0.5)),
+        p90: us(h.value_at_quantile(0.9)),
+        p99: us(h.value_at_quantile(0.99)),
+        p999: us(h.value_at_quantile(0.999)),
+        max: us(h.max()),
+    }
+}
+
+impl MetricsAccumulator {
+    /// An accumulator for a run of `scenario`.
+    pub fn new(scenario: &Scenario) -> Self {
+        let n = scenario.drones();
+        MetricsAccumulator {
+            m: Metrics {
+                drones: n,
+                ..Metrics::default()
+            },
+            digest: RunDigest::new(),
+            starts_m: scenario.starts_m.clone(),
+            goal_m: scenario.goal.centre_m,
+            last_position_m: scenario.starts_m.clone(),
+            path_m: vec![0.0; n],
+            arrived: vec![false; n],
+            stages: STAGES.iter().map(|s| (*s, histogram())).collect(),
+            per_drone_compute: (0..n).map(|_| histogram()).collect(),
+            per_drone_round_trip: (0..n).map(|_| histogram()).collect(),
+            positions: Vec::with_capacity(n),
+            dt_s: scenario.dt_s,
+        }
+    }
+
+    /// Takes one tick.
+    pub fn absorb(&mut self, r: &TickRecord) {
+        let dt_s = self.dt_s;
+        let m = &mut self.m;
+        m.ticks = m.ticks.max(r.tick + 1);
+        self.positions.clear();
+        self.positions.extend(r.drones.iter().map(|d| d.position_m));
+        self.digest.absorb_tick(r.tick, &self.positions);
+        if r.min_separation_m.is_finite() {
+            m.min_separation_m = Some(
+                m.min_separation_m
+                    .map_or(r.min_separation_m, |v| v.min(r.min_separation_m)),
+            );
+        }
+        if r.min_obstacle_clearance_m.is_finite() {
+            m.min_obstacle_clearance_m = Some(
+                m.min_obstacle_clearance_m
+                    .map_or(r.min_obstacle_clearance_m, |v| {
+                        v.min(r.min_obstacle_clearance_m)
+                    }),
+            );
+        }
+        for e in &r.events {
+            match e {
+                Event::SeparationLoss { .. } => m.collisions_drone_drone += 1,
+                Event::ObstacleContact { .. } => m.collisions_drone_obstacle += 1,
+                Event::Arrived { drone } => {
+                    if let Some(a) = self.arrived.get_mut(*drone as usize) {
+                        *a = true;
+                    }
+                    m.arrived += 1;
+                    // Arrival is detected by the step that ends this tick.
+                    m.makespan_s = Some(r.sim_time_s + dt_s);
+                }
+                Event::AgentLost { .. } => m.lost_agents += 1,
+                Event::CommandRejected { drone, reason } => {
+                    m.rejected_commands += 1;
+                    if reason.starts_with("stale") {
+                        m.stale_commands += 1;
+                    }
+                    *m.rejected_by_drone.entry(*drone).or_insert(0) += 1;
+                }
+                Event::IntruderRefused { .. } => {}
+            }
+        }
+        for (i, d) in r.drones.iter().enumerate() {
+            if let Some(last) = self.last_position_m.get_mut(i) {
+                let step: f64 = (0..3)
+                    .map(|k| (d.position_m[k] - last[k]).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                self.path_m[i] += step;
+                *last = d.position_m;
+            }
+            if d.status == DRONE_FLYING && d.command.is_none() {
+                m.deadline_misses += 1;
+            }
+            if let Some(c) = &d.command {
+                m.infeasible_commands += u64::from(c.status & STATUS_INFEASIBLE != 0);
+                m.slack_commands += u64::from(c.status & STATUS_SLACK != 0);
+                m.solver_failures += u64::from(c.status & STATUS_SOLVER_FAILED != 0);
+                m.no_path_commands += u64::from(c.status & STATUS_NO_PATH != 0);
+            }
+            let [send, recv, done, back] = d.timestamps_ns;
+            if send > 0 && recv >= send && done >= recv && back >= done {
+                let rec = |h: &mut Histogram<u64>, v: u64| {
+                    let _ = h.record(v.max(1));
+                };
+                rec(
+                    self.stages.get_mut("transport_out").expect("stage"),
+                    recv - send,
+                );
+                rec(self.stages.get_mut("compute").expect("stage"), done - recv);
+                rec(
+                    self.stages.get_mut("transport_back").expect("stage"),
+                    back - done,
+                );
+                rec(&mut self.per_drone_compute[i], done - recv);
+                rec(&mut self.per_drone_round_trip[i], back - send);
+            } else if recv == 0 && send == 0 && done > 0 {
+                // In-process: only the compute duration is stamped (in timestamps_ns[2]).
+                let _ = self
+                    .stages
+                    .get_mut("compute")
+                    .expect("stage")
+                    .record(done.max(1));
+                let _ = self.per_drone_compute[i].record(done.max(1));
+            }
+        }
+        if r.world_step_ns > 0 {
+            let _ = self
+                .stages
+                .get_mut("world_step")
+                .expect("stage")
+                .record(r.world_step_ns);
+        }
+        if r.makespan_ns > 0 {
+            let _ = self
+                .stages
+                .get_mut("tick")
+                .expect("stage")
+                .record(r.makespan_ns);
+        }
+    }
+
+    /// The metrics so far.
+    pub fn finish(&self) -> Metrics {
+        let mut m = self.m.clone();
+        m.digest = self.digest.hex();
+        let ratios: Vec<f64> = (0..self.arrived.len())
+            .filter(|&i| self.arrived[i])
+            .filter_map(|i| {
+                let s = self.starts_m[i];
+                let g = self.goal_m;
+                let straight = (0..3).map(|k| (g[k] - s[k]).powi(2)).sum::<f64>().sqrt();
+                (straight > 1e-9).then(|| self.path_m[i] / straight)
+            })
+            .collect();
+        if !ratios.is_empty() {
+            m.path_length_ratio = Some(ratios.iter().sum::<f64>() / ratios.len() as f64);
+        }
+        m.latency_us = self
+            .stages
+            .iter()
+            .filter(|(_, h)| !h.is_empty())
+            .map(|(k, h)| (k.to_string(), percentiles(h)))
+            .collect();
+        m.latency_per_drone_us = (0..self.per_drone_compute.len())
+            .filter(|&i| !self.per_drone_compute[i].is_empty())
+            .map(|i| DroneLatency {
+                drone: i as u32,
+                compute_p50_us: percentiles(&self.per_drone_compute[i]).p50,
+                compute_p99_us: percentiles(&self.per_drone_compute[i]).p99,
+                round_trip_p99_us: if self.per_drone_round_trip[i].is_empty() {
+                    0.0
+                } else {
+                    percentiles(&self.per_drone_round_trip[i]).p99
+                },
+            })
+            .collect();
+        m
+    }
+}

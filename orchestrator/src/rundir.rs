@@ -1,0 +1,177 @@
+//! The run folder: `scenario.toml` (resolved), `run.json`, `metrics.json`, `ticks.csv`,
+//! `recording.mcap`, `report.html`, `logs/`.
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+use swarm_world::protocol::TickRecord;
+use swarm_world::scenario::{self, Scenario};
+
+use crate::metrics::Metrics;
+
+/// A run's identity and folder.
+#[derive(Debug, Clone)]
+pub struct RunDir {
+    /// Unique run id (iceoryx2 prefix).
+    pub run_id: String,
+    /// The folder.
+    pub path: PathBuf,
+}
+
+/// A unique, short run id: Unix time and pid in hex and a per-process counter (two runs
+/// never share one; short because it goes into every iceoryx2 socket path).
+pub fn new_run_id() -> String {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static COUNTER: AtomicU32 = AtomicU32::new(0);
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    format!(
+        "{secs:x}-{:x}-{}",
+        std::process::id(),
+        COUNTER.fetch_add(1, Ordering::Relaxed)
+    )
+}
+
+/// UTC time as `YYYYMMDDTHHMMSS`, for folder names.
+fn stamp() -> String {
+    humantime::format_rfc3339_seconds(std::time::SystemTime::now())
+        .to_string()
+        .replace(['-', ':'], "")
+        .trim_end_matches('Z')
+        .to_string()
+}
+
+impl RunDir {
+    /// Creates the folder (`out`, or `runs/<run id>-<scenario>`) and writes `scenario.toml`.
+    pub fn create(out: Option<&Path>, scenario: &Scenario) -> std::io::Result<RunDir> {
+        let run_id = new_run_id();
+        let path = match out {
+            Some(p) => p.to_path_buf(),
+            None => PathBuf::from("runs").join(format!(
+                "{}-{}-{run_id}",
+                stamp(),
+                sanitize(&scenario.name)
+            )),
+        };
+        std::fs::create_dir_all(path.join("logs"))?;
+        std::fs::write(path.join("scenario.toml"), scenario::to_toml(scenario))?;
+        Ok(RunDir { run_id, path })
+    }
+
+    /// Path of a file in the folder.
+    pub fn file(&self, name: &str) -> PathBuf {
+        self.path.join(name)
+    }
+
+    /// Writes `value` as pretty JSON to `name`.
+    pub fn write_json(&self, name: &str, value: &impl Serialize) -> std::io::Result<()> {
+        let text = serde_json::to_string_pretty(value).map_err(std::io::Error::other)?;
+        std::fs::write(self.file(name), text + "\n")
+    }
+}
+
+fn sanitize(name: &str) -> String {
+    name.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// `run.json`, written when the processes have started.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunInfo {
+    /// Run id.
+    pub run_id: String,
+    /// `multi-process` or `in-process`.
+    pub mode: String,
+    /// Scenario name.
+    pub scenario: String,
+    /// Policy.
+    pub policy: String,
+    /// Drones.
+    pub drones: usize,
+    /// Seed.
+    pub seed: u64,
+    /// The orchestrator's pid.
+    pub orchestrator_pid: u32,
+    /// The world's pid (multi-process).
+    pub world_pid: Option<u32>,
+    /// Each agent's pid, by drone (multi-process).
+    pub agent_pids: Vec<u32>,
+}
+
+/// `ticks.csv`, one row per tick, written as the run goes (flushed per row batch).
+pub struct TicksCsv {
+    out: std::io::BufWriter<std::fs::File>,
+}
+
+impl TicksCsv {
+    /// Creates the file with its header.
+    pub fn create(path: &Path) -> std::io::Result<Self> {
+        let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
+        writeln!(
+            out,
+            "tick,makespan_us,slowest_drone,transport_out_max_us,compute_max_us,transport_back_max_us,world_step_us,misses,min_separation_m"
+        )?;
+        Ok(TicksCsv { out })
+    }
+
+    /// Appends one tick.
+    pub fn row(&mut self, r: &TickRecord) -> std::io::Result<()> {
+        let (mut out_max, mut compute_max, mut back_max, mut slowest, mut slowest_ns) =
+            (0u64, 0u64, 0u64, -1i64, 0u64);
+        let mut misses = 0;
+        for (i, d) in r.drones.iter().enumerate() {
+            let [send, recv, done, back] = d.timestamps_ns;
+            if d.status == swarm_world::protocol::DRONE_FLYING && d.command.is_none() {
+                misses += 1;
+            }
+            let (o, c, b) = if send > 0 && recv >= send && done >= recv && back >= done {
+                (recv - send, done - recv, back - done)
+            } else {
+                (0, done, 0)
+            };
+            out_max = out_max.max(o);
+            compute_max = compute_max.max(c);
+            back_max = back_max.max(b);
+            if o + c + b > slowest_ns {
+                slowest_ns = o + c + b;
+                slowest = i as i64;
+            }
+        }
+        let us = |ns: u64| ns as f64 / 1000.0;
+        writeln!(
+            self.out,
+            "{},{:.1},{},{:.1},{:.1},{:.1},{:.1},{},{}",
+            r.tick,
+            us(r.makespan_ns),
+            slowest,
+            us(out_max),
+            us(compute_max),
+            us(back_max),
+            us(r.world_step_ns),
+            misses,
+            if r.min_separation_m.is_finite() {
+                format!("{:.4}", r.min_separation_m)
+            } else {
+                String::new()
+            }
+        )
+    }
+
+    /// Flushes.
+    pub fn finish(mut self) -> std::io::Result<()> {
+        self.out.flush()
+    }
+}
+
+/// Writes `metrics.json`.
+pub fn write_metrics(dir: &RunDir, m: &Metrics) -> std::io::Result<()> {
+    dir.write_json("metrics.json", m)
+}

@@ -1,0 +1,31 @@
+//! The short summary `swarm run` prints.
+use crate::run::RunOutcome;
+
+/// One paragraph a person reads after a run.
+pub fn text(o: &RunOutcome, policy: &str, mode: &str, r_min_m: f64, dt_s: f64) -> String {
+    let m = &o.metrics;
+    let sep = m
+        .min_separation_m
+        .map_or("n/a".to_string(), |v| format!("{v:.3} m"));
+    let clear = m
+        .min_obstacle_clearance_m
+        .map_or("n/a".to_string(), |v| format!("{v:.3} m"));
+    format!(
+        "{drones} drones, policy {policy}, {mode}: {ticks} ticks ({sim:.1} s simulated) in {wall:.2} s wall\n\
+         arrived {arrived}/{drones}, separation losses drone-drone {dd}, drone-obstacle {dobs}, lost agents {lost}\n\
+         min separation {sep} (r_min {r_min_m:.2} m), min obstacle clearance {clear}, rejected commands {rej}\n\
+         digest {digest}\n\
+         run folder {dir}",
+        drones = m.drones,
+        ticks = m.ticks,
+        sim = m.ticks as f64 * dt_s,
+        wall = o.wall_s,
+        arrived = m.arrived,
+        dd = m.collisions_drone_drone,
+        dobs = m.collisions_drone_obstacle,
+        lost = m.lost_agents,
+        rej = m.rejected_commands,
+        digest = m.digest,
+        dir = o.dir.path.display(),
+    )
+}

@@ -1,0 +1,149 @@
+//! Helpers of the end-to-end tests: run the `swarm` CLI as a real process with a bounded
+//! wait, read its run folder, and check that nothing of a run is left behind.
+#![allow(dead_code)]
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// The `swarm` CLI built into this test package.
+pub fn swarm() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_swarm-e2e-cli"))
+}
+
+/// Path of a shipped scenario.
+pub fn scenario(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios")
+        .join(name)
+}
+
+/// Waits for `child` at most `limit`; kills it and panics on overrun (a bounded wait, not a
+/// timing assertion).
+pub fn wait_bounded(mut child: Child, limit: Duration, what: &str) -> Output {
+    let deadline = Instant::now() + limit;
+    loop {
+        match child.try_wait().expect("try_wait") {
+            Some(_) => return child.wait_with_output().expect("output"),
+            None if Instant::now() > deadline => {
+                let _ = child.kill();
+                let out = child.wait_with_output().expect("output");
+                panic!(
+                    "{what} did not finish within {limit:?}\nstdout: {}\nstderr: {}",
+                    String::from_utf8_lossy(&out.stdout),
+                    String::from_utf8_lossy(&out.stderr)
+                );
+            }
+            None => std::thread::sleep(Duration::from_millis(20)),
+        }
+    }
+}
+
+/// Runs `swarm run ARGS --out OUT --quiet` and returns the parsed metrics.json.
+pub fn run_swarm(args: &[&str], out: &Path) -> serde_json::Value {
+    let child = spawn_run(args, out);
+    let output = wait_bounded(child, Duration::from_secs(240), "swarm run");
+    assert!(
+        output.status.success(),
+        "swarm run {args:?} failed: {}\n{}",
+        String::from_utf8_lossy(&output.stderr),
+        logs_of(out)
+    );
+    read_json(&out.join("metrics.json"))
+}
+
+/// Starts `swarm run ARGS --out OUT --quiet` without waiting.
+pub fn spawn_run(args: &[&str], out: &Path) -> Child {
+    swarm()
+        .arg("run")
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn swarm run")
+}
+
+/// Reads a JSON file.
+pub fn read_json(path: &Path) -> serde_json::Value {
+    let text =
+        std::fs::read_to_string(path).unwrap_or_else(|e| panic!("read {}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("parse {}: {e}", path.display()))
+}
+
+/// Waits until `path` exists (bounded).
+pub fn wait_for_file(path: &Path, limit: Duration) {
+    let deadline = Instant::now() + limit;
+    while !path.exists() {
+        assert!(
+            Instant::now() < deadline,
+            "{} did not appear within {limit:?}",
+            path.display()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// The tail of every log of a run, for failure messages.
+pub fn logs_of(out: &Path) -> String {
+    let mut s = String::new();
+    if let Ok(dir) = std::fs::read_dir(out.join("logs")) {
+        let mut entries: Vec<_> = dir.flatten().collect();
+        entries.sort_by_key(|e| e.file_name());
+        for e in entries.iter().take(4) {
+            let text = std::fs::read_to_string(e.path()).unwrap_or_default();
+            let tail: String = text.lines().rev().take(8).collect::<Vec<_>>().join("\n");
+            s.push_str(&format!(
+                "--- {}\n{tail}\n",
+                e.file_name().to_string_lossy()
+            ));
+        }
+    }
+    s
+}
+
+/// True if a process with this pid exists (and is not a zombie).
+pub fn alive(pid: u64) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(stat) => !stat
+            .split(") ")
+            .nth(1)
+            .is_some_and(|rest| rest.starts_with('Z')),
+        Err(_) => false,
+    }
+}
+
+/// Asserts that no process and no iceoryx2 file of the run in `out` remains.
+pub fn assert_nothing_left(out: &Path) {
+    let info = read_json(&out.join("run.json"));
+    let run_id = info["run_id"].as_str().expect("run_id").to_string();
+    let mut pids: Vec<u64> = info["agent_pids"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|p| p.as_u64()).collect())
+        .unwrap_or_default();
+    pids.extend(info["world_pid"].as_u64());
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        let living: Vec<u64> = pids.iter().copied().filter(|&p| alive(p)).collect();
+        let prefix = format!("swarm_{run_id}_");
+        let shm: Vec<String> = std::fs::read_dir("/dev/shm")
+            .map(|d| {
+                d.flatten()
+                    .map(|e| e.file_name().to_string_lossy().to_string())
+                    .filter(|n| n.starts_with(&prefix))
+                    .collect()
+            })
+            .unwrap_or_default();
+        let root = PathBuf::from(format!("/tmp/ssw/{run_id}"));
+        if living.is_empty() && shm.is_empty() && !root.exists() {
+            return;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "run {run_id} left behind: processes {living:?}, /dev/shm {shm:?}, root exists {}",
+            root.exists()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}

@@ -1,0 +1,108 @@
+//! Isolation, proved with real processes: a second agent for a drone that is already flying
+//! is refused, and a rogue process that tries to read another drone's frames and to publish
+//! into its command channel is refused on both; neither changes the run's digest.
+mod common;
+
+use std::process::Stdio;
+use std::time::Duration;
+
+use common::*;
+
+const TICKS: &str = "150";
+
+fn run_id_of(out: &std::path::Path) -> String {
+    wait_for_file(&out.join("run.json"), Duration::from_secs(60));
+    // run.json is written in one go after every process started.
+    std::thread::sleep(Duration::from_millis(50));
+    read_json(&out.join("run.json"))["run_id"]
+        .as_str()
+        .unwrap()
+        .to_string()
+}
+
+#[test]
+fn duplicate_agent_and_rogue_are_refused_and_the_run_is_unaffected() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = scenario("open.toml");
+    let s = s.to_str().unwrap();
+    let alone = run_swarm(
+        &[
+            s,
+            "--max-ticks",
+            TICKS,
+            "--policy",
+            "fixed-compute",
+            "--fixed-compute-us",
+            "2000",
+            "--in-process",
+        ],
+        &tmp.path().join("alone"),
+    );
+
+    let out = tmp.path().join("attacked");
+    let run = spawn_run(
+        &[
+            s,
+            "--max-ticks",
+            TICKS,
+            "--policy",
+            "fixed-compute",
+            "--fixed-compute-us",
+            "2000",
+        ],
+        &out,
+    );
+    let run_id = run_id_of(&out);
+    // Give the agents time to claim their channels (the world waits for all of them).
+    std::thread::sleep(Duration::from_millis(300));
+
+    let duplicate = swarm()
+        .args(["agent", "--run", &run_id, "--id", "0"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let duplicate = wait_bounded(duplicate, Duration::from_secs(60), "duplicate agent");
+    let err = String::from_utf8_lossy(&duplicate.stderr);
+    assert!(
+        !duplicate.status.success(),
+        "a second agent for drone 0 must be refused: {err}"
+    );
+    assert!(
+        err.contains("already flying"),
+        "clear error expected: {err}"
+    );
+
+    let rogue = std::process::Command::new(env!("CARGO_BIN_EXE_rogue-agent"))
+        .args([&run_id, "1"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let rogue = wait_bounded(rogue, Duration::from_secs(60), "rogue agent");
+    let line = String::from_utf8_lossy(&rogue.stdout);
+    let verdict: serde_json::Value =
+        serde_json::from_str(line.trim()).unwrap_or_else(|e| panic!("rogue said {line:?}: {e}"));
+    assert_eq!(
+        verdict["sense_refused"], true,
+        "rogue read drone 1's frames: {verdict}"
+    );
+    assert_eq!(
+        verdict["cmd_refused"], true,
+        "rogue published as drone 1: {verdict}"
+    );
+
+    let run = wait_bounded(run, Duration::from_secs(240), "attacked run");
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let attacked = read_json(&out.join("metrics.json"));
+    assert_eq!(
+        attacked["digest"], alone["digest"],
+        "the attack changed the flight"
+    );
+    assert_eq!(attacked["rejected_commands"], 0);
+    assert_nothing_left(&out);
+}
