@@ -310,7 +310,7 @@ impl Recorder {
         };
         let file = File::create(path).map_err(io)?;
         let write_options = WriteOptions::new()
-            .compression(Some(Compression::Lz4))
+            .compression(Some(Compression::Zstd))
             .compression_threads(0)
             .compression_level(1)
             .chunk_size(None)
@@ -484,14 +484,19 @@ impl Recorder {
         self.emit(self.channels.tick, t)?;
 
         for event in &record.events {
-            let payload =
+            let kind = event.kind();
+            // Events are externally tagged ({"separation_loss": {fields}}): the payload is the
+            // fields, the tag is the kind.
+            let mut payload =
                 serde_json::to_value(event).map_err(|e| self.json_err(TOPIC_EVENTS, e))?;
-            let kind = event.kind().to_string();
+            if let Some(inner) = payload.as_object_mut().and_then(|m| m.remove(kind)) {
+                payload = inner;
+            }
             let msg = EventMsg {
                 tick: record.tick,
                 sim_time_s: record.sim_time_s,
                 source: "world",
-                kind: &kind,
+                kind,
                 payload: &payload,
             };
             self.encode(TOPIC_EVENTS, &msg)?;

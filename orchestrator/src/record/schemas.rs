@@ -167,7 +167,7 @@ pub fn event() -> Value {
             "sim_time_s": number("Simulated time, seconds"),
             "source": { "type": "string", "enum": ["world", "orchestrator"] },
             "kind": { "type": "string", "description": "Event kind, e.g. separation_loss, arrived, agent_lost, fault.kill" },
-            "payload": { "description": "Event details (the world event itself, or the orchestrator's JSON)" }
+            "payload": { "description": "Event details: the world event's fields (e.g. {a, b, distance_m} for separation_loss), or the orchestrator's JSON" }
         },
         "required": ["tick", "sim_time_s", "source", "kind", "payload"]
     })

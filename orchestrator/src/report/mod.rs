@@ -185,6 +185,7 @@ fn collect_recording(path: &Path, expected_ticks: u64, dt_s: f64) -> Result<RecD
     };
     let mut last_pos: Vec<[f64; 3]> = Vec::new();
     let mut kept_last: Vec<bool> = Vec::new();
+    let mut arrived_ids: Vec<bool> = Vec::new();
     let mut series = Vec::new();
     let mut on_tick = |t: TickRecord, d: &mut RecData| {
         let n = t.drones.len();
@@ -198,10 +199,11 @@ fn collect_recording(path: &Path, expected_ticks: u64, dt_s: f64) -> Result<RecD
             d.final_status.resize(n, 0);
             last_pos.resize(n, [0.0; 3]);
             kept_last.resize(n, false);
+            arrived_ids.resize(n, false);
             d.drones = n;
         }
         let keep = t.tick.is_multiple_of(traj_stride);
-        let (mut arrived, mut lost) = (0, 0);
+        let mut lost = 0;
         for (i, dr) in t.drones.iter().enumerate() {
             let changed = dr.status != d.final_status[i];
             if keep || changed || d.traj[i].is_empty() {
@@ -215,10 +217,8 @@ fn collect_recording(path: &Path, expected_ticks: u64, dt_s: f64) -> Result<RecD
             }
             last_pos[i] = dr.position_m;
             d.final_status[i] = dr.status;
-            match dr.status {
-                DRONE_ARRIVED => arrived += 1,
-                DRONE_LOST | DRONE_REMOVED => lost += 1,
-                _ => {}
+            if matches!(dr.status, DRONE_LOST | DRONE_REMOVED) {
+                lost += 1;
             }
             let [out, compute, back, round_trip] = record::stages_ns(&dr.timestamps_ns);
             for (stage, v) in [
@@ -243,6 +243,16 @@ fn collect_recording(path: &Path, expected_ticks: u64, dt_s: f64) -> Result<RecD
         }
         for e in &t.events {
             match e {
+                // Arrival is detected by the step that ends the tick, before the status
+                // shows it: count arrivals by their events, as the metrics do.
+                Event::Arrived { drone } => {
+                    let i = *drone as usize;
+                    if i < arrived_ids.len() && !arrived_ids[i] {
+                        arrived_ids[i] = true;
+                        d.final_status[i] = DRONE_ARRIVED;
+                    }
+                }
+
                 Event::SeparationLoss { a, b, .. } => {
                     let (pa, pb) = (t.drones.get(*a as usize), t.drones.get(*b as usize));
                     if let (Some(pa), Some(pb)) = (pa, pb) {
@@ -270,7 +280,7 @@ fn collect_recording(path: &Path, expected_ticks: u64, dt_s: f64) -> Result<RecD
                 t_s: t.sim_time_s + dt_s,
                 min_separation_m: finite(t.min_separation_m),
                 min_clearance_m: finite(t.min_obstacle_clearance_m),
-                arrived,
+                arrived: arrived_ids.iter().filter(|a| **a).count(),
                 lost,
             },
             &mut series,
@@ -418,5 +428,3 @@ pub fn write_report(run_dir: &Path) -> Result<PathBuf, ReportError> {
 
 #[cfg(test)]
 mod tests;
-#[cfg(test)]
-mod tmp_real;

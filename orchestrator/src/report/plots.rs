@@ -470,14 +470,17 @@ pub(super) fn separation(series: &[TickPoint], r_min_m: Option<f64>, width: u32)
                 .draw_series(std::iter::once(Circle::new((t, d), 5, PALETTE[0].filled())))
                 .map_err(err)?;
             chart
-                .draw_series(std::iter::once(
+                .draw_series(std::iter::once({
+                    let label = format!("min {} m at {} s", tick_label(d), tick_label(t));
+                    // Right of the point, or left of it near the right edge.
+                    let dx = if t > 0.6 * t1 {
+                        -(label.chars().count() as i32) * 7 - 8
+                    } else {
+                        8
+                    };
                     EmptyElement::at((t, d))
-                        + Text::new(
-                            format!("min {} m at {} s", tick_label(d), tick_label(t)),
-                            (8, -20),
-                            (FONT, 13).into_font().color(&INK),
-                        ),
-                ))
+                        + Text::new(label, (dx, -20), (FONT, 13).into_font().color(&INK))
+                }))
                 .map_err(err)?;
         }
         chart
