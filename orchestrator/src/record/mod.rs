@@ -178,6 +178,8 @@ pub struct Recorder {
     chunk_bytes: usize,
     chunk_ticks: u64,
     ticks: u64,
+    last_tick: Option<u64>,
+    skipped: u64,
     last_log_time_ns: u64,
 }
 
@@ -419,6 +421,8 @@ impl Recorder {
             chunk_bytes: 0,
             chunk_ticks: 0,
             ticks: 0,
+            last_tick: None,
+            skipped: 0,
             last_log_time_ns: 0,
         })
     }
@@ -475,8 +479,21 @@ impl Recorder {
         serde_json::to_writer(&mut self.buf, value).map_err(|e| self.json_err(topic, e))
     }
 
-    /// Records one tick on every topic; closes the chunk when it is full.
+    /// Ticks not written because they were not after the last one written (a world restarted
+    /// from a checkpoint re-sends the ticks since the checkpoint).
+    pub fn ticks_skipped(&self) -> u64 {
+        self.skipped
+    }
+
+    /// Records one tick on every topic; closes the chunk when it is full. A tick that is not
+    /// after the last one written is skipped (counted by [`Recorder::ticks_skipped`]), so the
+    /// recording holds every tick once, in order.
     pub fn write_tick(&mut self, record: &TickRecord) -> Result<(), RecordError> {
+        if self.last_tick.is_some_and(|last| record.tick <= last) {
+            self.skipped += 1;
+            return Ok(());
+        }
+        self.last_tick = Some(record.tick);
         let t = sim_time_ns(record.sim_time_s);
         self.last_log_time_ns = self.last_log_time_ns.max(t);
 

@@ -413,3 +413,20 @@ fn recording_overhead_is_small() {
     );
     assert!(took.as_secs_f64() < 5.0, "took {took:?}");
 }
+
+#[test]
+fn repeated_ticks_are_recorded_once() {
+    // A world restarted from a checkpoint at tick 20 re-sends ticks 20..40.
+    let dir = tempdir();
+    let path = dir.path().join(RECORDING_FILE);
+    let sc = synthetic_scenario(2);
+    let ticks = synthetic_ticks(&sc, 60);
+    let mut rec = Recorder::create(&path, &sc, "restarted").unwrap();
+    for r in ticks[..40].iter().chain(&ticks[20..]) {
+        rec.write_tick(r).unwrap();
+    }
+    assert_eq!(rec.ticks_written(), 60);
+    assert_eq!(rec.ticks_skipped(), 20);
+    rec.finish().unwrap();
+    assert_eq!(read_recording(&path).unwrap().ticks, ticks);
+}

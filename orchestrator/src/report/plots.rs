@@ -479,7 +479,7 @@ pub(super) fn separation(series: &[TickPoint], r_min_m: Option<f64>, width: u32)
                         8
                     };
                     EmptyElement::at((t, d))
-                        + Text::new(label, (dx, -20), (FONT, 13).into_font().color(&INK))
+                        + Text::new(label, (dx, -34), (FONT, 13).into_font().color(&INK))
                 }))
                 .map_err(err)?;
         }
