@@ -88,9 +88,11 @@ impl Progress {
         }
     }
 
-    /// Ends the line, leaving its last state on screen.
+    /// Ends the line, leaving its last state on screen (a run that ended before its tick
+    /// limit shows the ticks it flew, as a full bar).
     pub fn finish(&self) {
         if self.visible {
+            self.bar.set_length(self.bar.position().max(1));
             self.bar.finish();
         }
     }
@@ -138,5 +140,11 @@ mod tests {
         assert_eq!(p.bar.message(), "arrived 8/8  lost 1");
         p.finish();
         assert!(p.bar.is_finished());
+        // A run that ends early shows the ticks it flew.
+        let q = Progress::with_visibility(100, 2, true);
+        q.bar.set_draw_target(ProgressDrawTarget::hidden());
+        q.update(29, 2, 0);
+        q.finish();
+        assert_eq!((q.bar.position(), q.bar.length()), (30, Some(30)));
     }
 }
