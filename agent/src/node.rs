@@ -239,11 +239,13 @@ fn open_ports(
     })
 }
 
+/// Receives the map (history 1). The subscriber is returned so it stays attached for the
+/// run: the world counts map subscribers to know that every agent asked for the map.
 fn receive_map(
     node: &Node<ipc::Service>,
     args: &AgentArgs,
     deadline: Instant,
-) -> Result<MapMsg, AgentError> {
+) -> Result<(MapMsg, Subscriber<ipc::Service, [u8], ()>), AgentError> {
     let i = args.drone;
     let name = protocol::map().map_err(|e| ipc(i, "map name", e))?;
     let svc = retry(deadline, || {
@@ -262,8 +264,10 @@ fn receive_map(
         .map_err(|e| ipc(i, "map subscriber", e))?;
     loop {
         if let Some(sample) = sub.receive().map_err(|e| ipc(i, "receive map", e))? {
-            return codec::decode("map", sample.payload())
-                .map_err(|source| AgentError::Map { drone: i, source });
+            let map: MapMsg = codec::decode("map", sample.payload())
+                .map_err(|source| AgentError::Map { drone: i, source })?;
+            drop(sample);
+            return Ok((map, sub));
         }
         if Instant::now() >= deadline {
             return Err(AgentError::NoWorld {
@@ -290,7 +294,7 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
     let deadline = Instant::now() + Duration::from_secs_f64(args.attach_timeout_s);
     // Claim the drone's own channels first: a second agent for the same id fails here.
     let ports = open_ports(&node, args, deadline)?;
-    let map = receive_map(&node, args, deadline)?;
+    let (map, _map_subscriber) = receive_map(&node, args, deadline)?;
     let scenario = Arc::new(map.scenario);
     let field = Arc::new(ObstacleField::new(&scenario.obstacles));
     let mut policy = make_policy(DroneContext {
@@ -299,6 +303,7 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
         field,
     })
     .map_err(|source| AgentError::Policy { drone: i, source })?;
+    tracing::info!(drone = i, policy = policy.name(), "attached; flying");
     let mut scratch = Vec::with_capacity(protocol::MAX_NEIGHBOURS);
     let idle = Duration::from_secs_f64(args.idle_timeout_s);
     let mut last_frame = Instant::now();

@@ -82,6 +82,18 @@ pub fn live_node_pids(config: &Config) -> BTreeMap<UniqueNodeId, u32> {
     pids
 }
 
+/// Ids of the nodes of this run whose process died (the kernel released their lock).
+pub fn dead_nodes(config: &Config) -> std::collections::BTreeSet<UniqueNodeId> {
+    let mut dead = std::collections::BTreeSet::new();
+    let _ = Node::<ipc::Service>::list(config, |state| {
+        if let NodeState::Dead(view) = &state {
+            dead.insert(*view.id());
+        }
+        CallbackProgression::Continue
+    });
+    dead
+}
+
 /// Checks drone `i`'s attached ports against the expected pid. `Ok(true)` when they all
 /// belong to it, `Ok(false)` while unknown, `Err(detail)` for an intruder.
 pub fn verify_owner(
@@ -146,7 +158,11 @@ pub fn wait_for_agents(
                 }
             }
         }
-        if roster.verified.iter().all(|&v| v) {
+        // History reaches a new subscriber only at the publisher's next connection update,
+        // so the map must be subscribed by every agent before the last update.
+        let map_subscribers = run.map_service.dynamic_config().number_of_subscribers();
+        if roster.verified.iter().all(|&v| v) && map_subscribers >= drones.len() {
+            let _ = run.map.update_connections();
             return Ok(());
         }
         if started.elapsed() > timeout {

@@ -9,6 +9,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
 use crate::clock::monotonic_ns;
@@ -86,7 +87,7 @@ pub fn run(args: &WorldArgs) -> Result<(), WorldError> {
         .create::<ipc::Service>()
         .map_err(|e| WorldError::ipc("create world node", e))?;
     let n = scenario.drones();
-    let run = RunPorts::create(&node, n)?;
+    let run = RunPorts::create(&node, n, args.record_frames)?;
     let result = fly(&node, &run, scenario, args);
     if let Err(e) = &result {
         let body = codec::encode("report", &ReportBody::Failed(e.to_string()))?;
@@ -138,6 +139,12 @@ fn fly(
     )?;
     for e in events {
         engine.push_event(e);
+    }
+    // Publishers connect to new subscribers lazily; connect now so tick 0's frames land.
+    for d in &drones {
+        d.sense
+            .update_connections()
+            .map_err(|e| WorldError::ipc("connect sense publisher", e))?;
     }
     let ready = TickReport {
         kind: REPORT_READY,
@@ -202,6 +209,7 @@ fn fly(
         let world_step_ns = monotonic_ns() - step_start;
         let record = crate::protocol::TickRecord {
             world_step_ns,
+            makespan_ns: last_in_ns.saturating_sub(first_send_ns),
             ..record
         };
         arrived += report.arrived;

@@ -157,14 +157,14 @@ pub struct RunPorts {
     pub report: Publisher<ipc::Service, [u8], TickReport>,
     /// `world/control` subscriber.
     pub control: Subscriber<ipc::Service, Control, ()>,
-    // The port factories keep the services alive as long as the ports.
-    _map_service: publish_subscribe::PortFactory<ipc::Service, [u8], ()>,
+    /// The map service (its subscriber count tells who has asked for the map).
+    pub map_service: publish_subscribe::PortFactory<ipc::Service, [u8], ()>,
     _report_service: publish_subscribe::PortFactory<ipc::Service, [u8], TickReport>,
     _control_service: publish_subscribe::PortFactory<ipc::Service, Control, ()>,
 }
 
 /// Reports buffered for the orchestrator; the world waits (backpressure) rather than drop one.
-pub const REPORT_BUFFER: usize = 64;
+pub const REPORT_BUFFER: usize = 16;
 
 /// Opens or creates the control service with the QoS both sides agree on.
 pub fn control_service(
@@ -195,10 +195,28 @@ pub fn report_service(
         .map_err(|e| ipc_err("open report", e))
 }
 
+/// A tick record's encoded size, generously: sized up front because a growing segment can
+/// lose samples when the world exits right after a reallocation (iceoryx2 FAQ).
+fn report_slice_estimate(drones: usize, record_frames: bool) -> usize {
+    let per_neighbour = 40;
+    let neighbours = if record_frames {
+        drones
+            .saturating_sub(1)
+            .min(crate::protocol::MAX_NEIGHBOURS)
+    } else {
+        0
+    };
+    16 * 1024 + drones * (160 + neighbours * per_neighbour)
+}
+
 impl RunPorts {
     /// Creates the run-wide services: control first (the orchestrator may already publish),
     /// then the map and the report.
-    pub fn create(node: &Node<ipc::Service>, drones: usize) -> Result<Self, WorldError> {
+    pub fn create(
+        node: &Node<ipc::Service>,
+        drones: usize,
+        record_frames: bool,
+    ) -> Result<Self, WorldError> {
         let control_svc = control_service(node)?;
         let control = control_svc
             .subscriber_builder()
@@ -223,7 +241,7 @@ impl RunPorts {
         let report_svc = report_service(node)?;
         let report = report_svc
             .publisher_builder()
-            .initial_max_slice_len(64 * 1024)
+            .initial_max_slice_len(report_slice_estimate(drones, record_frames))
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
             .create()
@@ -232,7 +250,7 @@ impl RunPorts {
             map,
             report,
             control,
-            _map_service: map_svc,
+            map_service: map_svc,
             _report_service: report_svc,
             _control_service: control_svc,
         })

@@ -11,7 +11,7 @@ use crate::clock::monotonic_ns;
 use crate::engine::Rejection;
 use crate::protocol::Command;
 
-use super::connect::live_node_pids;
+use super::connect::dead_nodes;
 use super::ports::DronePorts;
 use super::WorldError;
 
@@ -111,11 +111,12 @@ impl CommandWaiter {
             missing -= got;
             if missing > 0 && !checked_liveness && started.elapsed() >= LIVENESS_CHECK_AFTER {
                 checked_liveness = true;
-                let pids = live_node_pids(node.config());
+                // Only an explicit Dead state counts: a node being listed while another
+                // process creates or removes files must not look dead.
+                let dead = dead_nodes(node.config());
                 for i in 0..n {
                     if expected[i] && out.commands[i].is_none() {
-                        let alive = self.agent_nodes[i].iter().all(|id| pids.contains_key(id));
-                        if !alive {
+                        if self.agent_nodes[i].iter().any(|id| dead.contains(id)) {
                             out.lost.push((i, "agent process died".to_string()));
                             missing -= 1;
                         }
