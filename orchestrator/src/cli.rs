@@ -25,6 +25,17 @@ pub enum Cmd {
         #[arg(long)]
         agents: Option<usize>,
     },
+    /// Write `report.html` for a run folder (done at the end of every `swarm run`).
+    Report {
+        /// Run folder.
+        run_dir: PathBuf,
+    },
+    /// Read a run's recording back, recompute its metrics and digest, and compare them with
+    /// its metrics.json (exit 1 on a mismatch).
+    Replay {
+        /// Run folder.
+        run_dir: PathBuf,
+    },
     /// The world process (spawned by `swarm run`).
     World {
         /// Run id.
@@ -83,6 +94,12 @@ pub struct RunArgs {
     /// Print the summary as JSON on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Write no recording.mcap (and no report plots from it).
+    #[arg(long)]
+    pub no_record: bool,
+    /// Write no report.html.
+    #[arg(long)]
+    pub no_report: bool,
     /// Do not record the drones' sensed neighbours (smaller records for large swarms).
     #[arg(long)]
     pub no_frames: bool,

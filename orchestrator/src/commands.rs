@@ -22,6 +22,9 @@ pub enum CommandError {
     /// The agent process failed: exit 3.
     #[error(transparent)]
     Agent(#[from] swarm_agent::node::AgentError),
+    /// Replay found a difference: exit 1.
+    #[error("{0}")]
+    Mismatch(String),
     /// Anything else: exit 3.
     #[error(transparent)]
     Other(#[from] anyhow::Error),
@@ -32,6 +35,7 @@ impl CommandError {
     pub fn exit_code(&self) -> u8 {
         match self {
             CommandError::Input(_) => 2,
+            CommandError::Mismatch(_) => 1,
             _ => 3,
         }
     }
@@ -85,6 +89,23 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
             );
             Ok(())
         }
+        Cmd::Report { run_dir } => {
+            let path = crate::report::write_report(&run_dir).map_err(anyhow::Error::from)?;
+            println!("{}", path.display());
+            Ok(())
+        }
+        Cmd::Replay { run_dir } => {
+            let outcome = crate::replay::replay(&run_dir).map_err(anyhow::Error::from)?;
+            println!("{}", outcome.summary());
+            if outcome.matches {
+                Ok(())
+            } else {
+                Err(CommandError::Mismatch(format!(
+                    "{}: the recording does not reproduce metrics.json",
+                    run_dir.display()
+                )))
+            }
+        }
         Cmd::World {
             run,
             run_dir,
@@ -120,7 +141,7 @@ fn run_command(args: &RunArgs) -> Result<(), CommandError> {
         out: args.out.clone(),
         in_process: args.in_process,
         sink: SinkOptions {
-            record: true,
+            record: !args.no_record,
             progress: !args.quiet && !args.json,
         },
         record_frames: !args.no_frames,
@@ -131,6 +152,12 @@ fn run_command(args: &RunArgs) -> Result<(), CommandError> {
         scenario.r_min_m,
     );
     let outcome = run::run(scenario, &opts)?;
+    if !args.no_report {
+        // A report that cannot be drawn is not a failed run: say so and go on.
+        if let Err(e) = crate::report::write_report(&outcome.dir.path) {
+            eprintln!("swarm: warning: report.html not written: {e}");
+        }
+    }
     if args.json {
         let v = serde_json::json!({
             "run_dir": outcome.dir.path,

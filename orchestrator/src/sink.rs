@@ -1,10 +1,12 @@
-//! Where tick records go, in both modes: metrics, `ticks.csv`, the recording, progress.
+//! Where tick records go, in both modes: metrics, `ticks.csv`, `recording.mcap`, progress.
 use std::sync::Arc;
 
-use swarm_world::protocol::TickRecord;
+use swarm_world::protocol::{Event, TickRecord};
 use swarm_world::scenario::Scenario;
 
 use crate::metrics::{Metrics, MetricsAccumulator};
+use crate::progress::Progress;
+use crate::record::{RecordError, Recorder, RecorderOptions};
 use crate::rundir::{RunDir, TicksCsv};
 
 /// What a run writes besides metrics.
@@ -20,17 +22,32 @@ pub struct SinkOptions {
 pub struct TickSink {
     metrics: MetricsAccumulator,
     csv: TicksCsv,
-    arrived: u64,
-    lost: u64,
+    recorder: Option<Recorder>,
+    progress: Progress,
+    arrived: usize,
+    lost: usize,
+    last_tick: Option<u64>,
 }
 
 /// A sink could not write.
 #[derive(Debug, thiserror::Error)]
-#[error("writing {what} in the run folder failed: {source}")]
-pub struct SinkError {
-    what: &'static str,
-    #[source]
-    source: std::io::Error,
+pub enum SinkError {
+    /// A file of the run folder.
+    #[error("writing {what} in the run folder failed: {source}")]
+    Io {
+        /// Which file.
+        what: &'static str,
+        /// Cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The recording.
+    #[error(transparent)]
+    Record(#[from] RecordError),
+}
+
+fn io(what: &'static str) -> impl FnOnce(std::io::Error) -> SinkError {
+    move |source| SinkError::Io { what, source }
 }
 
 impl TickSink {
@@ -38,42 +55,74 @@ impl TickSink {
     pub fn new(
         dir: &RunDir,
         scenario: &Arc<Scenario>,
-        _opts: SinkOptions,
+        opts: SinkOptions,
     ) -> Result<Self, SinkError> {
-        let csv = TicksCsv::create(&dir.file("ticks.csv")).map_err(|source| SinkError {
-            what: "ticks.csv",
-            source,
-        })?;
+        let csv = TicksCsv::create(&dir.file("ticks.csv")).map_err(io("ticks.csv"))?;
+        let recorder = if opts.record {
+            Some(Recorder::create_with_options(
+                &dir.file("recording.mcap"),
+                scenario,
+                &dir.run_id,
+                RecorderOptions::for_swarm(scenario.drones()),
+            )?)
+        } else {
+            None
+        };
         Ok(TickSink {
             metrics: MetricsAccumulator::new(scenario),
             csv,
+            recorder,
+            progress: Progress::new(scenario.max_ticks, scenario.drones(), opts.progress),
             arrived: 0,
             lost: 0,
+            last_tick: None,
         })
     }
 
-    /// Takes one tick.
+    /// Takes one tick. A tick at or before the last one taken (a world resumed from a
+    /// checkpoint re-reports ticks) is ignored, so no tick is counted twice.
     pub fn tick(&mut self, r: &TickRecord) -> Result<(), SinkError> {
+        if self.last_tick.is_some_and(|t| r.tick <= t) {
+            return Ok(());
+        }
+        self.last_tick = Some(r.tick);
         self.metrics.absorb(r);
         for e in &r.events {
             match e {
-                swarm_world::protocol::Event::Arrived { .. } => self.arrived += 1,
-                swarm_world::protocol::Event::AgentLost { .. } => self.lost += 1,
+                Event::Arrived { .. } => self.arrived += 1,
+                Event::AgentLost { .. } => self.lost += 1,
                 _ => {}
             }
         }
-        self.csv.row(r).map_err(|source| SinkError {
-            what: "ticks.csv",
-            source,
-        })
+        self.csv.row(r).map_err(io("ticks.csv"))?;
+        if let Some(rec) = &mut self.recorder {
+            rec.write_tick(r)?;
+        }
+        self.progress.update(r.tick + 1, self.arrived, self.lost);
+        Ok(())
+    }
+
+    /// Records an orchestrator-side event (a fault, a restart) at `tick`.
+    pub fn event(
+        &mut self,
+        tick: u64,
+        sim_time_s: f64,
+        kind: &str,
+        payload: &serde_json::Value,
+    ) -> Result<(), SinkError> {
+        if let Some(rec) = &mut self.recorder {
+            rec.write_event(tick, sim_time_s, kind, payload)?;
+        }
+        Ok(())
     }
 
     /// Flushes everything; the run's metrics.
     pub fn finish(self) -> Result<Metrics, SinkError> {
-        self.csv.finish().map_err(|source| SinkError {
-            what: "ticks.csv",
-            source,
-        })?;
+        self.progress.finish();
+        self.csv.finish().map_err(io("ticks.csv"))?;
+        if let Some(rec) = self.recorder {
+            rec.finish()?;
+        }
         Ok(self.metrics.finish())
     }
 }
