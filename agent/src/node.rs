@@ -280,6 +280,23 @@ fn receive_map(
     }
 }
 
+/// Polls `sub` with `sched_yield` in between for at most `window`; true once a sample
+/// waits. Cheaper than an event wake-up across cores, and yields the core to computing
+/// processes instead of spinning on it.
+pub fn poll_with_yield<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend>(
+    sub: &Subscriber<ipc::Service, T, ()>,
+    window: Duration,
+) -> bool {
+    let start = Instant::now();
+    while start.elapsed() < window {
+        if sub.has_samples().unwrap_or(false) {
+            return true;
+        }
+        std::thread::yield_now();
+    }
+    false
+}
+
 /// Runs one agent until the world says stop (or disappears).
 pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
     let i = args.drone;
@@ -296,6 +313,8 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
     let ports = open_ports(&node, args, deadline)?;
     let (map, _map_subscriber) = receive_map(&node, args, deadline)?;
     let scenario = Arc::new(map.scenario);
+    let scenario_wake_yield_us = scenario.run.wake_yield_us;
+    let checkpoint_every = scenario.run.checkpoint_every_ticks.min(1 << 20);
     let field = Arc::new(ObstacleField::new(&scenario.obstacles));
     let mut policy = make_policy(DroneContext {
         drone: i,
@@ -306,7 +325,11 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
     tracing::info!(drone = i, policy = policy.name(), "attached; flying");
     let mut scratch = Vec::with_capacity(protocol::MAX_NEIGHBOURS);
     let idle = Duration::from_secs_f64(args.idle_timeout_s);
+    let yield_us = scenario_wake_yield_us;
+    let yield_window = (yield_us > 0).then(|| Duration::from_micros(u64::from(yield_us)));
     let mut last_frame = Instant::now();
+    let mut answered: std::collections::BTreeMap<u64, Command> = Default::default();
+    let replay_window = 2 * checkpoint_every + 16;
     loop {
         // Drain first, then sleep: a notification that lands in between is kept by the listener.
         let mut latest: Option<SenseFrame> = None;
@@ -327,7 +350,18 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
                 return Ok(());
             }
             let receive_ns = frame.world_send_ns;
-            let mut cmd = command_for(&frame, policy.as_mut(), &mut scratch);
+            // A world restarted from a checkpoint sends ticks again: answer them with the
+            // command already computed, so the policy's state sees every tick once.
+            let mut cmd = match answered.get(&frame.tick) {
+                Some(c) => *c,
+                None => {
+                    let c = command_for(&frame, policy.as_mut(), &mut scratch);
+                    answered.insert(frame.tick, c);
+                    let oldest = frame.tick.saturating_sub(replay_window);
+                    answered.retain(|&t, _| t >= oldest);
+                    c
+                }
+            };
             cmd.agent_receive_ns = receive_ns;
             cmd.agent_done_ns = monotonic_ns();
             ports
@@ -345,9 +379,19 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
             );
             return Ok(());
         }
-        ports
+        if yield_window.is_some_and(|w| poll_with_yield(&ports.sense, w)) {
+            // A frame came while polling: drop the wake-up the world sent with it.
+            let _ = ports.sense_listener.try_wait(|_| {});
+            continue;
+        }
+        if let Err(e) = ports
             .sense_listener
             .timed_wait(|_| {}, Duration::from_millis(500))
-            .map_err(|e| ipc(i, "wait for frame", e))?;
+        {
+            // SIGCONT after a stall (fault injection) interrupts the wait: just go on.
+            if !format!("{e:?}").contains("Interrupt") {
+                return Err(ipc(i, "wait for frame", e));
+            }
+        }
     }
 }

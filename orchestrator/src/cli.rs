@@ -17,6 +17,9 @@ pub struct Cli {
 pub enum Cmd {
     /// Fly a scenario (the built-in default when none is given) and write a run folder.
     Run(RunArgs),
+    /// Run a grid of scenarios × policies × seeds (in-process in parallel by default) into
+    /// results.csv, summary.md and SVG plots; a rerun skips the finished cases.
+    Sweep(crate::sweep::SweepArgs),
     /// Check a scenario file and print what it resolves to.
     Validate {
         /// Scenario file.
@@ -24,6 +27,24 @@ pub enum Cmd {
         /// Override the number of drones.
         #[arg(long)]
         agents: Option<usize>,
+    },
+    /// The scale benchmark: multi-process against the all-core in-process twin, per N.
+    Bench {
+        /// Agent counts, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "1,4,16,64,256,1024")]
+        agents: Vec<usize>,
+        /// Ticks per case.
+        #[arg(long, default_value_t = 200)]
+        ticks: u64,
+        /// Policies, comma-separated; `fixed-compute:US` spins US microseconds.
+        #[arg(long, value_delimiter = ',', default_value = "fixed-compute:0,fixed-compute:50,orca-alpha")]
+        policies: Vec<String>,
+        /// Wake-up yield windows to compare, µs, comma-separated (0 = pure event wait).
+        #[arg(long, value_delimiter = ',', default_value = "0")]
+        wake_yield_us: Vec<u32>,
+        /// Output folder (default runs/bench-<time>).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Write `report.html` for a run folder (done at the end of every `swarm run`).
     Report {
@@ -50,6 +71,15 @@ pub enum Cmd {
         /// How long to wait for every agent to attach, seconds.
         #[arg(long, default_value_t = 30.0)]
         connect_timeout_s: f64,
+        /// Resume from this checkpoint (a world restarted by the orchestrator).
+        #[arg(long)]
+        resume: Option<PathBuf>,
+        /// A sensor fault burst (repeatable): noise:SIGMA_M, dropout:P, delay:TICKS[@FROM..TO].
+        #[arg(long = "sensor-fault")]
+        sensor_faults: Vec<String>,
+        /// Realtime mode: tick at this rate (Hz).
+        #[arg(long)]
+        realtime_hz: Option<f64>,
     },
     /// One drone's agent process (spawned by `swarm run`).
     Agent {
@@ -103,4 +133,19 @@ pub struct RunArgs {
     /// Do not record the drones' sensed neighbours (smaller records for large swarms).
     #[arg(long)]
     pub no_frames: bool,
+    /// Inject a fault (repeatable; added to the scenario's [[faults]]): kill:DRONE@TICK,
+    /// stall:DRONE@TICK+TICKS, restart:DRONE@TICK, kill-world@TICK,
+    /// random-kill:RATE[,restart-after:TICKS], noise:SIGMA_M[@FROM..TO], dropout:P[@FROM..TO],
+    /// delay:TICKS[@FROM..TO]. See docs/faults.md.
+    #[arg(long = "fault", value_name = "SPEC")]
+    pub faults: Vec<String>,
+    /// Tick mode: `lockstep` (default: wait for every live agent) or `realtime` (tick at --hz).
+    #[arg(long, default_value = "lockstep")]
+    pub mode: String,
+    /// Tick rate of `--mode realtime`, Hz.
+    #[arg(long)]
+    pub hz: Option<f64>,
+    /// Tests only: run PATH as drone DRONE's agent (`PATH agent --run ID --id DRONE`).
+    #[arg(long = "agent-exe", value_name = "DRONE=PATH", hide = true)]
+    pub agent_exe: Vec<String>,
 }

@@ -22,6 +22,9 @@ pub enum CommandError {
     /// The agent process failed: exit 3.
     #[error(transparent)]
     Agent(#[from] swarm_agent::node::AgentError),
+    /// Bad command-line arguments (a malformed fault spec, a bad mode): exit 2.
+    #[error("{0}")]
+    BadArgs(String),
     /// Replay found a difference: exit 1.
     #[error("{0}")]
     Mismatch(String),
@@ -35,6 +38,7 @@ impl CommandError {
     pub fn exit_code(&self) -> u8 {
         match self {
             CommandError::Input(_) => 2,
+            CommandError::BadArgs(_) => 2,
             CommandError::Mismatch(_) => 1,
             _ => 3,
         }
@@ -70,6 +74,19 @@ pub fn load_scenario(
 pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
     match cli.command {
         Cmd::Run(args) => run_command(&args),
+        Cmd::Sweep(args) => {
+            let o = crate::sweep::sweep(&args).map_err(anyhow::Error::from)?;
+            if !args.quiet {
+                println!(
+                    "{}: {} cases ({} run now, {} failed); results.csv, summary.md and plots written",
+                    o.out.display(),
+                    o.cases,
+                    o.ran,
+                    o.failed
+                );
+            }
+            Ok(())
+        }
         Cmd::Validate { file, agents } => {
             let s = scenario::load(
                 &file,
@@ -87,6 +104,42 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
                 s.dt_s,
                 s.max_ticks
             );
+            Ok(())
+        }
+        Cmd::Bench {
+            agents,
+            ticks,
+            policies,
+            wake_yield_us,
+            out,
+        } => {
+            let policies = policies
+                .iter()
+                .map(|p| crate::bench::BenchPolicy::parse(p))
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(|e| anyhow::anyhow!(e))?;
+            for p in &policies {
+                if !swarm_agent::policy::POLICY_NAMES.contains(&p.name.as_str()) {
+                    return Err(anyhow::anyhow!("unknown policy {:?}; choose one of: {}", p.name, swarm_agent::policy::POLICY_NAMES.join(", ")).into());
+                }
+            }
+            let stamp = crate::rundir::new_run_id();
+            let plan = crate::bench::BenchPlan {
+                agents,
+                ticks,
+                policies,
+                wake_yield_us,
+                out: out.unwrap_or_else(|| std::path::PathBuf::from("runs").join(format!("bench-{stamp}"))),
+            };
+            eprintln!("swarm bench: writing {}", plan.out.display());
+            let rows = crate::bench::run_plan(&plan, |r| {
+                eprintln!(
+                    "  {} N={} wake={}µs: tick p50 {:.3} ms, {:.0} ticks/s, overhead x{:.2}, transport {:.1} µs/agent",
+                    r.policy, r.agents, r.wake_yield_us, r.tick_p50_ms, r.ticks_per_s, r.overhead_ratio, r.transport_us_per_agent
+                )
+            })
+            .map_err(anyhow::Error::from)?;
+            println!("{}", crate::bench::table(&rows));
             Ok(())
         }
         Cmd::Report { run_dir } => {
@@ -111,11 +164,17 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
             run_dir,
             record_frames,
             connect_timeout_s,
+            resume,
+            sensor_faults,
+            realtime_hz,
         } => Ok(swarm_world::node::run(&swarm_world::node::WorldArgs {
             run_id: run,
             run_dir,
             record_frames,
             connect_timeout_s,
+            resume,
+            sensor_faults,
+            realtime_hz,
         })?),
         Cmd::Agent { run, id } => Ok(swarm_agent::node::run(&swarm_agent::node::AgentArgs {
             run_id: run,
@@ -137,6 +196,8 @@ fn run_command(args: &RunArgs) -> Result<(), CommandError> {
         )
         .into());
     }
+    let supervision = crate::faults::supervision_from_args(args, &scenario)
+        .map_err(CommandError::BadArgs)?;
     let opts = RunOptions {
         out: args.out.clone(),
         in_process: args.in_process,
@@ -151,7 +212,7 @@ fn run_command(args: &RunArgs) -> Result<(), CommandError> {
         scenario.dt_s,
         scenario.r_min_m,
     );
-    let outcome = run::run(scenario, &opts)?;
+    let outcome = run::run_with(scenario, &opts, &supervision)?;
     if !args.no_report {
         // A report that cannot be drawn is not a failed run: say so and go on.
         if let Err(e) = crate::report::write_report(&outcome.dir.path) {

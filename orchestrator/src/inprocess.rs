@@ -10,14 +10,27 @@ use swarm_agent::{make_policy, DroneContext, Policy, PolicyError};
 use swarm_world::engine::{Engine, Stamps};
 use swarm_world::protocol::{Command, TickRecord, MAX_NEIGHBOURS};
 use swarm_world::scenario::Scenario;
+use swarm_world::sensing::SensorFault;
 
 /// Flies `scenario` to the end, handing every tick record to `sink` in order.
 pub fn fly<E>(
     scenario: Arc<Scenario>,
     record_frames: bool,
+    sink: impl FnMut(&TickRecord) -> Result<(), E>,
+) -> Result<Result<(), E>, PolicyError> {
+    fly_with(scenario, record_frames, Vec::new(), sink)
+}
+
+/// [`fly`] with sensor fault bursts, applied by the engine exactly as the world applies
+/// them (so a lockstep run with the same faults gives the same digest).
+pub fn fly_with<E>(
+    scenario: Arc<Scenario>,
+    record_frames: bool,
+    sensor_faults: Vec<SensorFault>,
     mut sink: impl FnMut(&TickRecord) -> Result<(), E>,
 ) -> Result<Result<(), E>, PolicyError> {
     let mut engine = Engine::new(scenario.clone(), record_frames);
+    engine.set_sensor_faults(sensor_faults);
     let field = engine.field().clone();
     let n = scenario.drones();
     let mut policies: Vec<Box<dyn Policy>> = (0..n as u32)

@@ -1,11 +1,14 @@
 //! Silent Swarm's orchestrator: the `swarm` CLI that spawns the world and one agent process
 //! per drone, supervises them, profiles each tick, records the run and reports it.
 
+pub mod bench;
 pub mod cleanup;
 pub mod cli;
 pub mod commands;
+pub mod faults;
 pub mod inprocess;
 pub mod metrics;
+pub mod monitor_metrics;
 pub mod progress;
 pub mod record;
 pub mod replay;
@@ -15,6 +18,8 @@ pub mod rundir;
 pub mod sink;
 pub mod spawn;
 pub mod summary;
+pub mod sweep;
+pub mod supervise;
 
 /// The whole `swarm` command: parse, set up logging, dispatch, map the outcome to an exit
 /// code (0 ok, 2 bad input, 3 run failure). Shared by every binary that embeds the CLI.

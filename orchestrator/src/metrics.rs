@@ -96,6 +96,37 @@ pub struct Metrics {
     pub latency_us: BTreeMap<String, Percentiles>,
     /// Per-drone latency summaries.
     pub latency_per_drone_us: Vec<DroneLatency>,
+    /// Every injected fault and every consequence the world detected (lost, restored,
+    /// resumed), in tick order.
+    #[serde(default)]
+    pub faults: Vec<FaultEntry>,
+    /// Lost drones whose agent came back (restarted or continued) and flew again.
+    #[serde(default)]
+    pub restarts: u64,
+    /// World restarts from a checkpoint.
+    #[serde(default)]
+    pub world_restarts: u64,
+    /// Realtime deadline misses per drone (drone → count), only drones with any.
+    #[serde(default)]
+    pub deadline_misses_by_drone: BTreeMap<u32, u64>,
+    /// Safety monitor and intention consistency (top-level keys of `metrics.json`).
+    #[serde(flatten)]
+    pub monitor: crate::monitor_metrics::MonitorMetrics,
+}
+
+/// One entry of [`Metrics::faults`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct FaultEntry {
+    /// Tick of the record the event is in.
+    pub tick: u64,
+    /// `fault_injected`, `agent_lost`, `agent_restored`, `world_resumed`.
+    pub event: String,
+    /// The fault kind (`kill`, `stall`, `noise`, …) or the event kind.
+    pub kind: String,
+    /// The drone it concerns (None for world-wide ones).
+    pub drone: Option<u32>,
+    /// What happened.
+    pub detail: String,
 }
 
 /// Accumulates [`Metrics`] over tick records.
@@ -112,6 +143,7 @@ pub struct MetricsAccumulator {
     per_drone_round_trip: Vec<Histogram<u64>>,
     positions: Vec<[f64; 3]>,
     dt_s: f64,
+    monitor: crate::monitor_metrics::MonitorAccumulator,
 }
 
 fn histogram() -> Histogram<u64> {
@@ -150,6 +182,7 @@ impl MetricsAccumulator {
             per_drone_round_trip: (0..n).map(|_| histogram()).collect(),
             positions: Vec::with_capacity(n),
             dt_s: scenario.dt_s,
+            monitor: crate::monitor_metrics::MonitorAccumulator::new(scenario),
         }
     }
 
@@ -187,7 +220,54 @@ impl MetricsAccumulator {
                     // Arrival is detected by the step that ends this tick.
                     m.makespan_s = Some(r.sim_time_s + dt_s);
                 }
-                Event::AgentLost { .. } => m.lost_agents += 1,
+                Event::AgentLost { drone, reason } => {
+                    m.lost_agents += 1;
+                    m.faults.push(FaultEntry {
+                        tick: r.tick,
+                        event: e.kind().into(),
+                        kind: e.kind().into(),
+                        drone: Some(*drone),
+                        detail: reason.clone(),
+                    });
+                }
+                Event::FaultInjected {
+                    fault,
+                    drone,
+                    detail,
+                } => m.faults.push(FaultEntry {
+                    tick: r.tick,
+                    event: e.kind().into(),
+                    kind: fault.clone(),
+                    drone: (*drone != swarm_world::protocol::NO_DRONE).then_some(*drone),
+                    detail: detail.clone(),
+                }),
+                Event::AgentRestored { drone, pid } => {
+                    m.restarts += 1;
+                    m.faults.push(FaultEntry {
+                        tick: r.tick,
+                        event: e.kind().into(),
+                        kind: e.kind().into(),
+                        drone: Some(*drone),
+                        detail: format!("agent process {pid} verified; flying again"),
+                    });
+                }
+                Event::WorldResumed { checkpoint_tick } => {
+                    m.world_restarts += 1;
+                    m.faults.push(FaultEntry {
+                        tick: r.tick,
+                        event: e.kind().into(),
+                        kind: e.kind().into(),
+                        drone: None,
+                        detail: format!("world restarted from the checkpoint of tick {checkpoint_tick}"),
+                    });
+                }
+                Event::DeadlineMiss { drone } => {
+                    *m.deadline_misses_by_drone.entry(*drone).or_insert(0) += 1;
+                    // A miss answered with a zero command has a command in the record.
+                    if r.drones.get(*drone as usize).is_some_and(|d| d.command.is_some()) {
+                        m.deadline_misses += 1;
+                    }
+                }
                 Event::CommandRejected { drone, reason } => {
                     m.rejected_commands += 1;
                     if reason.starts_with("stale") {
@@ -196,6 +276,7 @@ impl MetricsAccumulator {
                     *m.rejected_by_drone.entry(*drone).or_insert(0) += 1;
                 }
                 Event::IntruderRefused { .. } => {}
+                Event::ConditionViolation { .. } => {}
             }
         }
         for (i, d) in r.drones.iter().enumerate() {
@@ -256,12 +337,14 @@ impl MetricsAccumulator {
                 .expect("stage")
                 .record(r.makespan_ns);
         }
+        self.monitor.absorb(r);
     }
 
     /// The metrics so far.
     pub fn finish(&self) -> Metrics {
         let mut m = self.m.clone();
         m.digest = self.digest.hex();
+        m.monitor = self.monitor.finish(&self.path_m, &self.arrived);
         let ratios: Vec<f64> = (0..self.arrived.len())
             .filter(|&i| self.arrived[i])
             .filter_map(|i| {

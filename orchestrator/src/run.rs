@@ -9,9 +9,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use swarm_world::node::{control_service, report_service};
-use swarm_world::protocol::{
-    self, codec, Control, ReportBody, TickReport, CONTROL_AGENT_PID, CONTROL_STOP,
-};
+use swarm_world::protocol::{self, codec, Control, TickReport, CONTROL_AGENT_PID, CONTROL_STOP};
 use swarm_world::scenario::Scenario;
 
 use crate::cleanup;
@@ -33,6 +31,19 @@ pub struct RunOptions {
     pub record_frames: bool,
 }
 
+/// What a run does beyond flying: the fault plan, realtime mode, fixture agents. The
+/// default is a plain lockstep run.
+#[derive(Debug, Clone, Default)]
+pub struct Supervision {
+    /// The fault plan (process faults are executed by the orchestrator, sensor faults by
+    /// the world's engine).
+    pub faults: Vec<crate::faults::Fault>,
+    /// Realtime mode at this rate (Hz); None = lockstep.
+    pub realtime_hz: Option<f64>,
+    /// Run this executable as drone i's agent instead of `swarm agent` (tests only).
+    pub agent_exe: std::collections::BTreeMap<u32, PathBuf>,
+}
+
 /// A finished run.
 #[derive(Debug, Clone)]
 pub struct RunOutcome {
@@ -42,6 +53,10 @@ pub struct RunOutcome {
     pub metrics: Metrics,
     /// Wall time, seconds.
     pub wall_s: f64,
+    /// From the start until the first tick record arrived, seconds (spawn + attach + tick 0).
+    pub startup_s: Option<f64>,
+    /// From the first to the last tick record, seconds (the tick loop's throughput).
+    pub loop_s: Option<f64>,
 }
 
 /// Why a run failed.
@@ -107,7 +122,7 @@ pub enum RunError {
     Codec(#[from] codec::CodecError),
 }
 
-fn last_line(log: &std::path::Path) -> String {
+pub(crate) fn last_line(log: &std::path::Path) -> String {
     std::fs::read_to_string(log)
         .ok()
         .and_then(|t| {
@@ -119,7 +134,7 @@ fn last_line(log: &std::path::Path) -> String {
         .unwrap_or_else(|| format!("no output (see {})", log.display()))
 }
 
-fn ipc(what: &str, e: impl std::fmt::Debug) -> RunError {
+pub(crate) fn ipc(what: &str, e: impl std::fmt::Debug) -> RunError {
     RunError::Ipc {
         what: what.to_string(),
         detail: format!("{e:?}"),
@@ -128,6 +143,15 @@ fn ipc(what: &str, e: impl std::fmt::Debug) -> RunError {
 
 /// Runs `scenario` per `opts`.
 pub fn run(scenario: Scenario, opts: &RunOptions) -> Result<RunOutcome, RunError> {
+    run_with(scenario, opts, &Supervision::default())
+}
+
+/// Runs `scenario` per `opts` with a fault plan / realtime mode / fixture agents.
+pub fn run_with(
+    scenario: Scenario,
+    opts: &RunOptions,
+    sup: &Supervision,
+) -> Result<RunOutcome, RunError> {
     let scenario = Arc::new(scenario);
     let folder_err = |path: PathBuf| move |source| RunError::Folder { path, source };
     let dir = RunDir::create(opts.out.as_deref(), &scenario).map_err(folder_err(
@@ -139,18 +163,27 @@ pub fn run(scenario: Scenario, opts: &RunOptions) -> Result<RunOutcome, RunError
         let info = run_info(&dir, &scenario, "in-process", None, vec![]);
         dir.write_json("run.json", &info)
             .map_err(folder_err(dir.path.clone()))?;
-        crate::inprocess::fly(scenario.clone(), opts.record_frames, |r| sink.tick(r))??;
+        let sensor = sup.faults.iter().filter_map(|f| f.sensor()).collect();
+        crate::inprocess::fly_with(scenario.clone(), opts.record_frames, sensor, |r| {
+            sink.tick(r)
+        })??;
         info
     } else {
-        multi_process(&scenario, &dir, opts, &mut sink)?
+        multi_process(&scenario, &dir, opts, sup, &mut sink)?
     };
     let _ = info;
+    let timing = sink.timing();
     let metrics = sink.finish()?;
     crate::rundir::write_metrics(&dir, &metrics).map_err(folder_err(dir.path.clone()))?;
     Ok(RunOutcome {
         dir,
         metrics,
         wall_s: started.elapsed().as_secs_f64(),
+        startup_s: timing.first.map(|t| (t - started).as_secs_f64()),
+        loop_s: timing
+            .first
+            .zip(timing.last)
+            .map(|(a, b)| (b - a).as_secs_f64()),
     })
 }
 
@@ -174,12 +207,12 @@ fn run_info(
     }
 }
 
-struct OrchestratorPorts {
-    control_service:
+pub(crate) struct OrchestratorPorts {
+    pub(crate) control_service:
         iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, Control, ()>,
-    control: Publisher<ipc::Service, Control, ()>,
-    report: Subscriber<ipc::Service, [u8], TickReport>,
-    _node: Node<ipc::Service>,
+    pub(crate) control: Publisher<ipc::Service, Control, ()>,
+    pub(crate) report: Subscriber<ipc::Service, [u8], TickReport>,
+    pub(crate) node: Node<ipc::Service>,
 }
 
 fn open_ports(run_id: &str) -> Result<OrchestratorPorts, RunError> {
@@ -208,7 +241,7 @@ fn open_ports(run_id: &str) -> Result<OrchestratorPorts, RunError> {
         control_service,
         control,
         report,
-        _node: node,
+        node,
     })
 }
 
@@ -216,6 +249,7 @@ fn multi_process(
     scenario: &Arc<Scenario>,
     dir: &RunDir,
     opts: &RunOptions,
+    sup: &Supervision,
     sink: &mut TickSink,
 ) -> Result<RunInfo, RunError> {
     spawn::raise_fd_limit();
@@ -224,7 +258,7 @@ fn multi_process(
         path: swarm_world::protocol::run_root(&dir.run_id),
         source,
     })?;
-    let result = fly_processes(scenario, dir, opts, sink);
+    let result = fly_processes(scenario, dir, opts, sup, sink);
     // Every process of the run has ended here (fly_processes reaps them), so removing what
     // iceoryx2 left (e.g. the per-prefix node counter) cannot hurt a live node.
     cleanup::remove_run_files(&dir.run_id);
@@ -235,6 +269,7 @@ fn fly_processes(
     scenario: &Arc<Scenario>,
     dir: &RunDir,
     opts: &RunOptions,
+    sup: &Supervision,
     sink: &mut TickSink,
 ) -> Result<RunInfo, RunError> {
     let exe = std::env::current_exe().map_err(|source| RunError::Spawn {
@@ -243,8 +278,8 @@ fn fly_processes(
         source,
     })?;
     let ports = open_ports(&dir.run_id)?;
-    let spawn_role = |role: String, args: Vec<String>| {
-        spawn::spawn(&exe, &args, &role, &dir.file(&format!("logs/{role}.log"))).map_err(|source| {
+    let spawn_role = |exe: &PathBuf, role: String, args: Vec<String>| {
+        spawn::spawn(exe, &args, &role, &dir.file(&format!("logs/{role}.log"))).map_err(|source| {
             RunError::Spawn {
                 role: role.clone(),
                 exe: exe.clone(),
@@ -266,33 +301,24 @@ fn fly_processes(
     if opts.record_frames {
         world_args.push("--record-frames".into());
     }
-    let mut world = spawn_role("world".into(), world_args)?;
-    // Control messages have no history: wait until the world listens before sending any.
-    let deadline = Instant::now() + Duration::from_secs_f64(connect_timeout_s);
-    while ports
-        .control_service
-        .dynamic_config()
-        .number_of_subscribers()
-        == 0
-    {
-        if let Ok(Some(status)) = world.child.try_wait() {
-            return Err(RunError::WorldExited {
-                status: status.to_string(),
-                dir: dir.path.display().to_string(),
-            });
+    for f in &sup.faults {
+        if let Some(s) = f.sensor() {
+            world_args.push("--sensor-fault".into());
+            world_args.push(s.spec());
         }
-        if Instant::now() > deadline {
-            return Err(RunError::World(
-                "did not open its control channel".into(),
-                dir.path.display().to_string(),
-            ));
-        }
-        std::thread::sleep(Duration::from_millis(1));
     }
+    if let Some(hz) = sup.realtime_hz {
+        world_args.push("--realtime-hz".into());
+        world_args.push(format!("{hz}"));
+    }
+    let mut world = spawn_role(&exe, "world".into(), world_args.clone())?;
+    wait_for_control(&ports, &mut world, dir, connect_timeout_s)?;
     let _ = ports.control.update_connections();
     let mut agents: Vec<Spawned> = Vec::with_capacity(n);
     for i in 0..n {
+        let agent_exe = sup.agent_exe.get(&(i as u32)).unwrap_or(&exe);
         let agent = spawn_role(
+            agent_exe,
             format!("agent-{i}"),
             vec![
                 "agent".into(),
@@ -327,74 +353,66 @@ fn fly_processes(
             path: dir.path.clone(),
             source,
         })?;
-    let outcome = pump_reports(&ports, &mut world, &mut agents, dir, sink);
+    let mut supervisor = crate::supervise::Supervisor::new(
+        exe.clone(),
+        dir,
+        scenario.clone(),
+        &ports,
+        world_args,
+        world,
+        agents,
+        sup.agent_exe.clone(),
+        sup.faults.clone(),
+        connect_timeout_s,
+    );
+    let outcome = supervisor.pump(sink);
     let _ = ports.control.send_copy(Control {
         kind: CONTROL_STOP,
         ..Control::default()
     });
-    world.end(Duration::from_secs(10));
-    for a in &mut agents {
-        a.end(Duration::from_secs(5));
-    }
+    supervisor.end();
+    let _ = dir.write_json("pids.json", &supervisor.pids);
+    let _ = dir.write_json(
+        "supervision.json",
+        &serde_json::json!({
+            "longest_tick_gap_s": supervisor.longest_gap_s,
+            "faults": sup.faults.iter().map(|f| format!("{f:?}")).collect::<Vec<_>>(),
+            "realtime_hz": sup.realtime_hz,
+        }),
+    );
+    drop(supervisor);
     drop(ports);
     outcome.map(|()| info)
 }
 
-/// Reads the world's reports until the run is done.
-fn pump_reports(
+/// Waits until the (new) world listens on the control channel: control messages have no
+/// history, so none may be sent before.
+pub(crate) fn wait_for_control(
     ports: &OrchestratorPorts,
     world: &mut Spawned,
-    agents: &mut [Spawned],
     dir: &RunDir,
-    sink: &mut TickSink,
+    connect_timeout_s: f64,
 ) -> Result<(), RunError> {
-    let mut world_exit: Option<String> = None;
-    let mut ready = false;
-    loop {
-        let mut idle = true;
-        while let Some(sample) = ports
-            .report
-            .receive()
-            .map_err(|e| ipc("receive report", e))?
-        {
-            idle = false;
-            let body: ReportBody = codec::decode("report", sample.payload())?;
-            match body {
-                ReportBody::Ready => ready = true,
-                ReportBody::Checkpoint(_) => {}
-                ReportBody::Tick(record) => sink.tick(&record)?,
-                ReportBody::Done(_) => return Ok(()),
-                ReportBody::Failed(msg) => {
-                    return Err(RunError::World(msg, dir.path.display().to_string()))
-                }
-            }
-        }
-        if let Some(status) = world_exit.take() {
+    let deadline = Instant::now() + Duration::from_secs_f64(connect_timeout_s);
+    while ports
+        .control_service
+        .dynamic_config()
+        .number_of_subscribers()
+        == 0
+    {
+        if let Ok(Some(status)) = world.child.try_wait() {
             return Err(RunError::WorldExited {
-                status,
+                status: status.to_string(),
                 dir: dir.path.display().to_string(),
             });
         }
-        if idle && !ready {
-            // An agent that fails at start (bad build, refused channel) ends the run at once
-            // instead of after the world's connect timeout.
-            for a in agents.iter_mut() {
-                if let Ok(Some(status)) = a.child.try_wait() {
-                    return Err(RunError::AgentExited {
-                        role: a.name.clone(),
-                        status: status.to_string(),
-                        last_line: last_line(&dir.file(&format!("logs/{}.log", a.name))),
-                    });
-                }
-            }
+        if Instant::now() > deadline {
+            return Err(RunError::World(
+                "did not open its control channel".into(),
+                dir.path.display().to_string(),
+            ));
         }
-        if idle {
-            if let Ok(Some(status)) = world.child.try_wait() {
-                // One more pass: reports sent just before the exit are still readable.
-                world_exit = Some(status.to_string());
-                continue;
-            }
-            std::thread::sleep(Duration::from_micros(500));
-        }
+        std::thread::sleep(Duration::from_millis(1));
     }
+    Ok(())
 }

@@ -27,6 +27,19 @@ pub struct TickSink {
     arrived: usize,
     lost: usize,
     last_tick: Option<u64>,
+    first_at: Option<std::time::Instant>,
+    last_at: Option<std::time::Instant>,
+}
+
+/// When the first and the last tick record arrived (wall clock), for throughput figures.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SinkTiming {
+    /// First tick record.
+    pub first: Option<std::time::Instant>,
+    /// Last tick record.
+    pub last: Option<std::time::Instant>,
+    /// Tick records taken.
+    pub ticks: u64,
 }
 
 /// A sink could not write.
@@ -76,6 +89,8 @@ impl TickSink {
             arrived: 0,
             lost: 0,
             last_tick: None,
+            first_at: None,
+            last_at: None,
         })
     }
 
@@ -86,6 +101,9 @@ impl TickSink {
             return Ok(());
         }
         self.last_tick = Some(r.tick);
+        let now = std::time::Instant::now();
+        self.first_at.get_or_insert(now);
+        self.last_at = Some(now);
         self.metrics.absorb(r);
         for e in &r.events {
             match e {
@@ -114,6 +132,15 @@ impl TickSink {
             rec.write_event(tick, sim_time_s, kind, payload)?;
         }
         Ok(())
+    }
+
+    /// Wall-clock arrival of the first and last tick.
+    pub fn timing(&self) -> SinkTiming {
+        SinkTiming {
+            first: self.first_at,
+            last: self.last_at,
+            ticks: self.last_tick.map_or(0, |t| t + 1),
+        }
     }
 
     /// Flushes everything; the run's metrics.

@@ -6,12 +6,15 @@ use std::sync::Arc;
 use nalgebra::Vector3;
 
 use crate::geometry::ObstacleField;
+use crate::monitor::{self, Leg};
 use crate::protocol::{
     Command, CommandRecord, DroneRecord, Event, SenseFrame, TickRecord, DRONE_FLYING,
     FRAME_ARRIVED, FRAME_STOP,
 };
 use crate::scenario::Scenario;
-use crate::sensing::{fill_frame_with, SenseGrid, SensorModel};
+use crate::sensing::{
+    distort_frame, fill_frame_with, max_delay, SenseGrid, SensorFault, SensorModel,
+};
 use crate::sim::{sanitize_command, step, Applied, SimState, StepReport};
 
 /// Why a command was not applied as sent.
@@ -48,6 +51,10 @@ pub struct Engine {
     last_velocity: Vec<Option<Vector3<f64>>>,
     pending_events: Vec<Event>,
     record_frames: bool,
+    /// Sensor fault bursts (noise, dropout, delay) applied when building frames.
+    sensor_faults: Vec<SensorFault>,
+    /// Past positions, newest first (`[0]` = one tick ago), kept for sensor delay.
+    history: std::collections::VecDeque<Vec<[f64; 3]>>,
 }
 
 impl Engine {
@@ -69,6 +76,8 @@ impl Engine {
             field,
             state,
             record_frames,
+            sensor_faults: Vec::new(),
+            history: std::collections::VecDeque::new(),
         }
     }
 
@@ -126,6 +135,7 @@ impl Engine {
     /// Builds every drone's frame for the current tick. Drones that no longer fly get a
     /// frame with `FRAME_STOP` (and `FRAME_ARRIVED` when they arrived).
     pub fn build_frames(&mut self) -> &[SenseFrame] {
+        self.sensor_fault_events();
         // The grid pays off once the linear scan (N² per tick) costs more than building it.
         let grid = (self.frames.len() > 64).then(|| SenseGrid::new(&self.state, &self.scenario));
         for i in 0..self.frames.len() {
@@ -140,6 +150,15 @@ impl Engine {
                     frame,
                 );
                 frame.flags = 0;
+                if !self.sensor_faults.is_empty() {
+                    distort_frame(
+                        &self.sensor_faults,
+                        self.scenario.seed,
+                        &self.history,
+                        i,
+                        frame,
+                    );
+                }
             } else {
                 frame.tick = self.state.tick;
                 frame.neighbour_count = 0;
@@ -150,6 +169,11 @@ impl Engine {
                         0
                     };
             }
+        }
+        let keep = max_delay(&self.sensor_faults);
+        if keep > 0 {
+            self.history.push_front(self.state.positions_array());
+            self.history.truncate(keep);
         }
         &self.frames
     }
@@ -234,11 +258,32 @@ impl Engine {
                 ],
             });
         }
+        // The safety monitor: positions at the start of the tick, the bends just reported.
+        // Its results go to the record only, never to an agent.
+        let legs: Vec<Leg> = (0..n)
+            .filter(|&i| self.expects_command(i))
+            .filter_map(|i| {
+                let c = commands.get(i).copied().flatten()?;
+                Some(Leg {
+                    drone: i as u32,
+                    from_m: self.state.positions_m[i],
+                    bend_m: Vector3::from(c.bend_m),
+                })
+            })
+            .collect();
+        let watch = monitor::check(&self.field, self.scenario.r_min_m, &legs);
         let report = step(&mut self.state, &self.scenario, &self.field, &applied);
         for (i, d) in drones.iter_mut().enumerate() {
             d.velocity_mps = self.state.velocities_mps[i].into();
         }
         events.extend(report.events.iter().cloned());
+        events.extend(watch.violations.iter().map(|w| Event::ConditionViolation {
+            a: w.a,
+            b: w.b,
+            a_sees_b: w.a_sees_b,
+            b_sees_a: w.b_sees_a,
+            legs_distance_m: w.legs_distance_m,
+        }));
         let record = TickRecord {
             tick,
             sim_time_s,
@@ -250,6 +295,84 @@ impl Engine {
             min_obstacle_clearance_m: report.min_obstacle_clearance_m,
         };
         (record, report)
+    }
+}
+
+/// What a world checkpoint holds: the ground truth plus the engine's own memory (sensor
+/// position history, sensor faults), so a resumed engine builds the same frames.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+struct EngineCheckpoint {
+    state: Vec<u8>,
+    history: Vec<Vec<[f64; 3]>>,
+    sensor_faults: Vec<SensorFault>,
+}
+
+impl Engine {
+    /// Applies sensor fault bursts to every frame built from now on.
+    pub fn set_sensor_faults(&mut self, faults: Vec<SensorFault>) {
+        self.sensor_faults = faults;
+    }
+
+    /// Sensor bursts beginning or ending at the current tick become events of this tick.
+    fn sensor_fault_events(&mut self) {
+        let tick = self.state.tick;
+        for f in &self.sensor_faults {
+            let edge = if f.from_tick == tick {
+                "begins"
+            } else if f.to_tick == tick {
+                "ends"
+            } else {
+                continue;
+            };
+            let fault = match f.kind {
+                crate::sensing::SensorFaultKind::Noise(_) => "noise",
+                crate::sensing::SensorFaultKind::Dropout(_) => "dropout",
+                crate::sensing::SensorFaultKind::Delay(_) => "delay",
+            };
+            self.pending_events.push(Event::FaultInjected {
+                fault: fault.to_string(),
+                drone: crate::protocol::NO_DRONE,
+                detail: format!("{} {edge}", f.spec()),
+            });
+        }
+    }
+
+    /// Encodes everything needed to resume at the current tick (call between ticks).
+    pub fn to_checkpoint(&self) -> Result<Vec<u8>, crate::protocol::codec::CodecError> {
+        crate::protocol::codec::encode(
+            "engine checkpoint",
+            &EngineCheckpoint {
+                state: self.state.to_checkpoint()?,
+                history: self.history.iter().cloned().collect(),
+                sensor_faults: self.sensor_faults.clone(),
+            },
+        )
+    }
+
+    /// An engine resumed from [`Engine::to_checkpoint`] bytes.
+    pub fn from_checkpoint(
+        scenario: Arc<Scenario>,
+        bytes: &[u8],
+        record_frames: bool,
+    ) -> Result<Self, crate::sim::CheckpointError> {
+        let c: EngineCheckpoint = crate::protocol::codec::decode("engine checkpoint", bytes)?;
+        let state = SimState::from_checkpoint(&c.state, &scenario)?;
+        let mut e = Self::from_state(scenario, state, record_frames);
+        e.history = c.history.into_iter().collect();
+        e.sensor_faults = c.sensor_faults;
+        Ok(e)
+    }
+
+    /// Drone `i`'s agent is back (restarted or continued): it flies under commands again.
+    pub fn mark_restored(&mut self, i: usize, pid: u32) -> bool {
+        let ok = self.state.mark_restored(i);
+        if ok {
+            self.pending_events.push(Event::AgentRestored {
+                drone: i as u32,
+                pid,
+            });
+        }
+        ok
     }
 }
 

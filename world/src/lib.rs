@@ -9,6 +9,7 @@ pub mod clock;
 pub mod digest;
 pub mod engine;
 pub mod geometry;
+pub mod monitor;
 pub mod node;
 pub mod protocol;
 pub mod scenario;

@@ -167,3 +167,215 @@ fn cell_of(p: &Vector3<f64>, cell_m: f64) -> [i64; 3] {
         (p.z / cell_m).floor() as i64,
     ]
 }
+
+/// What a sensor fault does while it is active.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SensorFaultKind {
+    /// Gaussian noise of this standard deviation (metres) on every axis of every sensed
+    /// relative position.
+    Noise(f64),
+    /// Each sensed neighbour is missed with this probability.
+    Dropout(f64),
+    /// Neighbours' positions are as of this many ticks ago (own position is current;
+    /// which neighbours are in range is decided on the current truth).
+    Delay(u64),
+}
+
+/// A sensor fault burst: `kind` applies to every drone's frames for ticks `from..to`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SensorFault {
+    /// The distortion.
+    pub kind: SensorFaultKind,
+    /// First tick (inclusive).
+    pub from_tick: u64,
+    /// End tick (exclusive; `u64::MAX` = to the end of the run).
+    pub to_tick: u64,
+}
+
+/// The grammar of the sensor faults, for error messages.
+pub const SENSOR_FAULT_GRAMMAR: &str =
+    "noise:SIGMA_M[@FROM..TO] | dropout:P[@FROM..TO] | delay:TICKS[@FROM..TO]";
+
+impl SensorFault {
+    /// Parses `noise:0.05@100..200`, `dropout:0.3`, `delay:5@0..50` (the tick range is
+    /// optional: without it the fault lasts the whole run). `Ok(None)` if `spec` is not a
+    /// sensor fault at all.
+    pub fn parse(spec: &str) -> Result<Option<SensorFault>, String> {
+        let Some((name, rest)) = spec.split_once(':') else {
+            return Ok(None);
+        };
+        if !matches!(name, "noise" | "dropout" | "delay") {
+            return Ok(None);
+        }
+        let (value, range) = match rest.split_once('@') {
+            Some((v, r)) => (v, Some(r)),
+            None => (rest, None),
+        };
+        let (from_tick, to_tick) = match range {
+            None => (0, u64::MAX),
+            Some(r) => {
+                let (a, b) = r
+                    .split_once("..")
+                    .ok_or_else(|| format!("{spec:?}: the tick range must be FROM..TO"))?;
+                let a: u64 = a
+                    .parse()
+                    .map_err(|_| format!("{spec:?}: FROM {a:?} is not a tick number"))?;
+                let b: u64 = b
+                    .parse()
+                    .map_err(|_| format!("{spec:?}: TO {b:?} is not a tick number"))?;
+                if b <= a {
+                    return Err(format!("{spec:?}: the tick range {a}..{b} is empty"));
+                }
+                (a, b)
+            }
+        };
+        let kind = match name {
+            "noise" => {
+                let s: f64 = value
+                    .parse()
+                    .map_err(|_| format!("{spec:?}: SIGMA_M {value:?} is not a number"))?;
+                if !(s.is_finite() && s >= 0.0) {
+                    return Err(format!("{spec:?}: SIGMA_M must be finite and >= 0"));
+                }
+                SensorFaultKind::Noise(s)
+            }
+            "dropout" => {
+                let p: f64 = value
+                    .parse()
+                    .map_err(|_| format!("{spec:?}: P {value:?} is not a number"))?;
+                if !(0.0..=1.0).contains(&p) {
+                    return Err(format!("{spec:?}: P must be within 0..=1"));
+                }
+                SensorFaultKind::Dropout(p)
+            }
+            _ => {
+                let d: u64 = value
+                    .parse()
+                    .map_err(|_| format!("{spec:?}: TICKS {value:?} is not a whole number"))?;
+                if d > MAX_SENSOR_DELAY_TICKS {
+                    return Err(format!(
+                        "{spec:?}: TICKS must be at most {MAX_SENSOR_DELAY_TICKS}"
+                    ));
+                }
+                SensorFaultKind::Delay(d)
+            }
+        };
+        Ok(Some(SensorFault {
+            kind,
+            from_tick,
+            to_tick,
+        }))
+    }
+
+    /// True while the fault applies at `tick`.
+    pub fn active(&self, tick: u64) -> bool {
+        (self.from_tick..self.to_tick).contains(&tick)
+    }
+
+    /// The spec text this fault parses from.
+    pub fn spec(&self) -> String {
+        let head = match self.kind {
+            SensorFaultKind::Noise(s) => format!("noise:{s}"),
+            SensorFaultKind::Dropout(p) => format!("dropout:{p}"),
+            SensorFaultKind::Delay(d) => format!("delay:{d}"),
+        };
+        if self.from_tick == 0 && self.to_tick == u64::MAX {
+            head
+        } else {
+            format!("{head}@{}..{}", self.from_tick, self.to_tick)
+        }
+    }
+}
+
+/// The longest sensor delay, ticks (the world keeps this many past positions).
+pub const MAX_SENSOR_DELAY_TICKS: u64 = 100;
+
+/// The largest delay any of `faults` asks for (how much position history to keep).
+pub fn max_delay(faults: &[SensorFault]) -> usize {
+    faults
+        .iter()
+        .map(|f| match f.kind {
+            SensorFaultKind::Delay(d) => d as usize,
+            _ => 0,
+        })
+        .max()
+        .unwrap_or(0)
+}
+
+/// A uniform draw in [0, 1) keyed by (seed, purpose, drone, tick, other, k): a SplitMix64
+/// hash, so no RNG state is carried and every mode draws the same numbers.
+fn uniform(seed: u64, purpose: u64, drone: usize, tick: u64, other: u32, k: u64) -> f64 {
+    let mut x = seed;
+    for v in [purpose, drone as u64, tick, u64::from(other), k] {
+        x = splitmix(x ^ v.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    }
+    (x >> 11) as f64 / (1u64 << 53) as f64
+}
+
+fn splitmix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Applies the sensor faults active at the frame's tick to a frame built by
+/// [`fill_frame_with`]: delay (positions from `history`, `history[k]` being the positions
+/// `k + 1` ticks ago), then dropout, then noise. Draws are keyed by (seed, drone, tick,
+/// neighbour), so the world and the in-process twin distort identically.
+pub fn distort_frame(
+    faults: &[SensorFault],
+    seed: u64,
+    history: &std::collections::VecDeque<Vec<[f64; 3]>>,
+    drone: usize,
+    frame: &mut SenseFrame,
+) {
+    let tick = frame.tick;
+    let active: Vec<&SensorFault> = faults.iter().filter(|f| f.active(tick)).collect();
+    if active.is_empty() {
+        return;
+    }
+    let own = frame.own_position_m;
+    let count = (frame.neighbour_count as usize).min(MAX_NEIGHBOURS);
+    let mut kept = 0;
+    for k in 0..count {
+        let mut nb = frame.neighbours[k];
+        let mut keep = true;
+        for (fi, f) in active.iter().enumerate() {
+            let purpose = 0x5E45 + fi as u64;
+            match f.kind {
+                SensorFaultKind::Delay(d) if d > 0 => {
+                    let back = (d as usize).min(history.len());
+                    if back > 0 {
+                        if let Some(p) = history[back - 1].get(nb.id as usize) {
+                            nb.relative_position_m = [p[0] - own[0], p[1] - own[1], p[2] - own[2]];
+                        }
+                    }
+                }
+                SensorFaultKind::Dropout(p) => {
+                    if uniform(seed, purpose, drone, tick, nb.id, 0) < p {
+                        keep = false;
+                    }
+                }
+                SensorFaultKind::Noise(sigma) if sigma > 0.0 => {
+                    for axis in 0..3 {
+                        // Box–Muller from two keyed uniforms.
+                        let u1 = uniform(seed, purpose, drone, tick, nb.id, 1 + 2 * axis as u64)
+                            .max(f64::MIN_POSITIVE);
+                        let u2 = uniform(seed, purpose, drone, tick, nb.id, 2 + 2 * axis as u64);
+                        let g = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+                        nb.relative_position_m[axis] += sigma * g;
+                    }
+                }
+                _ => {}
+            }
+        }
+        if keep {
+            frame.neighbours[kept] = nb;
+            kept += 1;
+        }
+    }
+    frame.neighbours[kept..count].fill(Neighbour::EMPTY);
+    frame.neighbour_count = kept as u32;
+}

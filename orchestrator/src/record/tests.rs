@@ -62,6 +62,7 @@ pub(crate) fn synthetic_scenario(n: usize) -> Scenario {
             on_agent_loss: OnAgentLoss::Hover,
             on_miss: OnMiss::Hold,
             checkpoint_every_ticks: 0,
+            wake_yield_us: 0,
         },
     }
 }

@@ -8,7 +8,7 @@ use iceoryx2::node::NodeView;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
-use crate::protocol::{Control, Event, CONTROL_AGENT_PID, CONTROL_STOP};
+use crate::protocol::{Control, Event, CONTROL_AGENT_KILLED, CONTROL_AGENT_PID, CONTROL_STOP};
 
 use super::ports::{DronePorts, RunPorts};
 use super::WorldError;
@@ -22,6 +22,8 @@ pub struct AgentRoster {
     pub verified: Vec<bool>,
     /// A stop was requested while connecting.
     pub stop_requested: bool,
+    /// Drones whose agent process the orchestrator saw exit before the run started.
+    pub gone: Vec<bool>,
 }
 
 impl AgentRoster {
@@ -31,6 +33,7 @@ impl AgentRoster {
             expected_pid: vec![0; n],
             verified: vec![false; n],
             stop_requested: false,
+            gone: vec![false; n],
         }
     }
 
@@ -44,6 +47,10 @@ impl AgentRoster {
             }
             CONTROL_STOP => {
                 self.stop_requested = true;
+                None
+            }
+            CONTROL_AGENT_KILLED if (c.drone as usize) < self.gone.len() => {
+                self.gone[c.drone as usize] = true;
                 None
             }
             _ => None,
@@ -119,26 +126,34 @@ pub fn verify_owner(
     Ok(true)
 }
 
-/// Waits until every drone's agent is attached and verified, publishing the map meanwhile.
-/// Intruders are reported as events (the run waits for the rightful agent).
+/// Waits until every `required` drone's agent is attached and verified, publishing the map
+/// meanwhile. Intruders are reported as events (the run waits for the rightful agent).
+/// With `give_up` (a resumed world), drones still unverified after that long are returned
+/// instead of failing the run: their agents died with the old world and they are lost.
 pub fn wait_for_agents(
     node: &Node<ipc::Service>,
     drones: &[DronePorts],
     run: &RunPorts,
     roster: &mut AgentRoster,
+    required: &[bool],
     timeout: Duration,
+    give_up: Option<Duration>,
     events: &mut Vec<Event>,
-) -> Result<(), WorldError> {
+) -> Result<Vec<usize>, WorldError> {
     let started = Instant::now();
     let mut reported = vec![false; drones.len()];
     loop {
         drain_control(run, roster)?;
         if roster.stop_requested {
-            return Ok(());
+            return Ok(Vec::new());
         }
+        let required: Vec<bool> = (0..drones.len())
+            .map(|i| required[i] && !roster.gone[i])
+            .collect();
+        let wanted = required.iter().filter(|&&r| r).count();
         let _ = run.map.update_connections();
         let pending: Vec<usize> = (0..drones.len())
-            .filter(|&i| !roster.verified[i] && drones[i].agent_attached())
+            .filter(|&i| required[i] && !roster.verified[i] && drones[i].agent_attached())
             .collect();
         if !pending.is_empty() {
             let pids = live_node_pids(node.config());
@@ -158,22 +173,43 @@ pub fn wait_for_agents(
                 }
             }
         }
+        let unverified: Vec<usize> = (0..drones.len())
+            .filter(|&i| required[i] && !roster.verified[i])
+            .collect();
         // History reaches a new subscriber only at the publisher's next connection update,
         // so the map must be subscribed by every agent before the last update.
         let map_subscribers = run.map_service.dynamic_config().number_of_subscribers();
-        if roster.verified.iter().all(|&v| v) && map_subscribers >= drones.len() {
+        let gone: Vec<usize> = (0..drones.len()).filter(|&i| roster.gone[i]).collect();
+        if unverified.is_empty() && map_subscribers >= wanted {
             let _ = run.map.update_connections();
-            return Ok(());
+            return Ok(gone);
+        }
+        if let Some(limit) = give_up {
+            if started.elapsed() > limit {
+                let _ = run.map.update_connections();
+                return Ok(unverified.into_iter().chain(gone).collect());
+            }
         }
         if started.elapsed() > timeout {
-            let missing: Vec<u32> = (0..drones.len() as u32)
-                .filter(|&i| !roster.verified[i as usize])
-                .collect();
             return Err(WorldError::ConnectTimeout {
-                missing,
+                missing: unverified.iter().map(|&i| i as u32).collect(),
                 waited_s: timeout.as_secs_f64(),
             });
         }
         std::thread::sleep(Duration::from_millis(2));
     }
+}
+
+/// Checks whether lost drone `i`'s new agent (pid told by the orchestrator) is attached and
+/// owns all four agent-side ports. `Ok(true)` once it does; `Err` for an intruder.
+pub fn try_reattach(
+    node: &Node<ipc::Service>,
+    ports: &DronePorts,
+    expected_pid: u32,
+) -> Result<bool, String> {
+    if expected_pid == 0 || !ports.agent_attached() {
+        return Ok(false);
+    }
+    let pids = live_node_pids(node.config());
+    verify_owner(ports, node.id(), expected_pid, &pids)
 }

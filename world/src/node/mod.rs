@@ -3,6 +3,7 @@
 //! orchestrator. The only module of the crate that does I/O.
 mod connect;
 mod ports;
+mod realtime;
 mod wait;
 
 use std::path::PathBuf;
@@ -15,8 +16,8 @@ use iceoryx2::prelude::*;
 use crate::clock::monotonic_ns;
 use crate::engine::{Engine, Stamps};
 use crate::protocol::{
-    codec, MapMsg, ReportBody, TickReport, FRAME_STOP, REPORT_DONE, REPORT_FAILED, REPORT_READY,
-    REPORT_TICK,
+    codec, MapMsg, ReportBody, TickReport, FRAME_STOP, REPORT_CHECKPOINT, REPORT_DONE,
+    REPORT_FAILED, REPORT_READY, REPORT_TICK,
 };
 use crate::scenario::{self, Scenario};
 
@@ -34,6 +35,12 @@ pub struct WorldArgs {
     pub record_frames: bool,
     /// How long to wait for all agents to attach, seconds.
     pub connect_timeout_s: f64,
+    /// Resume from this checkpoint file (a world restarted after its death).
+    pub resume: Option<PathBuf>,
+    /// Sensor fault specs (`noise:0.05@100..200`, `dropout:P`, `delay:TICKS`).
+    pub sensor_faults: Vec<String>,
+    /// Realtime mode: tick at this rate (Hz) on an absolute schedule instead of lockstep.
+    pub realtime_hz: Option<f64>,
 }
 
 /// Why the world could not run.
@@ -61,6 +68,17 @@ pub enum WorldError {
     /// A body could not be encoded.
     #[error(transparent)]
     Codec(#[from] codec::CodecError),
+    /// The checkpoint to resume from could not be used.
+    #[error("cannot resume from {path}: {detail}")]
+    Resume {
+        /// The checkpoint file.
+        path: String,
+        /// What is wrong.
+        detail: String,
+    },
+    /// A sensor fault spec is malformed.
+    #[error("bad sensor fault: {0}")]
+    SensorFault(String),
 }
 
 impl WorldError {
@@ -87,7 +105,7 @@ pub fn run(args: &WorldArgs) -> Result<(), WorldError> {
         .create::<ipc::Service>()
         .map_err(|e| WorldError::ipc("create world node", e))?;
     let n = scenario.drones();
-    let run = RunPorts::create(&node, n, args.record_frames)?;
+    let run = RunPorts::create(&node, n, args.record_frames, args.resume.is_some())?;
     let result = fly(&node, &run, scenario, args);
     if let Err(e) = &result {
         let body = codec::encode("report", &ReportBody::Failed(e.to_string()))?;
@@ -107,8 +125,9 @@ fn fly(
     args: &WorldArgs,
 ) -> Result<(), WorldError> {
     let n = scenario.drones();
+    let resume = args.resume.is_some();
     let drones = (0..n as u32)
-        .map(|i| DronePorts::create(node, i))
+        .map(|i| DronePorts::create(node, i, resume))
         .collect::<Result<Vec<_>, _>>()?;
     let map = codec::encode(
         "map",
@@ -126,21 +145,62 @@ fn fly(
         .send()
         .map_err(|e| WorldError::ipc("send map", e))?;
 
-    let mut engine = Engine::new(scenario.clone(), args.record_frames);
+    let mut engine = match &args.resume {
+        None => Engine::new(scenario.clone(), args.record_frames),
+        Some(path) => {
+            let resume_err = |detail: String| WorldError::Resume {
+                path: path.display().to_string(),
+                detail,
+            };
+            let bytes = std::fs::read(path).map_err(|e| resume_err(e.to_string()))?;
+            Engine::from_checkpoint(scenario.clone(), &bytes, args.record_frames)
+                .map_err(|e| resume_err(e.to_string()))?
+        }
+    };
+    if !resume {
+        let mut faults = Vec::new();
+        for spec in &args.sensor_faults {
+            match crate::sensing::SensorFault::parse(spec) {
+                Ok(Some(f)) => faults.push(f),
+                Ok(None) => {
+                    return Err(WorldError::SensorFault(format!(
+                        "{spec:?} is not one of {}",
+                        crate::sensing::SENSOR_FAULT_GRAMMAR
+                    )))
+                }
+                Err(e) => return Err(WorldError::SensorFault(e)),
+            }
+        }
+        engine.set_sensor_faults(faults);
+    }
+    let loss_timeout = Duration::from_secs_f64(scenario.run.loss_timeout_s);
     let mut roster = AgentRoster::new(n);
     let mut events = Vec::new();
-    connect::wait_for_agents(
+    // A resumed world waits for the drones still flying in the checkpoint; agents that died
+    // with the old world are given up after the loss timeout (their drones are lost).
+    let required: Vec<bool> = (0..n).map(|i| engine.expects_command(i)).collect();
+    let gave_up = connect::wait_for_agents(
         node,
         &drones,
         run,
         &mut roster,
+        &required,
         Duration::from_secs_f64(args.connect_timeout_s),
+        resume.then_some(loss_timeout.max(Duration::from_secs(1))),
         &mut events,
     )?;
     for e in events {
         engine.push_event(e);
     }
-    // Publishers connect to new subscribers lazily; connect now so tick 0's frames land.
+    for i in gave_up {
+        let why = if roster.gone[i] {
+            "agent process exited before the run started"
+        } else {
+            "agent did not reattach to the restarted world"
+        };
+        engine.mark_lost(i, why);
+    }
+    // Publishers connect to new subscribers lazily; connect now so the first frames land.
     for d in &drones {
         d.sense
             .update_connections()
@@ -148,7 +208,8 @@ fn fly(
     }
     let ready = TickReport {
         kind: REPORT_READY,
-        live: n as u32,
+        tick: engine.tick(),
+        live: engine.state().live(),
         ..TickReport::default()
     };
     run.send_report(ready, &codec::encode("report", &ReportBody::Ready)?)?;
@@ -167,12 +228,52 @@ fn fly(
         })
         .collect::<Result<Vec<_>, _>>()?;
     let mut waiter = wait::CommandWaiter::new(node, &drones, &guards);
-    let loss_timeout = Duration::from_secs_f64(scenario.run.loss_timeout_s);
-    let mut arrived = 0u32;
-    let mut lost = 0u32;
+    waiter.set_yield_window_us(scenario.run.wake_yield_us);
+    let checkpoint_every = scenario.run.checkpoint_every_ticks;
+    let hold_on_miss = scenario.run.on_miss == crate::scenario::OnMiss::Hold;
+    let mut schedule = args
+        .realtime_hz
+        .filter(|hz| hz.is_finite() && *hz > 0.0)
+        .map(|hz| realtime::Schedule::new(hz, engine.tick(), n));
+    let mut restoring = vec![false; n];
+    let mut map_subscribers = run.map_service.dynamic_config().number_of_subscribers();
+    let mut first_tick = true;
     while !engine.is_finished() && !roster.stop_requested {
-        connect::drain_control(run, &mut roster)?;
+        for i in connect::drain_control(run, &mut roster)? {
+            // A new pid for a drone whose agent was lost: a restarted (or continued) agent.
+            if engine.state().status[i] == crate::protocol::DRONE_LOST {
+                restoring[i] = true;
+            }
+        }
+        reattach(
+            node,
+            run,
+            &drones,
+            &roster,
+            &mut restoring,
+            &mut engine,
+            &mut waiter,
+        );
+        // A restarted agent subscribes the map late: history reaches it at the next update.
+        let subs = run.map_service.dynamic_config().number_of_subscribers();
+        if subs != map_subscribers {
+            map_subscribers = subs;
+            let _ = run.map.update_connections();
+        }
         let tick = engine.tick();
+        if checkpoint_every > 0 && tick % checkpoint_every == 0 && !(resume && first_tick) {
+            let header = TickReport {
+                tick,
+                kind: REPORT_CHECKPOINT,
+                ..TickReport::default()
+            };
+            let body = ReportBody::Checkpoint(engine.to_checkpoint()?);
+            run.send_report(header, &codec::encode("report", &body)?)?;
+        }
+        first_tick = false;
+        if let Some(s) = &schedule {
+            s.sleep_until_start(tick);
+        }
         engine.build_frames();
         let mut stamps = vec![Stamps::default(); n];
         let first_send_ns = monotonic_ns();
@@ -191,11 +292,41 @@ fn fly(
             let _ = ports.sense_notifier.notify();
         }
         let expected: Vec<bool> = (0..n).map(|i| engine.expects_command(i)).collect();
-        let outcome = waiter.collect(&waitset, node, &drones, tick, &expected, loss_timeout)?;
+        let deadline = schedule.as_ref().map(|s| s.deadline(tick));
+        let mut outcome = waiter.collect(
+            &waitset,
+            node,
+            &drones,
+            tick,
+            &expected,
+            loss_timeout,
+            deadline,
+        )?;
         let last_in_ns = monotonic_ns();
+        if let Some(s) = &mut schedule {
+            for (i, c) in outcome.commands.iter().enumerate() {
+                if c.is_some() {
+                    s.answered(i);
+                }
+            }
+            for &i in &outcome.missed {
+                engine.push_event(crate::protocol::Event::DeadlineMiss { drone: i as u32 });
+                if s.silent_for(i) >= loss_timeout {
+                    outcome.lost.push((
+                        i,
+                        format!(
+                            "no command within the loss timeout of {:.2} s",
+                            loss_timeout.as_secs_f64()
+                        ),
+                    ));
+                } else if !hold_on_miss {
+                    outcome.commands[i] = Some(crate::protocol::Command::zero(i as u32, tick));
+                }
+            }
+        }
         for (i, reason) in &outcome.lost {
             engine.mark_lost(*i, reason);
-            lost += 1;
+            roster.verified[*i] = false;
         }
         for (i, c) in outcome.commands.iter().enumerate() {
             if let Some(c) = c {
@@ -212,13 +343,12 @@ fn fly(
             makespan_ns: last_in_ns.saturating_sub(first_send_ns),
             ..record
         };
-        arrived += report.arrived;
         let header = TickReport {
             tick,
             kind: REPORT_TICK,
             live: report.live,
-            arrived,
-            lost,
+            arrived: engine.state().arrived,
+            lost: engine.state().lost,
             collisions_drone_drone: report.collisions_drone_drone,
             collisions_drone_obstacle: report.collisions_drone_obstacle,
             min_separation_m: report.min_separation_m,
@@ -238,8 +368,8 @@ fn fly(
     let done = TickReport {
         tick: engine.tick(),
         kind: REPORT_DONE,
-        arrived,
-        lost,
+        arrived: engine.state().arrived,
+        lost: engine.state().lost,
         ..TickReport::default()
     };
     run.send_report(
@@ -253,4 +383,48 @@ fn fly(
         std::thread::sleep(Duration::from_millis(2));
     }
     Ok(())
+}
+
+/// Re-admits lost drones whose new agent (pid from the orchestrator) is attached and owns
+/// its ports: the drone flies under commands again from this tick.
+fn reattach(
+    node: &Node<ipc::Service>,
+    run: &RunPorts,
+    drones: &[DronePorts],
+    roster: &AgentRoster,
+    restoring: &mut [bool],
+    engine: &mut Engine,
+    waiter: &mut wait::CommandWaiter,
+) {
+    if !restoring.iter().any(|&r| r) {
+        return;
+    }
+    // The dead agent's ports hold the slots until its node is cleaned up.
+    let _ = node.try_cleanup_dead_nodes();
+    for i in 0..restoring.len() {
+        if !restoring[i] {
+            continue;
+        }
+        if engine.state().status[i] != crate::protocol::DRONE_LOST {
+            restoring[i] = false;
+            continue;
+        }
+        match connect::try_reattach(node, &drones[i], roster.expected_pid[i]) {
+            Ok(true) => {
+                restoring[i] = false;
+                waiter.refresh(node, drones, i);
+                let _ = drones[i].sense.update_connections();
+                let _ = run.map.update_connections();
+                // Wake-ups queued for the old agent are not this one's.
+                let _ = drones[i].cmd_listener.try_wait(|_| {});
+                while let Ok(Some(_)) = drones[i].cmd.receive() {}
+                engine.mark_restored(i, roster.expected_pid[i]);
+                tracing::info!(drone = i, pid = roster.expected_pid[i], "agent re-attached");
+            }
+            Ok(false) => {}
+            Err(detail) => {
+                tracing::warn!(drone = i, "{detail}");
+            }
+        }
+    }
 }

@@ -11,6 +11,19 @@ use crate::protocol::{self, Command, Control, SenseFrame, TickReport, MAX_DRONES
 
 use super::WorldError;
 
+/// `create()` for a fresh world, `open_or_create()` for a resumed one (the agents kept
+/// the services alive while the old world died; opening cleans its dead node).
+macro_rules! create_or_open {
+    ($builder:expr, $resume:expr) => {{
+        let b = $builder;
+        if $resume {
+            b.open_or_create().map_err(|e| format!("{e:?}"))
+        } else {
+            b.create().map_err(|e| format!("{e:?}"))
+        }
+    }};
+}
+
 /// Everything the world holds for one drone. Each service admits exactly one port besides
 /// the world's own (`max_* = 1`, `max_nodes = 2`): the slot of drone i's agent.
 pub struct DronePorts {
@@ -43,48 +56,54 @@ fn ipc_err(what: impl Into<String>, e: impl std::fmt::Debug) -> WorldError {
 }
 
 impl DronePorts {
-    /// Creates drone `i`'s four services and attaches the world's side.
-    pub fn create(node: &Node<ipc::Service>, i: u32) -> Result<Self, WorldError> {
+    /// Creates drone `i`'s four services and attaches the world's side. A resumed world
+    /// (`resume`) opens them instead where they still exist: the agents held on to them
+    /// while the old world died (its dead node is cleaned when the service is opened).
+    pub fn create(node: &Node<ipc::Service>, i: u32, resume: bool) -> Result<Self, WorldError> {
         let sense_name = protocol::sense(i).map_err(|e| ipc_err("sense name", e))?;
         let cmd_name = protocol::cmd(i).map_err(|e| ipc_err("cmd name", e))?;
-        let sense_service = node
-            .service_builder(&sense_name)
-            .publish_subscribe::<SenseFrame>()
-            .max_publishers(1)
-            .max_subscribers(1)
-            .max_nodes(2)
-            .subscriber_max_buffer_size(2)
-            .history_size(0)
-            .enable_safe_overflow(true)
-            .create()
-            .map_err(|e| ipc_err(format!("create drone {i} sense"), e))?;
-        let sense_event = node
-            .service_builder(&sense_name)
-            .event()
-            .max_notifiers(1)
-            .max_listeners(1)
-            .max_nodes(2)
-            .create()
-            .map_err(|e| ipc_err(format!("create drone {i} sense event"), e))?;
-        let cmd_service = node
-            .service_builder(&cmd_name)
-            .publish_subscribe::<Command>()
-            .max_publishers(1)
-            .max_subscribers(1)
-            .max_nodes(2)
-            .subscriber_max_buffer_size(CMD_BUFFER)
-            .history_size(0)
-            .enable_safe_overflow(true)
-            .create()
-            .map_err(|e| ipc_err(format!("create drone {i} cmd"), e))?;
-        let cmd_event = node
-            .service_builder(&cmd_name)
-            .event()
-            .max_notifiers(1)
-            .max_listeners(1)
-            .max_nodes(2)
-            .create()
-            .map_err(|e| ipc_err(format!("create drone {i} cmd event"), e))?;
+        let sense_service = create_or_open!(
+            node.service_builder(&sense_name)
+                .publish_subscribe::<SenseFrame>()
+                .max_publishers(1)
+                .max_subscribers(1)
+                .max_nodes(2)
+                .subscriber_max_buffer_size(2)
+                .history_size(0)
+                .enable_safe_overflow(true),
+            resume
+        )
+        .map_err(|e| ipc_err(format!("create drone {i} sense"), e))?;
+        let sense_event = create_or_open!(
+            node.service_builder(&sense_name)
+                .event()
+                .max_notifiers(1)
+                .max_listeners(1)
+                .max_nodes(2),
+            resume
+        )
+        .map_err(|e| ipc_err(format!("create drone {i} sense event"), e))?;
+        let cmd_service = create_or_open!(
+            node.service_builder(&cmd_name)
+                .publish_subscribe::<Command>()
+                .max_publishers(1)
+                .max_subscribers(1)
+                .max_nodes(2)
+                .subscriber_max_buffer_size(CMD_BUFFER)
+                .history_size(0)
+                .enable_safe_overflow(true),
+            resume
+        )
+        .map_err(|e| ipc_err(format!("create drone {i} cmd"), e))?;
+        let cmd_event = create_or_open!(
+            node.service_builder(&cmd_name)
+                .event()
+                .max_notifiers(1)
+                .max_listeners(1)
+                .max_nodes(2),
+            resume
+        )
+        .map_err(|e| ipc_err(format!("create drone {i} cmd event"), e))?;
         let sense = sense_service
             .publisher_builder()
             .create()
@@ -216,22 +235,24 @@ impl RunPorts {
         node: &Node<ipc::Service>,
         drones: usize,
         record_frames: bool,
+        resume: bool,
     ) -> Result<Self, WorldError> {
         let control_svc = control_service(node)?;
         let control = control_svc
             .subscriber_builder()
             .create()
             .map_err(|e| ipc_err("control subscriber", e))?;
-        let map_svc = node
-            .service_builder(&protocol::map().map_err(|e| ipc_err("map name", e))?)
-            .publish_subscribe::<[u8]>()
-            .max_publishers(1)
-            .max_subscribers(drones.max(1) + 1)
-            .max_nodes(drones + 8)
-            .history_size(1)
-            .subscriber_max_buffer_size(1)
-            .create()
-            .map_err(|e| ipc_err("create map", e))?;
+        let map_svc = create_or_open!(
+            node.service_builder(&protocol::map().map_err(|e| ipc_err("map name", e))?)
+                .publish_subscribe::<[u8]>()
+                .max_publishers(1)
+                .max_subscribers(drones.max(1) + 1)
+                .max_nodes(drones + 8)
+                .history_size(1)
+                .subscriber_max_buffer_size(1),
+            resume
+        )
+        .map_err(|e| ipc_err("create map", e))?;
         let map = map_svc
             .publisher_builder()
             .initial_max_slice_len(4096)

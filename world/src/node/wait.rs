@@ -26,13 +26,19 @@ pub struct Collected {
     pub rejections: Vec<(u32, Rejection)>,
     /// Drones whose agent was declared lost this tick, with the reason.
     pub lost: Vec<(usize, String)>,
+    /// Realtime: drones whose command was not in by the deadline (not lost).
+    pub missed: Vec<usize>,
 }
 
 /// Waits for commands on every drone's `cmd` channel.
 pub struct CommandWaiter {
     index: HashMap<WaitSetAttachmentId<ipc::Service>, usize>,
     agent_nodes: Vec<Vec<UniqueNodeId>>,
+    yield_window: Option<Duration>,
 }
+
+/// At most this many samples are taken from one drone's channel per wake-up.
+const DRAIN_LIMIT: usize = 4 * super::ports::CMD_BUFFER;
 
 /// How long the world waits before it checks whether a silent agent's process still lives.
 const LIVENESS_CHECK_AFTER: Duration = Duration::from_millis(100);
@@ -50,11 +56,28 @@ impl CommandWaiter {
             .map(|(i, g)| (WaitSetAttachmentId::from_guard(g), i))
             .collect();
         let agent_nodes = drones.iter().map(|d| d.agent_node_ids(node.id())).collect();
-        CommandWaiter { index, agent_nodes }
+        CommandWaiter {
+            index,
+            agent_nodes,
+            yield_window: None,
+        }
+    }
+
+    /// Wake-up strategy: poll the command channels with `sched_yield` for `us` microseconds
+    /// before blocking on the WaitSet (0 = block at once). See docs/performance.md.
+    pub fn set_yield_window_us(&mut self, us: u32) {
+        self.yield_window = (us > 0).then(|| Duration::from_micros(u64::from(us)));
+    }
+
+    /// Re-reads which nodes hold drone `i`'s agent-side ports (after a restart).
+    pub fn refresh(&mut self, node: &Node<ipc::Service>, drones: &[DronePorts], i: usize) {
+        self.agent_nodes[i] = drones[i].agent_node_ids(node.id());
     }
 
     /// Collects the commands for `tick` from every drone with `expected[i]`, until all are in
-    /// or `loss_timeout` passed; silent or dead agents are reported in `lost`.
+    /// or `loss_timeout` passed; silent or dead agents are reported in `lost`. With
+    /// `realtime_deadline`, waits only until that instant: drones without a command are
+    /// `missed` (dead ones are still `lost`); the caller decides when silence means loss.
     #[allow(clippy::too_many_arguments)]
     pub fn collect(
         &mut self,
@@ -64,6 +87,7 @@ impl CommandWaiter {
         tick: u64,
         expected: &[bool],
         loss_timeout: Duration,
+        realtime_deadline: Option<Instant>,
     ) -> Result<Collected, WorldError> {
         let n = drones.len();
         let mut out = Collected {
@@ -78,9 +102,29 @@ impl CommandWaiter {
                 missing -= drain(drones, i, tick, &mut out);
             }
         }
+        if let Some(window) = self.yield_window {
+            // Polling a few microseconds is far cheaper than a cross-core event wake-up; the
+            // wake-ups that arrive meanwhile are consumed so the WaitSet does not fire on them.
+            let poll_start = Instant::now();
+            while missing > 0 && poll_start.elapsed() < window {
+                for i in 0..n {
+                    if expected[i]
+                        && out.commands[i].is_none()
+                        && drones[i].cmd.has_samples().unwrap_or(false)
+                    {
+                        let _ = drones[i].cmd_listener.try_wait(|_| {});
+                        missing -= drain(drones, i, tick, &mut out);
+                    }
+                }
+                if missing > 0 {
+                    std::thread::yield_now();
+                }
+            }
+        }
         let started = Instant::now();
-        let deadline = started + loss_timeout;
-        let mut checked_liveness = false;
+        let deadline = realtime_deadline.unwrap_or(started + loss_timeout);
+        // In realtime the deadline is the tick's; liveness is checked once it passed.
+        let mut checked_liveness = realtime_deadline.is_some();
         while missing > 0 {
             let now = Instant::now();
             if now >= deadline {
@@ -127,6 +171,25 @@ impl CommandWaiter {
                 }
             }
         }
+        if realtime_deadline.is_some() {
+            let silent: Vec<usize> = (0..n)
+                .filter(|&i| expected[i] && out.commands[i].is_none())
+                .collect();
+            if !silent.is_empty() {
+                let dead = dead_nodes(node.config());
+                for i in silent {
+                    if self.agent_nodes[i].iter().any(|id| dead.contains(id)) {
+                        out.lost.push((i, "agent process died".to_string()));
+                    } else {
+                        out.missed.push(i);
+                    }
+                }
+                if !out.lost.is_empty() {
+                    let _ = node.try_cleanup_dead_nodes();
+                }
+            }
+            return Ok(out);
+        }
         for i in 0..n {
             if expected[i] && out.commands[i].is_none() && !out.lost.iter().any(|(d, _)| *d == i) {
                 out.lost.push((
@@ -145,7 +208,11 @@ impl CommandWaiter {
 /// Takes every command waiting on drone `i`'s channel; returns 1 if this tick's arrived now.
 fn drain(drones: &[DronePorts], i: usize, tick: u64, out: &mut Collected) -> usize {
     let mut got = 0;
-    while let Ok(Some(sample)) = drones[i].cmd.receive() {
+    // Bounded: an agent flooding its channel cannot keep the world in this loop.
+    for _ in 0..DRAIN_LIMIT {
+        let Ok(Some(sample)) = drones[i].cmd.receive() else {
+            break;
+        };
         let c = *sample.payload();
         if c.tick == tick && out.commands[i].is_none() {
             out.commands[i] = Some(c);

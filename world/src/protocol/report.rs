@@ -108,7 +108,55 @@ pub enum Event {
         /// What was seen.
         detail: String,
     },
+    /// A fault of the fault plan was injected (kill, stall, restart, kill-world, sensor
+    /// bursts beginning and ending).
+    FaultInjected {
+        /// The fault's kind: `kill`, `stall`, `continue`, `restart`, `kill_world`, `noise`,
+        /// `dropout`, `delay`.
+        fault: String,
+        /// The drone it hits ([`NO_DRONE`] for world-wide faults).
+        drone: u32,
+        /// The spec and what happened.
+        detail: String,
+    },
+    /// A lost drone's agent is back (restarted, or continued after a stall) and verified:
+    /// the drone flies under its commands again.
+    AgentRestored {
+        /// Drone.
+        drone: u32,
+        /// The agent's process id.
+        pid: u32,
+    },
+    /// Realtime mode: the drone's command for this tick was not in by the tick's deadline.
+    DeadlineMiss {
+        /// Drone.
+        drone: u32,
+    },
+    /// The world was restarted from the checkpoint of this tick (ticks from there on were
+    /// flown again; the recording keeps the first copy of each).
+    WorldResumed {
+        /// Tick of the checkpoint.
+        checkpoint_tick: u64,
+    },
+    /// The safety monitor (`world::monitor`): the first legs of drones `a` and `b` come within
+    /// `r_min` and at least one of the paper's visibility conditions (Section VI) fails. One
+    /// event per violating pair per tick.
+    ConditionViolation {
+        /// Lower id.
+        a: u32,
+        /// Higher id.
+        b: u32,
+        /// `D_a` sees `S_b` (segment clear of obstacles by `r_min`).
+        a_sees_b: bool,
+        /// `D_b` sees `S_a`.
+        b_sees_a: bool,
+        /// Distance between the two first legs, metres.
+        legs_distance_m: f64,
+    },
 }
+
+/// `drone` of an [`Event::FaultInjected`] that hits no single drone.
+pub const NO_DRONE: u32 = u32::MAX;
 
 impl Event {
     /// The event's kind, as its JSON tag (`separation_loss`, `arrived`, …).
@@ -120,6 +168,11 @@ impl Event {
             Event::AgentLost { .. } => "agent_lost",
             Event::CommandRejected { .. } => "command_rejected",
             Event::IntruderRefused { .. } => "intruder_refused",
+            Event::ConditionViolation { .. } => "condition_violation",
+            Event::FaultInjected { .. } => "fault_injected",
+            Event::AgentRestored { .. } => "agent_restored",
+            Event::DeadlineMiss { .. } => "deadline_miss",
+            Event::WorldResumed { .. } => "world_resumed",
         }
     }
 }

@@ -29,6 +29,8 @@ pub const PLANNER_SAMPLES: u32 = 200;
 pub const FIXED_COMPUTE_US: u32 = 0;
 /// `run.loss_timeout_s`, seconds.
 pub const LOSS_TIMEOUT_S: f64 = 2.0;
+/// `run.wake_yield_us`, microseconds (see docs/performance.md for why).
+pub const WAKE_YIELD_US: u32 = 0;
 /// `run.checkpoint_every_ticks`.
 pub const CHECKPOINT_EVERY_TICKS: u64 = 50;
 /// `forest.radius_m`, metres (min, max).

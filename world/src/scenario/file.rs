@@ -23,11 +23,18 @@ pub(crate) struct RawFile {
     #[serde(default)]
     pub obstacles: Vec<Spanned<RawObstacle>>,
     pub forest: Option<Spanned<RawForest>>,
+    pub wall: Option<Spanned<super::generators::RawWall>>,
+    pub city: Option<Spanned<super::generators::RawCity>>,
+    pub counterexample: Option<Spanned<super::generators::RawCounterexample>>,
     pub drones: Option<Spanned<RawDrones>>,
     pub goal: Option<Spanned<RawGoal>>,
     pub dynamics: Option<Spanned<RawDynamics>>,
     pub policy: Option<Spanned<RawPolicy>>,
     pub run: Option<Spanned<RawRun>>,
+    /// `[[faults]]`: the fault plan, read and checked by the orchestrator (`spec = "…"`).
+    #[serde(default)]
+    #[allow(dead_code)]
+    pub faults: Vec<toml::Value>,
 }
 
 /// `[arena]`.
@@ -120,4 +127,5 @@ pub(crate) struct RawRun {
     pub on_agent_loss: Option<Spanned<String>>,
     pub on_miss: Option<Spanned<String>>,
     pub checkpoint_every_ticks: Option<Spanned<i64>>,
+    pub wake_yield_us: Option<Spanned<i64>>,
 }

@@ -7,6 +7,7 @@ pub mod defaults;
 mod error;
 mod file;
 pub mod generate;
+pub mod generators;
 mod queries;
 mod resolve;
 mod resolve_layout;
@@ -115,6 +116,7 @@ fn fallback() -> Scenario {
             on_agent_loss: OnAgentLoss::Hover,
             on_miss: OnMiss::Hold,
             checkpoint_every_ticks: defaults::CHECKPOINT_EVERY_TICKS,
+            wake_yield_us: defaults::WAKE_YIELD_US,
         },
     }
 }

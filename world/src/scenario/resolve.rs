@@ -10,6 +10,7 @@ use super::defaults as d;
 use super::error::{Place, ScenarioError};
 use super::file::RawFile;
 use super::generate::{self, KeepOut};
+use super::generators;
 use super::resolve_layout::{forest_spec, obstacle, starts};
 use super::resolve_params::{dynamics, policy, run};
 use super::types::*;
@@ -269,24 +270,65 @@ pub(crate) fn resolve(
         spans.obstacles.push(Some(span));
     }
     check_params(&scenario).map_err(|p| ctx.problem(&spans, p))?;
+    if let Some(w) = raw.wall {
+        spans.key("wall", w.span());
+        let spec = generators::wall_spec(ctx, &scenario.arena, w.into_inner())?;
+        let boxes = generators::wall(&spec, &scenario.arena, scenario.seed);
+        spans.obstacles.extend(boxes.iter().map(|_| None));
+        scenario.obstacles.extend(boxes);
+    }
 
-    let drones_raw = raw.drones.ok_or_else(|| {
-        ctx.err(
-            None,
-            "drones",
-            "missing [drones] table: add `[drones]` with `starts_m` or a `[drones.start_region]`",
-        )
-    })?;
-    spans.key("drones", drones_raw.span());
     let explicit = ObstacleField::new(&scenario.obstacles);
-    let keep = starts(
-        ctx,
-        &mut spans,
-        &mut scenario,
-        drones_raw.into_inner(),
-        overrides,
-        &explicit,
-    )?;
+    let keep = match (raw.counterexample, raw.drones) {
+        (Some(c), drones) => {
+            if let Some(d) = drones {
+                let msg = "[counterexample] places its own drones: remove the [drones] table";
+                return Err(ctx.err(Some(d.span()), "drones", msg));
+            }
+            spans.key("counterexample", c.span());
+            let span = c.span();
+            let spec = generators::counterexample_spec(ctx, &scenario.arena, c.into_inner())?;
+            let (obstacles, mut starts) =
+                generators::counterexample(&spec, &scenario.arena, scenario.seed);
+            if let Some(n) = overrides.agents {
+                if n > starts.len() {
+                    let msg = format!(
+                        "--agents {n} asks for more drones than the counterexample places ({}): \
+                         raise `pairs`",
+                        starts.len()
+                    );
+                    return Err(ctx.err(Some(span), "counterexample.pairs", msg));
+                }
+                starts.truncate(n);
+            }
+            spans.obstacles.extend(obstacles.iter().map(|_| None));
+            scenario.obstacles.extend(obstacles);
+            spans.starts = vec![Some(span); starts.len()];
+            scenario.starts_m = starts.clone();
+            super::resolve_layout::StartKeepOut {
+                points: starts,
+                region: None,
+            }
+        }
+        (None, drones) => {
+            let drones_raw = drones.ok_or_else(|| {
+                ctx.err(
+                    None,
+                    "drones",
+                    "missing [drones] table: add `[drones]` with `starts_m` or a `[drones.start_region]`",
+                )
+            })?;
+            spans.key("drones", drones_raw.span());
+            starts(
+                ctx,
+                &mut spans,
+                &mut scenario,
+                drones_raw.into_inner(),
+                overrides,
+                &explicit,
+            )?
+        }
+    };
 
     if let Some(f) = raw.forest {
         spans.key("forest", f.span());
@@ -306,6 +348,25 @@ pub(crate) fn resolve(
         let trees = generate::forest(&spec, &scenario.arena, &keep_out, &explicit, scenario.seed);
         spans.obstacles.extend(trees.iter().map(|_| None));
         scenario.obstacles.extend(trees);
+    }
+    if let Some(c) = raw.city {
+        spans.key("city", c.span());
+        let spec = generators::city_spec(ctx, &scenario.arena, c.into_inner())?;
+        let margin = scenario.r_min_m + spec.clear_margin_m;
+        let mut keep_out = KeepOut {
+            points: keep.points.iter().map(|p| (*p, margin)).collect(),
+            boxes: keep
+                .region
+                .iter()
+                .map(|(lo, hi)| (*lo, *hi, margin))
+                .collect(),
+        };
+        keep_out
+            .points
+            .push((scenario.goal.centre_m, scenario.goal.radius_m + margin));
+        let blocks = generators::city(&spec, &scenario.arena, &keep_out, scenario.seed);
+        spans.obstacles.extend(blocks.iter().map(|_| None));
+        scenario.obstacles.extend(blocks);
     }
     let field = ObstacleField::new(&scenario.obstacles);
     check_params(&scenario).map_err(|p| ctx.problem(&spans, p))?;

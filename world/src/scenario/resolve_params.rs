@@ -113,6 +113,7 @@ pub(super) fn run(
             on_agent_loss: OnAgentLoss::Hover,
             on_miss: OnMiss::Hold,
             checkpoint_every_ticks: d::CHECKPOINT_EVERY_TICKS,
+            wake_yield_us: d::WAKE_YIELD_US,
         });
     };
     spans.key("run", raw.span());
@@ -148,5 +149,12 @@ pub(super) fn run(
             raw.checkpoint_every_ticks,
             d::CHECKPOINT_EVERY_TICKS,
         )?,
+        wake_yield_us: non_negative_int(
+            ctx,
+            "run.wake_yield_us",
+            raw.wake_yield_us,
+            u64::from(d::WAKE_YIELD_US),
+        )?
+        .min(1_000_000) as u32,
     })
 }

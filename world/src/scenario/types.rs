@@ -122,6 +122,9 @@ pub struct RunParams {
     pub on_miss: OnMiss,
     /// Checkpoint the world every this many ticks (0 = never).
     pub checkpoint_every_ticks: u64,
+    /// Wake-up strategy of world and agents: poll with `sched_yield` for this many
+    /// microseconds before blocking on the event (0 = block on the event at once).
+    pub wake_yield_us: u32,
 }
 
 /// A validated, fully resolved scenario.

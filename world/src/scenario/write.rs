@@ -104,6 +104,7 @@ pub fn to_toml(sc: &Scenario) -> String {
     let _ = writeln!(o, "on_agent_loss = \"{loss}\"");
     let _ = writeln!(o, "on_miss = \"{miss}\"");
     let _ = writeln!(o, "checkpoint_every_ticks = {}", r.checkpoint_every_ticks);
+    let _ = writeln!(o, "wake_yield_us = {}", r.wake_yield_us);
 
     for ob in &sc.obstacles {
         let _ = writeln!(o, "\n[[obstacles]]");

@@ -57,7 +57,9 @@ pub fn sanitize_command(
     }
     let v = Vector3::from(v);
     let speed = v.norm();
-    if speed <= v_max_mps {
+    // A command exactly at the limit may come out a few ulps over it after normalising;
+    // that is not a violation worth clamping or counting.
+    if speed <= v_max_mps * (1.0 + 1e-12) {
         return Ok((v, None));
     }
     // Normalise through the largest component first: the norm of a huge finite vector can

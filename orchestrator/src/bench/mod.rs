@@ -1,0 +1,225 @@
+//! `swarm bench`: the scale benchmark. For each policy and each N it flies the benchmark
+//! scenario multi-process (world + N agent processes) and in-process (every core), and
+//! reports tick latency, throughput, the overhead ratio, transport cost per agent, memory,
+//! descriptors and startup time. Figures are measurements, never test assertions.
+mod sample;
+mod scenario;
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+pub use scenario::bench_scenario;
+
+use crate::run::{self, RunOptions, RunOutcome};
+use crate::sink::SinkOptions;
+
+/// One policy of the sweep: a name and, for `fixed-compute`, its busy time.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BenchPolicy {
+    /// Policy name.
+    pub name: String,
+    /// Busy compute per drone per tick, µs (fixed-compute only).
+    pub compute_us: u32,
+}
+
+impl BenchPolicy {
+    /// Parses `orca-alpha` or `fixed-compute:50`.
+    pub fn parse(spec: &str) -> Result<Self, String> {
+        match spec.split_once(':') {
+            Some(("fixed-compute", us)) => us
+                .parse()
+                .map(|compute_us| BenchPolicy { name: "fixed-compute".into(), compute_us })
+                .map_err(|_| format!("bad policy {spec:?}: expected fixed-compute:MICROSECONDS")),
+            Some(_) => Err(format!("bad policy {spec:?}: only fixed-compute takes a :MICROSECONDS suffix")),
+            None => Ok(BenchPolicy { name: spec.to_string(), compute_us: 0 }),
+        }
+    }
+
+    /// Label for tables.
+    pub fn label(&self) -> String {
+        if self.name == "fixed-compute" {
+            format!("fixed {} µs", self.compute_us)
+        } else {
+            self.name.clone()
+        }
+    }
+}
+
+/// What to sweep.
+#[derive(Debug, Clone)]
+pub struct BenchPlan {
+    /// Agent counts.
+    pub agents: Vec<usize>,
+    /// Ticks per case.
+    pub ticks: u64,
+    /// Policies.
+    pub policies: Vec<BenchPolicy>,
+    /// Wake-up strategies (yield window µs; 0 = pure event wait).
+    pub wake_yield_us: Vec<u32>,
+    /// Output folder.
+    pub out: PathBuf,
+}
+
+/// One row of the result table.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct BenchRow {
+    /// Policy label.
+    pub policy: String,
+    /// Wake-up yield window, µs.
+    pub wake_yield_us: u32,
+    /// Agents.
+    pub agents: usize,
+    /// Multi-process tick p50, ms (first frame out → last command in).
+    pub tick_p50_ms: f64,
+    /// Multi-process tick p99, ms.
+    pub tick_p99_ms: f64,
+    /// Multi-process ticks per second (tick loop, world step and reporting included).
+    pub ticks_per_s: f64,
+    /// In-process tick p50, ms (the all-core policy phase).
+    pub inproc_tick_p50_ms: f64,
+    /// In-process ticks per second.
+    pub inproc_ticks_per_s: f64,
+    /// Multi-process loop time / in-process loop time.
+    pub overhead_ratio: f64,
+    /// (multi tick p50 − in-process tick p50) / N, µs.
+    pub transport_us_per_agent: f64,
+    /// World peak RSS, MiB.
+    pub world_rss_mib: f64,
+    /// Mean agent peak RSS, MiB.
+    pub agent_rss_mib: f64,
+    /// World open descriptors.
+    pub world_fds: u64,
+    /// Spawn → first tick record, s.
+    pub startup_s: f64,
+    /// Lost agents (should be 0).
+    pub lost_agents: u64,
+    /// Digests equal (multi-process vs in-process).
+    pub digests_equal: bool,
+}
+
+/// A case failed.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    /// Scenario.
+    #[error(transparent)]
+    Scenario(#[from] swarm_world::scenario::ScenarioError),
+    /// Run.
+    #[error("{policy} with {agents} agents: {source}")]
+    Run {
+        /// Policy.
+        policy: String,
+        /// Agents.
+        agents: usize,
+        /// Cause.
+        #[source]
+        source: run::RunError,
+    },
+    /// Output.
+    #[error("writing {path}: {source}")]
+    Io {
+        /// File.
+        path: PathBuf,
+        /// Cause.
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+fn tick_stage(o: &RunOutcome, q: fn(&crate::metrics::Percentiles) -> f64) -> f64 {
+    o.metrics.latency_us.get("tick").map_or(f64::NAN, q) / 1000.0
+}
+
+fn throughput(o: &RunOutcome) -> f64 {
+    match o.loop_s {
+        Some(s) if s > 0.0 && o.metrics.ticks > 1 => (o.metrics.ticks - 1) as f64 / s,
+        _ => f64::NAN,
+    }
+}
+
+fn case_dir(plan: &BenchPlan, p: &BenchPolicy, n: usize, wake: u32, tag: &str) -> PathBuf {
+    plan.out.join(format!("{}{}-{n}-y{wake}-{tag}", p.name, p.compute_us))
+}
+
+fn fly(plan: &BenchPlan, p: &BenchPolicy, n: usize, wake: u32, in_process: bool) -> Result<RunOutcome, BenchError> {
+    let s = bench_scenario(n, plan.ticks, &p.name, p.compute_us, wake)?;
+    let tag = if in_process { "in" } else { "multi" };
+    let opts = RunOptions {
+        out: Some(case_dir(plan, p, n, wake, tag)),
+        in_process,
+        sink: SinkOptions { record: false, progress: false },
+        record_frames: false,
+    };
+    run::run(s, &opts).map_err(|source| BenchError::Run { policy: p.label(), agents: n, source })
+}
+
+/// Runs one case: multi-process with resource sampling, then the in-process twin.
+pub fn case(plan: &BenchPlan, p: &BenchPolicy, n: usize, wake: u32) -> Result<BenchRow, BenchError> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let sampler = sample::spawn_sampler(case_dir(plan, p, n, wake, "multi"), stop.clone(), Duration::from_millis(100));
+    let multi = fly(plan, p, n, wake, false);
+    stop.store(true, Ordering::Relaxed);
+    let res = sampler.join().unwrap_or_default();
+    let multi = multi?;
+    let single = fly(plan, p, n, wake, true)?;
+    let (t50, i50) = (tick_stage(&multi, |q| q.p50), tick_stage(&single, |q| q.p50));
+    let mib = |kib: u64| kib as f64 / 1024.0;
+    Ok(BenchRow {
+        policy: p.label(),
+        wake_yield_us: wake,
+        agents: n,
+        tick_p50_ms: t50,
+        tick_p99_ms: tick_stage(&multi, |q| q.p99),
+        ticks_per_s: throughput(&multi),
+        inproc_tick_p50_ms: i50,
+        inproc_ticks_per_s: throughput(&single),
+        overhead_ratio: throughput(&single) / throughput(&multi),
+        transport_us_per_agent: (t50 - i50) * 1000.0 / n as f64,
+        world_rss_mib: mib(res.world_rss_kib),
+        agent_rss_mib: mib(res.agent_rss_kib),
+        world_fds: res.world_fds,
+        startup_s: multi.startup_s.unwrap_or(f64::NAN),
+        lost_agents: multi.metrics.lost_agents,
+        digests_equal: multi.metrics.digest == single.metrics.digest,
+    })
+}
+
+/// The markdown table of `rows`.
+pub fn table(rows: &[BenchRow]) -> String {
+    let mut t = String::from(
+        "| policy | wake yield µs | N | tick p50 ms | tick p99 ms | ticks/s | in-proc tick p50 ms | in-proc ticks/s | overhead ratio | transport µs/agent/tick | world RSS MiB | agent RSS MiB | world fds | startup s | lost | digest = |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            t,
+            "| {} | {} | {} | {:.3} | {:.3} | {:.0} | {:.3} | {:.0} | {:.2} | {:.1} | {:.1} | {:.1} | {} | {:.2} | {} | {} |",
+            r.policy, r.wake_yield_us, r.agents, r.tick_p50_ms, r.tick_p99_ms, r.ticks_per_s, r.inproc_tick_p50_ms,
+            r.inproc_ticks_per_s, r.overhead_ratio, r.transport_us_per_agent, r.world_rss_mib, r.agent_rss_mib,
+            r.world_fds, r.startup_s, r.lost_agents, if r.digests_equal { "yes" } else { "NO" }
+        );
+    }
+    t
+}
+
+/// Runs the whole plan, printing each row as it completes; writes `bench.md` and `bench.json`.
+pub fn run_plan(plan: &BenchPlan, mut on_row: impl FnMut(&BenchRow)) -> Result<Vec<BenchRow>, BenchError> {
+    std::fs::create_dir_all(&plan.out).map_err(|source| BenchError::Io { path: plan.out.clone(), source })?;
+    let mut rows = Vec::new();
+    for p in &plan.policies {
+        for &wake in &plan.wake_yield_us {
+            for &n in &plan.agents {
+                let row = case(plan, p, n, wake)?;
+                on_row(&row);
+                rows.push(row);
+                let md = plan.out.join("bench.md");
+                std::fs::write(&md, table(&rows)).map_err(|source| BenchError::Io { path: md, source })?;
+                let js = plan.out.join("bench.json");
+                let text = serde_json::to_string_pretty(&rows).unwrap_or_default();
+                std::fs::write(&js, text).map_err(|source| BenchError::Io { path: js, source })?;
+            }
+        }
+    }
+    Ok(rows)
+}

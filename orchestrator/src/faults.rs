@@ -1,0 +1,370 @@
+//! The fault plan: its grammar (`--fault SPEC` and the scenario's `[[faults]]`), and the
+//! schedule the orchestrator executes while it reads the world's tick reports.
+//!
+//! Process faults (kill, stall, restart, kill-world, random-kill) are executed by the
+//! orchestrator when it has read the report of the fault's tick; sensor faults (noise,
+//! dropout, delay) are applied by the world's engine when it builds frames (and by the
+//! in-process twin's engine alike). See docs/faults.md.
+use std::path::Path;
+
+use serde::Deserialize;
+use swarm_world::sensing::{SensorFault, SENSOR_FAULT_GRAMMAR};
+
+/// The grammar, quoted in every refusal.
+pub const GRAMMAR: &str = "kill:DRONE@TICK | stall:DRONE@TICK+TICKS | restart:DRONE@TICK | \
+kill-world@TICK | random-kill:RATE[,restart-after:TICKS] | noise:SIGMA_M[@FROM..TO] | \
+dropout:P[@FROM..TO] | delay:TICKS[@FROM..TO]";
+
+/// One fault of the plan.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Fault {
+    /// SIGKILL drone's agent after tick `tick`.
+    Kill {
+        /// Drone.
+        drone: u32,
+        /// Tick.
+        tick: u64,
+    },
+    /// SIGSTOP drone's agent after tick `tick`, SIGCONT after tick `tick + ticks`.
+    Stall {
+        /// Drone.
+        drone: u32,
+        /// Tick.
+        tick: u64,
+        /// Ticks stopped.
+        ticks: u64,
+    },
+    /// Spawn a fresh agent for the drone after tick `tick` (killing the old one if alive).
+    Restart {
+        /// Drone.
+        drone: u32,
+        /// Tick.
+        tick: u64,
+    },
+    /// SIGKILL the world after tick `tick`; it is restarted from its last checkpoint.
+    KillWorld {
+        /// Tick.
+        tick: u64,
+    },
+    /// Every tick, every live agent is killed with probability `rate` (seeded by
+    /// (seed, drone, tick)); with `restart_after`, a fresh agent is spawned that many ticks later.
+    RandomKill {
+        /// Per-agent, per-tick probability.
+        rate: f64,
+        /// Restart delay, ticks.
+        restart_after: Option<u64>,
+    },
+    /// A sensor burst (applied by the world).
+    Sensor(SensorFault),
+}
+
+/// A malformed fault spec.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("bad fault {spec:?}: {why}\n  grammar: {GRAMMAR}")]
+pub struct FaultError {
+    /// The spec.
+    pub spec: String,
+    /// What is wrong.
+    pub why: String,
+}
+
+fn bad(spec: &str, why: impl Into<String>) -> FaultError {
+    FaultError {
+        spec: spec.to_string(),
+        why: why.into(),
+    }
+}
+
+fn num<T: std::str::FromStr>(spec: &str, what: &str, text: &str) -> Result<T, FaultError> {
+    text.trim()
+        .parse()
+        .map_err(|_| bad(spec, format!("{what} {text:?} is not a whole number")))
+}
+
+fn drone_at(spec: &str, rest: &str) -> Result<(u32, &'static str, u64, Option<u64>), FaultError> {
+    let (d, t) = rest
+        .split_once('@')
+        .ok_or_else(|| bad(spec, "expected DRONE@TICK"))?;
+    let drone = num(spec, "DRONE", d)?;
+    let (tick, extra) = match t.split_once('+') {
+        Some((a, b)) => (num(spec, "TICK", a)?, Some(num(spec, "TICKS", b)?)),
+        None => (num(spec, "TICK", t)?, None),
+    };
+    Ok((drone, "", tick, extra))
+}
+
+impl Fault {
+    /// Parses one spec; `drones` bounds the drone ids.
+    pub fn parse(spec: &str, drones: usize) -> Result<Fault, FaultError> {
+        let s = spec.trim();
+        let check = |drone: u32| {
+            if (drone as usize) < drones {
+                Ok(drone)
+            } else {
+                Err(bad(
+                    spec,
+                    format!("drone {drone} does not exist (the run has {drones} drones)"),
+                ))
+            }
+        };
+        if let Some(rest) = s.strip_prefix("kill-world@") {
+            return Ok(Fault::KillWorld {
+                tick: num(spec, "TICK", rest)?,
+            });
+        }
+        if let Some(rest) = s.strip_prefix("random-kill:") {
+            let mut parts = rest.split(',');
+            let rate_text = parts.next().unwrap_or("");
+            let rate: f64 = rate_text
+                .trim()
+                .parse()
+                .map_err(|_| bad(spec, format!("RATE {rate_text:?} is not a number")))?;
+            if !(0.0..=1.0).contains(&rate) {
+                return Err(bad(spec, "RATE must be a probability within 0..=1"));
+            }
+            let mut restart_after = None;
+            for p in parts {
+                let ticks = p
+                    .trim()
+                    .strip_prefix("restart-after:")
+                    .ok_or_else(|| bad(spec, format!("unknown option {p:?}")))?;
+                let t: u64 = num(spec, "TICKS", ticks)?;
+                if t == 0 {
+                    return Err(bad(spec, "restart-after must be at least 1 tick"));
+                }
+                restart_after = Some(t);
+            }
+            return Ok(Fault::RandomKill {
+                rate,
+                restart_after,
+            });
+        }
+        match SensorFault::parse(s) {
+            Ok(Some(f)) => return Ok(Fault::Sensor(f)),
+            Ok(None) => {}
+            Err(why) => return Err(bad(spec, format!("{why} ({SENSOR_FAULT_GRAMMAR})"))),
+        }
+        let (name, rest) = s
+            .split_once(':')
+            .ok_or_else(|| bad(spec, "unknown fault"))?;
+        let (drone, _, tick, extra) = match name {
+            "kill" | "stall" | "restart" => drone_at(spec, rest)?,
+            _ => return Err(bad(spec, format!("unknown fault kind {name:?}"))),
+        };
+        let drone = check(drone)?;
+        match (name, extra) {
+            ("kill", None) => Ok(Fault::Kill { drone, tick }),
+            ("restart", None) => Ok(Fault::Restart { drone, tick }),
+            ("stall", Some(ticks)) if ticks > 0 => Ok(Fault::Stall { drone, tick, ticks }),
+            ("stall", _) => Err(bad(spec, "stall needs DRONE@TICK+TICKS with TICKS >= 1")),
+            _ => Err(bad(spec, format!("{name} takes DRONE@TICK (no +TICKS)"))),
+        }
+    }
+
+    /// The sensor fault, if this is one.
+    pub fn sensor(&self) -> Option<SensorFault> {
+        match self {
+            Fault::Sensor(f) => Some(*f),
+            _ => None,
+        }
+    }
+}
+
+/// Parses every spec (CLI and scenario); the first bad one is the error.
+pub fn parse_all(specs: &[String], drones: usize) -> Result<Vec<Fault>, FaultError> {
+    specs.iter().map(|s| Fault::parse(s, drones)).collect()
+}
+
+#[derive(Debug, Deserialize)]
+struct FaultsOnly {
+    #[serde(default)]
+    faults: Vec<toml::Spanned<FaultTable>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FaultTable {
+    spec: String,
+}
+
+/// The `[[faults]]` entries (`spec = "kill:3@40"`) of a scenario file, each with its
+/// 1-based line, for error messages. Other keys are the scenario loader's business.
+pub fn scenario_fault_specs(path: &Path) -> Result<Vec<(String, usize)>, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    scenario_fault_specs_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// [`scenario_fault_specs`] on a text.
+pub fn scenario_fault_specs_str(text: &str) -> Result<Vec<(String, usize)>, String> {
+    let parsed: FaultsOnly = toml::from_str(text).map_err(|e| e.to_string())?;
+    Ok(parsed
+        .faults
+        .into_iter()
+        .map(|f| {
+            let line = text[..f.span().start.min(text.len())]
+                .lines()
+                .count()
+                .max(1);
+            (f.into_inner().spec, line)
+        })
+        .collect())
+}
+
+/// A keyed uniform draw in [0, 1) for random kills (seed, drone, tick).
+pub fn kill_draw(seed: u64, drone: u32, tick: u64) -> f64 {
+    let mut x = seed ^ 0x4B1_11u64;
+    for v in [u64::from(drone), tick] {
+        x = splitmix(x ^ v.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    }
+    (x >> 11) as f64 / (1u64 << 53) as f64
+}
+
+fn splitmix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_kind_parses() {
+        assert_eq!(
+            Fault::parse("kill:2@30", 4),
+            Ok(Fault::Kill { drone: 2, tick: 30 })
+        );
+        assert_eq!(
+            Fault::parse("stall:1@10+5", 4),
+            Ok(Fault::Stall {
+                drone: 1,
+                tick: 10,
+                ticks: 5
+            })
+        );
+        assert_eq!(
+            Fault::parse("restart:0@7", 4),
+            Ok(Fault::Restart { drone: 0, tick: 7 })
+        );
+        assert_eq!(
+            Fault::parse("kill-world@60", 4),
+            Ok(Fault::KillWorld { tick: 60 })
+        );
+        assert_eq!(
+            Fault::parse("random-kill:0.01,restart-after:20", 4),
+            Ok(Fault::RandomKill {
+                rate: 0.01,
+                restart_after: Some(20)
+            })
+        );
+        assert!(matches!(
+            Fault::parse("noise:0.05@100..200", 4),
+            Ok(Fault::Sensor(_))
+        ));
+        assert!(matches!(
+            Fault::parse("dropout:0.5", 4),
+            Ok(Fault::Sensor(_))
+        ));
+        assert!(matches!(
+            Fault::parse("delay:3@5..9", 4),
+            Ok(Fault::Sensor(_))
+        ));
+    }
+
+    #[test]
+    fn malformed_specs_are_refused_with_the_grammar() {
+        for s in [
+            "kill:9@3",
+            "kill:a@3",
+            "kill:1",
+            "stall:1@3",
+            "stall:1@3+0",
+            "kill:1@3+2",
+            "explode:1@2",
+            "random-kill:2",
+            "random-kill:0.1,again:3",
+            "noise:-1",
+            "dropout:1.5",
+            "delay:2@9..3",
+            "kill-world@x",
+            "",
+        ] {
+            let e = Fault::parse(s, 4).expect_err(s);
+            assert!(e.to_string().contains("grammar: kill:DRONE@TICK"), "{e}");
+        }
+    }
+
+    #[test]
+    fn scenario_faults_are_read_with_lines() {
+        let text =
+            "name = \"x\"\n[[faults]]\nspec = \"kill:1@3\"\n\n[[faults]]\nspec = \"noise:0.1\"\n";
+        let specs = scenario_fault_specs_str(text).unwrap();
+        assert_eq!(specs.len(), 2);
+        assert_eq!(specs[0].0, "kill:1@3");
+        assert!(specs[0].1 >= 2);
+    }
+}
+
+/// The fault plan, realtime mode and fixture agents of a `swarm run`, from its arguments
+/// and the scenario file's `[[faults]]`; every refusal (exit 2) comes before any process.
+pub fn supervision_from_args(
+    args: &crate::cli::RunArgs,
+    scenario: &swarm_world::scenario::Scenario,
+) -> Result<crate::run::Supervision, String> {
+    let n = scenario.drones();
+    let mut faults = Vec::new();
+    if let Some(path) = &args.scenario {
+        for (spec, line) in scenario_fault_specs(path)? {
+            let f = Fault::parse(&spec, n)
+                .map_err(|e| format!("{}:{line}: [[faults]] spec: {e}", path.display()))?;
+            faults.push(f);
+        }
+    }
+    for spec in &args.faults {
+        faults.push(Fault::parse(spec, n).map_err(|e| format!("--fault: {e}"))?);
+    }
+    let realtime_hz = match args.mode.as_str() {
+        "lockstep" => {
+            if args.hz.is_some() {
+                return Err("--hz applies only to --mode realtime".into());
+            }
+            None
+        }
+        "realtime" => match args.hz {
+            Some(hz) if hz.is_finite() && hz > 0.0 && hz <= 10_000.0 => Some(hz),
+            Some(hz) => return Err(format!("--hz {hz}: give a rate in (0, 10000] Hz")),
+            None => return Err("--mode realtime needs --hz H (ticks per second)".into()),
+        },
+        m => return Err(format!("--mode {m:?}: choose lockstep or realtime")),
+    };
+    if args.in_process {
+        if realtime_hz.is_some() {
+            return Err("--mode realtime needs processes; drop --in-process".into());
+        }
+        if let Some(f) = faults.iter().find(|f| f.sensor().is_none()) {
+            return Err(format!(
+                "{f:?} is a process fault: it needs processes; drop --in-process (sensor faults work in both modes)"
+            ));
+        }
+    }
+    let mut agent_exe = std::collections::BTreeMap::new();
+    for a in &args.agent_exe {
+        let (d, p) = a
+            .split_once('=')
+            .ok_or_else(|| format!("--agent-exe {a:?}: expected DRONE=PATH"))?;
+        let d: u32 = d
+            .parse()
+            .map_err(|_| format!("--agent-exe {a:?}: DRONE is not a number"))?;
+        if d as usize >= n {
+            return Err(format!("--agent-exe {a:?}: the run has {n} drones"));
+        }
+        agent_exe.insert(d, std::path::PathBuf::from(p));
+    }
+    Ok(crate::run::Supervision {
+        faults,
+        realtime_hz,
+        agent_exe,
+    })
+}

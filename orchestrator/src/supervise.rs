@@ -1,0 +1,506 @@
+//! Supervision of a multi-process run: read the world's reports, execute the fault plan at
+//! the ticks it names, restart agents and the world, and keep the outputs free of gaps and
+//! duplicates (ticks a restarted world flies again are skipped). See docs/faults.md.
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use iceoryx2::port::update_connections::UpdateConnections;
+use swarm_world::protocol::{
+    codec, Control, Event, ReportBody, TickRecord, CONTROL_AGENT_KILLED, CONTROL_AGENT_PID,
+    DRONE_FLYING, NO_DRONE,
+};
+use swarm_world::scenario::Scenario;
+
+use crate::faults::{kill_draw, Fault};
+use crate::run::{OrchestratorPorts, RunError};
+use crate::rundir::RunDir;
+use crate::sink::TickSink;
+use crate::spawn::{self, Spawned};
+
+/// A restarted world gives up after this many restarts in one run.
+pub const MAX_WORLD_RESTARTS: u32 = 8;
+
+/// Every process a run has started, for `pids.json` (the no-orphan check).
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct AllPids {
+    /// Every world process.
+    pub world: Vec<u32>,
+    /// Every agent process (restarted ones included).
+    pub agents: Vec<u32>,
+}
+
+/// The running processes of one multi-process run and the fault plan's progress.
+pub struct Supervisor<'a> {
+    pub(crate) exe: PathBuf,
+    pub(crate) dir: &'a RunDir,
+    pub(crate) scenario: Arc<Scenario>,
+    pub(crate) ports: &'a OrchestratorPorts,
+    pub(crate) world_args: Vec<String>,
+    pub(crate) world: Spawned,
+    pub(crate) agents: Vec<Spawned>,
+    pub(crate) agent_exe: BTreeMap<u32, PathBuf>,
+    pub(crate) faults: Vec<Fault>,
+    pub(crate) connect_timeout_s: f64,
+    done: Vec<bool>,
+    stopped: Vec<bool>,
+    gone_told: Vec<bool>,
+    conts: Vec<(u32, u64)>,
+    restarts: Vec<(u32, u64)>,
+    spawned: Vec<u32>,
+    last_checkpoint: Option<(u64, Vec<u8>)>,
+    last_tick: Option<u64>,
+    pending: Vec<Event>,
+    world_restarts: u32,
+    /// Every pid started.
+    pub pids: AllPids,
+    /// Longest wall time between two consecutive new tick records, seconds.
+    pub longest_gap_s: f64,
+}
+
+impl<'a> Supervisor<'a> {
+    /// A supervisor over a started world and agents.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn new(
+        exe: PathBuf,
+        dir: &'a RunDir,
+        scenario: Arc<Scenario>,
+        ports: &'a OrchestratorPorts,
+        world_args: Vec<String>,
+        world: Spawned,
+        agents: Vec<Spawned>,
+        agent_exe: BTreeMap<u32, PathBuf>,
+        faults: Vec<Fault>,
+        connect_timeout_s: f64,
+    ) -> Self {
+        let n = agents.len();
+        let pids = AllPids {
+            world: vec![world.pid()],
+            agents: agents.iter().map(Spawned::pid).collect(),
+        };
+        Supervisor {
+            done: vec![false; faults.len()],
+            stopped: vec![false; n],
+            gone_told: vec![false; n],
+            conts: Vec::new(),
+            restarts: Vec::new(),
+            spawned: vec![0; n],
+            last_checkpoint: None,
+            last_tick: None,
+            pending: Vec::new(),
+            world_restarts: 0,
+            pids,
+            longest_gap_s: 0.0,
+            exe,
+            dir,
+            scenario,
+            ports,
+            world_args,
+            world,
+            agents,
+            agent_exe,
+            faults,
+            connect_timeout_s,
+        }
+    }
+
+    fn send_control(&self, c: Control) -> Result<(), RunError> {
+        self.ports
+            .control
+            .send_copy(c)
+            .map(|_| ())
+            .map_err(|e| crate::run::ipc("send control", e))
+    }
+
+    fn send_pid(&self, drone: u32, pid: u32) -> Result<(), RunError> {
+        self.send_control(Control {
+            kind: CONTROL_AGENT_PID,
+            drone,
+            pid,
+            _reserved: 0,
+            tick: self.last_tick.unwrap_or(0),
+        })
+    }
+
+    fn agent_alive(&mut self, d: usize) -> bool {
+        matches!(self.agents[d].child.try_wait(), Ok(None))
+    }
+
+    fn fault_event(fault: &str, drone: u32, detail: String) -> Event {
+        Event::FaultInjected {
+            fault: fault.to_string(),
+            drone,
+            detail,
+        }
+    }
+
+    fn kill_agent(&mut self, d: usize, why: &str, events: &mut Vec<Event>) {
+        if !self.agent_alive(d) {
+            return;
+        }
+        let pid = self.agents[d].pid();
+        self.agents[d].kill();
+        let _ = self.agents[d].child.wait();
+        self.stopped[d] = false;
+        events.push(Self::fault_event(
+            "kill",
+            d as u32,
+            format!("SIGKILL agent process {pid} ({why})"),
+        ));
+    }
+
+    fn signal(&mut self, d: usize, sig: libc::c_int) {
+        let pid = self.agents[d].pid();
+        // SAFETY: kill(2) with a pid we spawned and have not reaped (checked alive).
+        #[allow(unsafe_code)]
+        unsafe {
+            libc::kill(pid as libc::pid_t, sig);
+        }
+    }
+
+    fn restart_agent(
+        &mut self,
+        d: usize,
+        why: &str,
+        events: &mut Vec<Event>,
+    ) -> Result<(), RunError> {
+        self.kill_agent(d, why, events);
+        self.spawned[d] += 1;
+        let role = format!("agent-{d}");
+        let log = self
+            .dir
+            .file(&format!("logs/agent-{d}-restart{}.log", self.spawned[d]));
+        let exe = self
+            .agent_exe
+            .get(&(d as u32))
+            .cloned()
+            .unwrap_or(self.exe.clone());
+        let args = vec![
+            "agent".to_string(),
+            "--run".into(),
+            self.dir.run_id.clone(),
+            "--id".into(),
+            d.to_string(),
+        ];
+        let agent = spawn::spawn(&exe, &args, &role, &log).map_err(|source| RunError::Spawn {
+            role: role.clone(),
+            exe: exe.clone(),
+            source,
+        })?;
+        let pid = agent.pid();
+        self.pids.agents.push(pid);
+        self.agents[d] = agent;
+        self.send_pid(d as u32, pid)?;
+        events.push(Self::fault_event(
+            "restart",
+            d as u32,
+            format!("spawned a fresh agent, process {pid} ({why})"),
+        ));
+        Ok(())
+    }
+
+    /// Executes the faults due after `record`'s tick; their events go into the record.
+    fn inject(&mut self, record: &mut TickRecord) -> Result<bool, RunError> {
+        let t = record.tick;
+        let mut events = Vec::new();
+        let mut kill_world = false;
+        let seed = self.scenario.seed;
+        for k in 0..self.faults.len() {
+            if self.done[k] {
+                continue;
+            }
+            match self.faults[k].clone() {
+                Fault::Kill { drone, tick } if tick <= t => {
+                    self.done[k] = true;
+                    self.kill_agent(drone as usize, &format!("kill:{drone}@{tick}"), &mut events);
+                }
+                Fault::Stall { drone, tick, ticks } if tick <= t => {
+                    self.done[k] = true;
+                    let d = drone as usize;
+                    if self.agent_alive(d) {
+                        self.signal(d, libc::SIGSTOP);
+                        self.stopped[d] = true;
+                        self.conts.push((drone, tick + ticks));
+                        events.push(Self::fault_event(
+                            "stall",
+                            drone,
+                            format!(
+                                "SIGSTOP agent process {} until tick {} (stall:{drone}@{tick}+{ticks})",
+                                self.agents[d].pid(),
+                                tick + ticks
+                            ),
+                        ));
+                    }
+                }
+                Fault::Restart { drone, tick } if tick <= t => {
+                    self.done[k] = true;
+                    self.restart_agent(
+                        drone as usize,
+                        &format!("restart:{drone}@{tick}"),
+                        &mut events,
+                    )?;
+                }
+                Fault::KillWorld { tick } if tick <= t => {
+                    self.done[k] = true;
+                    kill_world = true;
+                }
+                Fault::RandomKill {
+                    rate,
+                    restart_after,
+                } => {
+                    for d in 0..self.agents.len() {
+                        let flying = record
+                            .drones
+                            .get(d)
+                            .is_some_and(|r| r.status == DRONE_FLYING);
+                        if flying
+                            && !self.stopped[d]
+                            && kill_draw(seed, d as u32, t) < rate
+                            && self.agent_alive(d)
+                        {
+                            self.kill_agent(d, &format!("random-kill:{rate}"), &mut events);
+                            if let Some(after) = restart_after {
+                                self.restarts.push((d as u32, t + after));
+                            }
+                        }
+                    }
+                }
+                Fault::Sensor(_) => self.done[k] = true,
+                _ => {}
+            }
+        }
+        let due: Vec<(u32, u64)> = self
+            .conts
+            .iter()
+            .copied()
+            .filter(|&(_, at)| at <= t)
+            .collect();
+        self.conts.retain(|&(_, at)| at > t);
+        for (drone, _) in due {
+            let d = drone as usize;
+            if self.stopped[d] && self.agent_alive(d) {
+                self.signal(d, libc::SIGCONT);
+                self.stopped[d] = false;
+                let pid = self.agents[d].pid();
+                // Re-admit it: the world re-verifies the (same) pid and resumes its frames.
+                self.send_pid(drone, pid)?;
+                events.push(Self::fault_event(
+                    "continue",
+                    drone,
+                    format!("SIGCONT agent process {pid}"),
+                ));
+            }
+        }
+        let due: Vec<(u32, u64)> = self
+            .restarts
+            .iter()
+            .copied()
+            .filter(|&(_, at)| at <= t)
+            .collect();
+        self.restarts.retain(|&(_, at)| at > t);
+        for (drone, _) in due {
+            if !self.agent_alive(drone as usize) {
+                self.restart_agent(drone as usize, "random-kill restart-after", &mut events)?;
+            }
+        }
+        if kill_world {
+            let pid = self.world.pid();
+            self.world.kill();
+            let _ = self.world.child.wait();
+            events.push(Self::fault_event(
+                "kill_world",
+                NO_DRONE,
+                format!("SIGKILL world process {pid}"),
+            ));
+        }
+        record.events.extend(events);
+        Ok(kill_world)
+    }
+
+    fn restart_world(&mut self) -> Result<(), RunError> {
+        let status = self
+            .world
+            .child
+            .try_wait()
+            .ok()
+            .flatten()
+            .map(|s| s.to_string())
+            .unwrap_or_else(|| "killed".into());
+        let Some((checkpoint_tick, bytes)) = self.last_checkpoint.clone() else {
+            return Err(RunError::WorldExited {
+                status: format!("{status}; no checkpoint to restart from"),
+                dir: self.dir.path.display().to_string(),
+            });
+        };
+        if self.world_restarts >= MAX_WORLD_RESTARTS {
+            return Err(RunError::WorldExited {
+                status: format!("{status}; restarted {MAX_WORLD_RESTARTS} times already"),
+                dir: self.dir.path.display().to_string(),
+            });
+        }
+        self.world_restarts += 1;
+        let path = self.dir.file("checkpoint.bin");
+        std::fs::write(&path, &bytes).map_err(|source| RunError::Folder {
+            path: path.clone(),
+            source,
+        })?;
+        // The dead world's ports still count until its node is cleaned up.
+        let _ = self.ports.node.try_cleanup_dead_nodes();
+        let mut args = self.world_args.clone();
+        args.push("--resume".into());
+        args.push(path.to_string_lossy().to_string());
+        let log = self
+            .dir
+            .file(&format!("logs/world-restart{}.log", self.world_restarts));
+        let world =
+            spawn::spawn(&self.exe, &args, "world", &log).map_err(|source| RunError::Spawn {
+                role: "world".into(),
+                exe: self.exe.clone(),
+                source,
+            })?;
+        self.pids.world.push(world.pid());
+        self.world = world;
+        crate::run::wait_for_control(
+            self.ports,
+            &mut self.world,
+            self.dir,
+            self.connect_timeout_s,
+        )?;
+        let _ = self.ports.control.update_connections();
+        for d in 0..self.agents.len() {
+            if self.agent_alive(d) {
+                self.send_pid(d as u32, self.agents[d].pid())?;
+            }
+        }
+        tracing::warn!(checkpoint_tick, "world restarted from its checkpoint");
+        self.pending.push(Event::WorldResumed { checkpoint_tick });
+        Ok(())
+    }
+
+    /// Reads the world's reports until the run is done, executing the fault plan.
+    pub fn pump(&mut self, sink: &mut TickSink) -> Result<(), RunError> {
+        let mut started = false;
+        let mut last_new = Instant::now();
+        loop {
+            let mut idle = true;
+            while let Some(sample) = self
+                .ports
+                .report
+                .receive()
+                .map_err(|e| crate::run::ipc("receive report", e))?
+            {
+                idle = false;
+                let header_tick = sample.user_header().tick;
+                let body: ReportBody = codec::decode("report", sample.payload())?;
+                drop(sample);
+                match body {
+                    ReportBody::Ready => started = true,
+                    ReportBody::Checkpoint(bytes) => {
+                        self.last_checkpoint = Some((header_tick, bytes));
+                    }
+                    ReportBody::Tick(mut record) => {
+                        if self.last_tick.is_some_and(|t| record.tick <= t) {
+                            continue; // flown again by a restarted world
+                        }
+                        let now = Instant::now();
+                        if self.last_tick.is_some() {
+                            self.longest_gap_s =
+                                self.longest_gap_s.max((now - last_new).as_secs_f64());
+                        }
+                        last_new = now;
+                        record.events.append(&mut self.pending);
+                        let killed_world = self.inject(&mut record)?;
+                        sink.tick(&record)?;
+                        self.last_tick = Some(record.tick);
+                        if killed_world {
+                            break;
+                        }
+                    }
+                    ReportBody::Done(_) => return Ok(()),
+                    ReportBody::Failed(msg) => {
+                        return Err(RunError::World(msg, self.dir.path.display().to_string()))
+                    }
+                }
+            }
+            if !idle {
+                continue;
+            }
+            if let Ok(Some(_)) = self.world.child.try_wait() {
+                // Take what the dead world still left in the buffer before restarting it.
+                let mut more = false;
+                while let Ok(Some(sample)) = self.ports.report.receive() {
+                    let header_tick = sample.user_header().tick;
+                    let body: ReportBody = codec::decode("report", sample.payload())?;
+                    drop(sample);
+                    match body {
+                        ReportBody::Checkpoint(bytes) => {
+                            self.last_checkpoint = Some((header_tick, bytes))
+                        }
+                        ReportBody::Tick(mut record) => {
+                            if self.last_tick.is_some_and(|t| record.tick <= t) {
+                                continue;
+                            }
+                            record.events.append(&mut self.pending);
+                            sink.tick(&record)?;
+                            self.last_tick = Some(record.tick);
+                        }
+                        ReportBody::Done(_) => return Ok(()),
+                        _ => more = true,
+                    }
+                }
+                let _ = more;
+                self.restart_world()?;
+                continue;
+            }
+            if !started {
+                // An agent that exits before the run starts: its drone is lost (the world
+                // stops waiting for it); when every agent exits (a bad build), the run ends
+                // at once instead of after the world's connect timeout.
+                let mut exited = 0;
+                let mut first_exit = None;
+                for d in 0..self.agents.len() {
+                    if let Ok(Some(status)) = self.agents[d].child.try_wait() {
+                        exited += 1;
+                        first_exit.get_or_insert((d, status.to_string()));
+                        if !self.gone_told[d] {
+                            self.gone_told[d] = true;
+                            self.send_control(Control {
+                                kind: CONTROL_AGENT_KILLED,
+                                drone: d as u32,
+                                ..Control::default()
+                            })?;
+                        }
+                    }
+                }
+                if exited == self.agents.len() {
+                    if let Some((d, status)) = first_exit {
+                        let name = self.agents[d].name.clone();
+                        return Err(RunError::AgentExited {
+                            last_line: crate::run::last_line(
+                                &self.dir.file(&format!("logs/{name}.log")),
+                            ),
+                            role: name,
+                            status,
+                        });
+                    }
+                }
+            }
+            std::thread::sleep(Duration::from_micros(500));
+        }
+    }
+
+    /// Continues stopped agents (so they can exit) and ends every process.
+    pub fn end(&mut self) {
+        for d in 0..self.agents.len() {
+            if self.stopped[d] && self.agent_alive(d) {
+                self.signal(d, libc::SIGCONT);
+                self.stopped[d] = false;
+            }
+        }
+        self.world.end(Duration::from_secs(10));
+        for a in &mut self.agents {
+            a.end(Duration::from_secs(5));
+        }
+    }
+}
