@@ -196,8 +196,8 @@ fn run_command(args: &RunArgs) -> Result<(), CommandError> {
         )
         .into());
     }
-    let supervision = crate::faults::supervision_from_args(args, &scenario)
-        .map_err(CommandError::BadArgs)?;
+    let supervision =
+        crate::faults::supervision_from_args(args, &scenario).map_err(CommandError::BadArgs)?;
     let opts = RunOptions {
         out: args.out.clone(),
         in_process: args.in_process,

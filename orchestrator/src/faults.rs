@@ -212,7 +212,7 @@ pub fn scenario_fault_specs_str(text: &str) -> Result<Vec<(String, usize)>, Stri
 
 /// A keyed uniform draw in [0, 1) for random kills (seed, drone, tick).
 pub fn kill_draw(seed: u64, drone: u32, tick: u64) -> f64 {
-    let mut x = seed ^ 0x4B1_11u64;
+    let mut x = seed ^ 0x0004_B111_u64;
     for v in [u64::from(drone), tick] {
         x = splitmix(x ^ v.wrapping_mul(0x9E37_79B9_7F4A_7C15));
     }
@@ -224,6 +224,68 @@ fn splitmix(mut z: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
+}
+
+/// The fault plan, realtime mode and fixture agents of a `swarm run`, from its arguments
+/// and the scenario file's `[[faults]]`; every refusal (exit 2) comes before any process.
+pub fn supervision_from_args(
+    args: &crate::cli::RunArgs,
+    scenario: &swarm_world::scenario::Scenario,
+) -> Result<crate::run::Supervision, String> {
+    let n = scenario.drones();
+    let mut faults = Vec::new();
+    if let Some(path) = &args.scenario {
+        for (spec, line) in scenario_fault_specs(path)? {
+            let f = Fault::parse(&spec, n)
+                .map_err(|e| format!("{}:{line}: [[faults]] spec: {e}", path.display()))?;
+            faults.push(f);
+        }
+    }
+    for spec in &args.faults {
+        faults.push(Fault::parse(spec, n).map_err(|e| format!("--fault: {e}"))?);
+    }
+    let realtime_hz = match args.mode.as_str() {
+        "lockstep" => {
+            if args.hz.is_some() {
+                return Err("--hz applies only to --mode realtime".into());
+            }
+            None
+        }
+        "realtime" => match args.hz {
+            Some(hz) if hz.is_finite() && hz > 0.0 && hz <= 10_000.0 => Some(hz),
+            Some(hz) => return Err(format!("--hz {hz}: give a rate in (0, 10000] Hz")),
+            None => return Err("--mode realtime needs --hz H (ticks per second)".into()),
+        },
+        m => return Err(format!("--mode {m:?}: choose lockstep or realtime")),
+    };
+    if args.in_process {
+        if realtime_hz.is_some() {
+            return Err("--mode realtime needs processes; drop --in-process".into());
+        }
+        if let Some(f) = faults.iter().find(|f| f.sensor().is_none()) {
+            return Err(format!(
+                "{f:?} is a process fault: it needs processes; drop --in-process (sensor faults work in both modes)"
+            ));
+        }
+    }
+    let mut agent_exe = std::collections::BTreeMap::new();
+    for a in &args.agent_exe {
+        let (d, p) = a
+            .split_once('=')
+            .ok_or_else(|| format!("--agent-exe {a:?}: expected DRONE=PATH"))?;
+        let d: u32 = d
+            .parse()
+            .map_err(|_| format!("--agent-exe {a:?}: DRONE is not a number"))?;
+        if d as usize >= n {
+            return Err(format!("--agent-exe {a:?}: the run has {n} drones"));
+        }
+        agent_exe.insert(d, std::path::PathBuf::from(p));
+    }
+    Ok(crate::run::Supervision {
+        faults,
+        realtime_hz,
+        agent_exe,
+    })
 }
 
 #[cfg(test)]
@@ -305,66 +367,4 @@ mod tests {
         assert_eq!(specs[0].0, "kill:1@3");
         assert!(specs[0].1 >= 2);
     }
-}
-
-/// The fault plan, realtime mode and fixture agents of a `swarm run`, from its arguments
-/// and the scenario file's `[[faults]]`; every refusal (exit 2) comes before any process.
-pub fn supervision_from_args(
-    args: &crate::cli::RunArgs,
-    scenario: &swarm_world::scenario::Scenario,
-) -> Result<crate::run::Supervision, String> {
-    let n = scenario.drones();
-    let mut faults = Vec::new();
-    if let Some(path) = &args.scenario {
-        for (spec, line) in scenario_fault_specs(path)? {
-            let f = Fault::parse(&spec, n)
-                .map_err(|e| format!("{}:{line}: [[faults]] spec: {e}", path.display()))?;
-            faults.push(f);
-        }
-    }
-    for spec in &args.faults {
-        faults.push(Fault::parse(spec, n).map_err(|e| format!("--fault: {e}"))?);
-    }
-    let realtime_hz = match args.mode.as_str() {
-        "lockstep" => {
-            if args.hz.is_some() {
-                return Err("--hz applies only to --mode realtime".into());
-            }
-            None
-        }
-        "realtime" => match args.hz {
-            Some(hz) if hz.is_finite() && hz > 0.0 && hz <= 10_000.0 => Some(hz),
-            Some(hz) => return Err(format!("--hz {hz}: give a rate in (0, 10000] Hz")),
-            None => return Err("--mode realtime needs --hz H (ticks per second)".into()),
-        },
-        m => return Err(format!("--mode {m:?}: choose lockstep or realtime")),
-    };
-    if args.in_process {
-        if realtime_hz.is_some() {
-            return Err("--mode realtime needs processes; drop --in-process".into());
-        }
-        if let Some(f) = faults.iter().find(|f| f.sensor().is_none()) {
-            return Err(format!(
-                "{f:?} is a process fault: it needs processes; drop --in-process (sensor faults work in both modes)"
-            ));
-        }
-    }
-    let mut agent_exe = std::collections::BTreeMap::new();
-    for a in &args.agent_exe {
-        let (d, p) = a
-            .split_once('=')
-            .ok_or_else(|| format!("--agent-exe {a:?}: expected DRONE=PATH"))?;
-        let d: u32 = d
-            .parse()
-            .map_err(|_| format!("--agent-exe {a:?}: DRONE is not a number"))?;
-        if d as usize >= n {
-            return Err(format!("--agent-exe {a:?}: the run has {n} drones"));
-        }
-        agent_exe.insert(d, std::path::PathBuf::from(p));
-    }
-    Ok(crate::run::Supervision {
-        faults,
-        realtime_hz,
-        agent_exe,
-    })
 }

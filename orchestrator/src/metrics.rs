@@ -258,13 +258,18 @@ impl MetricsAccumulator {
                         event: e.kind().into(),
                         kind: e.kind().into(),
                         drone: None,
-                        detail: format!("world restarted from the checkpoint of tick {checkpoint_tick}"),
+                        detail: format!(
+                            "world restarted from the checkpoint of tick {checkpoint_tick}"
+                        ),
                     });
                 }
                 Event::DeadlineMiss { drone } => {
                     *m.deadline_misses_by_drone.entry(*drone).or_insert(0) += 1;
                     // A miss answered with a zero command has a command in the record.
-                    if r.drones.get(*drone as usize).is_some_and(|d| d.command.is_some()) {
+                    if r.drones
+                        .get(*drone as usize)
+                        .is_some_and(|d| d.command.is_some())
+                    {
                         m.deadline_misses += 1;
                     }
                 }

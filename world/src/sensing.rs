@@ -353,10 +353,10 @@ pub fn distort_frame(
                         }
                     }
                 }
-                SensorFaultKind::Dropout(p) => {
-                    if uniform(seed, purpose, drone, tick, nb.id, 0) < p {
-                        keep = false;
-                    }
+                SensorFaultKind::Dropout(p)
+                    if uniform(seed, purpose, drone, tick, nb.id, 0) < p =>
+                {
+                    keep = false;
                 }
                 SensorFaultKind::Noise(sigma) if sigma > 0.0 => {
                     for axis in 0..3 {

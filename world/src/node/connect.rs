@@ -130,6 +130,7 @@ pub fn verify_owner(
 /// meanwhile. Intruders are reported as events (the run waits for the rightful agent).
 /// With `give_up` (a resumed world), drones still unverified after that long are returned
 /// instead of failing the run: their agents died with the old world and they are lost.
+#[allow(clippy::too_many_arguments)]
 pub fn wait_for_agents(
     node: &Node<ipc::Service>,
     drones: &[DronePorts],

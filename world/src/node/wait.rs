@@ -159,11 +159,12 @@ impl CommandWaiter {
                 // process creates or removes files must not look dead.
                 let dead = dead_nodes(node.config());
                 for i in 0..n {
-                    if expected[i] && out.commands[i].is_none() {
-                        if self.agent_nodes[i].iter().any(|id| dead.contains(id)) {
-                            out.lost.push((i, "agent process died".to_string()));
-                            missing -= 1;
-                        }
+                    if expected[i]
+                        && out.commands[i].is_none()
+                        && self.agent_nodes[i].iter().any(|id| dead.contains(id))
+                    {
+                        out.lost.push((i, "agent process died".to_string()));
+                        missing -= 1;
                     }
                 }
                 if !out.lost.is_empty() {
