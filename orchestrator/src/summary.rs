@@ -10,11 +10,28 @@ pub fn text(o: &RunOutcome, policy: &str, mode: &str, r_min_m: f64, dt_s: f64) -
     let clear = m
         .min_obstacle_clearance_m
         .map_or("n/a".to_string(), |v| format!("{v:.3} m"));
+    let faults = if m.faults.is_empty() && m.deadline_misses == 0 {
+        String::new()
+    } else {
+        let by_drone: Vec<String> = m
+            .deadline_misses_by_drone
+            .iter()
+            .map(|(d, n)| format!("{d}: {n}"))
+            .collect();
+        format!(
+            "fault events {}, agent restarts {}, world restarts {}, deadline misses {} (by drone: {})\n",
+            m.faults.len(),
+            m.restarts,
+            m.world_restarts,
+            m.deadline_misses,
+            if by_drone.is_empty() { "none".to_string() } else { by_drone.join(", ") },
+        )
+    };
     format!(
         "{drones} drones, policy {policy}, {mode}: {ticks} ticks ({sim:.1} s simulated) in {wall:.2} s wall\n\
          arrived {arrived}/{drones}, separation losses drone-drone {dd}, drone-obstacle {dobs}, lost agents {lost}\n\
          min separation {sep} (r_min {r_min_m:.2} m), min obstacle clearance {clear}, rejected commands {rej}\n\
-         digest {digest}\n\
+         {faults}digest {digest}\n\
          run folder {dir}",
         drones = m.drones,
         ticks = m.ticks,

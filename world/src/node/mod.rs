@@ -304,10 +304,14 @@ fn fly(
         )?;
         let last_in_ns = monotonic_ns();
         if let Some(s) = &mut schedule {
+            // Any command, even a late one, shows the agent alive: only silence is loss.
             for (i, c) in outcome.commands.iter().enumerate() {
                 if c.is_some() {
                     s.answered(i);
                 }
+            }
+            for (d, _) in &outcome.rejections {
+                s.answered(*d as usize);
             }
             for &i in &outcome.missed {
                 engine.push_event(crate::protocol::Event::DeadlineMiss { drone: i as u32 });

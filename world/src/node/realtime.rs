@@ -44,12 +44,12 @@ impl Schedule {
         self.start(tick + 1)
     }
 
-    /// Drone `i` answered in time.
+    /// Drone `i` was heard from (a command in time or late).
     pub fn answered(&mut self, i: usize) {
         self.last_answer[i] = Instant::now();
     }
 
-    /// How long drone `i` has not answered in time.
+    /// How long drone `i` has been silent.
     pub fn silent_for(&self, i: usize) -> Duration {
         self.last_answer[i].elapsed()
     }

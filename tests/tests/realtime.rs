@@ -1,0 +1,133 @@
+//! Realtime mode end to end (`swarm run --mode realtime --hz H`): the world ticks on its
+//! own schedule; a drone whose command is not in by the tick's deadline misses it (counted
+//! per drone, the drone keeps its last command), a late command is stale. No wall-time
+//! assertion: a fixture agent answers later than a whole tick, the others at a low rate.
+mod common;
+
+use std::process::Stdio;
+use std::time::Duration;
+
+use common::*;
+
+const SCENARIO: &str = r#"
+name = "realtime"
+seed = 3
+dt_s = 0.1
+max_ticks = 12
+r_min_m = 0.5
+v_max_mps = 2.0
+
+[arena]
+min_m = [0.0, 0.0, 0.0]
+max_m = [40.0, 40.0, 10.0]
+
+[drones]
+starts_m = [[5.0, 14.0, 5.0], [5.0, 18.0, 5.0], [5.0, 22.0, 5.0]]
+
+[goal]
+centre_m = [25.0, 20.0, 5.0]
+radius_m = 1.5
+
+[policy]
+name = "orca-alpha"
+
+[run]
+loss_timeout_s = 5.0
+"#;
+
+#[test]
+fn a_late_agent_misses_its_deadlines_and_only_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = tmp.path().join("rt.toml");
+    std::fs::write(&sc, SCENARIO).unwrap();
+    let out = tmp.path().join("run");
+    let child = swarm()
+        .args([
+            "run",
+            sc.to_str().unwrap(),
+            "--mode",
+            "realtime",
+            "--hz",
+            "3",
+        ])
+        .args(["--quiet", "--no-report", "--agent-exe"])
+        .arg(format!("1={}", env!("CARGO_BIN_EXE_bad-agent")))
+        .env("SWARM_FIXTURE", "late:800")
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let o = wait_bounded(child, Duration::from_secs(120), "swarm run --mode realtime");
+    assert!(
+        o.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stderr),
+        logs_of(&out)
+    );
+    let m = read_json(&out.join("metrics.json"));
+    assert_eq!(m["ticks"], 12, "the world kept its schedule to the end");
+    let misses = m["deadline_misses_by_drone"].as_object().unwrap();
+    assert!(
+        misses.get("1").and_then(|v| v.as_u64()).unwrap_or(0) > 0,
+        "the late drone missed deadlines: {misses:?}"
+    );
+    assert!(
+        misses.keys().all(|k| k == "1"),
+        "only the late drone missed: {misses:?}"
+    );
+    assert!(
+        m["stale_commands"].as_u64().unwrap() > 0,
+        "late commands are stale"
+    );
+    assert_eq!(m["lost_agents"], 0, "a late agent is not a lost one");
+    assert_nothing_left(&out);
+}
+
+#[test]
+fn normal_agents_at_a_low_rate_miss_nothing_and_lockstep_stays_the_default() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = tmp.path().join("rt.toml");
+    std::fs::write(&sc, SCENARIO).unwrap();
+    let sc = sc.to_str().unwrap();
+    let m = run_swarm(
+        &[
+            sc,
+            "--mode",
+            "realtime",
+            "--hz",
+            "2",
+            "--max-ticks",
+            "6",
+            "--no-report",
+        ],
+        &tmp.path().join("rt"),
+    );
+    assert_eq!(m["ticks"], 6);
+    assert_eq!(
+        m["deadline_misses"], 0,
+        "{:?}",
+        m["deadline_misses_by_drone"]
+    );
+    assert_eq!(m["lost_agents"], 0);
+    assert_nothing_left(&tmp.path().join("rt"));
+    // Without --mode, lockstep: identical to the in-process twin.
+    let a = run_swarm(&[sc, "--no-report"], &tmp.path().join("ls"));
+    let b = run_swarm(&[sc, "--no-report", "--in-process"], &tmp.path().join("ip"));
+    assert_eq!(a["digest"], b["digest"]);
+    // Realtime without a rate is refused before any process starts.
+    let o = wait_bounded(
+        swarm()
+            .args(["run", sc, "--mode", "realtime", "--out"])
+            .arg(tmp.path().join("bad"))
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+        Duration::from_secs(30),
+        "swarm run --mode realtime without --hz",
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!tmp.path().join("bad/run.json").exists());
+}
