@@ -77,6 +77,8 @@ pub struct FamilySpec {
     /// Values of `param`.
     #[serde(default)]
     pub values: Vec<toml::Value>,
+    /// Drone counts for this family (replaces the sweep's `agents`; `[]` = the scenario's).
+    pub agents: Option<Vec<usize>>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -192,7 +194,9 @@ pub fn plan(file: &Path) -> Result<(String, Vec<Case>), SweepError> {
     let text = std::fs::read_to_string(file).map_err(io(file))?;
     let sweep: SweepFile = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
     if sweep.policies.is_empty() || sweep.families.is_empty() {
-        return Err(bad("needs at least one policy and one [[families]] entry".into()));
+        return Err(bad(
+            "needs at least one policy and one [[families]] entry".into()
+        ));
     }
     for p in &sweep.policies {
         if !swarm_agent::policy::POLICY_NAMES.contains(&p.as_str()) {
@@ -219,14 +223,16 @@ pub fn plan(file: &Path) -> Result<(String, Vec<Case>), SweepError> {
             base.join(&fam.scenario)
         };
         let scen_text = std::fs::read_to_string(&scen_path).map_err(io(&scen_path))?;
-        let mut doc: toml::Value = toml::from_str(&scen_text)
-            .map_err(|e| bad(format!("{}: {e}", scen_path.display())))?;
+        let mut doc: toml::Value =
+            toml::from_str(&scen_text).map_err(|e| bad(format!("{}: {e}", scen_path.display())))?;
         if let Some(t) = sweep.max_ticks {
             set_dotted(&mut doc, "max_ticks", toml::Value::Integer(t as i64)).map_err(bad)?;
         }
         let values: Vec<Option<toml::Value>> = match (&fam.param, fam.values.is_empty()) {
             (Some(_), false) => fam.values.iter().cloned().map(Some).collect(),
-            (Some(p), true) => return Err(bad(format!("family {}: `{p}` has no values", fam.name))),
+            (Some(p), true) => {
+                return Err(bad(format!("family {}: `{p}` has no values", fam.name)))
+            }
             (None, _) => vec![None],
         };
         for v in &values {
@@ -235,8 +241,13 @@ pub fn plan(file: &Path) -> Result<(String, Vec<Case>), SweepError> {
                 set_dotted(&mut d, p, v.clone()).map_err(bad)?;
             }
             let text = toml::to_string(&d).map_err(|e| bad(e.to_string()))?;
+            let fam_agents: Vec<Option<usize>> = match &fam.agents {
+                Some(list) if list.is_empty() => vec![None],
+                Some(list) => list.iter().map(|n| Some(*n)).collect(),
+                None => agents.clone(),
+            };
             for policy in &sweep.policies {
-                for a in &agents {
+                for a in &fam_agents {
                     for &seed in &seeds {
                         let value = v.as_ref().map(value_text).unwrap_or_default();
                         let a_text = a.map_or("-".to_string(), |n| n.to_string());
@@ -301,7 +312,9 @@ pub fn fly_case(case: &Case) -> Result<(Metrics, f64), SweepError> {
 
 fn run_processes(case: &Case, out: &Path) -> Result<(Metrics, f64), SweepError> {
     let s = case.scenario()?;
-    let dir = out.join("runs").join(case.key.replace(['|', '/', ' '], "_"));
+    let dir = out
+        .join("runs")
+        .join(case.key.replace(['|', '/', ' '], "_"));
     let opts = crate::run::RunOptions {
         out: Some(dir),
         in_process: false,
@@ -360,7 +373,9 @@ pub fn metric_columns() -> Vec<String> {
     let mut flat = BTreeMap::new();
     flatten("", &serde_json::to_value(&m).unwrap_or_default(), &mut flat);
     flat.into_keys()
-        .filter(|k| !k.starts_with("rejected_by_drone") && !k.starts_with("deadline_misses_by_drone"))
+        .filter(|k| {
+            !k.starts_with("rejected_by_drone") && !k.starts_with("deadline_misses_by_drone")
+        })
         .collect()
 }
 
@@ -425,7 +440,11 @@ fn row_for(case: &Case, mode: &str, wall_s: f64, m: &Metrics, columns: &[String]
         mode.to_string(),
         format!("{wall_s:.3}"),
     ];
-    row.extend(columns.iter().map(|c| flat.get(c).cloned().unwrap_or_default()));
+    row.extend(
+        columns
+            .iter()
+            .map(|c| flat.get(c).cloned().unwrap_or_default()),
+    );
     row
 }
 
@@ -467,7 +486,10 @@ pub fn sweep(args: &SweepArgs) -> Result<SweepOutcome, SweepError> {
             message: "was written by another version (its columns differ): move it away or choose another --out".into(),
         });
     }
-    let done: BTreeSet<String> = old_rows.iter().filter_map(|r| r.get("case").cloned()).collect();
+    let done: BTreeSet<String> = old_rows
+        .iter()
+        .filter_map(|r| r.get("case").cloned())
+        .collect();
     let todo: Vec<&Case> = cases.iter().filter(|c| !done.contains(&c.key)).collect();
     let mut file = std::fs::OpenOptions::new()
         .create(true)
@@ -496,12 +518,18 @@ pub fn sweep(args: &SweepArgs) -> Result<SweepOutcome, SweepError> {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} cases  {elapsed} (eta {eta})  {msg}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} cases  {elapsed} (eta {eta})  {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let sinks = Mutex::new((file, lfile));
     let failed = Mutex::new(0usize);
-    let mode = if args.processes { "multi-process" } else { "in-process" };
+    let mode = if args.processes {
+        "multi-process"
+    } else {
+        "in-process"
+    };
     let finish_case = |case: &Case, r: Result<(Metrics, f64), SweepError>| {
         match r {
             Ok((m, wall)) => {
@@ -518,9 +546,11 @@ pub fn sweep(args: &SweepArgs) -> Result<SweepOutcome, SweepError> {
                         l.b,
                         l.distance_m,
                         l.violated_at_loss,
-                        l.last_violation_tick.map_or(String::new(), |t| t.to_string()),
+                        l.last_violation_tick
+                            .map_or(String::new(), |t| t.to_string()),
                         l.conditions_held,
-                        l.min_legs_distance_m.map_or(String::new(), |d| d.to_string())
+                        l.min_legs_distance_m
+                            .map_or(String::new(), |d| d.to_string())
                     );
                 }
                 let _ = g.1.flush();
@@ -550,7 +580,8 @@ pub fn sweep(args: &SweepArgs) -> Result<SweepOutcome, SweepError> {
                 message: e.to_string(),
             })?;
         pool.install(|| {
-            todo.par_iter().for_each(|case| finish_case(case, fly_case(case)));
+            todo.par_iter()
+                .for_each(|case| finish_case(case, fly_case(case)));
         });
     }
     bar.finish_and_clear();
@@ -576,7 +607,8 @@ fn mean(v: &[f64]) -> Option<f64> {
 
 fn sd(v: &[f64]) -> Option<f64> {
     let m = mean(v)?;
-    (v.len() > 1).then(|| (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt())
+    (v.len() > 1)
+        .then(|| (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt())
 }
 
 /// A run succeeded: every drone arrived and no drone–drone or drone–obstacle loss.
@@ -626,7 +658,8 @@ pub struct Group {
 /// Aggregates rows.
 pub fn group(rows: &[&Row]) -> Group {
     let col = |k: &str| -> Vec<f64> { rows.iter().filter_map(|r| num(r, k)).collect() };
-    let share = |r: &Row| num(r, "arrived").unwrap_or(0.0) / num(r, "drones").unwrap_or(1.0).max(1.0);
+    let share =
+        |r: &Row| num(r, "arrived").unwrap_or(0.0) / num(r, "drones").unwrap_or(1.0).max(1.0);
     let coll = col("collisions_drone_drone");
     let seps = col("min_separation_m");
     Group {
@@ -643,7 +676,10 @@ pub fn group(rows: &[&Row]) -> Group {
         violations: mean(&col("condition_violations")).unwrap_or(0.0),
         losses_with: col("separation_losses_with_violation").iter().sum(),
         losses_without: col("separation_losses_without_violation").iter().sum(),
-        angle: (mean(&col("intention.angle_mean_deg")), mean(&col("intention.angle_p95_deg"))),
+        angle: (
+            mean(&col("intention.angle_mean_deg")),
+            mean(&col("intention.angle_p95_deg")),
+        ),
         speed_err: mean(&col("intention.speed_error_mean_mps")),
         infeasible: mean(&col("infeasible_commands")).unwrap_or(0.0),
     }
@@ -725,12 +761,18 @@ type Metric = (&'static str, &'static str, fn(&Group) -> Option<f64>);
 
 const PLOTS: [Metric; 7] = [
     ("success", "success rate", |g| Some(g.success)),
-    ("collisions", "drone–drone losses per run", |g| Some(g.collisions.0)),
+    ("collisions", "drone–drone losses per run", |g| {
+        Some(g.collisions.0)
+    }),
     ("min-separation", "min separation (m)", |g| g.min_sep.0),
     ("makespan", "makespan (s)", |g| g.makespan),
     ("path-ratio", "path / straight line", |g| g.path_ratio),
-    ("planned-ratio", "path / planned one-bend", |g| g.planned_ratio),
-    ("compute", "compute per drone per tick (µs)", |g| g.compute_us),
+    ("planned-ratio", "path / planned one-bend", |g| {
+        g.planned_ratio
+    }),
+    ("compute", "compute per drone per tick (µs)", |g| {
+        g.compute_us
+    }),
 ];
 
 const COLORS: [plotters::style::RGBColor; 8] = [
@@ -756,8 +798,12 @@ pub fn plot_svg(
     if pts.is_empty() {
         return Err("no data".into());
     }
-    let (mut x0, mut x1) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| (a.0.min(p.0), a.1.max(p.0)));
-    let (mut y0, mut y1) = pts.iter().fold((0.0f64, f64::NEG_INFINITY), |a, p| (a.0.min(p.1), a.1.max(p.1)));
+    let (mut x0, mut x1) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| {
+        (a.0.min(p.0), a.1.max(p.0))
+    });
+    let (mut y0, mut y1) = pts.iter().fold((0.0f64, f64::NEG_INFINITY), |a, p| {
+        (a.0.min(p.1), a.1.max(p.1))
+    });
     if x1 - x0 < 1e-9 {
         x0 -= 0.5;
         x1 += 0.5;
@@ -790,7 +836,9 @@ pub fn plot_svg(
                 .draw_series(LineSeries::new(p.iter().copied(), c.stroke_width(2)))
                 .map_err(|e| e.to_string())?
                 .label(name.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+                });
             chart
                 .draw_series(p.iter().map(|&q| Circle::new(q, 3, c.filled())))
                 .map_err(|e| e.to_string())?;
@@ -829,7 +877,13 @@ fn write_summary(out: &Path, name: &str, cases: &[Case], rows: &[Row]) -> Result
             }
         }
         let numeric = values.iter().all(|v| v.parse::<f64>().is_ok());
-        let x = |i: usize, v: &str| if numeric { v.parse().unwrap_or(i as f64) } else { i as f64 };
+        let x = |i: usize, v: &str| {
+            if numeric {
+                v.parse().unwrap_or(i as f64)
+            } else {
+                i as f64
+            }
+        };
         let xlabel = match fc.first() {
             Some(c) if !c.param.is_empty() => {
                 if numeric {
@@ -856,7 +910,9 @@ fn write_summary(out: &Path, name: &str, cases: &[Case], rows: &[Row]) -> Result
                                         && r.get("policy") == Some(p)
                                 })
                                 .collect();
-                            (!rs.is_empty()).then(|| get(&group(&rs)).map(|y| (x(i, v), y))).flatten()
+                            (!rs.is_empty())
+                                .then(|| get(&group(&rs)).map(|y| (x(i, v), y)))
+                                .flatten()
                         })
                         .collect();
                     (p.clone(), pts)
@@ -885,8 +941,66 @@ mod tests {
         assert_eq!(doc["forest"]["density"].as_float(), Some(3.0));
         assert_eq!(doc["wall"]["x_m"].as_float(), Some(5.0));
         let cols = metric_columns();
-        for c in ["arrived", "condition_violations", "intention.angle_p95_deg", "latency_us.compute.p50"] {
+        for c in [
+            "arrived",
+            "condition_violations",
+            "intention.angle_p95_deg",
+            "latency_us.compute.p50",
+        ] {
             assert!(cols.iter().any(|k| k == c), "{c} missing from {cols:?}");
         }
+    }
+
+    #[test]
+    fn tiny_sweep_writes_rows_and_resumes() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let sweep_file = dir.path().join("tiny.toml");
+        let scenario = root.join("scenarios/counterexample.toml");
+        std::fs::write(
+            &sweep_file,
+            format!(
+                "name = \"tiny\"\npolicies = [\"straight\", \"orca-alpha\"]\nseeds = [1, 2]\nmax_ticks = 30\n\
+                 [[families]]\nname = \"ce\"\nscenario = {:?}\nparam = \"counterexample.jitter_m\"\nvalues = [0.1]\n",
+                scenario.display().to_string()
+            ),
+        )
+        .expect("write");
+        let out = dir.path().join("out");
+        let args = SweepArgs {
+            file: sweep_file,
+            out: Some(out.clone()),
+            processes: false,
+            jobs: Some(2),
+            quiet: true,
+        };
+        let first = sweep(&args).expect("sweep");
+        assert_eq!((first.cases, first.ran, first.failed), (4, 4, 0));
+        let (header, rows) = read_results(&out.join("results.csv")).expect("read");
+        assert_eq!(rows.len(), 4);
+        assert!(header
+            .iter()
+            .any(|h| h == "separation_losses_with_violation"));
+        let keys: BTreeSet<&str> = rows.iter().map(|r| r["case"].as_str()).collect();
+        assert!(keys.contains("ce|0.1|orca-alpha|-|2"), "{keys:?}");
+        for r in &rows {
+            assert_eq!(r["ticks"], "30");
+            assert_eq!(r["drones"], "2");
+        }
+        assert!(out.join("summary.md").exists());
+        assert!(out.join("ce-success.svg").exists());
+        // A rerun skips every finished case and leaves the rows alone.
+        let again = sweep(&args).expect("rerun");
+        assert_eq!((again.cases, again.ran), (4, 0));
+        let (_, rows2) = read_results(&out.join("results.csv")).expect("read");
+        assert_eq!(rows2, rows);
+        // A lost row is run again.
+        let text = std::fs::read_to_string(out.join("results.csv")).expect("csv");
+        let kept: Vec<&str> = text.lines().take(3).collect();
+        std::fs::write(out.join("results.csv"), kept.join("\n") + "\n").expect("trim");
+        let third = sweep(&args).expect("third");
+        assert_eq!(third.ran, 2);
+        let (_, rows3) = read_results(&out.join("results.csv")).expect("read");
+        assert_eq!(rows3.len(), 4);
     }
 }

@@ -140,7 +140,10 @@ pub fn wall(spec: &WallSpec, arena: &Arena, seed: u64) -> Vec<Obstacle> {
     c[1] += uniform(&mut rng, -spec.gap_jitter_m, spec.gap_jitter_m);
     c[0] = c[0].clamp(lo[1] + 0.5 * w, (hi[1] - 0.5 * w).max(lo[1] + 0.5 * w));
     c[1] = c[1].clamp(lo[2] + 0.5 * h, (hi[2] - 0.5 * h).max(lo[2] + 0.5 * h));
-    let (x0, x1) = (spec.x_m - 0.5 * spec.thickness_m, spec.x_m + 0.5 * spec.thickness_m);
+    let (x0, x1) = (
+        spec.x_m - 0.5 * spec.thickness_m,
+        spec.x_m + 0.5 * spec.thickness_m,
+    );
     let (y0, y1) = (c[0] - 0.5 * w, c[0] + 0.5 * w);
     let (z0, z1) = (c[1] - 0.5 * h, c[1] + 0.5 * h);
     let mut out = Vec::new();
@@ -179,7 +182,11 @@ pub fn city(spec: &CitySpec, arena: &Arena, keep_out: &KeepOut, seed: u64) -> Ve
             let y0 = spec.region_min_m[1] + iy as f64 * pitch;
             let (lo, hi) = (
                 [x0, y0, ground],
-                [x0 + spec.block_m, y0 + spec.block_m, (ground + height).min(ceiling)],
+                [
+                    x0 + spec.block_m,
+                    y0 + spec.block_m,
+                    (ground + height).min(ceiling),
+                ],
             );
             let rect = |p: [f64; 2]| {
                 let dx = (lo[0] - p[0]).max(p[0] - hi[0]).max(0.0);
@@ -260,20 +267,28 @@ pub(crate) fn wall_spec(ctx: &Ctx, arena: &Arena, w: RawWall) -> Result<WallSpec
     let spec = WallSpec {
         x_m: *w.x_m.get_ref(),
         thickness_m: w.thickness_m.as_ref().map_or(0.5, |v| *v.get_ref()),
-        gap_centre_m: w.gap_centre_m.as_ref().map_or(
-            [0.5 * (lo[1] + hi[1]), 0.5 * (lo[2] + hi[2])],
-            |v| *v.get_ref(),
-        ),
+        gap_centre_m: w
+            .gap_centre_m
+            .as_ref()
+            .map_or([0.5 * (lo[1] + hi[1]), 0.5 * (lo[2] + hi[2])], |v| {
+                *v.get_ref()
+            }),
         gap_size_m: w.gap_size_m.as_ref().map_or([3.0, 4.0], |v| *v.get_ref()),
         gap_jitter_m: w.gap_jitter_m.as_ref().map_or(0.0, |v| *v.get_ref()),
     };
     let span = |s: Option<Range<usize>>| s.or(Some(w.x_m.span()));
     if !(fin(spec.x_m) && spec.x_m > lo[0] && spec.x_m < hi[0]) {
-        let msg = format!("must be inside the arena in x ({} … {}), got {}", lo[0], hi[0], spec.x_m);
+        let msg = format!(
+            "must be inside the arena in x ({} … {}), got {}",
+            lo[0], hi[0], spec.x_m
+        );
         return Err(bad(ctx, Some(w.x_m.span()), "wall.x_m", msg));
     }
     if !(fin(spec.thickness_m) && spec.thickness_m > 0.0) {
-        let msg = format!("must be a finite number > 0 metres, got {}", spec.thickness_m);
+        let msg = format!(
+            "must be a finite number > 0 metres, got {}",
+            spec.thickness_m
+        );
         let s = span(w.thickness_m.as_ref().map(|v| v.span()));
         return Err(bad(ctx, s, "wall.thickness_m", msg));
     }
@@ -286,7 +301,10 @@ pub(crate) fn wall_spec(ctx: &Ctx, arena: &Arena, w: RawWall) -> Result<WallSpec
         return Err(bad(ctx, s, "wall.gap_size_m", msg));
     }
     if !(fin(spec.gap_jitter_m) && spec.gap_jitter_m >= 0.0) {
-        let msg = format!("must be a finite number ≥ 0 metres, got {}", spec.gap_jitter_m);
+        let msg = format!(
+            "must be a finite number ≥ 0 metres, got {}",
+            spec.gap_jitter_m
+        );
         let s = span(w.gap_jitter_m.as_ref().map(|v| v.span()));
         return Err(bad(ctx, s, "wall.gap_jitter_m", msg));
     }
@@ -301,10 +319,10 @@ pub(crate) fn city_spec(ctx: &Ctx, arena: &Arena, c: RawCity) -> Result<CitySpec
         density: *c.density.get_ref(),
         block_m: c.block_m.as_ref().map_or(8.0, |v| *v.get_ref()),
         street_m: c.street_m.as_ref().map_or(4.0, |v| *v.get_ref()),
-        height_m: c.height_m.as_ref().map_or(
-            [4.0, arena.max_m[2] - arena.min_m[2]],
-            |v| *v.get_ref(),
-        ),
+        height_m: c
+            .height_m
+            .as_ref()
+            .map_or([4.0, arena.max_m[2] - arena.min_m[2]], |v| *v.get_ref()),
         clear_margin_m: c.clear_margin_m.as_ref().map_or(1.5, |v| *v.get_ref()),
     };
     let region_ok = (0..2).all(|i| {
@@ -314,10 +332,18 @@ pub(crate) fn city_spec(ctx: &Ctx, arena: &Arena, c: RawCity) -> Result<CitySpec
     });
     if !region_ok {
         let msg = "region_min_m and region_max_m must be finite [x, y] with min < max".into();
-        return Err(bad(ctx, Some(c.region_max_m.span()), "city.region_max_m", msg));
+        return Err(bad(
+            ctx,
+            Some(c.region_max_m.span()),
+            "city.region_max_m",
+            msg,
+        ));
     }
     if !(fin(spec.density) && (0.0..=1.0).contains(&spec.density)) {
-        let msg = format!("must be a probability in 0 … 1 (share of lots built), got {}", spec.density);
+        let msg = format!(
+            "must be a probability in 0 … 1 (share of lots built), got {}",
+            spec.density
+        );
         return Err(bad(ctx, Some(c.density.span()), "city.density", msg));
     }
     let sp = |v: &Option<Spanned<f64>>| v.as_ref().map(|x| x.span()).or(Some(c.density.span()));
@@ -331,12 +357,22 @@ pub(crate) fn city_spec(ctx: &Ctx, arena: &Arena, c: RawCity) -> Result<CitySpec
     }
     let [h0, h1] = spec.height_m;
     if !(fin(h0) && fin(h1) && h0 > 0.0 && h0 <= h1) {
-        let msg = format!("must be [min, max] with 0 < min ≤ max metres, got {:?}", spec.height_m);
-        let s = c.height_m.as_ref().map(|x| x.span()).or(Some(c.density.span()));
+        let msg = format!(
+            "must be [min, max] with 0 < min ≤ max metres, got {:?}",
+            spec.height_m
+        );
+        let s = c
+            .height_m
+            .as_ref()
+            .map(|x| x.span())
+            .or(Some(c.density.span()));
         return Err(bad(ctx, s, "city.height_m", msg));
     }
     if !(fin(spec.clear_margin_m) && spec.clear_margin_m >= 0.0) {
-        let msg = format!("must be a finite number ≥ 0 metres, got {}", spec.clear_margin_m);
+        let msg = format!(
+            "must be a finite number ≥ 0 metres, got {}",
+            spec.clear_margin_m
+        );
         return Err(bad(ctx, sp(&c.clear_margin_m), "city.clear_margin_m", msg));
     }
     let pitch = spec.block_m + spec.street_m;
@@ -372,7 +408,10 @@ pub(crate) fn counterexample_spec(
         jitter_m: c.jitter_m.as_ref().map_or(0.0, |v| *v.get_ref()),
     };
     if !(fin(spec.jitter_m) && (0.0..=0.5).contains(&spec.jitter_m)) {
-        let msg = format!("must be a finite number in 0 … 0.5 metres, got {}", spec.jitter_m);
+        let msg = format!(
+            "must be a finite number in 0 … 0.5 metres, got {}",
+            spec.jitter_m
+        );
         let s = c.jitter_m.as_ref().map(|x| x.span());
         return Err(bad(ctx, s, "counterexample.jitter_m", msg));
     }
@@ -394,7 +433,116 @@ pub(crate) fn counterexample_spec(
             y - 8.4,
             y_top
         );
-        return Err(bad(ctx, Some(c.origin_m.span()), "counterexample.origin_m", msg));
+        return Err(bad(
+            ctx,
+            Some(c.origin_m.span()),
+            "counterexample.origin_m",
+            msg,
+        ));
     }
     Ok(spec)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{load_str, validate, Overrides};
+    use crate::geometry::ObstacleField;
+    use nalgebra::Vector3;
+
+    const FAMILIES: [(&str, &str); 5] = [
+        ("wall", include_str!("../../../scenarios/wall.toml")),
+        ("funnel", include_str!("../../../scenarios/funnel.toml")),
+        ("city", include_str!("../../../scenarios/city.toml")),
+        (
+            "counterexample",
+            include_str!("../../../scenarios/counterexample.toml"),
+        ),
+        ("default", include_str!("../../../scenarios/default.toml")),
+    ];
+
+    #[test]
+    fn every_family_generates_valid_scenarios_for_several_seeds() {
+        for (name, text) in FAMILIES {
+            let mut obstacle_sets = Vec::new();
+            for seed in 0..6u64 {
+                let o = Overrides {
+                    seed: Some(seed),
+                    ..Overrides::default()
+                };
+                let s = load_str(text, &format!("{name}.toml"), &o)
+                    .unwrap_or_else(|e| panic!("{name} seed {seed}: {e}"));
+                validate(&s).unwrap_or_else(|e| panic!("{name} seed {seed}: {e}"));
+                assert!(
+                    s.drones() >= 2 && s.drones() <= 24,
+                    "{name}: {}",
+                    s.drones()
+                );
+                // The generated file reads back to the same scenario.
+                let back = load_str(
+                    &super::super::to_toml(&s),
+                    "back.toml",
+                    &Overrides::default(),
+                )
+                .unwrap_or_else(|e| panic!("{name} seed {seed} round trip: {e}"));
+                assert_eq!(back, s, "{name} seed {seed}");
+                obstacle_sets.push((s.obstacles.clone(), s.starts_m.clone()));
+            }
+            if name != "funnel" {
+                assert!(
+                    obstacle_sets.windows(2).any(|w| w[0] != w[1]),
+                    "{name}: the seed changes nothing"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn wall_has_one_gap_and_counterexample_hides_the_bends() {
+        let s = load_str(FAMILIES[0].1, "wall.toml", &Overrides::default()).expect("wall");
+        assert_eq!(s.obstacles.len(), 4);
+        let field = ObstacleField::new(&s.obstacles);
+        // A line through the wall plane away from the gap is blocked, every start to the
+        // goal straight is blocked unless it threads the gap.
+        assert!(!field.segment_is_clear(
+            &Vector3::new(10.0, 1.0, 1.0),
+            &Vector3::new(30.0, 1.0, 1.0),
+            0.01
+        ));
+        let s = load_str(FAMILIES[3].1, "ce.toml", &Overrides::default()).expect("ce");
+        let field = ObstacleField::new(&s.obstacles);
+        let (a, b) = (Vector3::from(s.starts_m[0]), Vector3::from(s.starts_m[1]));
+        // Upper drone A cannot see the bend B takes above the box, B not the one below.
+        let [ox, oy, oz] = [2.0, 10.0, 3.0];
+        let above = Vector3::new(ox + 9.0, oy + 5.3, oz);
+        let below = Vector3::new(ox + 9.0, oy - 5.3, oz);
+        assert!(!field.segment_is_clear(&a, &above, s.r_min_m));
+        assert!(!field.segment_is_clear(&b, &below, s.r_min_m));
+        assert!(field.segment_is_clear(&a, &below, s.r_min_m));
+        assert!(field.segment_is_clear(&b, &above, s.r_min_m));
+    }
+
+    #[test]
+    fn bad_generator_tables_are_refused_with_the_key() {
+        let base = FAMILIES[3].1;
+        let e = load_str(
+            &base.replace("pairs = 1", "pairs = 0"),
+            "x.toml",
+            &Overrides::default(),
+        )
+        .expect_err("pairs 0");
+        assert!(e.to_string().contains("counterexample.pairs"), "{e}");
+        let e = load_str(
+            &format!("{base}\n[drones]\ncount = 2\n"),
+            "x.toml",
+            &Overrides::default(),
+        )
+        .expect_err("drones with counterexample");
+        assert!(e.to_string().contains("places its own drones"), "{e}");
+        let city = FAMILIES[2].1.replace("density = 0.5", "density = 1.5");
+        let e = load_str(&city, "x.toml", &Overrides::default()).expect_err("density");
+        assert!(e.to_string().contains("city.density"), "{e}");
+        let wall = FAMILIES[0].1.replace("x_m = 20.0", "x_m = 99.0");
+        let e = load_str(&wall, "x.toml", &Overrides::default()).expect_err("x");
+        assert!(e.to_string().contains("wall.x_m"), "{e}");
+    }
 }
