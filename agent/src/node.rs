@@ -122,6 +122,9 @@ pub fn command_for(
     }
 }
 
+/// The agent's subscription to the world's map.
+type MapSubscriber = Subscriber<ipc::Service, [u8], ()>;
+
 struct Ports {
     sense: Subscriber<ipc::Service, SenseFrame, ()>,
     sense_listener: Listener<ipc::Service>,
@@ -150,6 +153,7 @@ fn retry<T, E: std::fmt::Debug>(
     deadline: Instant,
     mut f: impl FnMut() -> Result<T, E>,
 ) -> Result<T, OpenFailure> {
+    let mut backoff = Duration::from_millis(2);
     loop {
         match f() {
             Ok(v) => return Ok(v),
@@ -161,7 +165,10 @@ fn retry<T, E: std::fmt::Debug>(
                 if Instant::now() >= deadline {
                     return Err(OpenFailure::Timeout);
                 }
-                std::thread::sleep(Duration::from_millis(5));
+                // Back off: a thousand agents polling the file system every few
+                // milliseconds slow the world's own startup down.
+                std::thread::sleep(backoff);
+                backoff = (backoff * 2).min(Duration::from_millis(100));
             }
         }
     }
@@ -245,7 +252,7 @@ fn receive_map(
     node: &Node<ipc::Service>,
     args: &AgentArgs,
     deadline: Instant,
-) -> Result<(MapMsg, Subscriber<ipc::Service, [u8], ()>), AgentError> {
+) -> Result<(MapMsg, MapSubscriber), AgentError> {
     let i = args.drone;
     let name = protocol::map().map_err(|e| ipc(i, "map name", e))?;
     let svc = retry(deadline, || {

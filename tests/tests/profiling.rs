@@ -8,13 +8,23 @@ use common::*;
 
 fn stage<'a>(m: &'a serde_json::Value, name: &str) -> &'a serde_json::Value {
     let s = &m["latency_us"][name];
-    assert!(s.is_object(), "latency_us.{name} missing in {}", m["latency_us"]);
+    assert!(
+        s.is_object(),
+        "latency_us.{name} missing in {}",
+        m["latency_us"]
+    );
     s
 }
 
 fn assert_ordered(s: &serde_json::Value, name: &str) {
-    let q: Vec<f64> = ["p50", "p90", "p99", "p999", "max"].iter().map(|k| s[*k].as_f64().unwrap()).collect();
-    assert!(q.windows(2).all(|w| w[0] <= w[1]), "{name}: percentiles not ordered: {q:?}");
+    let q: Vec<f64> = ["p50", "p90", "p99", "p999", "max"]
+        .iter()
+        .map(|k| s[*k].as_f64().unwrap())
+        .collect();
+    assert!(
+        q.windows(2).all(|w| w[0] <= w[1]),
+        "{name}: percentiles not ordered: {q:?}"
+    );
     assert!(q[0] > 0.0, "{name}: zero median");
 }
 
@@ -23,12 +33,26 @@ fn every_stage_is_profiled_and_both_modes_compare_field_by_field() {
     let tmp = tempfile::tempdir().unwrap();
     let s = scenario("open.toml");
     let s = s.to_str().unwrap();
-    let args = [s, "--agents", "6", "--max-ticks", "60", "--policy", "straight"];
+    let args = [
+        s,
+        "--agents",
+        "6",
+        "--max-ticks",
+        "60",
+        "--policy",
+        "straight",
+    ];
     let multi = run_swarm(&args, &tmp.path().join("multi"));
     let mut single_args = args.to_vec();
     single_args.push("--in-process");
     let single = run_swarm(&single_args, &tmp.path().join("single"));
-    for name in ["transport_out", "compute", "transport_back", "world_step", "tick"] {
+    for name in [
+        "transport_out",
+        "compute",
+        "transport_back",
+        "world_step",
+        "tick",
+    ] {
         let st = stage(&multi, name);
         assert_ordered(st, name);
     }
@@ -36,14 +60,24 @@ fn every_stage_is_profiled_and_both_modes_compare_field_by_field() {
         assert_ordered(stage(&single, name), name);
     }
     let ticks = multi["ticks"].as_u64().unwrap();
-    assert_eq!(stage(&multi, "tick")["count"].as_u64(), Some(ticks), "one tick sample per tick");
-    assert_eq!(multi["digest"], single["digest"], "profiling changed the flight");
+    assert_eq!(
+        stage(&multi, "tick")["count"].as_u64(),
+        Some(ticks),
+        "one tick sample per tick"
+    );
+    assert_eq!(
+        multi["digest"], single["digest"],
+        "profiling changed the flight"
+    );
     assert_eq!(multi["deadline_misses"], 0);
     let per_drone = multi["latency_per_drone_us"].as_array().unwrap();
     assert_eq!(per_drone.len(), 6, "one latency summary per drone");
     let csv = std::fs::read_to_string(tmp.path().join("multi/ticks.csv")).unwrap();
     let mut lines = csv.lines();
-    assert!(lines.next().unwrap().starts_with("tick,makespan_us,slowest_drone"));
+    assert!(lines
+        .next()
+        .unwrap()
+        .starts_with("tick,makespan_us,slowest_drone"));
     assert_eq!(lines.count() as u64, ticks, "ticks.csv: one row per tick");
     assert_nothing_left(&tmp.path().join("multi"));
 }

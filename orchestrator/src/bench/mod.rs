@@ -31,10 +31,18 @@ impl BenchPolicy {
         match spec.split_once(':') {
             Some(("fixed-compute", us)) => us
                 .parse()
-                .map(|compute_us| BenchPolicy { name: "fixed-compute".into(), compute_us })
+                .map(|compute_us| BenchPolicy {
+                    name: "fixed-compute".into(),
+                    compute_us,
+                })
                 .map_err(|_| format!("bad policy {spec:?}: expected fixed-compute:MICROSECONDS")),
-            Some(_) => Err(format!("bad policy {spec:?}: only fixed-compute takes a :MICROSECONDS suffix")),
-            None => Ok(BenchPolicy { name: spec.to_string(), compute_us: 0 }),
+            Some(_) => Err(format!(
+                "bad policy {spec:?}: only fixed-compute takes a :MICROSECONDS suffix"
+            )),
+            None => Ok(BenchPolicy {
+                name: spec.to_string(),
+                compute_us: 0,
+            }),
         }
     }
 
@@ -140,31 +148,57 @@ fn throughput(o: &RunOutcome) -> f64 {
 }
 
 fn case_dir(plan: &BenchPlan, p: &BenchPolicy, n: usize, wake: u32, tag: &str) -> PathBuf {
-    plan.out.join(format!("{}{}-{n}-y{wake}-{tag}", p.name, p.compute_us))
+    plan.out
+        .join(format!("{}{}-{n}-y{wake}-{tag}", p.name, p.compute_us))
 }
 
-fn fly(plan: &BenchPlan, p: &BenchPolicy, n: usize, wake: u32, in_process: bool) -> Result<RunOutcome, BenchError> {
+fn fly(
+    plan: &BenchPlan,
+    p: &BenchPolicy,
+    n: usize,
+    wake: u32,
+    in_process: bool,
+) -> Result<RunOutcome, BenchError> {
     let s = bench_scenario(n, plan.ticks, &p.name, p.compute_us, wake)?;
     let tag = if in_process { "in" } else { "multi" };
     let opts = RunOptions {
         out: Some(case_dir(plan, p, n, wake, tag)),
         in_process,
-        sink: SinkOptions { record: false, progress: false },
+        sink: SinkOptions {
+            record: false,
+            progress: false,
+        },
         record_frames: false,
     };
-    run::run(s, &opts).map_err(|source| BenchError::Run { policy: p.label(), agents: n, source })
+    run::run(s, &opts).map_err(|source| BenchError::Run {
+        policy: p.label(),
+        agents: n,
+        source,
+    })
 }
 
 /// Runs one case: multi-process with resource sampling, then the in-process twin.
-pub fn case(plan: &BenchPlan, p: &BenchPolicy, n: usize, wake: u32) -> Result<BenchRow, BenchError> {
+pub fn case(
+    plan: &BenchPlan,
+    p: &BenchPolicy,
+    n: usize,
+    wake: u32,
+) -> Result<BenchRow, BenchError> {
     let stop = Arc::new(AtomicBool::new(false));
-    let sampler = sample::spawn_sampler(case_dir(plan, p, n, wake, "multi"), stop.clone(), Duration::from_millis(100));
+    let sampler = sample::spawn_sampler(
+        case_dir(plan, p, n, wake, "multi"),
+        stop.clone(),
+        Duration::from_millis(100),
+    );
     let multi = fly(plan, p, n, wake, false);
     stop.store(true, Ordering::Relaxed);
     let res = sampler.join().unwrap_or_default();
     let multi = multi?;
     let single = fly(plan, p, n, wake, true)?;
-    let (t50, i50) = (tick_stage(&multi, |q| q.p50), tick_stage(&single, |q| q.p50));
+    let (t50, i50) = (
+        tick_stage(&multi, |q| q.p50),
+        tick_stage(&single, |q| q.p50),
+    );
     let mib = |kib: u64| kib as f64 / 1024.0;
     Ok(BenchRow {
         policy: p.label(),
@@ -204,8 +238,14 @@ pub fn table(rows: &[BenchRow]) -> String {
 }
 
 /// Runs the whole plan, printing each row as it completes; writes `bench.md` and `bench.json`.
-pub fn run_plan(plan: &BenchPlan, mut on_row: impl FnMut(&BenchRow)) -> Result<Vec<BenchRow>, BenchError> {
-    std::fs::create_dir_all(&plan.out).map_err(|source| BenchError::Io { path: plan.out.clone(), source })?;
+pub fn run_plan(
+    plan: &BenchPlan,
+    mut on_row: impl FnMut(&BenchRow),
+) -> Result<Vec<BenchRow>, BenchError> {
+    std::fs::create_dir_all(&plan.out).map_err(|source| BenchError::Io {
+        path: plan.out.clone(),
+        source,
+    })?;
     let mut rows = Vec::new();
     for p in &plan.policies {
         for &wake in &plan.wake_yield_us {
@@ -214,7 +254,8 @@ pub fn run_plan(plan: &BenchPlan, mut on_row: impl FnMut(&BenchRow)) -> Result<V
                 on_row(&row);
                 rows.push(row);
                 let md = plan.out.join("bench.md");
-                std::fs::write(&md, table(&rows)).map_err(|source| BenchError::Io { path: md, source })?;
+                std::fs::write(&md, table(&rows))
+                    .map_err(|source| BenchError::Io { path: md, source })?;
                 let js = plan.out.join("bench.json");
                 let text = serde_json::to_string_pretty(&rows).unwrap_or_default();
                 std::fs::write(&js, text).map_err(|source| BenchError::Io { path: js, source })?;

@@ -33,7 +33,11 @@ fn fds(pid: u64) -> u64 {
 }
 
 /// Samples the processes named in `run_dir/run.json` every `every` until `stop` is set.
-pub fn spawn_sampler(run_dir: PathBuf, stop: Arc<AtomicBool>, every: Duration) -> std::thread::JoinHandle<Resources> {
+pub fn spawn_sampler(
+    run_dir: PathBuf,
+    stop: Arc<AtomicBool>,
+    every: Duration,
+) -> std::thread::JoinHandle<Resources> {
     std::thread::spawn(move || {
         let mut pids: Option<(u64, Vec<u64>)> = None;
         let mut peak_agents: Vec<u64> = Vec::new();
@@ -64,6 +68,10 @@ fn read_pids(dir: &Path) -> Option<(u64, Vec<u64>)> {
     let text = std::fs::read_to_string(dir.join("run.json")).ok()?;
     let v: serde_json::Value = serde_json::from_str(&text).ok()?;
     let world = v["world_pid"].as_u64()?;
-    let agents = v["agent_pids"].as_array()?.iter().filter_map(|p| p.as_u64()).collect();
+    let agents = v["agent_pids"]
+        .as_array()?
+        .iter()
+        .filter_map(|p| p.as_u64())
+        .collect();
     Some((world, agents))
 }

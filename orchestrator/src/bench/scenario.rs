@@ -21,21 +21,49 @@ pub fn bench_scenario(
     let side = (drones as f64).sqrt().ceil().max(1.0) as usize;
     let width_m = side as f64 * SPACING_M + 10.0;
     let mut t = String::new();
-    let _ = writeln!(t, "name = \"bench-{drones}\"\nseed = 1\ndt_s = 0.1\nmax_ticks = {ticks}");
-    let _ = writeln!(t, "r_min_m = 0.5\nv_max_mps = 2.0\nsensing_range_m = {SENSING_RANGE_M}");
-    let _ = writeln!(t, "[arena]\nmin_m = [0.0, 0.0, 0.0]\nmax_m = [20000.0, {width_m}, 10.0]");
-    let _ = writeln!(t, "[goal]\ncentre_m = [15000.0, {}, 5.0]\nradius_m = 1.0", width_m / 2.0);
-    let _ = writeln!(t, "[policy]\nname = \"{policy}\"\nfixed_compute_us = {fixed_compute_us}");
+    let _ = writeln!(
+        t,
+        "name = \"bench-{drones}\"\nseed = 1\ndt_s = 0.1\nmax_ticks = {ticks}"
+    );
+    let _ = writeln!(
+        t,
+        "r_min_m = 0.5\nv_max_mps = 2.0\nsensing_range_m = {SENSING_RANGE_M}"
+    );
+    let _ = writeln!(
+        t,
+        "[arena]\nmin_m = [0.0, 0.0, 0.0]\nmax_m = [20000.0, {width_m}, 10.0]"
+    );
+    let _ = writeln!(
+        t,
+        "[goal]\ncentre_m = [15000.0, {}, 5.0]\nradius_m = 1.0",
+        width_m / 2.0
+    );
+    let _ = writeln!(
+        t,
+        "[policy]\nname = \"{policy}\"\nfixed_compute_us = {fixed_compute_us}"
+    );
     // Generous: at N = 1024 on two cores a tick can take long, and a benchmark must not
     // declare a slow agent lost.
-    let _ = writeln!(t, "[run]\nloss_timeout_s = 30.0\ncheckpoint_every_ticks = 0\nwake_yield_us = {wake_yield_us}");
+    let _ = writeln!(
+        t,
+        "[run]\nloss_timeout_s = 30.0\ncheckpoint_every_ticks = 0\nwake_yield_us = {wake_yield_us}"
+    );
     let _ = writeln!(t, "[drones]\nstarts_m = [");
     for i in 0..drones {
         let (row, col) = (i / side, i % side);
-        let _ = writeln!(t, "  [{}, {}, 5.0],", 5.0 + col as f64 * SPACING_M, 5.0 + row as f64 * SPACING_M);
+        let _ = writeln!(
+            t,
+            "  [{}, {}, 5.0],",
+            5.0 + col as f64 * SPACING_M,
+            5.0 + row as f64 * SPACING_M
+        );
     }
     let _ = writeln!(t, "]");
-    scenario::load_str(&t, &format!("<bench scenario, {drones} drones>"), &Overrides::default())
+    scenario::load_str(
+        &t,
+        &format!("<bench scenario, {drones} drones>"),
+        &Overrides::default(),
+    )
 }
 
 #[cfg(test)]

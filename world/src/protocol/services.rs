@@ -85,5 +85,10 @@ pub fn run_config(run_id: &str) -> Result<Config, ServiceNameError> {
     let root = run_root(run_id);
     let root = Path::new(root.to_string_lossy().as_bytes()).map_err(|_| bad())?;
     config.global.set_root_path(&root);
+    // Every node creation and service open would otherwise scan all nodes of the run for
+    // dead ones: quadratic startup with 1024 agents. The world cleans up explicitly when it
+    // detects a lost agent, and the orchestrator removes dead runs' files.
+    config.global.node.cleanup_dead_nodes_on_creation = false;
+    config.global.service.cleanup_dead_nodes_on_open = false;
     Ok(config)
 }
