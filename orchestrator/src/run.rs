@@ -376,6 +376,8 @@ fn fly_processes(
         "supervision.json",
         &serde_json::json!({
             "longest_tick_gap_s": supervisor.longest_gap_s,
+            "longest_tick_gap_ends_at_tick": supervisor.longest_gap_tick,
+            "longest_world_restart_s": supervisor.longest_restart_s,
             "faults": sup.faults.iter().map(|f| format!("{f:?}")).collect::<Vec<_>>(),
             "realtime_hz": sup.realtime_hz,
         }),

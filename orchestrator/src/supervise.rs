@@ -55,8 +55,14 @@ pub struct Supervisor<'a> {
     world_restarts: u32,
     /// Every pid started.
     pub pids: AllPids,
-    /// Longest wall time between two consecutive new tick records, seconds.
+    /// Longest wall time between two consecutive new tick records while the world lived,
+    /// seconds, and the tick after it.
     pub longest_gap_s: f64,
+    /// The tick that ended the longest gap.
+    pub longest_gap_tick: u64,
+    /// Longest wall time from a world's death to the restarted world's first new tick.
+    pub longest_restart_s: f64,
+    restarting: bool,
 }
 
 impl<'a> Supervisor<'a> {
@@ -92,6 +98,9 @@ impl<'a> Supervisor<'a> {
             world_restarts: 0,
             pids,
             longest_gap_s: 0.0,
+            longest_gap_tick: 0,
+            longest_restart_s: 0.0,
+            restarting: false,
             exe,
             dir,
             scenario,
@@ -371,6 +380,13 @@ impl<'a> Supervisor<'a> {
         for d in 0..self.agents.len() {
             if self.agent_alive(d) {
                 self.send_pid(d as u32, self.agents[d].pid())?;
+            } else {
+                // Its drone is lost in the restarted world too: do not wait for it.
+                self.send_control(Control {
+                    kind: CONTROL_AGENT_KILLED,
+                    drone: d as u32,
+                    ..Control::default()
+                })?;
             }
         }
         tracing::warn!(checkpoint_tick, "world restarted from its checkpoint");
@@ -404,9 +420,12 @@ impl<'a> Supervisor<'a> {
                             continue; // flown again by a restarted world
                         }
                         let now = Instant::now();
-                        if self.last_tick.is_some() {
-                            self.longest_gap_s =
-                                self.longest_gap_s.max((now - last_new).as_secs_f64());
+                        let gap = (now - last_new).as_secs_f64();
+                        if std::mem::take(&mut self.restarting) {
+                            self.longest_restart_s = self.longest_restart_s.max(gap);
+                        } else if self.last_tick.is_some() && gap > self.longest_gap_s {
+                            self.longest_gap_s = gap;
+                            self.longest_gap_tick = record.tick;
                         }
                         last_new = now;
                         record.events.append(&mut self.pending);
@@ -451,6 +470,7 @@ impl<'a> Supervisor<'a> {
                 }
                 let _ = more;
                 self.restart_world()?;
+                self.restarting = true;
                 continue;
             }
             if !started {

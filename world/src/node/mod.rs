@@ -193,7 +193,9 @@ fn fly(
         engine.push_event(e);
     }
     for i in gave_up {
-        let why = if roster.gone[i] {
+        let why = if roster.gone[i] && resume {
+            "agent process died before the world restarted"
+        } else if roster.gone[i] {
             "agent process exited before the run started"
         } else {
             "agent did not reattach to the restarted world"

@@ -123,18 +123,21 @@ impl CommandWaiter {
         }
         let started = Instant::now();
         let deadline = realtime_deadline.unwrap_or(started + loss_timeout);
-        // In realtime the deadline is the tick's; liveness is checked once it passed.
-        let mut checked_liveness = realtime_deadline.is_some();
+        // Lockstep: every LIVENESS_CHECK_AFTER the silent agents' processes are checked, so
+        // an agent that dies while the world waits costs about that much, not the loss
+        // timeout. Realtime: the deadline is the tick's; liveness is checked once it passed.
+        let realtime = realtime_deadline.is_some();
+        let mut next_check = started + LIVENESS_CHECK_AFTER;
         while missing > 0 {
             let now = Instant::now();
             if now >= deadline {
                 break;
             }
             let mut slice = deadline - now;
-            if !checked_liveness {
+            if !realtime {
                 slice = slice.min(
-                    LIVENESS_CHECK_AFTER
-                        .saturating_sub(now - started)
+                    next_check
+                        .saturating_duration_since(now)
                         .max(Duration::from_millis(1)),
                 );
             }
@@ -153,21 +156,23 @@ impl CommandWaiter {
                 )
                 .map_err(|e| WorldError::ipc("wait for commands", e))?;
             missing -= got;
-            if missing > 0 && !checked_liveness && started.elapsed() >= LIVENESS_CHECK_AFTER {
-                checked_liveness = true;
+            if missing > 0 && !realtime && Instant::now() >= next_check {
+                next_check = Instant::now() + LIVENESS_CHECK_AFTER;
                 // Only an explicit Dead state counts: a node being listed while another
                 // process creates or removes files must not look dead.
                 let dead = dead_nodes(node.config());
+                let before = out.lost.len();
                 for i in 0..n {
                     if expected[i]
                         && out.commands[i].is_none()
+                        && !out.lost.iter().any(|(d, _)| *d == i)
                         && self.agent_nodes[i].iter().any(|id| dead.contains(id))
                     {
                         out.lost.push((i, "agent process died".to_string()));
                         missing -= 1;
                     }
                 }
-                if !out.lost.is_empty() {
+                if out.lost.len() > before {
                     let _ = node.try_cleanup_dead_nodes();
                 }
             }
