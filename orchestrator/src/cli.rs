@@ -37,7 +37,11 @@ pub enum Cmd {
         #[arg(long, default_value_t = 200)]
         ticks: u64,
         /// Policies, comma-separated; `fixed-compute:US` spins US microseconds.
-        #[arg(long, value_delimiter = ',', default_value = "fixed-compute:0,fixed-compute:50,orca-alpha")]
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "fixed-compute:0,fixed-compute:50,orca-alpha"
+        )]
         policies: Vec<String>,
         /// Wake-up yield windows to compare, µs, comma-separated (0 = pure event wait).
         #[arg(long, value_delimiter = ',', default_value = "0")]
@@ -46,6 +50,8 @@ pub enum Cmd {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Remove the iceoryx2 files of runs whose orchestrator died (never of live runs).
+    Clean,
     /// Write `report.html` for a run folder (done at the end of every `swarm run`).
     Report {
         /// Run folder.

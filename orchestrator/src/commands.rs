@@ -120,7 +120,12 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
                 .map_err(|e| anyhow::anyhow!(e))?;
             for p in &policies {
                 if !swarm_agent::policy::POLICY_NAMES.contains(&p.name.as_str()) {
-                    return Err(anyhow::anyhow!("unknown policy {:?}; choose one of: {}", p.name, swarm_agent::policy::POLICY_NAMES.join(", ")).into());
+                    return Err(anyhow::anyhow!(
+                        "unknown policy {:?}; choose one of: {}",
+                        p.name,
+                        swarm_agent::policy::POLICY_NAMES.join(", ")
+                    )
+                    .into());
                 }
             }
             let stamp = crate::rundir::new_run_id();
@@ -129,7 +134,9 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
                 ticks,
                 policies,
                 wake_yield_us,
-                out: out.unwrap_or_else(|| std::path::PathBuf::from("runs").join(format!("bench-{stamp}"))),
+                out: out.unwrap_or_else(|| {
+                    std::path::PathBuf::from("runs").join(format!("bench-{stamp}"))
+                }),
             };
             eprintln!("swarm bench: writing {}", plan.out.display());
             let rows = crate::bench::run_plan(&plan, |r| {
@@ -140,6 +147,11 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
             })
             .map_err(anyhow::Error::from)?;
             println!("{}", crate::bench::table(&rows));
+            Ok(())
+        }
+        Cmd::Clean => {
+            let removed = crate::cleanup::remove_stale_runs();
+            println!("removed the files of {} dead run(s)", removed.len());
             Ok(())
         }
         Cmd::Report { run_dir } => {

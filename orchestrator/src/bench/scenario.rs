@@ -31,11 +31,11 @@ pub fn bench_scenario(
     );
     let _ = writeln!(
         t,
-        "[arena]\nmin_m = [0.0, 0.0, 0.0]\nmax_m = [20000.0, {width_m}, 10.0]"
+        "[arena]\nmin_m = [0.0, 0.0, 0.0]\nmax_m = [400.0, {width_m}, 10.0]"
     );
     let _ = writeln!(
         t,
-        "[goal]\ncentre_m = [15000.0, {}, 5.0]\nradius_m = 1.0",
+        "[goal]\ncentre_m = [300.0, {}, 5.0]\nradius_m = 1.0",
         width_m / 2.0
     );
     let _ = writeln!(
