@@ -416,6 +416,9 @@ fn reattach(
             continue;
         }
         match connect::try_reattach(node, &drones[i], roster.expected_pid[i]) {
+            // The new agent waits for the map before it answers frames: re-admit it only
+            // once it subscribed the map (history reaches it at the update below).
+            Ok(true) if !subscribed_map(run, &drones[i].agent_node_ids(node.id())) => {}
             Ok(true) => {
                 restoring[i] = false;
                 waiter.refresh(node, drones, i);
@@ -433,4 +436,14 @@ fn reattach(
             }
         }
     }
+}
+
+/// True when one of `agent` (node ids of an agent's ports) subscribes the map.
+fn subscribed_map(run: &RunPorts, agent: &[iceoryx2::identifiers::UniqueNodeId]) -> bool {
+    let mut found = false;
+    run.map_service.dynamic_config().list_subscribers(|d| {
+        found |= agent.contains(&d.node_id);
+        CallbackProgression::Continue
+    });
+    found
 }

@@ -69,6 +69,24 @@ impl CommandWaiter {
         self.yield_window = (us > 0).then(|| Duration::from_micros(u64::from(us)));
     }
 
+    /// True when drone `i`'s agent died: its node is listed `Dead`, or its ports are gone
+    /// from the drone's services (another process's node creation already cleaned the dead
+    /// node up; a live agent's ports are never removed by anyone else).
+    fn is_dead(
+        &self,
+        node: &Node<ipc::Service>,
+        drones: &[DronePorts],
+        i: usize,
+        dead: &std::collections::BTreeSet<UniqueNodeId>,
+    ) -> bool {
+        let ids = &self.agent_nodes[i];
+        if ids.iter().any(|id| dead.contains(id)) {
+            return true;
+        }
+        let current = drones[i].agent_node_ids(node.id());
+        !ids.is_empty() && ids.iter().any(|id| !current.contains(id))
+    }
+
     /// Re-reads which nodes hold drone `i`'s agent-side ports (after a restart).
     pub fn refresh(&mut self, node: &Node<ipc::Service>, drones: &[DronePorts], i: usize) {
         self.agent_nodes[i] = drones[i].agent_node_ids(node.id());
@@ -166,7 +184,7 @@ impl CommandWaiter {
                     if expected[i]
                         && out.commands[i].is_none()
                         && !out.lost.iter().any(|(d, _)| *d == i)
-                        && self.agent_nodes[i].iter().any(|id| dead.contains(id))
+                        && self.is_dead(node, drones, i, &dead)
                     {
                         out.lost.push((i, "agent process died".to_string()));
                         missing -= 1;
@@ -184,7 +202,7 @@ impl CommandWaiter {
             if !silent.is_empty() {
                 let dead = dead_nodes(node.config());
                 for i in silent {
-                    if self.agent_nodes[i].iter().any(|id| dead.contains(id)) {
+                    if self.is_dead(node, drones, i, &dead) {
                         out.lost.push((i, "agent process died".to_string()));
                     } else {
                         out.missed.push(i);
