@@ -88,6 +88,9 @@ pub fn spawn(exe: &Path, args: &[String], name: &str, log: &Path) -> std::io::Re
 /// Raises this process's soft `RLIMIT_NOFILE` to the hard limit (children inherit it): the
 /// world holds about 16 descriptors per agent.
 pub fn raise_fd_limit() -> u64 {
+    // About 21 descriptors per agent in the world: 1024 agents need more than the usual
+    // hard limit of 20 000, so a privileged orchestrator raises the hard limit too.
+    const WANTED: libc::rlim_t = 65_536;
     let mut lim = libc::rlimit {
         rlim_cur: 0,
         rlim_max: 0,
@@ -95,9 +98,20 @@ pub fn raise_fd_limit() -> u64 {
     // SAFETY: `lim` is a valid rlimit the calls read and write.
     #[allow(unsafe_code)]
     unsafe {
-        if libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) == 0 && lim.rlim_cur < lim.rlim_max {
-            lim.rlim_cur = lim.rlim_max;
-            libc::setrlimit(libc::RLIMIT_NOFILE, &lim);
+        if libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) == 0 {
+            if lim.rlim_max < WANTED {
+                let raised = libc::rlimit {
+                    rlim_cur: WANTED,
+                    rlim_max: WANTED,
+                };
+                if libc::setrlimit(libc::RLIMIT_NOFILE, &raised) == 0 {
+                    return WANTED;
+                }
+            }
+            if lim.rlim_cur < lim.rlim_max {
+                lim.rlim_cur = lim.rlim_max;
+                libc::setrlimit(libc::RLIMIT_NOFILE, &lim);
+            }
         }
     }
     lim.rlim_cur
