@@ -17,6 +17,7 @@ use std::collections::BTreeMap;
 use nalgebra::Vector3;
 
 use crate::geometry::ObstacleField;
+use crate::scenario::Obstacle;
 
 /// One pair that violates the conditions at a tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -120,6 +121,91 @@ pub fn segment_segment_distance_arrays(
     segment_segment_distance(&p1.into(), &q1.into(), &p2.into(), &q2.into())
 }
 
+/// True when segment a→b misses the box [lo − r, hi + r] (slab test): then it keeps more
+/// than `r` from everything inside [lo, hi].
+fn misses_box(
+    a: &Vector3<f64>,
+    b: &Vector3<f64>,
+    lo: &Vector3<f64>,
+    hi: &Vector3<f64>,
+    r: f64,
+) -> bool {
+    let d = b - a;
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for i in 0..3 {
+        let (l, h) = (lo[i] - r, hi[i] + r);
+        if d[i].abs() < 1e-15 {
+            if a[i] < l || a[i] > h {
+                return true;
+            }
+            continue;
+        }
+        let (mut ta, mut tb) = ((l - a[i]) / d[i], (h - a[i]) / d[i]);
+        if ta > tb {
+            std::mem::swap(&mut ta, &mut tb);
+        }
+        t0 = t0.max(ta);
+        t1 = t1.min(tb);
+        if t0 > t1 {
+            return true;
+        }
+    }
+    false
+}
+
+/// Distance from `p` to segment a→b.
+fn point_segment(p: &Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
+    segment_segment_distance(p, p, a, b)
+}
+
+/// "D sees S": segment a→b keeps at least `r` from every obstacle surface. The same
+/// criterion as [`ObstacleField::segment_is_clear`]; closed forms decide the clear-cut cases
+/// (the segment misses the box grown by `r`; it passes through a box; a sphere; a cylinder's
+/// axis far enough, or near enough at a height inside the cylinder) and only the rest go to
+/// the exact segment distance.
+pub fn sees(field: &ObstacleField, a: &Vector3<f64>, b: &Vector3<f64>, r: f64) -> bool {
+    let obstacles = field.obstacles();
+    (0..field.len()).all(|k| {
+        let Some((lo, hi)) = field.aabb_m(k) else {
+            return true;
+        };
+        if misses_box(a, b, &lo, &hi, r) {
+            return true;
+        }
+        match obstacles.get(k) {
+            Some(Obstacle::Box { .. }) if !misses_box(a, b, &lo, &hi, 0.0) => false,
+            Some(Obstacle::Sphere { centre_m, radius_m }) if *radius_m >= 0.0 => {
+                point_segment(&Vector3::from(*centre_m), a, b) - radius_m >= r
+            }
+            Some(Obstacle::Cylinder {
+                base_m,
+                radius_m,
+                height_m,
+            }) if *radius_m >= 0.0 && *height_m >= 0.0 => {
+                let base = Vector3::from(*base_m);
+                let top = base + Vector3::new(0.0, 0.0, *height_m);
+                let d = segment_segment_distance(a, b, &base, &top) - radius_m;
+                if d >= r {
+                    true
+                } else {
+                    // Near the axis: blocked for sure when the segment comes that near at a
+                    // height strictly inside the cylinder; else ask the exact distance.
+                    let inside = |p: &Vector3<f64>| {
+                        let q = Vector3::new(base.x, base.y, p.z);
+                        p.z > base.z && p.z < top.z && (p - q).norm() - radius_m < r
+                    };
+                    if inside(a) || inside(b) {
+                        false
+                    } else {
+                        field.segment_distance_m(k, a, b) >= r
+                    }
+                }
+            }
+            _ => field.segment_distance_m(k, a, b) >= r,
+        }
+    })
+}
+
 fn bits(v: &Vector3<f64>) -> [u64; 3] {
     [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()]
 }
@@ -173,7 +259,7 @@ pub fn check(field: &ObstacleField, r_min_m: f64, legs: &[Leg]) -> MonitorTick {
     let mut sees = |from: usize, to: &Vector3<f64>| -> bool {
         *cache
             .entry((from, bits(to)))
-            .or_insert_with(|| field.segment_is_clear(&legs[from].from_m, to, r_min_m))
+            .or_insert_with(|| sees(field, &legs[from].from_m, to, r_min_m))
     };
     let mut out = MonitorTick {
         close_pairs: close.len() as u32,
@@ -198,7 +284,6 @@ pub fn check(field: &ObstacleField, r_min_m: f64, legs: &[Leg]) -> MonitorTick {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::Obstacle;
 
     fn v(x: f64, y: f64, z: f64) -> Vector3<f64> {
         Vector3::new(x, y, z)
@@ -261,6 +346,47 @@ mod tests {
             &v(3.0, 5.0, 0.0),
         );
         assert!((d - 2f64.sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn sees_agrees_with_segment_is_clear() {
+        use rand::{Rng, SeedableRng};
+        let obstacles = vec![
+            Obstacle::Cylinder {
+                base_m: [5.0, 5.0, 0.0],
+                radius_m: 1.0,
+                height_m: 6.0,
+            },
+            Obstacle::Box {
+                centre_m: [10.0, 3.0, 2.0],
+                half_extents_m: [0.5, 2.0, 2.0],
+            },
+            Obstacle::Sphere {
+                centre_m: [3.0, 9.0, 3.0],
+                radius_m: 1.5,
+            },
+        ];
+        let field = ObstacleField::new(&obstacles);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut p = || {
+            v(
+                rng.random_range(0.0..14.0),
+                rng.random_range(0.0..12.0),
+                rng.random_range(0.0..6.0),
+            )
+        };
+        let (mut clear, mut blocked) = (0, 0);
+        for _ in 0..3000 {
+            let (a, b) = (p(), p());
+            let want = field.segment_is_clear(&a, &b, 0.5);
+            assert_eq!(sees(&field, &a, &b, 0.5), want, "{a:?} {b:?}");
+            if want {
+                clear += 1;
+            } else {
+                blocked += 1;
+            }
+        }
+        assert!(clear > 100 && blocked > 100, "{clear} {blocked}");
     }
 
     #[test]
