@@ -374,6 +374,20 @@ fn misbehaving_agents_hurt_only_themselves() {
             }
             _ => assert!(rejected.contains_key("1"), "{mode}: rejections counted"),
         }
+        // Every other drone's command was applied on its tick: the only tick with a flying
+        // drone and no command is the one at which drone 1 was declared lost.
+        let csv = std::fs::read_to_string(out.join("ticks.csv")).unwrap();
+        let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+        let col = header
+            .iter()
+            .position(|h| *h == "misses")
+            .expect("misses column");
+        let misses: u64 = csv
+            .lines()
+            .skip(1)
+            .filter_map(|l| l.split(',').nth(col)?.parse::<u64>().ok())
+            .sum();
+        assert!(misses <= 1, "{mode}: {misses} ticks without a command");
         assert_no_missing_tick(&out, &m);
         assert_all_gone(&out);
     }
