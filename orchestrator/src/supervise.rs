@@ -519,8 +519,11 @@ impl<'a> Supervisor<'a> {
             }
         }
         self.world.end(Duration::from_secs(10));
+        // One grace period for all agents (an agent restarted for a drone that never flew
+        // again gets no stop frame and is killed when it ends).
+        let deadline = Instant::now() + Duration::from_secs(5);
         for a in &mut self.agents {
-            a.end(Duration::from_secs(5));
+            a.end(deadline.saturating_duration_since(Instant::now()));
         }
     }
 }

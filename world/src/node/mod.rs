@@ -365,6 +365,8 @@ fn fly(
     }
     // Tell every agent still attached that the run is over, so they exit on their own.
     for (i, ports) in drones.iter().enumerate() {
+        // Reach agents attached since the last connection update too (a late restart).
+        let _ = ports.sense.update_connections();
         let mut frame = *engine.frame(i);
         frame.tick = engine.tick();
         frame.flags |= FRAME_STOP;
