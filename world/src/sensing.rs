@@ -379,3 +379,83 @@ pub fn distort_frame(
     frame.neighbours[kept..count].fill(Neighbour::EMPTY);
     frame.neighbour_count = kept as u32;
 }
+
+#[cfg(test)]
+mod fault_tests {
+    use std::sync::Arc;
+
+    use super::*;
+    use crate::engine::Engine;
+    use crate::protocol::Command;
+
+    #[test]
+    fn sensor_fault_specs_parse_and_print_back() {
+        for spec in ["noise:0.05@100..200", "dropout:0.5", "delay:3@0..9"] {
+            let f = SensorFault::parse(spec).unwrap().unwrap();
+            assert_eq!(f.spec(), spec);
+        }
+        assert_eq!(SensorFault::parse("kill:1@2"), Ok(None));
+        for bad in [
+            "noise:x",
+            "dropout:2",
+            "delay:1000",
+            "noise:0.1@5..5",
+            "noise:1@a..3",
+        ] {
+            assert!(SensorFault::parse(bad).is_err(), "{bad}");
+        }
+    }
+
+    fn flown(faults: Vec<SensorFault>, checkpoint_at: Option<u64>) -> Vec<Vec<(u32, [f64; 3])>> {
+        let scenario = Arc::new(crate::scenario::builtin_default());
+        let mut e = Engine::new(scenario.clone(), true);
+        e.set_sensor_faults(faults);
+        let mut seen = Vec::new();
+        for _ in 0..30 {
+            if checkpoint_at == Some(e.tick()) {
+                let bytes = e.to_checkpoint().unwrap();
+                e = Engine::from_checkpoint(scenario.clone(), &bytes, true).unwrap();
+            }
+            e.build_frames();
+            seen.push(
+                e.frame(0)
+                    .neighbours()
+                    .iter()
+                    .map(|n| (n.id, n.relative_position_m))
+                    .collect(),
+            );
+            let cmds: Vec<Option<Command>> = (0..e.drones())
+                .map(|i| {
+                    let mut c = Command::zero(i as u32, e.tick());
+                    c.velocity_mps = [1.0, 0.0, 0.0];
+                    Some(c)
+                })
+                .collect();
+            e.apply(&cmds, &[], &[], 0);
+        }
+        seen
+    }
+
+    #[test]
+    fn faults_are_deterministic_and_survive_a_checkpoint() {
+        let faults = vec![
+            SensorFault::parse("noise:0.2@2..20").unwrap().unwrap(),
+            SensorFault::parse("dropout:0.5@5..25").unwrap().unwrap(),
+            SensorFault::parse("delay:4@10..30").unwrap().unwrap(),
+        ];
+        let clean = flown(Vec::new(), None);
+        let a = flown(faults.clone(), None);
+        let b = flown(faults.clone(), Some(15));
+        assert_eq!(
+            a, b,
+            "same draws, and a resumed engine builds the same frames"
+        );
+        assert_eq!(a[..2], clean[..2], "no distortion before the bursts");
+        assert_ne!(a, clean);
+        let total = |v: &[Vec<(u32, [f64; 3])>]| v.iter().map(Vec::len).sum::<usize>();
+        assert!(
+            total(&a[5..25]) < total(&clean[5..25]),
+            "dropout drops neighbours"
+        );
+    }
+}
