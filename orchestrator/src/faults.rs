@@ -197,14 +197,25 @@ pub fn scenario_fault_specs(path: &Path) -> Result<Vec<(String, usize)>, String>
 /// [`scenario_fault_specs`] on a text.
 pub fn scenario_fault_specs_str(text: &str) -> Result<Vec<(String, usize)>, String> {
     let parsed: FaultsOnly = toml::from_str(text).map_err(|e| e.to_string())?;
+    // toml gives array-of-tables entries no useful span: the k-th entry is the k-th
+    // `[[faults]]` header (its `spec` follows it).
+    let headers: Vec<usize> = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| l.trim_start().starts_with("[[faults]]"))
+        .map(|(i, _)| i + 1)
+        .collect();
     Ok(parsed
         .faults
         .into_iter()
-        .map(|f| {
-            let line = text[..f.span().start.min(text.len())]
-                .lines()
-                .count()
-                .max(1);
+        .enumerate()
+        .map(|(k, f)| {
+            let line = headers.get(k).copied().unwrap_or_else(|| {
+                text[..f.span().start.min(text.len())]
+                    .lines()
+                    .count()
+                    .max(1)
+            });
             (f.into_inner().spec, line)
         })
         .collect())
@@ -365,6 +376,6 @@ mod tests {
         let specs = scenario_fault_specs_str(text).unwrap();
         assert_eq!(specs.len(), 2);
         assert_eq!(specs[0].0, "kill:1@3");
-        assert!(specs[0].1 >= 2);
+        assert_eq!((specs[0].1, specs[1].1), (2, 5));
     }
 }

@@ -216,14 +216,17 @@ fn kill_world_restarts_from_the_checkpoint_with_the_same_digest() {
 #[test]
 fn kill_restart_and_stall_are_supervised() {
     let tmp = tempfile::tempdir().unwrap();
-    // kill + restart from the scenario's [[faults]], stall from the CLI.
+    // kill + restart from the scenario's [[faults]], stall from the CLI. The world may be
+    // up to ~16 ticks ahead of the reports the orchestrator reads, so the faults' ticks are
+    // far enough apart for the kill and the stop to land before the restart and the
+    // continue.
     let sc = write_scenario(
         tmp.path(),
-        "\n[[faults]]\nspec = \"kill:1@10\"\n\n[[faults]]\nspec = \"restart:1@20\"\n",
+        "\n[[faults]]\nspec = \"kill:1@10\"\n\n[[faults]]\nspec = \"restart:1@40\"\n",
     );
     let out = tmp.path().join("run");
     let m = run_env(
-        &[sc.to_str().unwrap(), "--fault", "stall:2@15+10"],
+        &[sc.to_str().unwrap(), "--fault", "stall:2@15+45"],
         &out,
         &[],
     );
