@@ -371,9 +371,14 @@ fn the_documented_example_loads() {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/scenario-format.md"),
     )
     .unwrap();
-    let start = doc.find("```toml\n").unwrap() + "```toml\n".len();
-    let end = start + doc[start..].find("```").unwrap();
-    let s = load_str(&doc[start..end], "docs/example.toml", &none()).unwrap();
+    // The full example is the ```toml block that names the scenario (others are fragments).
+    let block = doc
+        .split("```toml\n")
+        .skip(1)
+        .map(|b| &b[..b.find("```").unwrap()])
+        .find(|b| b.contains("name = \"two-pillars\""))
+        .expect("docs/scenario-format.md has the full two-pillars example");
+    let s = load_str(block, "docs/example.toml", &none()).unwrap();
     assert_eq!(s.name, "two-pillars");
     assert_eq!(s.obstacles.len(), 2);
 }
