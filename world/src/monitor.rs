@@ -233,6 +233,19 @@ pub fn check(field: &ObstacleField, r_min_m: f64, legs: &[Leg]) -> MonitorTick {
         })
         .collect();
     boxes.sort_by(|x, y| x.0.x.total_cmp(&y.0.x).then(x.2.cmp(&y.2)));
+    // "D_k sees S_k" per leg, computed on first use: legs sharing a bend (the goal, a gap)
+    // need only that, so such pairs never reach the distance, the sort or the map below.
+    let mut sees_own: Vec<Option<bool>> = vec![None; legs.len()];
+    let mut sees_own_bend = |k: usize| -> bool {
+        *sees_own[k].get_or_insert_with(|| sees(field, &legs[k].from_m, &legs[k].bend_m, r_min_m))
+    };
+    let shared_bend_is_close = r_min_m > 1e-9;
+    // In drone order, so the reported distance does not depend on the sweep's order.
+    let leg_distance = |i: usize, j: usize| {
+        let (a, b) = (legs[i], legs[j]);
+        segment_segment_distance(&a.from_m, &a.bend_m, &b.from_m, &b.bend_m)
+    };
+    let mut close_pairs = 0u32;
     let mut close: Vec<(usize, usize, f64)> = Vec::new();
     for (n, (lo, hi, k)) in boxes.iter().enumerate() {
         for (lo2, hi2, k2) in &boxes[n + 1..] {
@@ -243,13 +256,22 @@ pub fn check(field: &ObstacleField, r_min_m: f64, legs: &[Leg]) -> MonitorTick {
                 continue;
             }
             let (la, lb) = (legs[*k], legs[*k2]);
-            let d = segment_segment_distance(&la.from_m, &la.bend_m, &lb.from_m, &lb.bend_m);
+            let (i, j) = if la.drone < lb.drone {
+                (*k, *k2)
+            } else {
+                (*k2, *k)
+            };
+            if shared_bend_is_close && bits(&la.bend_m) == bits(&lb.bend_m) {
+                // The legs meet at the shared bend; each must see its own bend.
+                close_pairs += 1;
+                if !(sees_own_bend(i) && sees_own_bend(j)) {
+                    close.push((i, j, leg_distance(i, j)));
+                }
+                continue;
+            }
+            let d = leg_distance(i, j);
             if d < r_min_m {
-                let (i, j) = if la.drone < lb.drone {
-                    (*k, *k2)
-                } else {
-                    (*k2, *k)
-                };
+                close_pairs += 1;
                 close.push((i, j, d));
             }
         }
@@ -257,12 +279,15 @@ pub fn check(field: &ObstacleField, r_min_m: f64, legs: &[Leg]) -> MonitorTick {
     close.sort_by_key(|&(i, j, _)| (legs[i].drone, legs[j].drone));
     let mut cache: BTreeMap<(usize, [u64; 3]), bool> = BTreeMap::new();
     let mut sees = |from: usize, to: &Vector3<f64>| -> bool {
+        if bits(to) == bits(&legs[from].bend_m) {
+            return sees_own_bend(from);
+        }
         *cache
             .entry((from, bits(to)))
             .or_insert_with(|| sees(field, &legs[from].from_m, to, r_min_m))
     };
     let mut out = MonitorTick {
-        close_pairs: close.len() as u32,
+        close_pairs,
         violations: Vec::new(),
     };
     for (i, j, d) in close {
@@ -469,5 +494,82 @@ mod tests {
         }
         let t = check(&field, 0.5, &legs);
         assert_eq!(t.close_pairs, 0);
+    }
+
+    /// The all-pairs definition, without the sweep, the shared-bend shortcut or the caches.
+    fn check_brute_force(field: &ObstacleField, r_min_m: f64, legs: &[Leg]) -> MonitorTick {
+        let finite = |l: &&Leg| {
+            l.from_m.iter().all(|x| x.is_finite()) && l.bend_m.iter().all(|x| x.is_finite())
+        };
+        let mut legs: Vec<&Leg> = legs.iter().filter(finite).collect();
+        legs.sort_by_key(|l| l.drone);
+        let mut out = MonitorTick::default();
+        for (n, a) in legs.iter().enumerate() {
+            for b in &legs[n + 1..] {
+                let d = segment_segment_distance(&a.from_m, &a.bend_m, &b.from_m, &b.bend_m);
+                if d >= r_min_m {
+                    continue;
+                }
+                out.close_pairs += 1;
+                let a_sees_b = sees(field, &a.from_m, &b.bend_m, r_min_m);
+                let b_sees_a = sees(field, &b.from_m, &a.bend_m, r_min_m);
+                if !(a_sees_b && b_sees_a) {
+                    out.violations.push(Violation {
+                        a: a.drone,
+                        b: b.drone,
+                        a_sees_b,
+                        b_sees_a,
+                        legs_distance_m: d,
+                    });
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn sweep_and_shared_bend_shortcut_agree_with_all_pairs() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let posts: Vec<Obstacle> = (0..6)
+            .map(|k| Obstacle::Cylinder {
+                base_m: [3.0 + 3.0 * k as f64, 5.0 + (k % 3) as f64 * 3.0, 0.0],
+                radius_m: 0.6,
+                height_m: 8.0,
+            })
+            .collect();
+        for (case, field) in [ObstacleField::new(&[]), ObstacleField::new(&posts)]
+            .iter()
+            .enumerate()
+        {
+            for trial in 0..40 {
+                // A few shared bends (gaps, the goal) and some private ones.
+                let shared: Vec<Vector3<f64>> = (0..3)
+                    .map(|_| v(rng.gen_range(0.0..20.0), rng.gen_range(0.0..15.0), 4.0))
+                    .collect();
+                let legs: Vec<Leg> = (0..40u32)
+                    .map(|i| {
+                        let from = v(
+                            rng.gen_range(0.0..20.0),
+                            rng.gen_range(0.0..15.0),
+                            rng.gen_range(2.0..6.0),
+                        );
+                        let bend = if rng.gen_bool(0.6) {
+                            shared[rng.gen_range(0..shared.len())]
+                        } else {
+                            from + v(rng.gen_range(-4.0..4.0), rng.gen_range(-4.0..4.0), 0.0)
+                        };
+                        // Ids out of order, so the (a, b) ordering is exercised.
+                        leg((i * 17 + trial) % 41, from, bend)
+                    })
+                    .collect();
+                let fast = check(field, 0.5, &legs);
+                let slow = check_brute_force(field, 0.5, &legs);
+                assert_eq!(fast, slow, "field case {case}, trial {trial}");
+                if case == 1 && trial == 0 {
+                    assert!(!slow.violations.is_empty(), "the posts block some pairs");
+                }
+            }
+        }
     }
 }
