@@ -545,19 +545,29 @@ mod tests {
             for trial in 0..40 {
                 // A few shared bends (gaps, the goal) and some private ones.
                 let shared: Vec<Vector3<f64>> = (0..3)
-                    .map(|_| v(rng.gen_range(0.0..20.0), rng.gen_range(0.0..15.0), 4.0))
+                    .map(|_| {
+                        v(
+                            rng.random_range(0.0..20.0),
+                            rng.random_range(0.0..15.0),
+                            4.0,
+                        )
+                    })
                     .collect();
                 let legs: Vec<Leg> = (0..40u32)
                     .map(|i| {
                         let from = v(
-                            rng.gen_range(0.0..20.0),
-                            rng.gen_range(0.0..15.0),
-                            rng.gen_range(2.0..6.0),
+                            rng.random_range(0.0..20.0),
+                            rng.random_range(0.0..15.0),
+                            rng.random_range(2.0..6.0),
                         );
-                        let bend = if rng.gen_bool(0.6) {
-                            shared[rng.gen_range(0..shared.len())]
+                        let bend = if rng.random_bool(0.6) {
+                            shared[rng.random_range(0..shared.len())]
                         } else {
-                            from + v(rng.gen_range(-4.0..4.0), rng.gen_range(-4.0..4.0), 0.0)
+                            from + v(
+                                rng.random_range(-4.0..4.0),
+                                rng.random_range(-4.0..4.0),
+                                0.0,
+                            )
                         };
                         // Ids out of order, so the (a, b) ordering is exercised.
                         leg((i * 17 + trial) % 41, from, bend)
