@@ -16,9 +16,9 @@ use swarm_agent::policy::common::Limits;
 use swarm_agent::policy::orca_alpha::orca_alpha_solve;
 use swarm_agent::policy::orca_full::orca_full_solve;
 use swarm_agent::policy::vr_orca::{vr_orca_solve, VrParams};
-use swarm_agent::SensedNeighbour;
+use swarm_agent::{make_policy, DroneContext, Observation, SensedNeighbour};
 use swarm_world::geometry::ObstacleField;
-use swarm_world::scenario::{Arena, Dynamics, Obstacle};
+use swarm_world::scenario::{self, Arena, Dynamics, Obstacle, Overrides};
 
 fn forest(n: usize) -> Vec<Obstacle> {
     let mut rng = ChaCha8Rng::seed_from_u64(1);
@@ -291,5 +291,78 @@ fn bench_vr(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_orca, bench_planner, bench_vr);
+/// The scale benchmark's situation (`orchestrator/src/bench/scenario.rs`): a 5 × 5 grid at
+/// 3 m in open space, sensing range 6.5 m, ideal dynamics (the scenario sets none), goal
+/// 300 m away. The centre drone (12 neighbours) runs the whole `orca-alpha` policy step,
+/// planner included, flying its own commands in formation; every 200 ticks (the benchmark's
+/// run length) it restarts with a tick gap, so its velocity estimate restarts too.
+fn bench_policy(c: &mut Criterion) {
+    const SPACING_M: f64 = 3.0;
+    const SIDE: usize = 5;
+    let width_m = SIDE as f64 * SPACING_M + 10.0;
+    let mut t = format!(
+        "name = \"bench-policy\"\nseed = 1\ndt_s = 0.1\nmax_ticks = 200\n\
+         r_min_m = 0.5\nv_max_mps = 2.0\nsensing_range_m = 6.5\n\
+         [arena]\nmin_m = [0.0, 0.0, 0.0]\nmax_m = [400.0, {width_m}, 10.0]\n\
+         [goal]\ncentre_m = [300.0, {}, 5.0]\nradius_m = 1.0\n\
+         [policy]\nname = \"orca-alpha\"\n[drones]\nstarts_m = [\n",
+        width_m / 2.0
+    );
+    let starts: Vec<Vector3<f64>> = (0..SIDE * SIDE)
+        .map(|i| {
+            let (row, col) = ((i / SIDE) as f64, (i % SIDE) as f64);
+            Vector3::new(5.0 + col * SPACING_M, 5.0 + row * SPACING_M, 5.0)
+        })
+        .collect();
+    for p in &starts {
+        t += &format!("  [{}, {}, {}],\n", p.x, p.y, p.z);
+    }
+    t += "]\n";
+    let scenario = Arc::new(
+        scenario::load_str(&t, "<bench-policy>", &Overrides::default()).expect("valid scenario"),
+    );
+    let me = SIDE * SIDE / 2;
+    let nbs: Vec<SensedNeighbour> = starts
+        .iter()
+        .enumerate()
+        .filter(|&(j, p)| j != me && (p - starts[me]).norm() <= scenario.sensing_range_m)
+        .map(|(j, p)| SensedNeighbour {
+            id: j as u32,
+            relative_position_m: p - starts[me],
+        })
+        .collect();
+    let mut sorted = Vec::new();
+    swarm_agent::policy::common::canonical(&nbs, &mut sorted);
+    let mut policy = make_policy(DroneContext {
+        drone: me as u32,
+        scenario: Arc::clone(&scenario),
+        field: Arc::new(ObstacleField::new(&scenario.obstacles)),
+    })
+    .expect("orca-alpha");
+    let (mut pos, mut tick) = (starts[me], 0u64);
+    let mut g = c.benchmark_group("policy_step");
+    g.bench_function(
+        BenchmarkId::new("orca_alpha_bench_scenario", sorted.len()),
+        |b| {
+            b.iter(|| {
+                tick += 1;
+                if tick % 200 == 0 {
+                    pos = starts[me];
+                    tick += 10;
+                }
+                let d = policy.decide(&Observation {
+                    tick,
+                    sim_time_s: tick as f64 * scenario.dt_s,
+                    own_position_m: pos,
+                    neighbours: black_box(&sorted),
+                });
+                pos += d.velocity_mps * scenario.dt_s;
+                black_box(d)
+            })
+        },
+    );
+    g.finish();
+}
+
+criterion_group!(benches, bench_orca, bench_planner, bench_vr, bench_policy);
 criterion_main!(benches);

@@ -32,6 +32,9 @@ use rand_chacha::ChaCha8Rng;
 use swarm_world::geometry::ObstacleField;
 use swarm_world::scenario::{Arena, Dynamics, Scenario};
 
+mod closed_loop;
+pub use closed_loop::{seek_velocity, step_dynamics, Prediction, PredictionBound};
+
 /// Re-planning rounds with a widened clearance after a failed closed-loop check.
 pub const MAX_ROUNDS: usize = 4;
 /// Candidates refined per cold plan.
@@ -127,56 +130,6 @@ pub struct Plan {
     pub predicted_clearance_m: f64,
     /// Work counters.
     pub work: PlanWork,
-}
-
-/// One step of the drone dynamics model: new velocity from velocity `v` and command `cmd`.
-/// Ideal: the command. First-order lag: exact exponential step toward the command, with the
-/// change limited to `accel_limit · dt`. The position then advances by `v_new · dt`.
-pub fn step_dynamics(
-    dynamics: &Dynamics,
-    v: &Vector3<f64>,
-    cmd: &Vector3<f64>,
-    dt_s: f64,
-) -> Vector3<f64> {
-    match *dynamics {
-        Dynamics::Ideal => *cmd,
-        Dynamics::FirstOrderLag {
-            time_constant_s,
-            accel_limit_mps2,
-        } => {
-            let k = if time_constant_s > 0.0 {
-                1.0 - (-dt_s / time_constant_s).exp()
-            } else {
-                1.0
-            };
-            let mut dv = (cmd - v) * k;
-            if let Some(a) = accel_limit_mps2 {
-                let max = (a * dt_s).max(0.0);
-                let n = dv.norm();
-                if n > max && n > 0.0 {
-                    dv *= max / n;
-                }
-            }
-            v + dv
-        }
-    }
-}
-
-/// The controller the prediction assumes (and the policies use without neighbours): fly at
-/// `speed` toward `target`, slowing so as not to overshoot it within one step.
-pub fn seek_velocity(
-    p: &Vector3<f64>,
-    target: &Vector3<f64>,
-    speed: f64,
-    dt_s: f64,
-) -> Vector3<f64> {
-    let d = target - p;
-    let l = d.norm();
-    if l > 0.0 && l.is_finite() {
-        d * (speed.min(l / dt_s) / l)
-    } else {
-        Vector3::zeros()
-    }
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -536,17 +489,6 @@ pub fn plan_rng(seed: u64, drone: u32, tick: u64) -> ChaCha8Rng {
     ChaCha8Rng::from_seed(key)
 }
 
-/// Result of a closed-loop prediction.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Prediction {
-    /// Predicted positions, the start first.
-    pub points: Vec<Vector3<f64>>,
-    /// Largest distance of a predicted step from the legs (tube radius), metres.
-    pub tube_m: f64,
-    /// Smallest arena clearance of a predicted point, metres.
-    pub arena_clearance_m: f64,
-}
-
 impl Planner {
     /// A planner over `field`.
     pub fn new(config: PlannerConfig, field: Arc<ObstacleField>) -> Self {
@@ -574,75 +516,6 @@ impl Planner {
         self.previous_start = None;
     }
 
-    /// Predicts the closed loop start → bend → goal with the drone's controller
-    /// ([`seek_velocity`]) and dynamics ([`step_dynamics`]), starting at `start_velocity`.
-    pub fn predict(
-        &self,
-        start: &Vector3<f64>,
-        start_velocity: &Vector3<f64>,
-        bend: &Vector3<f64>,
-        goal: &Vector3<f64>,
-    ) -> Prediction {
-        let cfg = &self.config;
-        let dt = cfg.dt_s.max(1e-6);
-        let speed = cfg.speed_mps.max(1e-6);
-        let ideal = matches!(cfg.dynamics, Dynamics::Ideal);
-        let total = (bend - start).norm() + (goal - bend).norm();
-        let lag = match cfg.dynamics {
-            Dynamics::FirstOrderLag {
-                time_constant_s, ..
-            } => time_constant_s.max(0.0),
-            Dynamics::Ideal => 0.0,
-        };
-        let max_steps =
-            ((3.0 * total / (speed * dt)) + 20.0 * lag / dt + 100.0).min(200_000.0) as usize;
-        let switch = if ideal {
-            1e-9 * (1.0 + bend.norm())
-        } else {
-            speed * dt
-        };
-        let stop = if ideal {
-            1e-9 * (1.0 + goal.norm())
-        } else {
-            speed * dt
-        };
-        let (mut p, mut v) = (*start, *start_velocity);
-        if !v.iter().all(|x| x.is_finite()) {
-            v = Vector3::zeros();
-        }
-        let mut to_bend = (bend - start).norm() > switch;
-        let mut points = Vec::with_capacity(max_steps.min(4096) + 1);
-        points.push(p);
-        let (mut tube, mut arena_min) = (0.0f64, arena_clearance(&cfg.arena, &p).0);
-        let mut prev_dist = leg_distances(start, bend, goal, &p);
-        for _ in 0..max_steps {
-            if to_bend && ((bend - p).norm() <= switch || (bend - p).dot(&(bend - start)) <= 0.0) {
-                to_bend = false;
-            }
-            let target = if to_bend { bend } else { goal };
-            if !to_bend && (goal - p).norm() <= stop {
-                break;
-            }
-            let cmd = seek_velocity(&p, target, speed, dt);
-            v = step_dynamics(&cfg.dynamics, &v, &cmd, dt);
-            let q = p + v * dt;
-            let dist = leg_distances(start, bend, goal, &q);
-            // Tube bound of the step p→q: the distance to each (convex) leg is convex along
-            // the step, so every point of it is within max(d_i(p), d_i(q)) of leg i.
-            let bound = dist.0.max(prev_dist.0).min(dist.1.max(prev_dist.1));
-            tube = tube.max(bound);
-            arena_min = arena_min.min(arena_clearance(&cfg.arena, &q).0);
-            p = q;
-            prev_dist = dist;
-            points.push(p);
-        }
-        Prediction {
-            points,
-            tube_m: tube,
-            arena_clearance_m: arena_min,
-        }
-    }
-
     /// Plans from `start` (moving at `start_velocity`, for the dynamics model) to `goal` at
     /// tick `tick`. Deterministic in (config, field, previous bend, inputs, tick).
     pub fn plan(
@@ -651,6 +524,18 @@ impl Planner {
         start: &Vector3<f64>,
         start_velocity: &Vector3<f64>,
         goal: &Vector3<f64>,
+    ) -> Plan {
+        self.plan_impl(tick, start, start_velocity, goal, false)
+    }
+
+    /// [`Planner::plan`]; `full_prediction` simulates every predicted step (tests compare).
+    fn plan_impl(
+        &mut self,
+        tick: u64,
+        start: &Vector3<f64>,
+        start_velocity: &Vector3<f64>,
+        goal: &Vector3<f64>,
+        full_prediction: bool,
     ) -> Plan {
         let mut work = PlanWork::default();
         let no_path = |work: PlanWork| Plan {
@@ -699,10 +584,22 @@ impl Planner {
                 self.previous = None;
                 return no_path(work);
             };
-            let pred = self.predict(start, &v0, &bend, goal);
-            work.closed_loop_steps += pred.points.len() as u32;
             let need = c_nominal.min(c_floor);
             let tol = 1e-9 * (1.0 + need);
+            // A tube ≤ tol/2 passes the leg check below whatever its exact value, and an arena
+            // clearance ≥ c_arena passes the arena check: the prediction may bound the rest
+            // of the path in closed form once its bound decides no less than the simulation.
+            let pred = if full_prediction {
+                let p = self.predict(start, &v0, &bend, goal);
+                PredictionBound {
+                    tube_m: p.tube_m,
+                    arena_clearance_m: p.arena_clearance_m,
+                    steps: p.points.len() as u32,
+                }
+            } else {
+                self.predict_bound(start, &v0, &bend, goal, 0.5 * tol, ctx.c_arena)
+            };
+            work.closed_loop_steps += pred.steps;
             let arena_ok = pred.arena_clearance_m >= ctx.c_arena - tol;
             // The legs keep `leg_clear` (the search clearance) and the trajectory stays within
             // the tube, so it keeps `need` when the legs keep `need + tube`: a certified check
@@ -897,3 +794,6 @@ fn point_segment(a: &Vector3<f64>, b: &Vector3<f64>, p: &Vector3<f64>) -> f64 {
     };
     (a + ab * t - p).norm()
 }
+
+#[cfg(test)]
+mod tests;
