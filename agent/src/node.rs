@@ -129,7 +129,7 @@ struct Ports {
     sense: Subscriber<ipc::Service, SenseFrame, ()>,
     sense_listener: Listener<ipc::Service>,
     cmd: Publisher<ipc::Service, Command, ()>,
-    cmd_notifier: Notifier<ipc::Service>,
+    wake_notifier: Notifier<ipc::Service>,
 }
 
 fn ipc(drone: u32, what: &str, e: impl std::fmt::Debug) -> AgentError {
@@ -232,17 +232,20 @@ fn open_ports(
         .publisher_builder()
         .create()
         .map_err(|e| taken("cmd")(&e))?;
-    let cmd_event = retry(deadline, || node.service_builder(&cmd_name).event().open())
-        .map_err(fail("cmd event"))?;
-    let cmd_notifier = cmd_event
+    // The shared wake-up: every agent notifies it, only the world listens.
+    let wake_name = protocol::wake().map_err(|e| ipc(i, "wake name", e))?;
+    let wake_event = retry(deadline, || node.service_builder(&wake_name).event().open())
+        .map_err(fail("wake event"))?;
+    let wake_notifier = wake_event
         .notifier_builder()
+        .default_event_id(EventId::new(i as usize))
         .create()
-        .map_err(|e| taken("cmd event")(&e))?;
+        .map_err(|e| ipc(i, "wake notifier", e))?;
     Ok(Ports {
         sense,
         sense_listener,
         cmd,
-        cmd_notifier,
+        wake_notifier,
     })
 }
 
@@ -375,7 +378,7 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
                 .cmd
                 .send_copy(cmd)
                 .map_err(|e| ipc(i, "send command", e))?;
-            let _ = ports.cmd_notifier.notify();
+            let _ = ports.wake_notifier.notify();
             continue;
         }
         if last_frame.elapsed() > idle {

@@ -46,6 +46,10 @@ pub enum Cmd {
         /// Wake-up yield windows to compare, µs, comma-separated (0 = pure event wait).
         #[arg(long, value_delimiter = ',', default_value = "0")]
         wake_yield_us: Vec<u32>,
+        /// Fly the multi-process runs in realtime mode at this rate (Hz) and count deadline
+        /// misses; the in-process twin stays lockstep (equal digests = no miss changed a thing).
+        #[arg(long)]
+        realtime_hz: Option<f64>,
         /// Output folder (default runs/bench-<time>).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -86,6 +90,9 @@ pub enum Cmd {
         /// Realtime mode: tick at this rate (Hz).
         #[arg(long)]
         realtime_hz: Option<f64>,
+        /// Wait for the orchestrator's go before every tick (process faults land exactly).
+        #[arg(long)]
+        paced: bool,
     },
     /// One drone's agent process (spawned by `swarm run`).
     Agent {

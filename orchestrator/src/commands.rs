@@ -111,8 +111,15 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
             ticks,
             policies,
             wake_yield_us,
+            realtime_hz,
             out,
         } => {
+            if realtime_hz.is_some_and(|hz| !(hz.is_finite() && hz > 0.0)) {
+                return Err(anyhow::anyhow!(
+                    "--realtime-hz must be a positive number of ticks per second"
+                )
+                .into());
+            }
             let policies = policies
                 .iter()
                 .map(|p| crate::bench::BenchPolicy::parse(p))
@@ -134,6 +141,7 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
                 ticks,
                 policies,
                 wake_yield_us,
+                realtime_hz,
                 out: out.unwrap_or_else(|| {
                     std::path::PathBuf::from("runs").join(format!("bench-{stamp}"))
                 }),
@@ -141,8 +149,8 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
             eprintln!("swarm bench: writing {}", plan.out.display());
             let rows = crate::bench::run_plan(&plan, |r| {
                 eprintln!(
-                    "  {} N={} wake={}µs: tick p50 {:.3} ms, {:.0} ticks/s, overhead x{:.2}, transport {:.1} µs/agent",
-                    r.policy, r.agents, r.wake_yield_us, r.tick_p50_ms, r.ticks_per_s, r.overhead_ratio, r.transport_us_per_agent
+                    "  {} N={} wake={}µs: tick p50 {:.3} ms, {:.0} ticks/s, overhead x{:.2}, transport {:.1} µs/agent, {} deadline misses",
+                    r.policy, r.agents, r.wake_yield_us, r.tick_p50_ms, r.ticks_per_s, r.overhead_ratio, r.transport_us_per_agent, r.deadline_misses
                 )
             })
             .map_err(anyhow::Error::from)?;
@@ -179,6 +187,7 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
             resume,
             sensor_faults,
             realtime_hz,
+            paced,
         } => Ok(swarm_world::node::run(&swarm_world::node::WorldArgs {
             run_id: run,
             run_dir,
@@ -187,6 +196,7 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
             resume,
             sensor_faults,
             realtime_hz,
+            paced,
         })?),
         Cmd::Agent { run, id } => Ok(swarm_agent::node::run(&swarm_agent::node::AgentArgs {
             run_id: run,

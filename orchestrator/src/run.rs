@@ -307,6 +307,9 @@ fn fly_processes(
             world_args.push(s.spec());
         }
     }
+    if sup.faults.iter().any(|f| f.sensor().is_none()) {
+        world_args.push("--paced".into());
+    }
     if let Some(hz) = sup.realtime_hz {
         world_args.push("--realtime-hz".into());
         world_args.push(format!("{hz}"));

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::port::update_connections::UpdateConnections;
 use swarm_world::protocol::{
-    codec, Control, Event, ReportBody, TickRecord, CONTROL_AGENT_KILLED, CONTROL_AGENT_PID,
+    codec, Control, Event, ReportBody, CONTROL_AGENT_KILLED, CONTROL_AGENT_PID, CONTROL_GO,
     DRONE_FLYING, NO_DRONE,
 };
 use swarm_world::scenario::Scenario;
@@ -53,6 +53,12 @@ pub struct Supervisor<'a> {
     last_tick: Option<u64>,
     pending: Vec<Event>,
     world_restarts: u32,
+    /// The world waits at a barrier before every tick (there are process faults).
+    paced: bool,
+    /// The highest barrier tick answered.
+    last_barrier: Option<u64>,
+    /// Each drone's status in the last tick record (random kills spare landed drones).
+    last_status: Vec<u8>,
     /// Every pid started.
     pub pids: AllPids,
     /// Longest wall time between two consecutive new tick records while the world lived,
@@ -96,6 +102,9 @@ impl<'a> Supervisor<'a> {
             last_tick: None,
             pending: Vec::new(),
             world_restarts: 0,
+            paced: world_args.iter().any(|a| a == "--paced"),
+            last_barrier: None,
+            last_status: vec![DRONE_FLYING; n],
             pids,
             longest_gap_s: 0.0,
             longest_gap_tick: 0,
@@ -209,9 +218,9 @@ impl<'a> Supervisor<'a> {
         Ok(())
     }
 
-    /// Executes the faults due after `record`'s tick; their events go into the record.
-    fn inject(&mut self, record: &mut TickRecord) -> Result<bool, RunError> {
-        let t = record.tick;
+    /// Executes the faults due after tick `t` (drone statuses as of tick `t`); returns their
+    /// events and whether the world was killed.
+    fn inject(&mut self, t: u64) -> Result<(Vec<Event>, bool), RunError> {
         let mut events = Vec::new();
         let mut kill_world = false;
         let seed = self.scenario.seed;
@@ -259,10 +268,7 @@ impl<'a> Supervisor<'a> {
                     restart_after,
                 } => {
                     for d in 0..self.agents.len() {
-                        let flying = record
-                            .drones
-                            .get(d)
-                            .is_some_and(|r| r.status == DRONE_FLYING);
+                        let flying = self.last_status.get(d) == Some(&DRONE_FLYING);
                         if flying
                             && !self.stopped[d]
                             && kill_draw(seed, d as u32, t) < rate
@@ -323,8 +329,29 @@ impl<'a> Supervisor<'a> {
                 format!("SIGKILL world process {pid}"),
             ));
         }
-        record.events.extend(events);
-        Ok(kill_world)
+        Ok((events, kill_world))
+    }
+
+    /// A paced world waits before tick `tick`: inject the faults due after tick `tick - 1`
+    /// (once; a restarted world passes old barriers again), then let it go. False when the
+    /// world was killed instead.
+    fn barrier(&mut self, tick: u64) -> Result<bool, RunError> {
+        if self.last_barrier.is_none_or(|b| tick > b) {
+            self.last_barrier = Some(tick);
+            if let Some(t) = tick.checked_sub(1) {
+                let (events, killed_world) = self.inject(t)?;
+                self.pending.extend(events);
+                if killed_world {
+                    return Ok(false);
+                }
+            }
+        }
+        self.send_control(Control {
+            kind: CONTROL_GO,
+            tick,
+            ..Control::default()
+        })?;
+        Ok(true)
     }
 
     fn restart_world(&mut self) -> Result<(), RunError> {
@@ -355,7 +382,9 @@ impl<'a> Supervisor<'a> {
             source,
         })?;
         // The dead world's ports still count until its node is cleaned up.
+        let started = Instant::now();
         let _ = self.ports.node.try_cleanup_dead_nodes();
+        let cleanup_ms = started.elapsed().as_millis() as u64;
         let mut args = self.world_args.clone();
         args.push("--resume".into());
         args.push(path.to_string_lossy().to_string());
@@ -389,7 +418,12 @@ impl<'a> Supervisor<'a> {
                 })?;
             }
         }
-        tracing::warn!(checkpoint_tick, "world restarted from its checkpoint");
+        tracing::warn!(
+            checkpoint_tick,
+            cleanup_ms,
+            spawned_ms = started.elapsed().as_millis() as u64,
+            "world restarted from its checkpoint"
+        );
         self.pending.push(Event::WorldResumed { checkpoint_tick });
         Ok(())
     }
@@ -412,6 +446,11 @@ impl<'a> Supervisor<'a> {
                 drop(sample);
                 match body {
                     ReportBody::Ready => started = true,
+                    ReportBody::Barrier => {
+                        if !self.barrier(header_tick)? {
+                            break;
+                        }
+                    }
                     ReportBody::Checkpoint(bytes) => {
                         self.last_checkpoint = Some((header_tick, bytes));
                     }
@@ -429,7 +468,17 @@ impl<'a> Supervisor<'a> {
                         }
                         last_new = now;
                         record.events.append(&mut self.pending);
-                        let killed_world = self.inject(&mut record)?;
+                        for (status, d) in self.last_status.iter_mut().zip(&record.drones) {
+                            *status = d.status;
+                        }
+                        // Unpaced (no process faults): nothing to inject.
+                        let killed_world = if self.paced {
+                            false
+                        } else {
+                            let (events, killed) = self.inject(record.tick)?;
+                            record.events.extend(events);
+                            killed
+                        };
                         sink.tick(&record)?;
                         self.last_tick = Some(record.tick);
                         if killed_world {
@@ -506,7 +555,8 @@ impl<'a> Supervisor<'a> {
                     }
                 }
             }
-            std::thread::sleep(Duration::from_micros(500));
+            // A paced world is waiting on us at every tick: answer fast.
+            std::thread::sleep(Duration::from_micros(if self.paced { 20 } else { 500 }));
         }
     }
 

@@ -216,10 +216,9 @@ fn kill_world_restarts_from_the_checkpoint_with_the_same_digest() {
 #[test]
 fn kill_restart_and_stall_are_supervised() {
     let tmp = tempfile::tempdir().unwrap();
-    // kill + restart from the scenario's [[faults]], stall from the CLI. The world may be
-    // up to ~16 ticks ahead of the reports the orchestrator reads, so the faults' ticks are
-    // far enough apart for the kill and the stop to land before the restart and the
-    // continue.
+    // kill + restart from the scenario's [[faults]], stall from the CLI. With process faults
+    // the world waits at a barrier before every tick, so each fault lands exactly after its
+    // tick: its event, and the loss it causes, are in the next tick's record.
     let sc = write_scenario(
         tmp.path(),
         "\n[[faults]]\nspec = \"kill:1@10\"\n\n[[faults]]\nspec = \"restart:1@40\"\n",
@@ -244,6 +243,33 @@ fn kill_restart_and_stall_are_supervised() {
     );
     assert_eq!(m["lost_agents"], 2);
     assert_eq!(m["restarts"], 2);
+    let at = |kind: &str, drone: u64| -> Vec<u64> {
+        m["faults"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|f| f["kind"] == kind && f["drone"].as_u64() == Some(drone))
+            .map(|f| f["tick"].as_u64().unwrap())
+            .collect()
+    };
+    assert_eq!(at("kill", 1), vec![11], "kill:1@10 lands after tick 10");
+    assert_eq!(at("agent_lost", 1), vec![11], "drone 1 misses tick 11");
+    assert_eq!(
+        at("restart", 1),
+        vec![41],
+        "restart:1@40 lands after tick 40"
+    );
+    assert_eq!(
+        at("stall", 2),
+        vec![16],
+        "stall:2@15+45 stops it after tick 15"
+    );
+    assert_eq!(
+        at("agent_lost", 2),
+        vec![16],
+        "the stopped drone misses tick 16"
+    );
+    assert_eq!(at("continue", 2), vec![61], "and continues after tick 60");
     for (_, kind, d) in fault_list(&m) {
         assert!(
             matches!(d, Some(1) | Some(2)),
@@ -293,6 +319,32 @@ fn random_kills_with_restarts_and_on_agent_loss_land() {
     let csv = std::fs::read_to_string(out.join("ticks.csv")).unwrap();
     assert!(!csv.is_empty());
     assert_all_gone(&out);
+}
+
+#[test]
+fn kill_only_plans_are_reproducible() {
+    // Paced, a kill lands exactly after its tick, so the same plan flies the same way twice;
+    // and the kills change the flight (else this would prove nothing).
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = write_scenario(tmp.path(), "");
+    let sc = sc.to_str().unwrap();
+    let plan = ["--fault", "kill:1@12", "--fault", "kill:3@30"];
+    let first = run_env(&[&[sc][..], &plan[..]].concat(), &tmp.path().join("a"), &[]);
+    let second = run_env(&[&[sc][..], &plan[..]].concat(), &tmp.path().join("b"), &[]);
+    let clean = run_env(&[sc, "--in-process"], &tmp.path().join("clean"), &[]);
+    assert_eq!(first["lost_agents"], 2);
+    assert_eq!(
+        digest(&first),
+        digest(&second),
+        "same kill plan, same flight"
+    );
+    assert_ne!(
+        digest(&first),
+        digest(&clean),
+        "the kills changed the flight"
+    );
+    assert_all_gone(&tmp.path().join("a"));
+    assert_all_gone(&tmp.path().join("b"));
 }
 
 #[test]

@@ -1,6 +1,7 @@
 //! Isolation, proved with real processes: a second agent for a drone that is already flying
 //! is refused, and a rogue process that tries to read another drone's frames and to publish
-//! into its command channel is refused on both; neither changes the run's digest.
+//! into its command channel or to listen to the shared wake-up is refused on all three; forged
+//! wake-ups and the attempts change nothing in the run's digest.
 mod common;
 
 use std::process::Stdio;
@@ -90,6 +91,14 @@ fn duplicate_agent_and_rogue_are_refused_and_the_run_is_unaffected() {
     assert_eq!(
         verdict["cmd_refused"], true,
         "rogue published as drone 1: {verdict}"
+    );
+    assert_eq!(
+        verdict["wake_refused"], true,
+        "rogue listened to the agents' shared wake-up: {verdict}"
+    );
+    assert!(
+        verdict["forged_wakeups"].as_u64().unwrap_or(0) > 0,
+        "the rogue could not even forge wake-ups, so the test proves nothing: {verdict}"
     );
 
     let run = wait_bounded(run, Duration::from_secs(240), "attacked run");

@@ -67,6 +67,8 @@ pub struct BenchPlan {
     pub policies: Vec<BenchPolicy>,
     /// Wake-up strategies (yield window µs; 0 = pure event wait).
     pub wake_yield_us: Vec<u32>,
+    /// Multi-process runs in realtime mode at this rate; None = lockstep.
+    pub realtime_hz: Option<f64>,
     /// Output folder.
     pub out: PathBuf,
 }
@@ -104,6 +106,8 @@ pub struct BenchRow {
     pub startup_s: f64,
     /// Lost agents (should be 0).
     pub lost_agents: u64,
+    /// Realtime deadline misses of the multi-process run (0 in lockstep).
+    pub deadline_misses: u64,
     /// Digests equal (multi-process vs in-process).
     pub digests_equal: bool,
 }
@@ -160,6 +164,10 @@ fn fly(
     in_process: bool,
 ) -> Result<RunOutcome, BenchError> {
     let s = bench_scenario(n, plan.ticks, &p.name, p.compute_us, wake)?;
+    let sup = run::Supervision {
+        realtime_hz: plan.realtime_hz.filter(|_| !in_process),
+        ..run::Supervision::default()
+    };
     let tag = if in_process { "in" } else { "multi" };
     let opts = RunOptions {
         out: Some(case_dir(plan, p, n, wake, tag)),
@@ -170,7 +178,7 @@ fn fly(
         },
         record_frames: false,
     };
-    run::run(s, &opts).map_err(|source| BenchError::Run {
+    run::run_with(s, &opts, &sup).map_err(|source| BenchError::Run {
         policy: p.label(),
         agents: n,
         source,
@@ -216,6 +224,7 @@ pub fn case(
         world_fds: res.world_fds,
         startup_s: multi.startup_s.unwrap_or(f64::NAN),
         lost_agents: multi.metrics.lost_agents,
+        deadline_misses: multi.metrics.deadline_misses,
         digests_equal: multi.metrics.digest == single.metrics.digest,
     })
 }
@@ -223,15 +232,15 @@ pub fn case(
 /// The markdown table of `rows`.
 pub fn table(rows: &[BenchRow]) -> String {
     let mut t = String::from(
-        "| policy | wake yield µs | N | tick p50 ms | tick p99 ms | ticks/s | in-proc tick p50 ms | in-proc ticks/s | overhead ratio | transport µs/agent/tick | world RSS MiB | agent RSS MiB | world fds | startup s | lost | digest = |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| policy | wake yield µs | N | tick p50 ms | tick p99 ms | ticks/s | in-proc tick p50 ms | in-proc ticks/s | overhead ratio | transport µs/agent/tick | world RSS MiB | agent RSS MiB | world fds | startup s | lost | misses | digest = |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let _ = writeln!(
             t,
-            "| {} | {} | {} | {:.3} | {:.3} | {:.0} | {:.3} | {:.0} | {:.2} | {:.1} | {:.1} | {:.1} | {} | {:.2} | {} | {} |",
+            "| {} | {} | {} | {:.3} | {:.3} | {:.0} | {:.3} | {:.0} | {:.2} | {:.1} | {:.1} | {:.1} | {} | {:.2} | {} | {} | {} |",
             r.policy, r.wake_yield_us, r.agents, r.tick_p50_ms, r.tick_p99_ms, r.ticks_per_s, r.inproc_tick_p50_ms,
             r.inproc_ticks_per_s, r.overhead_ratio, r.transport_us_per_agent, r.world_rss_mib, r.agent_rss_mib,
-            r.world_fds, r.startup_s, r.lost_agents, if r.digests_equal { "yes" } else { "NO" }
+            r.world_fds, r.startup_s, r.lost_agents, r.deadline_misses, if r.digests_equal { "yes" } else { "NO" }
         );
     }
     t

@@ -9,6 +9,8 @@ use swarm_world::scenario::{self, Overrides, Scenario, ScenarioError};
 pub const SPACING_M: f64 = 3.0;
 /// Sensing range, metres.
 pub const SENSING_RANGE_M: f64 = 6.5;
+/// The goal's distance along x for short runs, metres.
+pub const GOAL_DISTANCE_M: f64 = 300.0;
 
 /// One benchmark case's scenario.
 pub fn bench_scenario(
@@ -20,6 +22,8 @@ pub fn bench_scenario(
 ) -> Result<Scenario, ScenarioError> {
     let side = (drones as f64).sqrt().ceil().max(1.0) as usize;
     let width_m = side as f64 * SPACING_M + 10.0;
+    // Far enough that nobody arrives within `ticks` even at full speed (dt 0.1 s, 2 m/s).
+    let goal_x_m = (1.2 * ticks as f64 * 0.1 * 2.0).max(GOAL_DISTANCE_M);
     let mut t = String::new();
     let _ = writeln!(
         t,
@@ -31,11 +35,12 @@ pub fn bench_scenario(
     );
     let _ = writeln!(
         t,
-        "[arena]\nmin_m = [0.0, 0.0, 0.0]\nmax_m = [400.0, {width_m}, 10.0]"
+        "[arena]\nmin_m = [0.0, 0.0, 0.0]\nmax_m = [{}, {width_m}, 10.0]",
+        goal_x_m + 100.0
     );
     let _ = writeln!(
         t,
-        "[goal]\ncentre_m = [300.0, {}, 5.0]\nradius_m = 1.0",
+        "[goal]\ncentre_m = [{goal_x_m}, {}, 5.0]\nradius_m = 1.0",
         width_m / 2.0
     );
     let _ = writeln!(
@@ -76,6 +81,23 @@ mod tests {
             let s = bench_scenario(n, 50, "orca-alpha", 0, 0).expect("valid bench scenario");
             assert_eq!(s.drones(), n);
             assert!(s.obstacles.is_empty());
+        }
+    }
+
+    #[test]
+    fn nobody_can_arrive_within_the_benchmark() {
+        for ticks in [50, 200, 10_000] {
+            let s = bench_scenario(64, ticks, "orca-alpha", 0, 0).expect("valid");
+            let reach_m = ticks as f64 * s.dt_s * s.v_max_mps;
+            let gap_m = s.goal.centre_m[0] - s.goal.radius_m - SPACING_M * 8.0 - 5.0;
+            assert!(
+                gap_m > reach_m,
+                "{ticks} ticks: goal {gap_m} m, reach {reach_m} m"
+            );
+            assert!(
+                s.arena.max_m[0] > s.goal.centre_m[0],
+                "the goal is inside the arena"
+            );
         }
     }
 }

@@ -86,14 +86,16 @@ fn main() {
         cmd_svc.is_some()
     });
     let cmd = cmd_svc.unwrap().publisher_builder().create().expect("cmd");
-    let mut cmd_ev = None;
+    let wake_name = protocol::wake().expect("name");
+    let mut wake_ev = None;
     retry(&mut || {
-        cmd_ev = node.service_builder(&cmd_name).event().open().ok();
-        cmd_ev.is_some()
+        wake_ev = node.service_builder(&wake_name).event().open().ok();
+        wake_ev.is_some()
     });
-    let notifier = cmd_ev
+    let notifier = wake_ev
         .unwrap()
         .notifier_builder()
+        .default_event_id(EventId::new(drone as usize))
         .create()
         .expect("notifier");
     // The world waits for every agent to subscribe the map before tick 0.

@@ -1,7 +1,10 @@
 //! A rogue process that tries to break isolation: it opens another drone's `sense` channel
-//! to read its frames and that drone's `cmd` channel to publish commands in its name. Both
-//! must be refused by iceoryx2 (one slot per channel, already held by the rightful agent).
-//! Prints one JSON line `{"sense": "...", "cmd": "...", "sense_refused": bool, "cmd_refused": bool}`.
+//! to read its frames, that drone's `cmd` channel to publish commands in its name, and a
+//! listener on the shared `world/wake` event to watch the other agents' wake-ups. All three
+//! must be refused by iceoryx2 (one slot each, already held by the rightful owner). It then
+//! forges wake-ups in the drone's name, which must change nothing.
+//! Prints one JSON line `{"sense": "...", "cmd": "...", "wake": "...", "sense_refused": bool,
+//! "cmd_refused": bool, "wake_refused": bool, "forged_wakeups": n}`.
 use iceoryx2::prelude::*;
 use swarm_world::protocol::{self, Command, SenseFrame};
 
@@ -50,14 +53,45 @@ fn main() {
             }
         },
     };
+    let wake_name = protocol::wake().expect("valid name");
+    let wake_svc = node.service_builder(&wake_name).event().open();
+    let wake = match &wake_svc {
+        Err(e) => Err(format!("open refused: {e:?}")),
+        Ok(svc) => match svc.listener_builder().create() {
+            Err(e) => Err(format!("listener refused: {e:?}")),
+            Ok(listener) => Ok(format!(
+                "LISTENING; saw {:?}",
+                listener.timed_wait(|_| {}, std::time::Duration::from_millis(50))
+            )),
+        },
+    };
+    // Forged wake-ups in the victim's name: the world only ever looks at drone 1's own
+    // channel, which holds nothing from us.
+    let mut forged = 0u32;
+    if let Ok(svc) = &wake_svc {
+        if let Ok(notifier) = svc.notifier_builder().create() {
+            for _ in 0..200 {
+                if notifier
+                    .notify_with_custom_event_id(EventId::new(drone as usize))
+                    .is_ok()
+                {
+                    forged += 1;
+                }
+                std::thread::sleep(std::time::Duration::from_micros(200));
+            }
+        }
+    }
     let text = |r: &Result<String, String>| match r {
         Ok(s) | Err(s) => s.replace('"', "'"),
     };
     println!(
-        "{{\"sense\": \"{}\", \"cmd\": \"{}\", \"sense_refused\": {}, \"cmd_refused\": {}}}",
+        "{{\"sense\": \"{}\", \"cmd\": \"{}\", \"wake\": \"{}\", \"sense_refused\": {}, \"cmd_refused\": {}, \"wake_refused\": {}, \"forged_wakeups\": {}}}",
         text(&sense),
         text(&cmd),
+        text(&wake),
         sense.is_err(),
-        cmd.is_err()
+        cmd.is_err(),
+        wake.is_err(),
+        forged
     );
 }

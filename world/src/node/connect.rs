@@ -8,7 +8,9 @@ use iceoryx2::node::NodeView;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
-use crate::protocol::{Control, Event, CONTROL_AGENT_KILLED, CONTROL_AGENT_PID, CONTROL_STOP};
+use crate::protocol::{
+    Control, Event, CONTROL_AGENT_KILLED, CONTROL_AGENT_PID, CONTROL_GO, CONTROL_STOP,
+};
 
 use super::ports::{DronePorts, RunPorts};
 use super::WorldError;
@@ -24,6 +26,10 @@ pub struct AgentRoster {
     pub stop_requested: bool,
     /// Drones whose agent process the orchestrator saw exit before the run started.
     pub gone: Vec<bool>,
+    /// The highest tick a paced world was allowed to fly ([`CONTROL_GO`]).
+    pub go_tick: Option<u64>,
+    /// The pid whose ports the world accepted for each drone (0 = none yet).
+    pub flying_pid: Vec<u32>,
 }
 
 impl AgentRoster {
@@ -34,6 +40,8 @@ impl AgentRoster {
             verified: vec![false; n],
             stop_requested: false,
             gone: vec![false; n],
+            go_tick: None,
+            flying_pid: vec![0; n],
         }
     }
 
@@ -51,6 +59,10 @@ impl AgentRoster {
             }
             CONTROL_AGENT_KILLED if (c.drone as usize) < self.gone.len() => {
                 self.gone[c.drone as usize] = true;
+                None
+            }
+            CONTROL_GO => {
+                self.go_tick = Some(self.go_tick.map_or(c.tick, |t| t.max(c.tick)));
                 None
             }
             _ => None,
@@ -153,14 +165,22 @@ pub fn wait_for_agents(
             .collect();
         let wanted = required.iter().filter(|&&r| r).count();
         let _ = run.map.update_connections();
+        let wake_nodes = run.wake_notifier_nodes();
         let pending: Vec<usize> = (0..drones.len())
-            .filter(|&i| required[i] && !roster.verified[i] && drones[i].agent_attached())
+            .filter(|&i| {
+                required[i] && !roster.verified[i] && drones[i].agent_attached(&wake_nodes)
+            })
             .collect();
         if !pending.is_empty() {
             let pids = live_node_pids(node.config());
             for i in pending {
                 match verify_owner(&drones[i], node.id(), roster.expected_pid[i], &pids) {
-                    Ok(ok) => roster.verified[i] = ok,
+                    Ok(ok) => {
+                        roster.verified[i] = ok;
+                        if ok {
+                            roster.flying_pid[i] = roster.expected_pid[i];
+                        }
+                    }
                     Err(detail) => {
                         if !reported[i] {
                             tracing::warn!(drone = i, "{detail}");
@@ -205,12 +225,41 @@ pub fn wait_for_agents(
 /// owns all four agent-side ports. `Ok(true)` once it does; `Err` for an intruder.
 pub fn try_reattach(
     node: &Node<ipc::Service>,
+    run: &RunPorts,
     ports: &DronePorts,
     expected_pid: u32,
 ) -> Result<bool, String> {
-    if expected_pid == 0 || !ports.agent_attached() {
+    if expected_pid == 0 || !ports.agent_attached(&run.wake_notifier_nodes()) {
         return Ok(false);
     }
     let pids = live_node_pids(node.config());
     verify_owner(ports, node.id(), expected_pid, &pids)
+}
+
+/// How long a paced world waits for the orchestrator's go before it gives up.
+const BARRIER_TIMEOUT: Duration = Duration::from_secs(120);
+
+/// Paced mode: waits until the orchestrator lets `tick` fly (or asks to stop). Returns the
+/// drones whose pid changed meanwhile (restarted agents), like [`drain_control`].
+pub fn wait_for_go(
+    run: &RunPorts,
+    roster: &mut AgentRoster,
+    tick: u64,
+) -> Result<Vec<usize>, WorldError> {
+    let started = Instant::now();
+    let mut changed = Vec::new();
+    loop {
+        changed.extend(drain_control(run, roster)?);
+        if roster.stop_requested || roster.go_tick.is_some_and(|t| t >= tick) {
+            return Ok(changed);
+        }
+        if started.elapsed() > BARRIER_TIMEOUT {
+            return Err(WorldError::Ipc {
+                what: format!("wait for the orchestrator's go for tick {tick}"),
+                detail: format!("no answer in {} s", BARRIER_TIMEOUT.as_secs()),
+            });
+        }
+        // The orchestrator answers within its poll period; a short sleep keeps a core free.
+        std::thread::sleep(Duration::from_micros(20));
+    }
 }

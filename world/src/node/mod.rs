@@ -41,6 +41,9 @@ pub struct WorldArgs {
     pub sensor_faults: Vec<String>,
     /// Realtime mode: tick at this rate (Hz) on an absolute schedule instead of lockstep.
     pub realtime_hz: Option<f64>,
+    /// Paced: before every tick, report a barrier and wait for the orchestrator's go, so
+    /// process faults (kills, stalls, restarts) land exactly between two ticks.
+    pub paced: bool,
 }
 
 /// Why the world could not run.
@@ -126,9 +129,15 @@ fn fly(
 ) -> Result<(), WorldError> {
     let n = scenario.drones();
     let resume = args.resume.is_some();
+    let started = std::time::Instant::now();
     let drones = (0..n as u32)
         .map(|i| DronePorts::create(node, i, resume))
         .collect::<Result<Vec<_>, _>>()?;
+    tracing::info!(
+        ms = started.elapsed().as_millis() as u64,
+        resume,
+        "drone services ready"
+    );
     let map = codec::encode(
         "map",
         &MapMsg {
@@ -192,6 +201,7 @@ fn fly(
     for e in events {
         engine.push_event(e);
     }
+    tracing::info!(ms = started.elapsed().as_millis() as u64, "agents attached");
     for i in gave_up {
         let why = if roster.gone[i] && resume {
             "agent process died before the world restarted"
@@ -220,16 +230,10 @@ fn fly(
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
         .map_err(|e| WorldError::ipc("create waitset", e))?;
-    let guards = drones
-        .iter()
-        .enumerate()
-        .map(|(i, d)| {
-            waitset
-                .attach_notification(&d.cmd_listener)
-                .map_err(|e| WorldError::ipc(format!("attach drone {i} listener"), e))
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    let mut waiter = wait::CommandWaiter::new(node, &drones, &guards);
+    let _wake_guard = waitset
+        .attach_notification(&run.wake_listener)
+        .map_err(|e| WorldError::ipc("attach the wake listener", e))?;
+    let mut waiter = wait::CommandWaiter::new(node, &drones);
     waiter.set_yield_window_us(scenario.run.wake_yield_us);
     let checkpoint_every = scenario.run.checkpoint_every_ticks;
     let hold_on_miss = scenario.run.on_miss == crate::scenario::OnMiss::Hold;
@@ -251,7 +255,7 @@ fn fly(
             node,
             run,
             &drones,
-            &roster,
+            &mut roster,
             &mut restoring,
             &mut engine,
             &mut waiter,
@@ -273,6 +277,22 @@ fn fly(
             run.send_report(header, &codec::encode("report", &body)?)?;
         }
         first_tick = false;
+        if args.paced {
+            let header = TickReport {
+                tick,
+                kind: crate::protocol::REPORT_BARRIER,
+                ..TickReport::default()
+            };
+            run.send_report(header, &codec::encode("report", &ReportBody::Barrier)?)?;
+            for i in connect::wait_for_go(run, &mut roster, tick)? {
+                if engine.state().status[i] == crate::protocol::DRONE_LOST {
+                    restoring[i] = true;
+                }
+            }
+            if roster.stop_requested {
+                break;
+            }
+        }
         if let Some(s) = &schedule {
             s.sleep_until_start(tick);
         }
@@ -297,6 +317,7 @@ fn fly(
         let deadline = schedule.as_ref().map(|s| s.deadline(tick));
         let mut outcome = waiter.collect(
             &waitset,
+            &run.wake_listener,
             node,
             &drones,
             tick,
@@ -333,6 +354,11 @@ fn fly(
         for (i, reason) in &outcome.lost {
             engine.mark_lost(*i, reason);
             roster.verified[*i] = false;
+            // A replacement announced before the old agent was found dead (a restart of a
+            // live agent): admit it as soon as it attaches.
+            if roster.expected_pid[*i] != roster.flying_pid[*i] {
+                restoring[*i] = true;
+            }
         }
         for (i, c) in outcome.commands.iter().enumerate() {
             if let Some(c) = c {
@@ -399,7 +425,7 @@ fn reattach(
     node: &Node<ipc::Service>,
     run: &RunPorts,
     drones: &[DronePorts],
-    roster: &AgentRoster,
+    roster: &mut AgentRoster,
     restoring: &mut [bool],
     engine: &mut Engine,
     waiter: &mut wait::CommandWaiter,
@@ -417,7 +443,7 @@ fn reattach(
             restoring[i] = false;
             continue;
         }
-        match connect::try_reattach(node, &drones[i], roster.expected_pid[i]) {
+        match connect::try_reattach(node, run, &drones[i], roster.expected_pid[i]) {
             // The new agent waits for the map before it answers frames: re-admit it only
             // once it subscribed the map (history reaches it at the update below).
             Ok(true) if !subscribed_map(run, &drones[i].agent_node_ids(node.id())) => {}
@@ -426,10 +452,9 @@ fn reattach(
                 waiter.refresh(node, drones, i);
                 let _ = drones[i].sense.update_connections();
                 let _ = run.map.update_connections();
-                // Wake-ups queued for the old agent are not this one's.
-                let _ = drones[i].cmd_listener.try_wait(|_| {});
                 while let Ok(Some(_)) = drones[i].cmd.receive() {}
                 engine.mark_restored(i, roster.expected_pid[i]);
+                roster.flying_pid[i] = roster.expected_pid[i];
                 tracing::info!(drone = i, pid = roster.expected_pid[i], "agent re-attached");
             }
             Ok(false) => {}

@@ -1,5 +1,8 @@
 //! The iceoryx2 ports of the world: per-drone sense/cmd channels with one slot for the world
 //! and one for the drone's agent, the map, the report and the control channels.
+use std::collections::BTreeSet;
+
+use iceoryx2::identifiers::UniqueNodeId;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -25,7 +28,8 @@ macro_rules! create_or_open {
 }
 
 /// Everything the world holds for one drone. Each service admits exactly one port besides
-/// the world's own (`max_* = 1`, `max_nodes = 2`): the slot of drone i's agent.
+/// the world's own (`max_* = 1`, `max_nodes = 2`): the slot of drone i's agent. The agent's
+/// wake-up for the world goes through the shared [`RunPorts::wake_listener`].
 pub struct DronePorts {
     /// `drone/<i>/sense` pub-sub.
     pub sense_service: publish_subscribe::PortFactory<ipc::Service, SenseFrame, ()>,
@@ -33,16 +37,12 @@ pub struct DronePorts {
     pub sense_event: event::PortFactory<ipc::Service>,
     /// `drone/<i>/cmd` pub-sub.
     pub cmd_service: publish_subscribe::PortFactory<ipc::Service, Command, ()>,
-    /// `drone/<i>/cmd` event.
-    pub cmd_event: event::PortFactory<ipc::Service>,
     /// Frames out.
     pub sense: Publisher<ipc::Service, SenseFrame, ()>,
     /// Wake-up out.
     pub sense_notifier: Notifier<ipc::Service>,
     /// Commands in.
     pub cmd: Subscriber<ipc::Service, Command, ()>,
-    /// Wake-up in.
-    pub cmd_listener: Listener<ipc::Service>,
 }
 
 /// Commands buffered per drone: enough to see (and count) a burst of stale commands.
@@ -56,7 +56,7 @@ fn ipc_err(what: impl Into<String>, e: impl std::fmt::Debug) -> WorldError {
 }
 
 impl DronePorts {
-    /// Creates drone `i`'s four services and attaches the world's side. A resumed world
+    /// Creates drone `i`'s three services and attaches the world's side. A resumed world
     /// (`resume`) opens them instead where they still exist: the agents held on to them
     /// while the old world died (its dead node is cleaned when the service is opened).
     pub fn create(node: &Node<ipc::Service>, i: u32, resume: bool) -> Result<Self, WorldError> {
@@ -95,15 +95,6 @@ impl DronePorts {
             resume
         )
         .map_err(|e| ipc_err(format!("create drone {i} cmd"), e))?;
-        let cmd_event = create_or_open!(
-            node.service_builder(&cmd_name)
-                .event()
-                .max_notifiers(1)
-                .max_listeners(1)
-                .max_nodes(2),
-            resume
-        )
-        .map_err(|e| ipc_err(format!("create drone {i} cmd event"), e))?;
         let sense = sense_service
             .publisher_builder()
             .create()
@@ -116,37 +107,40 @@ impl DronePorts {
             .subscriber_builder()
             .create()
             .map_err(|e| ipc_err(format!("drone {i} cmd subscriber"), e))?;
-        let cmd_listener = cmd_event
-            .listener_builder()
-            .create()
-            .map_err(|e| ipc_err(format!("drone {i} cmd listener"), e))?;
         Ok(DronePorts {
             sense_service,
             sense_event,
             cmd_service,
-            cmd_event,
             sense,
             sense_notifier,
             cmd,
-            cmd_listener,
         })
     }
 
-    /// True when the agent's four ports are attached (one subscriber, one listener, one
-    /// publisher, one notifier besides the world's).
-    pub fn agent_attached(&self) -> bool {
-        self.sense_service.dynamic_config().number_of_subscribers() == 1
-            && self.sense_event.dynamic_config().number_of_listeners() == 1
-            && self.cmd_service.dynamic_config().number_of_publishers() == 1
-            && self.cmd_event.dynamic_config().number_of_notifiers() == 1
+    /// True when the agent's ports are attached: one subscriber, one listener and one
+    /// publisher besides the world's, and a notifier of the shared wake-up service on the
+    /// publisher's node (`wake_nodes`, from [`RunPorts::wake_notifier_nodes`]).
+    pub fn agent_attached(&self, wake_nodes: &BTreeSet<UniqueNodeId>) -> bool {
+        if self.sense_service.dynamic_config().number_of_subscribers() != 1
+            || self.sense_event.dynamic_config().number_of_listeners() != 1
+            || self.cmd_service.dynamic_config().number_of_publishers() != 1
+        {
+            return false;
+        }
+        let mut woken = false;
+        self.cmd_service.dynamic_config().list_publishers(|d| {
+            woken |= wake_nodes.contains(&d.node_id);
+            CallbackProgression::Continue
+        });
+        woken
     }
 
-    /// Node ids of the agent-side ports (subscriber, listener, publisher, notifier).
+    /// Node ids of the agent-side ports (subscriber, listener, publisher).
     pub fn agent_node_ids(
         &self,
         world: &iceoryx2::identifiers::UniqueNodeId,
     ) -> Vec<iceoryx2::identifiers::UniqueNodeId> {
-        let mut ids = Vec::with_capacity(4);
+        let mut ids = Vec::with_capacity(3);
         self.sense_service.dynamic_config().list_subscribers(|d| {
             ids.push(d.node_id);
             CallbackProgression::Continue
@@ -156,10 +150,6 @@ impl DronePorts {
             CallbackProgression::Continue
         });
         self.cmd_service.dynamic_config().list_publishers(|d| {
-            ids.push(d.node_id);
-            CallbackProgression::Continue
-        });
-        self.cmd_event.dynamic_config().list_notifiers(|d| {
             ids.push(d.node_id);
             CallbackProgression::Continue
         });
@@ -178,9 +168,16 @@ pub struct RunPorts {
     pub control: Subscriber<ipc::Service, Control, ()>,
     /// The map service (its subscriber count tells who has asked for the map).
     pub map_service: publish_subscribe::PortFactory<ipc::Service, [u8], ()>,
+    /// `world/wake`: the one wake-up every agent notifies (event id = drone id).
+    pub wake_service: event::PortFactory<ipc::Service>,
+    /// The world's listener on `world/wake` (the only one the service admits).
+    pub wake_listener: Listener<ipc::Service>,
     _report_service: publish_subscribe::PortFactory<ipc::Service, [u8], TickReport>,
     _control_service: publish_subscribe::PortFactory<ipc::Service, Control, ()>,
 }
+
+/// Notifier slots of `world/wake` beyond one per drone (restarts overlapping a cleanup).
+pub const WAKE_SPARE_PORTS: usize = 8;
 
 /// Reports buffered for the orchestrator; the world waits (backpressure) rather than drop one.
 pub const REPORT_BUFFER: usize = 16;
@@ -259,6 +256,22 @@ impl RunPorts {
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .create()
             .map_err(|e| ipc_err("map publisher", e))?;
+        let wake_svc = create_or_open!(
+            node.service_builder(&protocol::wake().map_err(|e| ipc_err("wake name", e))?)
+                .event()
+                .max_listeners(1)
+                // One per agent, plus slack for restarted agents whose predecessor's dead
+                // node is not cleaned yet.
+                .max_notifiers(drones.max(1) + WAKE_SPARE_PORTS)
+                .max_nodes(drones + WAKE_SPARE_PORTS + 2)
+                .event_id_max_value(drones.max(1)),
+            resume
+        )
+        .map_err(|e| ipc_err("create wake", e))?;
+        let wake_listener = wake_svc
+            .listener_builder()
+            .create()
+            .map_err(|e| ipc_err("wake listener", e))?;
         let report_svc = report_service(node)?;
         let report = report_svc
             .publisher_builder()
@@ -272,9 +285,21 @@ impl RunPorts {
             report,
             control,
             map_service: map_svc,
+            wake_service: wake_svc,
+            wake_listener,
             _report_service: report_svc,
             _control_service: control_svc,
         })
+    }
+
+    /// Nodes holding a notifier of `world/wake`.
+    pub fn wake_notifier_nodes(&self) -> BTreeSet<UniqueNodeId> {
+        let mut nodes = BTreeSet::new();
+        self.wake_service.dynamic_config().list_notifiers(|d| {
+            nodes.insert(d.node_id);
+            CallbackProgression::Continue
+        });
+        nodes
     }
 
     /// Publishes one report: the fixed header and a body of bytes.

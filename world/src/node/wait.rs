@@ -1,8 +1,10 @@
 //! Fan-in: wait for this tick's command of every live agent, with a loss timeout. Wake-ups
-//! come from each drone's own `cmd` event (a WaitSet over the listeners); an agent whose
-//! process died is declared lost at once instead of after the timeout.
-use std::collections::HashMap;
+//! come from the one shared `world/wake` event (agent i notifies with event id i; the ids
+//! coalesce in a shared-memory bit set, so one wake-up can carry many agents' answers); an
+//! agent whose process died is declared lost at once instead of after the timeout.
 use std::time::{Duration, Instant};
+
+use iceoryx2::port::listener::Listener;
 
 use iceoryx2::identifiers::UniqueNodeId;
 use iceoryx2::prelude::*;
@@ -32,7 +34,6 @@ pub struct Collected {
 
 /// Waits for commands on every drone's `cmd` channel.
 pub struct CommandWaiter {
-    index: HashMap<WaitSetAttachmentId<ipc::Service>, usize>,
     agent_nodes: Vec<Vec<UniqueNodeId>>,
     yield_window: Option<Duration>,
 }
@@ -44,20 +45,10 @@ const DRAIN_LIMIT: usize = 4 * super::ports::CMD_BUFFER;
 const LIVENESS_CHECK_AFTER: Duration = Duration::from_millis(100);
 
 impl CommandWaiter {
-    /// A waiter over the listeners attached to `waitset` by `guards` (guard k is drone k's).
-    pub fn new(
-        node: &Node<ipc::Service>,
-        drones: &[DronePorts],
-        guards: &[WaitSetGuard<'_, '_, ipc::Service>],
-    ) -> Self {
-        let index = guards
-            .iter()
-            .enumerate()
-            .map(|(i, g)| (WaitSetAttachmentId::from_guard(g), i))
-            .collect();
+    /// A waiter for `drones`' agents (the wake listener is attached to the caller's WaitSet).
+    pub fn new(node: &Node<ipc::Service>, drones: &[DronePorts]) -> Self {
         let agent_nodes = drones.iter().map(|d| d.agent_node_ids(node.id())).collect();
         CommandWaiter {
-            index,
             agent_nodes,
             yield_window: None,
         }
@@ -96,10 +87,12 @@ impl CommandWaiter {
     /// or `loss_timeout` passed; silent or dead agents are reported in `lost`. With
     /// `realtime_deadline`, waits only until that instant: drones without a command are
     /// `missed` (dead ones are still `lost`); the caller decides when silence means loss.
+    /// `waitset` has exactly `wake` attached.
     #[allow(clippy::too_many_arguments)]
     pub fn collect(
         &mut self,
         waitset: &WaitSet<ipc::Service>,
+        wake: &Listener<ipc::Service>,
         node: &Node<ipc::Service>,
         drones: &[DronePorts],
         tick: u64,
@@ -121,8 +114,9 @@ impl CommandWaiter {
             }
         }
         if let Some(window) = self.yield_window {
-            // Polling a few microseconds is far cheaper than a cross-core event wake-up; the
-            // wake-ups that arrive meanwhile are consumed so the WaitSet does not fire on them.
+            // Polling a few microseconds is far cheaper than a cross-core event wake-up. The
+            // wake-ups that arrive meanwhile stay pending: the WaitSet fires on them once and
+            // finds those channels already drained.
             let poll_start = Instant::now();
             while missing > 0 && poll_start.elapsed() < window {
                 for i in 0..n {
@@ -130,7 +124,6 @@ impl CommandWaiter {
                         && out.commands[i].is_none()
                         && drones[i].cmd.has_samples().unwrap_or(false)
                     {
-                        let _ = drones[i].cmd_listener.try_wait(|_| {});
                         missing -= drain(drones, i, tick, &mut out);
                     }
                 }
@@ -159,15 +152,18 @@ impl CommandWaiter {
                         .max(Duration::from_millis(1)),
                 );
             }
-            let index = &self.index;
             let mut got = 0usize;
             waitset
                 .wait_and_process_once_with_timeout(
-                    |id| {
-                        if let Some(&i) = index.get(&id) {
-                            let _ = drones[i].cmd_listener.try_wait(|_| {});
-                            got += drain(drones, i, tick, &mut out);
-                        }
+                    |_| {
+                        // Every pending id at once; an id names a drone whose channel may
+                        // hold a command (forged or repeated ids only cost a look).
+                        let _ = wake.try_wait(|activation| {
+                            let i = activation.id.as_value();
+                            if i < n && expected[i] && out.commands[i].is_none() {
+                                got += drain(drones, i, tick, &mut out);
+                            }
+                        });
                         CallbackProgression::Continue
                     },
                     slice,

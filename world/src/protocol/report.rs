@@ -213,4 +213,6 @@ pub enum ReportBody {
     Done(String),
     /// The world could not run; the message.
     Failed(String),
+    /// A paced world waits before this report's tick (see [`super::REPORT_BARRIER`]).
+    Barrier,
 }

@@ -30,9 +30,16 @@ pub fn sense(drone: u32) -> Result<ServiceName, ServiceNameError> {
     name(format!("swarm/v{PROTOCOL_VERSION}/drone/{drone}/sense"))
 }
 
-/// `drone/<i>/cmd`: agent i → world. Pub-sub and event share the name.
+/// `drone/<i>/cmd`: agent i → world, pub-sub (the wake-up goes through [`wake`]).
 pub fn cmd(drone: u32) -> Result<ServiceName, ServiceNameError> {
     name(format!("swarm/v{PROTOCOL_VERSION}/drone/{drone}/cmd"))
+}
+
+/// `world/wake`: every agent → world, one event service with the world as its only
+/// listener; agent i notifies with event id i after publishing its command. The ids land in
+/// a bit set in shared memory, so wake-ups of many agents coalesce into one and none is lost.
+pub fn wake() -> Result<ServiceName, ServiceNameError> {
+    name(format!("swarm/v{PROTOCOL_VERSION}/world/wake"))
 }
 
 /// `map`: world → every agent, the static map (history 1).

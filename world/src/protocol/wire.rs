@@ -145,6 +145,9 @@ pub const REPORT_DONE: u32 = 2;
 pub const REPORT_READY: u32 = 3;
 /// Kind of a [`TickReport`]: the world refused to run; the body is the error text.
 pub const REPORT_FAILED: u32 = 4;
+/// Kind of a [`TickReport`]: a paced world is about to fly `tick` and waits for
+/// [`CONTROL_GO`] with that tick (the orchestrator injects process faults in between).
+pub const REPORT_BARRIER: u32 = 5;
 
 /// Per-tick summary from the world to the orchestrator: the user header of every
 /// `world/report` sample. The bincode body ([`super::ReportBody`]) carries the details.
@@ -180,6 +183,8 @@ pub const CONTROL_AGENT_PID: u32 = 0;
 pub const CONTROL_STOP: u32 = 1;
 /// Control kind: agent `drone` was killed by the orchestrator (fault injection).
 pub const CONTROL_AGENT_KILLED: u32 = 2;
+/// Control kind: a paced world may fly `tick` (the answer to [`REPORT_BARRIER`]).
+pub const CONTROL_GO: u32 = 3;
 
 /// A message from the orchestrator to the world.
 #[repr(C)]
