@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Soak: 64 drones under random agent kills (with restarts) and world kills, run after run
 # (seed 1, 2, …) until at least MIN_EVENTS fault events happened. Each run is checked for:
-#   - no world stall longer than the loss timeout (longest gap between two new tick records),
+#   - no world stall longer than the loss timeout (longest gap between two new tick records,
+#     and longest world restart: death → first new tick of the restarted world),
 #   - no missing tick (ticks.csv is 0..ticks, each once),
 #   - no orphan process (every world and agent pid the run started is gone),
 #   - no leftover /dev/shm/swarm_<run>_* file and no /tmp/ssw/<run> root.
@@ -66,6 +67,8 @@ ticks = [int(l.split(",")[0]) for l in open(f"{run}/ticks.csv").read().splitline
 assert ticks == list(range(m["ticks"])), f"{run}: missing or repeated ticks"
 gap = sup["longest_tick_gap_s"]
 assert gap <= 2.0, f"{run}: the world stalled {gap:.2f} s (> loss timeout 2 s)"
+restart = sup["longest_world_restart_s"]
+assert restart <= 2.0, f"{run}: a world restart took {restart:.2f} s (> loss timeout 2 s)"
 def alive(p):
     try:
         return open(f"/proc/{p}/stat").read().split(") ")[1][0] != "Z"
@@ -89,4 +92,4 @@ PY
   total=$((total + $1))
   echo "seed $seed: $1 fault events (total $total), ticks $2, lost $3, agent restarts $4, world restarts $5, longest tick gap $6 s (world restarts excluded), longest world restart $7 s; ${*:8}"
 done
-echo "soak OK: $seed runs, $total fault events in $(( $(date +%s) - started )) s; no stall > loss timeout, no missing tick, no orphan, no leftover file"
+echo "soak OK: $seed runs, $total fault events in $(( $(date +%s) - started )) s; no stall or world restart > loss timeout, no missing tick, no orphan, no leftover file"

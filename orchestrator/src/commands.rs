@@ -149,8 +149,8 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
             eprintln!("swarm bench: writing {}", plan.out.display());
             let rows = crate::bench::run_plan(&plan, |r| {
                 eprintln!(
-                    "  {} N={} wake={}µs: tick p50 {:.3} ms, {:.0} ticks/s, overhead x{:.2}, transport {:.1} µs/agent, {} deadline misses",
-                    r.policy, r.agents, r.wake_yield_us, r.tick_p50_ms, r.ticks_per_s, r.overhead_ratio, r.transport_us_per_agent, r.deadline_misses
+                    "  {} N={} wake={}µs: tick p50 {:.3} ms, {:.0} ticks/s, overhead x{:.2}, transport {:.1} µs/agent, {} deadline misses, {} host stalls",
+                    r.policy, r.agents, r.wake_yield_us, r.tick_p50_ms, r.ticks_per_s, r.overhead_ratio, r.transport_us_per_agent, r.deadline_misses, r.host_stalls
                 )
             })
             .map_err(anyhow::Error::from)?;

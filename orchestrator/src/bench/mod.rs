@@ -2,6 +2,7 @@
 //! scenario multi-process (world + N agent processes) and in-process (every core), and
 //! reports tick latency, throughput, the overhead ratio, transport cost per agent, memory,
 //! descriptors and startup time. Figures are measurements, never test assertions.
+mod jitter;
 mod sample;
 mod scenario;
 
@@ -108,6 +109,13 @@ pub struct BenchRow {
     pub lost_agents: u64,
     /// Realtime deadline misses of the multi-process run (0 in lockstep).
     pub deadline_misses: u64,
+    /// Multi-process ticks with at least one miss.
+    pub ticks_with_misses: u64,
+    /// Host stalls during the multi-process run: 1 ms sleeps of a probe thread that woke
+    /// more than one tick period late (realtime) or 10 ms late (lockstep).
+    pub host_stalls: u64,
+    /// The probe's longest gap, ms.
+    pub host_max_gap_ms: f64,
     /// Digests equal (multi-process vs in-process).
     pub digests_equal: bool,
 }
@@ -149,6 +157,23 @@ fn throughput(o: &RunOutcome) -> f64 {
         Some(s) if s > 0.0 && o.metrics.ticks > 1 => (o.metrics.ticks - 1) as f64 / s,
         _ => f64::NAN,
     }
+}
+
+/// Ticks of `o`'s `ticks.csv` whose `misses` column is not 0.
+fn ticks_with_misses(o: &RunOutcome) -> u64 {
+    let Ok(text) = std::fs::read_to_string(o.dir.path.join("ticks.csv")) else {
+        return 0;
+    };
+    let mut lines = text.lines();
+    let column = lines
+        .next()
+        .and_then(|h| h.split(',').position(|c| c == "misses"));
+    let Some(column) = column else {
+        return 0;
+    };
+    lines
+        .filter(|l| l.split(',').nth(column).is_some_and(|m| m != "0"))
+        .count() as u64
 }
 
 fn case_dir(plan: &BenchPlan, p: &BenchPolicy, n: usize, wake: u32, tag: &str) -> PathBuf {
@@ -198,9 +223,14 @@ pub fn case(
         stop.clone(),
         Duration::from_millis(100),
     );
+    let threshold = plan.realtime_hz.map_or(Duration::from_millis(10), |hz| {
+        Duration::from_secs_f64(1.0 / hz)
+    });
+    let probe = jitter::spawn_probe(threshold, stop.clone());
     let multi = fly(plan, p, n, wake, false);
     stop.store(true, Ordering::Relaxed);
     let res = sampler.join().unwrap_or_default();
+    let host = probe.join().unwrap_or_default();
     let multi = multi?;
     let single = fly(plan, p, n, wake, true)?;
     let (t50, i50) = (
@@ -225,6 +255,9 @@ pub fn case(
         startup_s: multi.startup_s.unwrap_or(f64::NAN),
         lost_agents: multi.metrics.lost_agents,
         deadline_misses: multi.metrics.deadline_misses,
+        ticks_with_misses: ticks_with_misses(&multi),
+        host_stalls: host.stalls,
+        host_max_gap_ms: host.max_gap_ms,
         digests_equal: multi.metrics.digest == single.metrics.digest,
     })
 }
@@ -232,15 +265,16 @@ pub fn case(
 /// The markdown table of `rows`.
 pub fn table(rows: &[BenchRow]) -> String {
     let mut t = String::from(
-        "| policy | wake yield µs | N | tick p50 ms | tick p99 ms | ticks/s | in-proc tick p50 ms | in-proc ticks/s | overhead ratio | transport µs/agent/tick | world RSS MiB | agent RSS MiB | world fds | startup s | lost | misses | digest = |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| policy | wake yield µs | N | tick p50 ms | tick p99 ms | ticks/s | in-proc tick p50 ms | in-proc ticks/s | overhead ratio | transport µs/agent/tick | world RSS MiB | agent RSS MiB | world fds | startup s | lost | misses (ticks) | host stalls (max ms) | digest = |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let _ = writeln!(
             t,
-            "| {} | {} | {} | {:.3} | {:.3} | {:.0} | {:.3} | {:.0} | {:.2} | {:.1} | {:.1} | {:.1} | {} | {:.2} | {} | {} | {} |",
+            "| {} | {} | {} | {:.3} | {:.3} | {:.0} | {:.3} | {:.0} | {:.2} | {:.1} | {:.1} | {:.1} | {} | {:.2} | {} | {} ({}) | {} ({:.0}) | {} |",
             r.policy, r.wake_yield_us, r.agents, r.tick_p50_ms, r.tick_p99_ms, r.ticks_per_s, r.inproc_tick_p50_ms,
             r.inproc_ticks_per_s, r.overhead_ratio, r.transport_us_per_agent, r.world_rss_mib, r.agent_rss_mib,
-            r.world_fds, r.startup_s, r.lost_agents, r.deadline_misses, if r.digests_equal { "yes" } else { "NO" }
+            r.world_fds, r.startup_s, r.lost_agents, r.deadline_misses, r.ticks_with_misses, r.host_stalls, r.host_max_gap_ms,
+            if r.digests_equal { "yes" } else { "NO" }
         );
     }
     t
