@@ -53,8 +53,18 @@ fn bad_agent() -> &'static str {
     env!("CARGO_BIN_EXE_bad-agent")
 }
 
+/// Every run starts by removing the files of runs whose orchestrator is dead. The
+/// orchestrator-death test needs its dead run's files to survive until its own next run, so
+/// it holds this lock exclusively; every other run of this file holds it shared.
+static RUNS: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
 /// Runs `swarm run` with `env` set, bounded; the metrics.
 fn run_env(args: &[&str], out: &Path, env: &[(&str, &str)]) -> Value {
+    let _shared = RUNS.read().unwrap_or_else(|e| e.into_inner());
+    run_env_unlocked(args, out, env)
+}
+
+fn run_env_unlocked(args: &[&str], out: &Path, env: &[(&str, &str)]) -> Value {
     let mut cmd = swarm();
     cmd.arg("run")
         .args(args)
@@ -450,6 +460,7 @@ fn misbehaving_agents_hurt_only_themselves() {
 
 #[test]
 fn orchestrator_death_takes_every_child_and_the_next_run_cleans_up() {
+    let _alone = RUNS.write().unwrap_or_else(|e| e.into_inner());
     let tmp = tempfile::tempdir().unwrap();
     let sc = write_scenario(tmp.path(), "");
     let out = tmp.path().join("doomed");
@@ -472,6 +483,9 @@ fn orchestrator_death_takes_every_child_and_the_next_run_cleans_up() {
     wait_for_file(&out.join("run.json"), Duration::from_secs(60));
     let info = read_json(&out.join("run.json"));
     let run_id = info["run_id"].as_str().unwrap().to_string();
+    let root = PathBuf::from(format!("/tmp/ssw/{run_id}"));
+    // run.json is written before the run's iceoryx2 root exists.
+    wait_for_file(&root, Duration::from_secs(60));
     child.kill().unwrap();
     child.wait().unwrap();
     let mut pids: Vec<u64> = info["agent_pids"]
@@ -489,14 +503,13 @@ fn orchestrator_death_takes_every_child_and_the_next_run_cleans_up() {
         );
         std::thread::sleep(Duration::from_millis(50));
     }
-    let root = PathBuf::from(format!("/tmp/ssw/{run_id}"));
     assert!(
         root.exists(),
         "the dead run left its files (to be cleaned by the next run)"
     );
     // The next run removes them.
     let next = tmp.path().join("next");
-    run_env(&[sc.to_str().unwrap(), "--max-ticks", "5"], &next, &[]);
+    run_env_unlocked(&[sc.to_str().unwrap(), "--max-ticks", "5"], &next, &[]);
     assert!(!root.exists(), "stale run root removed");
     let prefix = format!("swarm_{run_id}_");
     let shm: Vec<String> = std::fs::read_dir("/dev/shm")
