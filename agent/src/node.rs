@@ -342,30 +342,27 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
     let replay_window = 2 * checkpoint_every + 16;
     loop {
         // Drain first, then sleep: a notification that lands in between is kept by the listener.
-        let mut latest: Option<SenseFrame> = None;
+        // The newest frame is read in place in shared memory (older ones are released).
+        let mut latest = None;
         while let Some(sample) = ports
             .sense
             .receive()
             .map_err(|e| ipc(i, "receive frame", e))?
         {
-            let receive_ns = monotonic_ns();
-            let mut frame = *sample.payload();
-            // Reuse world_send_ns's slot locally to carry the receive stamp.
-            frame.world_send_ns = receive_ns;
-            latest = Some(frame);
+            latest = Some((sample, monotonic_ns()));
         }
-        if let Some(frame) = latest {
+        if let Some((sample, receive_ns)) = latest {
+            let frame: &SenseFrame = sample.payload();
             last_frame = Instant::now();
             if frame.flags & FRAME_STOP != 0 {
                 return Ok(());
             }
-            let receive_ns = frame.world_send_ns;
             // A world restarted from a checkpoint sends ticks again: answer them with the
             // command already computed, so the policy's state sees every tick once.
             let mut cmd = match answered.get(&frame.tick) {
                 Some(c) => *c,
                 None => {
-                    let c = command_for(&frame, policy.as_mut(), &mut scratch);
+                    let c = command_for(frame, policy.as_mut(), &mut scratch);
                     answered.insert(frame.tick, c);
                     let oldest = frame.tick.saturating_sub(replay_window);
                     answered.retain(|&t, _| t >= oldest);

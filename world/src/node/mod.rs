@@ -306,10 +306,14 @@ fn fly(
             let frame = engine.frame_mut(i);
             frame.world_send_ns = monotonic_ns();
             stamps[i].world_send_ns = frame.world_send_ns;
-            let frame = *engine.frame(i);
-            ports
+            // Written once, straight into the shared-memory sample the agent will read.
+            let sample = ports
                 .sense
-                .send_copy(frame)
+                .loan_uninit()
+                .map_err(|e| WorldError::ipc(format!("loan frame for drone {i}"), e))?;
+            sample
+                .write_payload(*engine.frame(i))
+                .send()
                 .map_err(|e| WorldError::ipc(format!("send frame to drone {i}"), e))?;
             let _ = ports.sense_notifier.notify();
         }
