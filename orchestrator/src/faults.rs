@@ -161,6 +161,12 @@ impl Fault {
         }
     }
 
+    /// A fault the orchestrator executes on a process (everything but sensor faults); a plan
+    /// with one runs the world paced.
+    pub fn is_process(&self) -> bool {
+        !matches!(self, Fault::Sensor(_))
+    }
+
     /// The sensor fault, if this is one.
     pub fn sensor(&self) -> Option<SensorFault> {
         match self {
@@ -223,18 +229,7 @@ pub fn scenario_fault_specs_str(text: &str) -> Result<Vec<(String, usize)>, Stri
 
 /// A keyed uniform draw in [0, 1) for random kills (seed, drone, tick).
 pub fn kill_draw(seed: u64, drone: u32, tick: u64) -> f64 {
-    let mut x = seed ^ 0x0004_B111_u64;
-    for v in [u64::from(drone), tick] {
-        x = splitmix(x ^ v.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-    }
-    (x >> 11) as f64 / (1u64 << 53) as f64
-}
-
-fn splitmix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+    swarm_world::sensing::keyed_uniform(seed ^ 0x0004_B111_u64, &[u64::from(drone), tick])
 }
 
 /// The fault plan, realtime mode and fixture agents of a `swarm run`, from its arguments
@@ -273,7 +268,7 @@ pub fn supervision_from_args(
         if realtime_hz.is_some() {
             return Err("--mode realtime needs processes; drop --in-process".into());
         }
-        if let Some(f) = faults.iter().find(|f| f.sensor().is_none()) {
+        if let Some(f) = faults.iter().find(|f| f.is_process()) {
             return Err(format!(
                 "{f:?} is a process fault: it needs processes; drop --in-process (sensor faults work in both modes)"
             ));

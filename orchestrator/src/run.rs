@@ -307,7 +307,7 @@ fn fly_processes(
             world_args.push(s.spec());
         }
     }
-    if sup.faults.iter().any(|f| f.sensor().is_none()) {
+    if sup.faults.iter().any(crate::faults::Fault::is_process) {
         world_args.push("--paced".into());
     }
     if let Some(hz) = sup.realtime_hz {

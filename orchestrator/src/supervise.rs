@@ -102,7 +102,7 @@ impl<'a> Supervisor<'a> {
             last_tick: None,
             pending: Vec::new(),
             world_restarts: 0,
-            paced: world_args.iter().any(|a| a == "--paced"),
+            paced: faults.iter().any(Fault::is_process),
             last_barrier: None,
             last_status: vec![DRONE_FLYING; n],
             pids,
@@ -471,19 +471,10 @@ impl<'a> Supervisor<'a> {
                         for (status, d) in self.last_status.iter_mut().zip(&record.drones) {
                             *status = d.status;
                         }
-                        // Unpaced (no process faults): nothing to inject.
-                        let killed_world = if self.paced {
-                            false
-                        } else {
-                            let (events, killed) = self.inject(record.tick)?;
-                            record.events.extend(events);
-                            killed
-                        };
+                        // Process faults are injected at the barriers (the world is paced
+                        // whenever the plan has any); records only carry their events.
                         sink.tick(&record)?;
                         self.last_tick = Some(record.tick);
-                        if killed_world {
-                            break;
-                        }
                     }
                     ReportBody::Done(_) => return Ok(()),
                     ReportBody::Failed(msg) => {

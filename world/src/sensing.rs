@@ -303,14 +303,19 @@ pub fn max_delay(faults: &[SensorFault]) -> usize {
         .unwrap_or(0)
 }
 
-/// A uniform draw in [0, 1) keyed by (seed, purpose, drone, tick, other, k): a SplitMix64
-/// hash, so no RNG state is carried and every mode draws the same numbers.
-fn uniform(seed: u64, purpose: u64, drone: usize, tick: u64, other: u32, k: u64) -> f64 {
-    let mut x = seed;
-    for v in [purpose, drone as u64, tick, u64::from(other), k] {
+/// A uniform draw in [0, 1) keyed by `start` and `keys`: a SplitMix64 hash chain, so no RNG
+/// state is carried and every mode (and every process) draws the same numbers. Used for the
+/// sensor faults here and the orchestrator's random kills.
+pub fn keyed_uniform(start: u64, keys: &[u64]) -> f64 {
+    let mut x = start;
+    for &v in keys {
         x = splitmix(x ^ v.wrapping_mul(0x9E37_79B9_7F4A_7C15));
     }
     (x >> 11) as f64 / (1u64 << 53) as f64
+}
+
+fn uniform(seed: u64, purpose: u64, drone: usize, tick: u64, other: u32, k: u64) -> f64 {
+    keyed_uniform(seed, &[purpose, drone as u64, tick, u64::from(other), k])
 }
 
 fn splitmix(mut z: u64) -> u64 {

@@ -9,7 +9,7 @@ use toml::Spanned;
 use super::defaults as d;
 use super::error::{Place, ScenarioError};
 use super::file::RawFile;
-use super::generate::{self, KeepOut};
+use super::generate;
 use super::generators;
 use super::resolve_layout::{forest_spec, obstacle, starts};
 use super::resolve_params::{dynamics, policy, run};
@@ -333,18 +333,7 @@ pub(crate) fn resolve(
     if let Some(f) = raw.forest {
         spans.key("forest", f.span());
         let spec = forest_spec(ctx, &scenario, f.into_inner())?;
-        let margin = scenario.r_min_m + spec.clear_margin_m;
-        let mut keep_out = KeepOut {
-            points: keep.points.iter().map(|p| (*p, margin)).collect(),
-            boxes: keep
-                .region
-                .iter()
-                .map(|(lo, hi)| (*lo, *hi, margin))
-                .collect(),
-        };
-        keep_out
-            .points
-            .push((scenario.goal.centre_m, scenario.goal.radius_m + margin));
+        let keep_out = keep.with_goal(&scenario.goal, scenario.r_min_m + spec.clear_margin_m);
         let trees = generate::forest(&spec, &scenario.arena, &keep_out, &explicit, scenario.seed);
         spans.obstacles.extend(trees.iter().map(|_| None));
         scenario.obstacles.extend(trees);
@@ -352,18 +341,7 @@ pub(crate) fn resolve(
     if let Some(c) = raw.city {
         spans.key("city", c.span());
         let spec = generators::city_spec(ctx, &scenario.arena, c.into_inner())?;
-        let margin = scenario.r_min_m + spec.clear_margin_m;
-        let mut keep_out = KeepOut {
-            points: keep.points.iter().map(|p| (*p, margin)).collect(),
-            boxes: keep
-                .region
-                .iter()
-                .map(|(lo, hi)| (*lo, *hi, margin))
-                .collect(),
-        };
-        keep_out
-            .points
-            .push((scenario.goal.centre_m, scenario.goal.radius_m + margin));
+        let keep_out = keep.with_goal(&scenario.goal, scenario.r_min_m + spec.clear_margin_m);
         let blocks = generators::city(&spec, &scenario.arena, &keep_out, scenario.seed);
         spans.obstacles.extend(blocks.iter().map(|_| None));
         scenario.obstacles.extend(blocks);

@@ -21,6 +21,23 @@ pub(super) struct StartKeepOut {
     pub region: Option<(Vec3, Vec3)>,
 }
 
+impl StartKeepOut {
+    /// What a generator must keep `margin_m` away from: the starts, the start region, and
+    /// the goal region.
+    pub fn with_goal(&self, goal: &GoalRegion, margin_m: f64) -> generate::KeepOut {
+        let mut points: Vec<(Vec3, f64)> = self.points.iter().map(|p| (*p, margin_m)).collect();
+        points.push((goal.centre_m, goal.radius_m + margin_m));
+        generate::KeepOut {
+            points,
+            boxes: self
+                .region
+                .iter()
+                .map(|(lo, hi)| (*lo, *hi, margin_m))
+                .collect(),
+        }
+    }
+}
+
 pub(super) fn starts(
     ctx: &Ctx,
     spans: &mut Spans,
