@@ -2,7 +2,7 @@
 //! that reaches the boundary of the truncated velocity obstacle) and the outward normal `n`
 //! (van den Berg et al.; RVO2-3D's `Agent::computeNewVelocity`, re-derived in f64).
 //!
-//! Conventions (as in `shared/reference/algorithms.md` §1): `p = p_j − p_i` (relative
+//! Conventions (RVO2-3D's): `p = p_j − p_i` (relative
 //! position), `v = v_i − v_j` (relative velocity), `R` the combined radius (here `r_min`,
 //! centre to centre), `τ` the time horizon, `Δt` the time step (collision case only).
 //!
@@ -23,7 +23,7 @@ pub enum OrcaCase {
 }
 
 impl OrcaCase {
-    /// The label used by `shared/vectors/orca_pairs.csv`.
+    /// The label used by `agent/tests/data/rvo2-3d/orca_pairs.csv`.
     pub fn label(self) -> &'static str {
         match self {
             OrcaCase::Cutoff => "cutoff",

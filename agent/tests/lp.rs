@@ -1,4 +1,4 @@
-//! The incremental LP (LP1–LP4) against RVO2-3D (`shared/vectors/orca_lp.csv`, README
+//! The incremental LP (LP1–LP4) against RVO2-3D (`agent/tests/data/rvo2-3d/orca_lp.csv`, README
 //! tolerances) and against clarabel; the 1-D α LP against clarabel.
 mod common;
 

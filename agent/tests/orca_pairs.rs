@@ -1,5 +1,5 @@
-//! `orca::orca_pair` against RVO2-3D's planes (`shared/vectors/orca_pairs.csv`), with the
-//! tolerances of `shared/vectors/README.md`, plus antisymmetry and the VO-boundary property.
+//! `orca::orca_pair` against RVO2-3D's planes (`agent/tests/data/rvo2-3d/orca_pairs.csv`), with the
+//! tolerances of `agent/tests/data/rvo2-3d/README.md`, plus antisymmetry and the VO-boundary property.
 mod common;
 
 use nalgebra::Vector3;

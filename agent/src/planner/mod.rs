@@ -1,8 +1,7 @@
 //! The one-bend planner (the paper's Algorithm 2, made exact and closed-loop safe).
 //!
 //! Minimise `L(S) = ‖S − D‖ + ‖G − S‖` over bends `S` whose legs `D→S` and `S→G` keep a
-//! clearance `c = r_min + tracking_margin` from every obstacle, inside the arena. The method
-//! (`shared/reference/algorithms.md` §3.3):
+//! clearance `c = r_min + tracking_margin` from every obstacle, inside the arena. The method:
 //!
 //! 1. **Straight** when the segment `D→G` is clear (and its predicted trajectory verifies).
 //! 2. **Informed sampling** (Gammell et al.) in the prolate spheroid with foci `D`, `G`:

@@ -2,26 +2,19 @@
 #![allow(dead_code)]
 use std::path::PathBuf;
 
-/// `shared/vectors/<name>`, found beside the checkout (`CARGO_MANIFEST_DIR/../../shared`).
-/// Panics with a clear message when it is missing: these tests must fail, not skip.
+/// `agent/tests/data/rvo2-3d/<name>`: RVO2-3D's reference vectors, committed with their
+/// provenance (`README.md` there). Panics with a clear message when it is missing: these
+/// tests must fail, not skip.
 pub fn vector_file(name: &str) -> PathBuf {
-    let manifest = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let mut tried = Vec::new();
-    let mut bases = vec![manifest.clone()];
-    if let Ok(c) = manifest.canonicalize() {
-        bases.push(c);
-    }
-    for base in bases {
-        let p = base.join("../../shared/vectors").join(name);
-        if p.is_file() {
-            return p;
-        }
-        tried.push(p);
-    }
-    panic!(
-        "reference vectors {name:?} not found (tried {tried:?}); the shared/ folder with \
-         RVO2-3D's vectors must sit beside the checkout (repo/../shared/vectors)"
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/rvo2-3d")
+        .join(name);
+    assert!(
+        p.is_file(),
+        "reference vectors {} not found; they are part of the repository",
+        p.display()
     );
+    p
 }
 
 /// Reads a CSV with a header into (header, rows of fields).
