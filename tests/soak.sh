@@ -5,7 +5,7 @@
 #     and longest world restart: death → first new tick of the restarted world),
 #   - no missing tick (ticks.csv is 0..ticks, each once),
 #   - no orphan process (every world and agent pid the run started is gone),
-#   - no leftover /dev/shm/swarm_<run>_* file and no /tmp/ssw/<run> root.
+#   - no leftover /dev/shm/swarm_<run>_* file and no /tmp/ssw-<uid>/<run> root.
 # Usage: tests/soak.sh [MIN_EVENTS=100] [SWARM=target/release/swarm]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -80,7 +80,7 @@ while any(alive(p) for p in pids["world"] + pids["agents"]):
     time.sleep(0.1)
 rid = info["run_id"]
 shm = [f for f in os.listdir("/dev/shm") if f.startswith(f"swarm_{rid}_")]
-assert not shm and not os.path.exists(f"/tmp/ssw/{rid}"), f"{run}: leftovers {shm}"
+assert not shm and not os.path.exists(f"/tmp/ssw-{os.geteuid()}/{rid}"), f"{run}: leftovers {shm}"
 kinds = {}
 for f in m["faults"]:
     kinds[f["kind"]] = kinds.get(f["kind"], 0) + 1

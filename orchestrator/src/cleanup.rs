@@ -1,5 +1,15 @@
 //! Removing a run's iceoryx2 files once none of its processes lives, and the leftovers of
 //! runs whose orchestrator died (never of live ones).
+//!
+//! What is guaranteed: cleanup works only inside the per-user runs root
+//! (`/tmp/ssw-<euid>/`), which must be a real directory (not a symlink) owned by the current
+//! user with mode 0700, and is refused otherwise. It never follows a symlink: a symlink is
+//! unlinked (the link, never its target) or, as an entry of the runs root, left alone; a
+//! directory is descended only if `symlink_metadata` says it is one. It removes only entries
+//! owned by the current user, and in `/dev/shm` only regular files with the run's prefix.
+//! Not guaranteed: a process of the same user can still race the checks (the 0700 root keeps
+//! every other user out).
+use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
 use std::path::{Path, PathBuf};
 
 use swarm_world::protocol::{run_prefix, run_root};
@@ -9,67 +19,272 @@ use crate::spawn::process_alive;
 /// File in a run's iceoryx2 root naming the orchestrator pid that owns the run.
 const OWNER_FILE: &str = "owner.pid";
 
-/// Where all runs keep their iceoryx2 root paths.
+/// Deeper trees than this are not iceoryx2's: leave them rather than recurse without end.
+const MAX_DEPTH: usize = 16;
+
+/// The runs root cannot be used safely.
+#[derive(Debug, thiserror::Error)]
+pub enum RootError {
+    /// It could not be created or inspected.
+    #[error("cannot use the runs root {path}: {source}")]
+    Io {
+        /// The root.
+        path: PathBuf,
+        /// Cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// It exists but another user could change it.
+    #[error("refusing the runs root {path}: it is {what}, but must be a directory owned by you (uid {uid}) with mode 0700; remove it (or `chmod 700` it if it is yours) and run again")]
+    Unsafe {
+        /// The root.
+        path: PathBuf,
+        /// What is wrong with it.
+        what: String,
+        /// The current user.
+        uid: u32,
+    },
+}
+
+/// The effective uid of this process.
+pub fn current_uid() -> u32 {
+    #[allow(unsafe_code)]
+    // SAFETY: geteuid has no preconditions and cannot fail.
+    unsafe {
+        libc::geteuid()
+    }
+}
+
+/// Where all runs of this user keep their iceoryx2 root paths.
 pub fn runs_root() -> PathBuf {
     run_root("x")
         .parent()
         .map(Path::to_path_buf)
-        .unwrap_or_else(|| PathBuf::from("/tmp/ssw"))
+        .unwrap_or_else(|| PathBuf::from(format!("/tmp/ssw-{}", current_uid())))
 }
 
-/// Marks the run as owned by this process.
-pub fn claim(run_id: &str) -> std::io::Result<()> {
-    let root = run_root(run_id);
-    std::fs::create_dir_all(&root)?;
-    std::fs::write(root.join(OWNER_FILE), std::process::id().to_string())
+/// A checked runs root and the shared-memory folder its runs use.
+#[derive(Debug, Clone)]
+pub struct RunsRoot {
+    path: PathBuf,
+    shm: PathBuf,
+    uid: u32,
+}
+
+impl RunsRoot {
+    /// Opens `path` (created with mode 0700 if absent) with `shm` as the shared-memory
+    /// folder; refuses a root that is not a directory of this user with mode 0700.
+    pub fn open(path: &Path, shm: &Path) -> Result<RunsRoot, RootError> {
+        let io = |source| RootError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        match std::fs::DirBuilder::new().mode(0o700).create(path) {
+            // Ours, just made: set the mode the umask may have narrowed.
+            Ok(()) => std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o700))
+                .map_err(io)?,
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+            Err(e) => return Err(io(e)),
+        }
+        Self::existing(path, shm)?.ok_or_else(|| io(std::io::ErrorKind::NotFound.into()))
+    }
+
+    /// Checks `path` without creating it: `None` if it does not exist.
+    pub fn existing(path: &Path, shm: &Path) -> Result<Option<RunsRoot>, RootError> {
+        let uid = current_uid();
+        let md = match std::fs::symlink_metadata(path) {
+            Ok(md) => md,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(source) => {
+                return Err(RootError::Io {
+                    path: path.to_path_buf(),
+                    source,
+                })
+            }
+        };
+        let what = if md.file_type().is_symlink() {
+            Some("a symlink".to_string())
+        } else if !md.is_dir() {
+            Some("not a directory".to_string())
+        } else if md.uid() != uid {
+            Some(format!("owned by uid {}", md.uid()))
+        } else if md.mode() & 0o777 != 0o700 {
+            Some(format!("of mode {:04o}", md.mode() & 0o777))
+        } else {
+            None
+        };
+        match what {
+            Some(what) => Err(RootError::Unsafe {
+                path: path.to_path_buf(),
+                what,
+                uid,
+            }),
+            None => Ok(Some(RunsRoot {
+                path: path.to_path_buf(),
+                shm: shm.to_path_buf(),
+                uid,
+            })),
+        }
+    }
+
+    /// The default root of this user, created if absent.
+    pub fn open_default() -> Result<RunsRoot, RootError> {
+        Self::open(&runs_root(), Path::new("/dev/shm"))
+    }
+
+    /// The root's path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Creates the run's root path and marks the run as owned by this process.
+    pub fn claim(&self, run_id: &str) -> Result<(), RootError> {
+        let dir = self.path.join(run_id);
+        let io = |source| RootError::Io {
+            path: dir.clone(),
+            source,
+        };
+        match std::fs::DirBuilder::new().mode(0o700).create(&dir) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+            Err(e) => return Err(io(e)),
+        }
+        if !std::fs::symlink_metadata(&dir).map_err(io)?.is_dir() {
+            return Err(io(std::io::Error::other("not a directory")));
+        }
+        std::fs::write(dir.join(OWNER_FILE), std::process::id().to_string()).map_err(io)
+    }
+
+    /// The run's files in the shared-memory folder and its root path.
+    pub fn leftovers(&self, run_id: &str) -> Vec<PathBuf> {
+        let prefix = run_prefix(run_id);
+        let mut found = Vec::new();
+        if let Ok(dir) = std::fs::read_dir(&self.shm) {
+            for e in dir.flatten() {
+                if e.file_name().to_string_lossy().starts_with(&prefix) {
+                    found.push(e.path());
+                }
+            }
+        }
+        let root = self.path.join(run_id);
+        if std::fs::symlink_metadata(&root).is_ok() {
+            found.push(root);
+        }
+        found
+    }
+
+    /// Removes every file of the run. Call only when none of its processes is alive.
+    pub fn remove_run(&self, run_id: &str) {
+        if !valid_run_id(run_id) {
+            return;
+        }
+        let prefix = run_prefix(run_id);
+        if let Ok(dir) = std::fs::read_dir(&self.shm) {
+            for e in dir.flatten() {
+                if !e.file_name().to_string_lossy().starts_with(&prefix) {
+                    continue;
+                }
+                let p = e.path();
+                // Only our regular files: never a link, a device or another user's segment.
+                if std::fs::symlink_metadata(&p).is_ok_and(|m| m.is_file() && m.uid() == self.uid) {
+                    let _ = std::fs::remove_file(&p);
+                }
+            }
+        }
+        remove_tree(&self.path.join(run_id), self.uid, 0);
+    }
+
+    /// Removes the files of runs whose orchestrator is dead; returns their ids. Only real
+    /// directories of this user with a run id for a name and a regular `owner.pid` count.
+    pub fn remove_stale_runs(&self) -> Vec<String> {
+        let mut removed = Vec::new();
+        let Ok(dir) = std::fs::read_dir(&self.path) else {
+            return removed;
+        };
+        for e in dir.flatten() {
+            let id = e.file_name().to_string_lossy().to_string();
+            let run = e.path();
+            let ours_dir =
+                std::fs::symlink_metadata(&run).is_ok_and(|m| m.is_dir() && m.uid() == self.uid);
+            if !valid_run_id(&id) || !ours_dir {
+                continue;
+            }
+            let owner_file = run.join(OWNER_FILE);
+            let owner = std::fs::symlink_metadata(&owner_file)
+                .is_ok_and(|m| m.is_file())
+                .then(|| std::fs::read_to_string(&owner_file).ok())
+                .flatten()
+                .and_then(|s| s.trim().parse::<u32>().ok());
+            if let Some(pid) = owner {
+                if !process_alive(pid) {
+                    self.remove_run(&id);
+                    removed.push(id);
+                }
+            }
+        }
+        removed
+    }
+}
+
+/// The characters `protocol::run_config` accepts: nothing that could leave the root.
+fn valid_run_id(id: &str) -> bool {
+    !id.is_empty()
+        && id.len() <= swarm_world::protocol::MAX_RUN_ID_LEN
+        && id
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+}
+
+/// Removes `path` without following symlinks: a directory (per `symlink_metadata`) is
+/// emptied entry by entry and removed; anything else, a symlink included, is unlinked.
+/// Entries of another user are left, and so is every directory above them.
+fn remove_tree(path: &Path, uid: u32, depth: usize) {
+    let Ok(md) = std::fs::symlink_metadata(path) else {
+        return;
+    };
+    if md.uid() != uid {
+        return;
+    }
+    if md.is_dir() {
+        if depth >= MAX_DEPTH {
+            return;
+        }
+        if let Ok(dir) = std::fs::read_dir(path) {
+            for e in dir.flatten() {
+                remove_tree(&e.path(), uid, depth + 1);
+            }
+        }
+        let _ = std::fs::remove_dir(path);
+    } else {
+        let _ = std::fs::remove_file(path);
+    }
+}
+
+/// Creates the run's root path in the default runs root and marks it as this process's.
+pub fn claim(run_id: &str) -> Result<(), RootError> {
+    RunsRoot::open_default()?.claim(run_id)
 }
 
 /// The run's files in `/dev/shm` and its root path.
 pub fn leftovers(run_id: &str) -> Vec<PathBuf> {
-    let prefix = run_prefix(run_id);
-    let mut found = Vec::new();
-    if let Ok(dir) = std::fs::read_dir("/dev/shm") {
-        for e in dir.flatten() {
-            if e.file_name().to_string_lossy().starts_with(&prefix) {
-                found.push(e.path());
-            }
-        }
+    match RunsRoot::existing(&runs_root(), Path::new("/dev/shm")) {
+        Ok(Some(root)) => root.leftovers(run_id),
+        _ => Vec::new(),
     }
-    let root = run_root(run_id);
-    if root.exists() {
-        found.push(root);
-    }
-    found
 }
 
-/// Removes every file of the run. Call only when none of its processes is alive.
+/// Removes every file of the run. Call only when none of its processes is alive. Does
+/// nothing if the runs root is absent or refused.
 pub fn remove_run_files(run_id: &str) {
-    for p in leftovers(run_id) {
-        let _ = if p.is_dir() {
-            std::fs::remove_dir_all(&p)
-        } else {
-            std::fs::remove_file(&p)
-        };
+    if let Ok(Some(root)) = RunsRoot::existing(&runs_root(), Path::new("/dev/shm")) {
+        root.remove_run(run_id);
     }
 }
 
-/// Removes the files of runs whose orchestrator is dead; returns their ids.
-pub fn remove_stale_runs() -> Vec<String> {
-    let mut removed = Vec::new();
-    let Ok(dir) = std::fs::read_dir(runs_root()) else {
-        return removed;
-    };
-    for e in dir.flatten() {
-        let id = e.file_name().to_string_lossy().to_string();
-        let owner = std::fs::read_to_string(e.path().join(OWNER_FILE))
-            .ok()
-            .and_then(|s| s.trim().parse::<u32>().ok());
-        if let Some(pid) = owner {
-            if !process_alive(pid) {
-                remove_run_files(&id);
-                removed.push(id);
-            }
-        }
-    }
-    removed
+/// Removes the files of runs whose orchestrator is dead; returns their ids. An absent
+/// runs root has none; a refused one is an error.
+pub fn remove_stale_runs() -> Result<Vec<String>, RootError> {
+    Ok(RunsRoot::existing(&runs_root(), Path::new("/dev/shm"))?
+        .map(|r| r.remove_stale_runs())
+        .unwrap_or_default())
 }

@@ -39,6 +39,7 @@ impl CommandError {
         match self {
             CommandError::Input(_) => 2,
             CommandError::BadArgs(_) => 2,
+            CommandError::Run(run::RunError::Dir(crate::rundir::RunDirError::InUse { .. })) => 2,
             CommandError::Mismatch(_) => 1,
             _ => 3,
         }
@@ -158,7 +159,7 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
             Ok(())
         }
         Cmd::Clean => {
-            let removed = crate::cleanup::remove_stale_runs();
+            let removed = crate::cleanup::remove_stale_runs().map_err(anyhow::Error::from)?;
             println!("removed the files of {} dead run(s)", removed.len());
             Ok(())
         }

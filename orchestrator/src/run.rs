@@ -71,6 +71,12 @@ pub enum RunError {
         #[source]
         source: std::io::Error,
     },
+    /// The run folder is refused (busy, unwritable).
+    #[error(transparent)]
+    Dir(#[from] crate::rundir::RunDirError),
+    /// The per-user iceoryx2 runs root is refused (not ours, not 0700, a symlink).
+    #[error(transparent)]
+    Root(#[from] cleanup::RootError),
     /// A process could not be started.
     #[error("cannot start {role} ({exe}): {source}")]
     Spawn {
@@ -154,9 +160,7 @@ pub fn run_with(
 ) -> Result<RunOutcome, RunError> {
     let scenario = Arc::new(scenario);
     let folder_err = |path: PathBuf| move |source| RunError::Folder { path, source };
-    let dir = RunDir::create(opts.out.as_deref(), &scenario).map_err(folder_err(
-        opts.out.clone().unwrap_or_else(|| PathBuf::from("runs")),
-    ))?;
+    let dir = RunDir::create(opts.out.as_deref(), &scenario)?;
     let started = Instant::now();
     let mut sink = TickSink::new(&dir, &scenario, opts.sink)?;
     let info = if opts.in_process {
@@ -253,15 +257,13 @@ fn multi_process(
     sink: &mut TickSink,
 ) -> Result<RunInfo, RunError> {
     spawn::raise_fd_limit();
-    cleanup::remove_stale_runs();
-    cleanup::claim(&dir.run_id).map_err(|source| RunError::Folder {
-        path: swarm_world::protocol::run_root(&dir.run_id),
-        source,
-    })?;
+    let root = cleanup::RunsRoot::open_default()?;
+    root.remove_stale_runs();
+    root.claim(&dir.run_id)?;
     let result = fly_processes(scenario, dir, opts, sup, sink);
     // Every process of the run has ended here (fly_processes reaps them), so removing what
     // iceoryx2 left (e.g. the per-prefix node counter) cannot hurt a live node.
-    cleanup::remove_run_files(&dir.run_id);
+    root.remove_run(&dir.run_id);
     result
 }
 

@@ -16,6 +16,64 @@ pub struct RunDir {
     pub run_id: String,
     /// The folder.
     pub path: PathBuf,
+    /// `run.lock`, exclusively locked while any clone of this lives (the whole run).
+    _lock: std::sync::Arc<std::fs::File>,
+}
+
+/// The lock file of a run folder; holds the pid of the run that locked it.
+pub const LOCK_FILE: &str = "run.lock";
+
+/// The run folder cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum RunDirError {
+    /// It could not be created or written.
+    #[error("cannot write the run folder {path}: {source}")]
+    Io {
+        /// Folder.
+        path: PathBuf,
+        /// Cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Another run holds its lock.
+    #[error("run folder {path} is in use by another run (pid {pid}): wait for it to end or choose another --out")]
+    InUse {
+        /// Folder.
+        path: PathBuf,
+        /// The pid written by the run holding the lock ("unknown" if not yet written).
+        pid: String,
+    },
+}
+
+/// Locks `path/run.lock` (advisory `flock`, exclusive, non-blocking) and writes our pid.
+fn lock(path: &Path) -> Result<std::fs::File, RunDirError> {
+    let file_path = path.join(LOCK_FILE);
+    let io = |source| RunDirError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut file = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&file_path)
+        .map_err(io)?;
+    match file.try_lock() {
+        Ok(()) => {}
+        Err(std::fs::TryLockError::WouldBlock) => {
+            let pid = std::fs::read_to_string(&file_path).unwrap_or_default();
+            let pid = pid.trim();
+            return Err(RunDirError::InUse {
+                path: path.to_path_buf(),
+                pid: if pid.is_empty() { "unknown" } else { pid }.to_string(),
+            });
+        }
+        Err(std::fs::TryLockError::Error(e)) => return Err(io(e)),
+    }
+    file.set_len(0).map_err(io)?;
+    write!(file, "{}", std::process::id()).map_err(io)?;
+    Ok(file)
 }
 
 /// A unique, short run id: Unix time and pid in hex and a per-process counter (two runs
@@ -43,8 +101,9 @@ fn stamp() -> String {
 }
 
 impl RunDir {
-    /// Creates the folder (`out`, or `runs/<run id>-<scenario>`) and writes `scenario.toml`.
-    pub fn create(out: Option<&Path>, scenario: &Scenario) -> std::io::Result<RunDir> {
+    /// Creates the folder (`out`, or `runs/<run id>-<scenario>`), locks it for this run
+    /// (refused if another run holds it) and writes `scenario.toml`.
+    pub fn create(out: Option<&Path>, scenario: &Scenario) -> Result<RunDir, RunDirError> {
         let run_id = new_run_id();
         let path = match out {
             Some(p) => p.to_path_buf(),
@@ -54,9 +113,20 @@ impl RunDir {
                 sanitize(&scenario.name)
             )),
         };
-        std::fs::create_dir_all(path.join("logs"))?;
-        std::fs::write(path.join("scenario.toml"), scenario::to_toml(scenario))?;
-        Ok(RunDir { run_id, path })
+        let io = |source| RunDirError::Io {
+            path: path.clone(),
+            source,
+        };
+        std::fs::create_dir_all(&path).map_err(io)?;
+        // Before anything is written: a second run on the folder must change nothing.
+        let lock = lock(&path)?;
+        std::fs::create_dir_all(path.join("logs")).map_err(io)?;
+        std::fs::write(path.join("scenario.toml"), scenario::to_toml(scenario)).map_err(io)?;
+        Ok(RunDir {
+            run_id,
+            path,
+            _lock: std::sync::Arc::new(lock),
+        })
     }
 
     /// Path of a file in the folder.

@@ -483,7 +483,7 @@ fn orchestrator_death_takes_every_child_and_the_next_run_cleans_up() {
     wait_for_file(&out.join("run.json"), Duration::from_secs(60));
     let info = read_json(&out.join("run.json"));
     let run_id = info["run_id"].as_str().unwrap().to_string();
-    let root = PathBuf::from(format!("/tmp/ssw/{run_id}"));
+    let root = swarm_world::protocol::run_root(&run_id);
     // run.json is written before the run's iceoryx2 root exists.
     wait_for_file(&root, Duration::from_secs(60));
     child.kill().unwrap();

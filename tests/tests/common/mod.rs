@@ -135,7 +135,7 @@ pub fn assert_nothing_left(out: &Path) {
                     .collect()
             })
             .unwrap_or_default();
-        let root = PathBuf::from(format!("/tmp/ssw/{run_id}"));
+        let root = swarm_world::protocol::run_root(&run_id);
         if living.is_empty() && shm.is_empty() && !root.exists() {
             return;
         }

@@ -68,9 +68,15 @@ pub fn run_prefix(run_id: &str) -> String {
 /// The longest run id that keeps every iceoryx2 socket path within the Unix limit.
 pub const MAX_RUN_ID_LEN: usize = 24;
 
-/// The root path of a run's iceoryx2 files.
+/// The root path of a run's iceoryx2 files: `/tmp/ssw-<euid>/<id>/`. Per user because
+/// `/tmp` is world-writable: the orchestrator creates the per-user folder with mode 0700 and
+/// refuses one it does not own (`orchestrator::cleanup`), so no other user can plant a
+/// symlink in it.
 pub fn run_root(run_id: &str) -> std::path::PathBuf {
-    std::path::PathBuf::from(format!("/tmp/ssw/{run_id}/"))
+    #[allow(unsafe_code)]
+    // SAFETY: geteuid has no preconditions and cannot fail.
+    let uid = unsafe { libc::geteuid() };
+    std::path::PathBuf::from(format!("/tmp/ssw-{uid}/{run_id}/"))
 }
 
 /// The iceoryx2 configuration of one run: its own prefix and root path, built from the
