@@ -76,7 +76,13 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
     match cli.command {
         Cmd::Run(args) => run_command(&args),
         Cmd::Sweep(args) => {
-            let o = crate::sweep::sweep(&args).map_err(anyhow::Error::from)?;
+            let o = crate::sweep::sweep(&args).map_err(|e| {
+                if e.is_input() {
+                    CommandError::BadArgs(e.to_string())
+                } else {
+                    anyhow::Error::from(e).into()
+                }
+            })?;
             if !args.quiet {
                 println!(
                     "{}: {} cases ({} run now, {} failed); results.csv, summary.md and plots written",
@@ -85,6 +91,16 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
                     o.ran,
                     o.failed
                 );
+            }
+            if o.failed > 0 {
+                // A sweep with failed cases is not a success: exit 3 (a rerun retries them).
+                return Err(anyhow::anyhow!(
+                    "{}: {} of {} cases failed (listed above; not in results.csv, so a rerun retries them)",
+                    args.file.display(),
+                    o.failed,
+                    o.ran
+                )
+                .into());
             }
             Ok(())
         }

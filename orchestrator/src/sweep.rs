@@ -466,6 +466,7 @@ pub struct SweepOutcome {
 /// Runs a sweep.
 pub fn sweep(args: &SweepArgs) -> Result<SweepOutcome, SweepError> {
     let (name, cases) = plan(&args.file)?;
+    crate::sweep_validate::validate(&args.file, &cases)?;
     let out = args
         .out
         .clone()
