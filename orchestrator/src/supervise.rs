@@ -1,6 +1,6 @@
 //! Supervision of a multi-process run: read the world's reports, execute the fault plan at
 //! the ticks it names, restart agents and the world, and keep the outputs free of gaps and
-//! duplicates (ticks a restarted world flies again are skipped). See docs/faults.md.
+//! duplicates (a restarted world resumes after the last tick written). See docs/faults.md.
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -18,6 +18,8 @@ use crate::run::{OrchestratorPorts, RunError};
 use crate::rundir::RunDir;
 use crate::sink::TickSink;
 use crate::spawn::{self, Spawned};
+
+mod resume;
 
 /// A restarted world gives up after this many restarts in one run.
 pub const MAX_WORLD_RESTARTS: u32 = 8;
@@ -49,7 +51,7 @@ pub struct Supervisor<'a> {
     conts: Vec<(u32, u64)>,
     restarts: Vec<(u32, u64)>,
     spawned: Vec<u32>,
-    last_checkpoint: Option<(u64, Vec<u8>)>,
+    resume: resume::ResumePoint,
     last_tick: Option<u64>,
     pending: Vec<Event>,
     world_restarts: u32,
@@ -98,7 +100,7 @@ impl<'a> Supervisor<'a> {
             conts: Vec::new(),
             restarts: Vec::new(),
             spawned: vec![0; n],
-            last_checkpoint: None,
+            resume: resume::ResumePoint::default(),
             last_tick: None,
             pending: Vec::new(),
             world_restarts: 0,
@@ -363,7 +365,8 @@ impl<'a> Supervisor<'a> {
             .flatten()
             .map(|s| s.to_string())
             .unwrap_or_else(|| "killed".into());
-        let Some((checkpoint_tick, bytes)) = self.last_checkpoint.clone() else {
+        let dir = self.dir.path.display().to_string();
+        let Some(resumed) = self.resume.resume(&self.scenario, &dir)? else {
             return Err(RunError::WorldExited {
                 status: format!("{status}; no checkpoint to restart from"),
                 dir: self.dir.path.display().to_string(),
@@ -377,7 +380,7 @@ impl<'a> Supervisor<'a> {
         }
         self.world_restarts += 1;
         let path = self.dir.file("checkpoint.bin");
-        std::fs::write(&path, &bytes).map_err(|source| RunError::Folder {
+        std::fs::write(&path, &resumed.bytes).map_err(|source| RunError::Folder {
             path: path.clone(),
             source,
         })?;
@@ -407,7 +410,10 @@ impl<'a> Supervisor<'a> {
         )?;
         let _ = self.ports.control.update_connections();
         for d in 0..self.agents.len() {
-            if self.agent_alive(d) {
+            let flying = resumed.status.get(d) == Some(&DRONE_FLYING);
+            if self.stopped[d] && !flying {
+                // Lost while stopped: re-admitted when continued, as without the restart.
+            } else if self.agent_alive(d) {
                 self.send_pid(d as u32, self.agents[d].pid())?;
             } else {
                 // Its drone is lost in the restarted world too: do not wait for it.
@@ -418,6 +424,7 @@ impl<'a> Supervisor<'a> {
                 })?;
             }
         }
+        let checkpoint_tick = resumed.tick;
         tracing::warn!(
             checkpoint_tick,
             cleanup_ms,
@@ -451,12 +458,13 @@ impl<'a> Supervisor<'a> {
                             break;
                         }
                     }
-                    ReportBody::Checkpoint(bytes) => {
-                        self.last_checkpoint = Some((header_tick, bytes));
-                    }
+                    ReportBody::Checkpoint(bytes) => self.resume.checkpoint(header_tick, bytes),
                     ReportBody::Tick(mut record) => {
                         if self.last_tick.is_some_and(|t| record.tick <= t) {
-                            continue; // flown again by a restarted world
+                            // A restarted world resumes after the last tick written, so
+                            // this cannot happen; never write a tick twice if it does.
+                            tracing::warn!(tick = record.tick, "tick reported twice, ignored");
+                            continue;
                         }
                         let now = Instant::now();
                         let gap = (now - last_new).as_secs_f64();
@@ -473,6 +481,7 @@ impl<'a> Supervisor<'a> {
                         }
                         // Process faults are injected at the barriers (the world is paced
                         // whenever the plan has any); records only carry their events.
+                        self.resume.record(&record);
                         sink.tick(&record)?;
                         self.last_tick = Some(record.tick);
                     }
@@ -493,14 +502,13 @@ impl<'a> Supervisor<'a> {
                     let body: ReportBody = codec::decode("report", sample.payload())?;
                     drop(sample);
                     match body {
-                        ReportBody::Checkpoint(bytes) => {
-                            self.last_checkpoint = Some((header_tick, bytes))
-                        }
+                        ReportBody::Checkpoint(bytes) => self.resume.checkpoint(header_tick, bytes),
                         ReportBody::Tick(mut record) => {
                             if self.last_tick.is_some_and(|t| record.tick <= t) {
                                 continue;
                             }
                             record.events.append(&mut self.pending);
+                            self.resume.record(&record);
                             sink.tick(&record)?;
                             self.last_tick = Some(record.tick);
                         }

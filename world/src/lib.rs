@@ -12,6 +12,7 @@ pub mod geometry;
 pub mod monitor;
 pub mod node;
 pub mod protocol;
+pub mod resume;
 pub mod scenario;
 pub mod sensing;
 pub mod sim;

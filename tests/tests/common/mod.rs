@@ -147,3 +147,24 @@ pub fn assert_nothing_left(out: &Path) {
         std::thread::sleep(Duration::from_millis(50));
     }
 }
+
+/// The long wall (`scenarios/wall.toml` with the arena widened to 200 m in x, the goal
+/// at x = 195, `v_max_mps = 0.7`): drones fly slowly and far, so a drone held in place by a
+/// wrong restart shows at once. `max_ticks` short enough for CI; loss timeout 0.5 s, a
+/// checkpoint every 50 ticks. Written into `dir`; its path.
+pub fn long_wall_scenario(dir: &Path, max_ticks: u64) -> PathBuf {
+    let text = std::fs::read_to_string(scenario("wall.toml")).expect("wall.toml");
+    let text = text
+        .replace("max_ticks = 700", &format!("max_ticks = {max_ticks}"))
+        .replace("v_max_mps = 2.0", "v_max_mps = 0.7")
+        .replace("max_m = [40.0, 20.0, 10.0]", "max_m = [200.0, 20.0, 10.0]")
+        .replace(
+            "centre_m = [36.0, 10.0, 5.0]",
+            "centre_m = [195.0, 10.0, 5.0]",
+        );
+    assert!(text.contains("[195.0, 10.0, 5.0]") && text.contains("0.7"));
+    let p = dir.join("long_wall.toml");
+    let run = "\n[run]\nloss_timeout_s = 0.5\ncheckpoint_every_ticks = 50\n";
+    std::fs::write(&p, format!("{text}{run}")).expect("write long_wall.toml");
+    p
+}

@@ -202,15 +202,22 @@ fn fly(
         engine.push_event(e);
     }
     tracing::info!(ms = started.elapsed().as_millis() as u64, "agents attached");
+    // A resumed world declares a drone whose agent is gone lost where the dead world would
+    // have: in the first tick, after its frames (see `lose_after_frames`).
+    let mut lose_after_frames = Vec::new();
     for i in gave_up {
         let why = if roster.gone[i] && resume {
-            "agent process died before the world restarted"
+            "agent process died"
         } else if roster.gone[i] {
             "agent process exited before the run started"
         } else {
             "agent did not reattach to the restarted world"
         };
-        engine.mark_lost(i, why);
+        if resume {
+            lose_after_frames.push((i, why));
+        } else {
+            engine.mark_lost(i, why);
+        }
     }
     // Publishers connect to new subscribers lazily; connect now so the first frames land.
     for d in &drones {
@@ -241,7 +248,15 @@ fn fly(
         .realtime_hz
         .filter(|hz| hz.is_finite() && *hz > 0.0)
         .map(|hz| realtime::Schedule::new(hz, engine.tick(), n));
-    let mut restoring = vec![false; n];
+    // A resumed world re-admits lost drones whose live agent the orchestrator named (a
+    // restart not yet re-admitted when the old world died), as the old world would have.
+    let mut restoring: Vec<bool> = (0..n)
+        .map(|i| {
+            resume
+                && engine.state().status[i] == crate::protocol::DRONE_LOST
+                && roster.expected_pid[i] != 0
+        })
+        .collect();
     let mut map_subscribers = run.map_service.dynamic_config().number_of_subscribers();
     let mut first_tick = true;
     while !engine.is_finished() && !roster.stop_requested {
@@ -297,6 +312,9 @@ fn fly(
             s.sleep_until_start(tick);
         }
         engine.build_frames();
+        for (i, why) in lose_after_frames.drain(..) {
+            engine.mark_lost(i, why);
+        }
         let mut stamps = vec![Stamps::default(); n];
         let first_send_ns = monotonic_ns();
         for (i, ports) in drones.iter().enumerate() {

@@ -132,10 +132,10 @@ pub enum Event {
         /// Drone.
         drone: u32,
     },
-    /// The world was restarted from the checkpoint of this tick (ticks from there on were
-    /// flown again; the recording keeps the first copy of each).
+    /// The world was restarted from its last checkpoint caught up to this tick (the first
+    /// tick it flies; no tick is flown twice).
     WorldResumed {
-        /// Tick of the checkpoint.
+        /// The tick the restarted world resumed at.
         checkpoint_tick: u64,
     },
     /// The safety monitor (`world::monitor`): the first legs of drones `a` and `b` come within

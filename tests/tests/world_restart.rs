@@ -1,0 +1,126 @@
+//! A world restart is transparent (docs/faults.md, *Checkpoints and world restart*): for
+//! each combination of scheduled agent faults, the run with a `kill-world` shortly after has
+//! the same digest, the same per-tick positions and statuses, the same losses and arrivals,
+//! and every event of the run without it (the restart's own events aside). The scenario is
+//! the issue's long wall, where a drone held in place by a wrong restart shows at once.
+mod common;
+
+use std::path::Path;
+use std::process::Stdio;
+use std::time::Duration;
+
+use common::*;
+use serde_json::Value;
+use swarm_world::protocol::{Event, TickRecord};
+
+const AGENTS: &str = "8";
+const MAX_TICKS: u64 = 150;
+
+/// Runs `swarm run` on the long wall with `faults`, bounded; metrics and the recorded ticks.
+fn run(dir: &Path, name: &str, faults: &[String]) -> (Value, Vec<TickRecord>) {
+    let sc = long_wall_scenario(dir, MAX_TICKS);
+    let out = dir.join(name);
+    let mut cmd = swarm();
+    cmd.arg("run")
+        .arg(&sc)
+        .args(["--agents", AGENTS, "--quiet", "--no-report", "--out"])
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    for f in faults {
+        cmd.args(["--fault", f]);
+    }
+    let output = wait_bounded(cmd.spawn().unwrap(), Duration::from_secs(180), "swarm run");
+    assert!(
+        output.status.success(),
+        "swarm run {faults:?} failed: {}\n{}",
+        String::from_utf8_lossy(&output.stderr),
+        logs_of(&out)
+    );
+    let rec = swarm_orchestrator::record::read_recording(&out.join("recording.mcap")).unwrap();
+    assert_nothing_left(&out);
+    (read_json(&out.join("metrics.json")), rec.ticks)
+}
+
+/// The events of a tick that are not the world restart's own, in a canonical order (the
+/// orchestrator appends the faults it injected after the world's events).
+fn events(r: &TickRecord) -> Vec<String> {
+    let mut v: Vec<String> = r
+        .events
+        .iter()
+        .filter(|e| match e {
+            Event::WorldResumed { .. } => false,
+            Event::FaultInjected { fault, .. } => fault != "kill_world",
+            _ => true,
+        })
+        .map(|e| match e {
+            // Pids and process ids in details differ between two runs.
+            Event::FaultInjected { fault, drone, .. } => format!("fault {fault} {drone}"),
+            Event::AgentRestored { drone, .. } => format!("restored {drone}"),
+            e => format!("{e:?}"),
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+/// Flies `faults` with and without `kill-world@W` for each W of `world_kills`; the two
+/// runs must be the same flight with the same events.
+fn transparent(name: &str, faults: &[&str], world_kills: &[u64]) {
+    let tmp = tempfile::tempdir().unwrap();
+    let base: Vec<String> = faults.iter().map(|s| s.to_string()).collect();
+    let mut killed = base.clone();
+    killed.extend(world_kills.iter().map(|w| format!("kill-world@{w}")));
+    let (m0, t0) = run(tmp.path(), "base", &base);
+    let (m1, t1) = run(tmp.path(), "killed", &killed);
+    assert_eq!(
+        m1["world_restarts"],
+        world_kills.len(),
+        "{name}: world restarted"
+    );
+    assert!(
+        m0["lost_agents"].as_u64() > Some(0),
+        "{name}: the faults hit"
+    );
+    assert_eq!(t0.len(), t1.len(), "{name}: same ticks");
+    for (a, b) in t0.iter().zip(&t1) {
+        assert_eq!(a.tick, b.tick, "{name}: tick order");
+        for (i, (da, db)) in a.drones.iter().zip(&b.drones).enumerate() {
+            assert_eq!(
+                (da.position_m, da.status),
+                (db.position_m, db.status),
+                "{name}: drone {i} at tick {}",
+                a.tick
+            );
+        }
+        assert_eq!(events(a), events(b), "{name}: events of tick {}", a.tick);
+    }
+    for k in ["digest", "ticks", "arrived", "lost_agents", "restarts"] {
+        assert_eq!(m0[k], m1[k], "{name}: {k}");
+    }
+}
+
+#[test]
+fn world_restart_after_an_agent_kill_is_transparent() {
+    // The issue: drone 3 is lost at tick 61, the world dies after tick 70 and resumes from
+    // its checkpoint of tick 50, where drone 3 still flew.
+    transparent("kill", &["kill:3@60"], &[70]);
+}
+
+#[test]
+fn world_restart_at_the_kill_and_on_a_checkpoint_tick_is_transparent() {
+    // Killed at the same barrier as the world: its agent is gone when the world resumes (at
+    // tick 100, a checkpoint tick), and it must be lost in tick 100 as without the restart.
+    transparent("kill at kill-world", &["kill:3@99", "kill:5@40"], &[99]);
+}
+
+#[test]
+fn world_restart_during_a_stall_is_transparent() {
+    // Lost while stopped (tick 56), continued after the world's restart (tick 86).
+    transparent("stall", &["stall:2@55+30"], &[65]);
+}
+
+#[test]
+fn world_restart_among_random_kills_is_transparent() {
+    transparent("random-kill", &["random-kill:0.004"], &[60, 110]);
+}
