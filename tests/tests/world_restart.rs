@@ -17,8 +17,12 @@ const AGENTS: &str = "8";
 const MAX_TICKS: u64 = 150;
 
 /// Runs `swarm run` on the long wall with `faults`, bounded; metrics and the recorded ticks.
-fn run(dir: &Path, name: &str, faults: &[String]) -> (Value, Vec<TickRecord>) {
+fn run(dir: &Path, name: &str, faults: &[String], land: bool) -> (Value, Vec<TickRecord>) {
     let sc = long_wall_scenario(dir, MAX_TICKS);
+    if land {
+        let text = std::fs::read_to_string(&sc).unwrap();
+        std::fs::write(&sc, format!("{text}on_agent_loss = \"land\"\n")).unwrap();
+    }
     let out = dir.join(name);
     let mut cmd = swarm();
     cmd.arg("run")
@@ -67,12 +71,16 @@ fn events(r: &TickRecord) -> Vec<String> {
 /// Flies `faults` with and without `kill-world@W` for each W of `world_kills`; the two
 /// runs must be the same flight with the same events.
 fn transparent(name: &str, faults: &[&str], world_kills: &[u64]) {
+    transparent_with(name, faults, world_kills, false)
+}
+
+fn transparent_with(name: &str, faults: &[&str], world_kills: &[u64], land: bool) {
     let tmp = tempfile::tempdir().unwrap();
     let base: Vec<String> = faults.iter().map(|s| s.to_string()).collect();
     let mut killed = base.clone();
     killed.extend(world_kills.iter().map(|w| format!("kill-world@{w}")));
-    let (m0, t0) = run(tmp.path(), "base", &base);
-    let (m1, t1) = run(tmp.path(), "killed", &killed);
+    let (m0, t0) = run(tmp.path(), "base", &base, land);
+    let (m1, t1) = run(tmp.path(), "killed", &killed, land);
     assert_eq!(
         m1["world_restarts"],
         world_kills.len(),
@@ -123,4 +131,12 @@ fn world_restart_during_a_stall_is_transparent() {
 #[test]
 fn world_restart_among_random_kills_is_transparent() {
     transparent("random-kill", &["random-kill:0.004"], &[60, 110]);
+}
+
+#[test]
+fn world_restart_after_an_agent_restart_is_transparent() {
+    // With on_agent_loss = "land" the restarted drone is not re-admitted, so the run without
+    // the world kill is reproducible (a re-admission's tick depends on timing): the restart
+    // (killing the live agent), the landing and the idle new agent span the world restart.
+    transparent_with("restart", &["restart:4@55", "kill:1@30"], &[62], true);
 }
