@@ -63,6 +63,9 @@ pub struct Metrics {
     pub collisions_drone_drone: u64,
     /// Drone–obstacle separation losses (once per episode).
     pub collisions_drone_obstacle: u64,
+    /// Drones held at the arena's boundary (a wall, the ground, the ceiling; once per episode).
+    #[serde(default)]
+    pub collisions_drone_arena: u64,
     /// Smallest centre distance between two airborne drones, metres (null if never two).
     pub min_separation_m: Option<f64>,
     /// Smallest drone–obstacle clearance, metres (null without obstacles).
@@ -212,6 +215,7 @@ impl MetricsAccumulator {
             match e {
                 Event::SeparationLoss { .. } => m.collisions_drone_drone += 1,
                 Event::ObstacleContact { .. } => m.collisions_drone_obstacle += 1,
+                Event::ArenaContact { .. } => m.collisions_drone_arena += 1,
                 Event::Arrived { drone } => {
                     if let Some(a) = self.arrived.get_mut(*drone as usize) {
                         *a = true;

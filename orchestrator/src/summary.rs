@@ -29,7 +29,7 @@ pub fn text(o: &RunOutcome, policy: &str, mode: &str, r_min_m: f64, dt_s: f64) -
     };
     format!(
         "{drones} drones, policy {policy}, {mode}: {ticks} ticks ({sim:.1} s simulated) in {wall:.2} s wall\n\
-         arrived {arrived}/{drones}, separation losses drone-drone {dd}, drone-obstacle {dobs}, lost agents {lost}\n\
+         arrived {arrived}/{drones}, separation losses drone-drone {dd}, drone-obstacle {dobs}, arena contacts {darena}, lost agents {lost}\n\
          min separation {sep} (r_min {r_min_m:.2} m), min obstacle clearance {clear}, rejected commands {rej}\n\
          {faults}digest {digest}\n\
          run folder {dir}",
@@ -40,6 +40,7 @@ pub fn text(o: &RunOutcome, policy: &str, mode: &str, r_min_m: f64, dt_s: f64) -
         arrived = m.arrived,
         dd = m.collisions_drone_drone,
         dobs = m.collisions_drone_obstacle,
+        darena = m.collisions_drone_arena,
         lost = m.lost_agents,
         rej = m.rejected_commands,
         digest = m.digest,

@@ -26,6 +26,9 @@ pub enum Rejection {
     NonFinite,
     /// Over `v_max`: clamped.
     OverLimit,
+    /// The command's `drone` field names another drone: dropped (the drone holds its last
+    /// command), counted against the drone whose channel carried it.
+    WrongDrone,
 }
 
 /// Latency stamps of one drone for one tick (monotonic ns, 0 = none).
@@ -205,10 +208,22 @@ impl Engine {
         for &(drone, why) in rejections {
             events.push(rejected(drone, why));
         }
+        // A command in another drone's name is never applied nor recorded as this drone's.
+        let commands: Vec<Option<Command>> = (0..n)
+            .map(|i| {
+                let c = commands.get(i).copied().flatten()?;
+                if c.drone as usize == i {
+                    Some(c)
+                } else {
+                    events.push(rejected(i as u32, Rejection::WrongDrone));
+                    None
+                }
+            })
+            .collect();
         let mut applied = Vec::with_capacity(n);
         let mut drones = Vec::with_capacity(n);
         for i in 0..n {
-            let command = commands.get(i).copied().flatten();
+            let command = commands[i];
             let mut act = Applied::Missing;
             if let (Some(c), true) = (command, self.expects_command(i)) {
                 match sanitize_command(c.velocity_mps, self.scenario.v_max_mps) {
@@ -381,6 +396,7 @@ fn rejected(drone: u32, why: Rejection) -> Event {
         Rejection::Stale => "stale: command for another tick",
         Rejection::NonFinite => "non-finite velocity: dropped",
         Rejection::OverLimit => "over speed limit: clamped",
+        Rejection::WrongDrone => "names another drone: dropped",
     };
     Event::CommandRejected {
         drone,

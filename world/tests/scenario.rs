@@ -130,11 +130,12 @@ fn agents_override_with_explicit_starts() {
     )
     .unwrap_err();
     let msg = e.to_string();
+    // A problem of a command-line value names the flag, not a line of the file.
     assert!(
-        msg.contains("--agents 4") && msg.contains("lists (3)"),
+        msg.starts_with("--agents 4: ") && msg.contains("lists (3)"),
         "{msg}"
     );
-    assert!(msg.starts_with("x.toml:10:"), "{msg}");
+    assert!(!msg.contains("x.toml:"), "{msg}");
 }
 
 #[test]

@@ -101,6 +101,9 @@ fn describe(key: &str) -> &'static str {
             "drone–drone separation losses (pair closer than r_min; once per episode)"
         }
         "collisions_drone_obstacle" => "drone–obstacle separation losses (once per episode)",
+        "collisions_drone_arena" => {
+            "drones held at a wall, the ground or the ceiling (once per episode)"
+        }
         "min_separation_m" => "smallest centre distance between two airborne drones, m",
         "min_obstacle_clearance_m" => "smallest drone–obstacle clearance, m",
         "stale_commands" => "commands for another tick (never applied)",
@@ -121,7 +124,7 @@ fn describe(key: &str) -> &'static str {
 }
 
 /// Order of the metrics table: outcome first, then safety, then command health.
-const METRIC_ORDER: [&str; 20] = [
+const METRIC_ORDER: [&str; 21] = [
     "drones",
     "ticks",
     "arrived",
@@ -129,6 +132,7 @@ const METRIC_ORDER: [&str; 20] = [
     "path_length_ratio",
     "collisions_drone_drone",
     "collisions_drone_obstacle",
+    "collisions_drone_arena",
     "min_separation_m",
     "min_obstacle_clearance_m",
     "lost_agents",

@@ -153,6 +153,14 @@ pub enum Event {
         /// Distance between the two first legs, metres.
         legs_distance_m: f64,
     },
+    /// A drone's step would have taken it out of the arena (through a wall, the ground or
+    /// the ceiling): it is held on the boundary (once per contact start).
+    ArenaContact {
+        /// Drone.
+        drone: u32,
+        /// The face: `x_min`, `x_max`, `y_min`, `y_max`, `ground` or `ceiling`.
+        face: String,
+    },
 }
 
 /// `drone` of an [`Event::FaultInjected`] that hits no single drone.
@@ -173,6 +181,7 @@ impl Event {
             Event::AgentRestored { .. } => "agent_restored",
             Event::DeadlineMiss { .. } => "deadline_miss",
             Event::WorldResumed { .. } => "world_resumed",
+            Event::ArenaContact { .. } => "arena_contact",
         }
     }
 }

@@ -84,13 +84,24 @@ pub enum ScenarioError {
         /// What is wrong and how to fix it.
         message: String,
     },
+    /// A command-line value (`--agents`, `--policy`, `--seed`, `--max-ticks`, …) cannot be
+    /// used: the message names the flag, never a line of the scenario file.
+    #[error("{flag} {value}: {message}")]
+    Flag {
+        /// The flag, e.g. `--agents`.
+        flag: String,
+        /// The value given.
+        value: String,
+        /// What is wrong and how to fix it.
+        message: String,
+    },
 }
 
 impl ScenarioError {
     /// The place of the error, if it has one.
     pub fn place(&self) -> Option<&Place> {
         match self {
-            ScenarioError::Read { .. } => None,
+            ScenarioError::Read { .. } | ScenarioError::Flag { .. } => None,
             ScenarioError::Syntax { place, .. } | ScenarioError::Invalid { place, .. } => {
                 Some(place)
             }

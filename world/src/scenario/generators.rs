@@ -300,6 +300,17 @@ pub(crate) fn wall_spec(ctx: &Ctx, arena: &Arena, w: RawWall) -> Result<WallSpec
         let s = span(w.gap_size_m.as_ref().map(|v| v.span()));
         return Err(bad(ctx, s, "wall.gap_size_m", msg));
     }
+    // A gap wider or taller than the arena would leave no wall at all.
+    let (span_y, span_z) = (hi[1] - lo[1], hi[2] - lo[2]);
+    if spec.gap_size_m[0] >= span_y || spec.gap_size_m[1] >= span_z {
+        let msg = format!(
+            "the gap [{}, {}] m does not fit the arena ({span_y} m wide, {span_z} m high): \
+             make gap_size_m smaller than the arena in y and z",
+            spec.gap_size_m[0], spec.gap_size_m[1]
+        );
+        let s = span(w.gap_size_m.as_ref().map(|v| v.span()));
+        return Err(bad(ctx, s, "wall.gap_size_m", msg));
+    }
     if !(fin(spec.gap_jitter_m) && spec.gap_jitter_m >= 0.0) {
         let msg = format!(
             "must be a finite number ≥ 0 metres, got {}",

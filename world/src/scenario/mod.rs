@@ -21,6 +21,7 @@ use std::path::Path;
 pub use error::{Location, Place, ScenarioError};
 pub use generate::{seeded_rng, PURPOSE_FOREST, PURPOSE_STARTS};
 pub use types::*;
+pub use validate::{DT_S_RANGE, FIXED_COMPUTE_US_LIMIT, V_MAX_MPS_LIMIT};
 pub use write::to_toml;
 
 /// Command-line overrides applied while resolving (before the generators run).

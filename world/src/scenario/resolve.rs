@@ -165,12 +165,56 @@ pub(super) fn choice<T: Copy>(
     }
 }
 
-/// Resolves a parsed file into a validated scenario.
+/// Resolves a parsed file into a validated scenario. A problem with a value the command
+/// line overrode blames the flag, not the file's line.
 pub(crate) fn resolve(
     raw: RawFile,
     ctx: &Ctx,
     overrides: &Overrides,
 ) -> Result<Scenario, ScenarioError> {
+    resolve_file(raw, ctx, overrides).map_err(|e| blame_flag(e, overrides))
+}
+
+/// Turns an error about an overridden field into [`ScenarioError::Flag`].
+fn blame_flag(e: ScenarioError, o: &Overrides) -> ScenarioError {
+    let ScenarioError::Invalid { field, message, .. } = &e else {
+        return e;
+    };
+    let (flag, value) = match field.as_str() {
+        "policy.name" if o.policy.is_some() => ("--policy", o.policy.clone()),
+        "seed" if o.seed.is_some() => ("--seed", o.seed.map(|v| v.to_string())),
+        "max_ticks" if o.max_ticks.is_some() => ("--max-ticks", o.max_ticks.map(|v| v.to_string())),
+        f if o.agents.is_some() && about_count(f, message) => {
+            ("--agents", o.agents.map(|v| v.to_string()))
+        }
+        _ => return e,
+    };
+    let value = value.unwrap_or_default();
+    // Some messages already start with the flag; say it once.
+    let message = message
+        .strip_prefix(&format!("{flag} {value} "))
+        .or_else(|| message.strip_prefix(&format!("{flag} ")))
+        .unwrap_or(message)
+        .to_string();
+    ScenarioError::Flag {
+        flag: flag.to_string(),
+        value,
+        message,
+    }
+}
+
+/// True for the problems a drone count can cause (a malformed `[drones]` table stays the
+/// file's fault even with `--agents`).
+fn about_count(field: &str, message: &str) -> bool {
+    match field {
+        "drones.count" | "drones.starts_m" | "counterexample.pairs" => true,
+        "drones" => message.contains("at least one drone"),
+        "drones.start_region" => message.contains("could place only"),
+        _ => false,
+    }
+}
+
+fn resolve_file(raw: RawFile, ctx: &Ctx, overrides: &Overrides) -> Result<Scenario, ScenarioError> {
     let mut spans = Spans::default();
     let stem = Path::new(ctx.origin)
         .file_stem()

@@ -45,6 +45,34 @@ fn positive(key: &'static str, v: f64, unit: &str) -> Result<(), Problem> {
     }
 }
 
+/// The tick length accepted, seconds: shorter ticks make runs of astronomically many ticks,
+/// longer ones make the dynamics and separation checks meaningless.
+pub const DT_S_RANGE: (f64, f64) = (1e-4, 10.0);
+/// The largest `v_max_mps` accepted: far above any drone, and small enough that positions
+/// stay exact enough in f64 over a run.
+pub const V_MAX_MPS_LIMIT: f64 = 1000.0;
+/// The largest busy compute of the `fixed-compute` policy, µs (10 s per drone per tick).
+pub const FIXED_COMPUTE_US_LIMIT: u32 = 10_000_000;
+
+fn within(key: &'static str, v: f64, (lo, hi): (f64, f64), unit: &str) -> Result<(), Problem> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(())
+    } else {
+        let range = if lo == f64::MIN_POSITIVE {
+            format!("at most {hi}")
+        } else {
+            format!("between {lo} and {hi}")
+        };
+        Err(problem(
+            At::Key(key),
+            key,
+            format!(
+                "must be a finite number > 0, {range} {unit}, got {v}: use a value in that range"
+            ),
+        ))
+    }
+}
+
 fn non_negative(key: &'static str, v: f64, unit: &str) -> Result<(), Problem> {
     if v.is_finite() && v >= 0.0 {
         Ok(())
@@ -72,9 +100,14 @@ fn finite3(at: At, field: &str, v: &Vec3) -> Result<(), Problem> {
 /// The checks that do not depend on the drones' starts: scalars, arena, obstacle shapes,
 /// goal, dynamics, policy and run parameters.
 pub(crate) fn check_params(s: &Scenario) -> Result<(), Problem> {
-    positive("dt_s", s.dt_s, "seconds")?;
+    within("dt_s", s.dt_s, DT_S_RANGE, "seconds")?;
     positive("r_min_m", s.r_min_m, "metres")?;
-    positive("v_max_mps", s.v_max_mps, "m/s")?;
+    within(
+        "v_max_mps",
+        s.v_max_mps,
+        (f64::MIN_POSITIVE, V_MAX_MPS_LIMIT),
+        "m/s",
+    )?;
     positive("preferred_speed_mps", s.preferred_speed_mps, "m/s")?;
     if s.preferred_speed_mps > s.v_max_mps {
         return Err(problem(
@@ -153,6 +186,17 @@ pub(crate) fn check_params(s: &Scenario) -> Result<(), Problem> {
             format!(
                 "`{}` is not a policy name (lowercase letters, digits, `-`): e.g. `orca-alpha`, `straight`",
                 p.name
+            ),
+        ));
+    }
+    if p.fixed_compute_us > FIXED_COMPUTE_US_LIMIT {
+        return Err(problem(
+            At::Key("policy.fixed_compute_us"),
+            "policy.fixed_compute_us",
+            format!(
+                "{} µs per drone per tick is more than the limit of {FIXED_COMPUTE_US_LIMIT} µs \
+                 (10 s): lower it",
+                p.fixed_compute_us
             ),
         ));
     }

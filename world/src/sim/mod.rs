@@ -1,6 +1,7 @@
 //! The ground-truth step: apply one command (or none) per drone, integrate `dt` with the
 //! scenario's dynamics, check separations, record arrivals. Pure: no I/O, no clock, no
 //! randomness, so the world node and the in-process mode produce bit-identical runs.
+mod arena;
 mod dynamics;
 mod separation;
 mod state;
@@ -35,6 +36,8 @@ pub struct StepReport {
     pub collisions_drone_drone: u32,
     /// Drone–obstacle contacts that began this tick.
     pub collisions_drone_obstacle: u32,
+    /// Drone–arena contacts (held at a wall, the ground or the ceiling) that began this tick.
+    pub collisions_drone_arena: u32,
     /// Smallest centre distance between two airborne drones during this tick, metres
     /// (+inf with fewer than two).
     pub min_separation_m: f64,
@@ -88,6 +91,7 @@ pub fn step(
     let dt = scenario.dt_s;
     let prev = state.positions_m.clone();
     let lost_land = scenario.run.on_agent_loss == OnAgentLoss::Land;
+    let mut held_at: Vec<(u32, &'static str)> = Vec::new();
     for i in 0..n {
         if state.status[i] == DRONE_LOST && lost_land {
             state.status[i] = DRONE_REMOVED;
@@ -118,9 +122,18 @@ pub fn step(
             },
             _ => (Vector3::zeros(), Vector3::zeros()),
         };
+        let mut v = v;
+        let mut p = state.positions_m[i] + dp;
+        let moved_m = match arena::contain(&scenario.arena, &mut p, &mut v) {
+            Some(face) => {
+                held_at.push((i as u32, face));
+                (p - state.positions_m[i]).norm()
+            }
+            None => dp.norm(),
+        };
+        state.path_length_m[i] += moved_m;
         state.velocities_mps[i] = v;
-        state.positions_m[i] += dp;
-        state.path_length_m[i] += dp.norm();
+        state.positions_m[i] = p;
     }
 
     let airborne: Vec<usize> = (0..n).filter(|&i| state.in_airspace[i]).collect();
@@ -156,6 +169,18 @@ pub fn step(
             });
         }
     }
+    let mut new_arena = 0;
+    for &(drone, face) in &held_at {
+        if state.arena_contacts.binary_search(&drone).is_err() {
+            new_arena += 1;
+            events.push(Event::ArenaContact {
+                drone,
+                face: face.to_string(),
+            });
+        }
+    }
+    state.arena_contacts = held_at.iter().map(|&(d, _)| d).collect();
+    state.arena_contact_count += new_arena as u64;
     state.drone_contacts = pairs.iter().map(|&(a, b, _)| (a, b)).collect();
     state.obstacle_contacts = contacts.iter().map(|&(a, b, _)| (a, b)).collect();
     state.separation_losses += new_pairs as u64;
@@ -186,6 +211,7 @@ pub fn step(
         events,
         collisions_drone_drone: new_pairs,
         collisions_drone_obstacle: new_contacts,
+        collisions_drone_arena: new_arena,
         min_separation_m: min_sep,
         min_obstacle_clearance_m: min_clear,
         arrived,

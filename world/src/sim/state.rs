@@ -32,6 +32,8 @@ pub struct SimState {
     pub drone_contacts: Vec<(u32, u32)>,
     /// (drone, obstacle) pairs closer than `r_min` at the last tick, sorted.
     pub obstacle_contacts: Vec<(u32, u32)>,
+    /// Drones held at the arena's boundary at the last tick, sorted.
+    pub arena_contacts: Vec<u32>,
     /// Smallest drone–drone centre distance over the run so far, metres.
     pub min_separation_m: f64,
     /// Smallest drone–obstacle clearance over the run so far, metres.
@@ -40,6 +42,8 @@ pub struct SimState {
     pub separation_losses: u64,
     /// Drone–obstacle contacts begun so far.
     pub obstacle_contact_count: u64,
+    /// Drone–arena contacts begun so far.
+    pub arena_contact_count: u64,
     /// Drones arrived so far.
     pub arrived: u32,
     /// Drones declared lost so far.
@@ -86,10 +90,12 @@ impl SimState {
             last_command_mps: vec![Vector3::zeros(); n],
             drone_contacts: Vec::new(),
             obstacle_contacts: Vec::new(),
+            arena_contacts: Vec::new(),
             min_separation_m: f64::INFINITY,
             min_obstacle_clearance_m: f64::INFINITY,
             separation_losses: 0,
             obstacle_contact_count: 0,
+            arena_contact_count: 0,
             arrived: 0,
             lost: 0,
             held_commands: 0,
