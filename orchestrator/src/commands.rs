@@ -65,9 +65,67 @@ pub fn load_scenario(
         )?,
     };
     if let Some(us) = args.fixed_compute_us {
+        if us > scenario::FIXED_COMPUTE_US_LIMIT {
+            return Err(scenario::ScenarioError::Flag {
+                flag: "--fixed-compute-us".into(),
+                value: us.to_string(),
+                message: format!(
+                    "more than the limit of {} µs (10 s) per drone per tick: lower it",
+                    scenario::FIXED_COMPUTE_US_LIMIT
+                ),
+            });
+        }
         s.policy.fixed_compute_us = us;
     }
+    let origin = file.map_or_else(
+        || "scenarios/default.toml (built-in)".to_string(),
+        |f| f.display().to_string(),
+    );
+    check_policy(&s, &origin, args.policy.is_some())?;
     Ok(s)
+}
+
+/// Refuses a policy no agent knows, listing the known ones (the scenario loader cannot: the
+/// list lives in the agent crate). `from_flag`: the name came from `--policy`.
+pub fn check_policy(
+    s: &Scenario,
+    origin: &str,
+    from_flag: bool,
+) -> Result<(), scenario::ScenarioError> {
+    let names = swarm_agent::policy::POLICY_NAMES;
+    if names.contains(&s.policy.name.as_str()) {
+        return Ok(());
+    }
+    let message = format!("unknown policy; choose one of: {}", names.join(", "));
+    Err(if from_flag {
+        scenario::ScenarioError::Flag {
+            flag: "--policy".into(),
+            value: s.policy.name.clone(),
+            message,
+        }
+    } else {
+        scenario::ScenarioError::Invalid {
+            place: scenario::Place {
+                origin: origin.to_string(),
+                location: None,
+            },
+            field: "policy.name".into(),
+            message: format!("\"{}\": {message}", s.policy.name),
+        }
+    })
+}
+
+/// Prints `text` and a newline on stdout. A closed stdout (`swarm … | head`, `| true`) is a
+/// normal end, not a panic and not a failure; any other write error is one.
+fn print_out(text: impl std::fmt::Display) -> Result<(), CommandError> {
+    use std::io::Write;
+    let mut o = std::io::stdout().lock();
+    match writeln!(o, "{text}").and_then(|()| o.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(anyhow::anyhow!("cannot write to stdout: {e}").into())
+        }
+        _ => Ok(()),
+    }
 }
 
 /// Runs one subcommand.
@@ -77,13 +135,13 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
         Cmd::Sweep(args) => {
             let o = crate::sweep::sweep(&args).map_err(anyhow::Error::from)?;
             if !args.quiet {
-                println!(
+                print_out(format_args!(
                     "{}: {} cases ({} run now, {} failed); results.csv, summary.md and plots written",
                     o.out.display(),
                     o.cases,
                     o.ran,
                     o.failed
-                );
+                ))?;
             }
             Ok(())
         }
@@ -95,7 +153,8 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
                     ..Overrides::default()
                 },
             )?;
-            println!(
+            check_policy(&s, &file.display().to_string(), false)?;
+            print_out(format_args!(
                 "{}: ok — {} drones, {} obstacles, policy {}, dt {} s, max {} ticks",
                 file.display(),
                 s.drones(),
@@ -103,8 +162,7 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
                 s.policy.name,
                 s.dt_s,
                 s.max_ticks
-            );
-            Ok(())
+            ))
         }
         Cmd::Bench {
             agents,
@@ -154,22 +212,22 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
                 )
             })
             .map_err(anyhow::Error::from)?;
-            println!("{}", crate::bench::table(&rows));
-            Ok(())
+            print_out(crate::bench::table(&rows))
         }
         Cmd::Clean => {
             let removed = crate::cleanup::remove_stale_runs();
-            println!("removed the files of {} dead run(s)", removed.len());
-            Ok(())
+            print_out(format_args!(
+                "removed the files of {} dead run(s)",
+                removed.len()
+            ))
         }
         Cmd::Report { run_dir } => {
             let path = crate::report::write_report(&run_dir).map_err(anyhow::Error::from)?;
-            println!("{}", path.display());
-            Ok(())
+            print_out(path.display())
         }
         Cmd::Replay { run_dir } => {
             let outcome = crate::replay::replay(&run_dir).map_err(anyhow::Error::from)?;
-            println!("{}", outcome.summary());
+            print_out(outcome.summary())?;
             if outcome.matches {
                 Ok(())
             } else {
@@ -208,16 +266,8 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
 }
 
 fn run_command(args: &RunArgs) -> Result<(), CommandError> {
+    // Refuses an unknown policy (in load_scenario) before any process starts.
     let scenario = load_scenario(args.scenario.as_deref(), args)?;
-    // Refuse an unknown policy before any process starts.
-    if !swarm_agent::policy::POLICY_NAMES.contains(&scenario.policy.name.as_str()) {
-        return Err(anyhow::anyhow!(
-            "unknown policy {:?}; choose one of: {}",
-            scenario.policy.name,
-            swarm_agent::policy::POLICY_NAMES.join(", ")
-        )
-        .into());
-    }
     let supervision =
         crate::faults::supervision_from_args(args, &scenario).map_err(CommandError::BadArgs)?;
     let opts = RunOptions {
@@ -248,20 +298,14 @@ fn run_command(args: &RunArgs) -> Result<(), CommandError> {
             "wall_s": outcome.wall_s,
             "metrics": outcome.metrics,
         });
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&v).map_err(anyhow::Error::from)?
-        );
+        print_out(serde_json::to_string_pretty(&v).map_err(anyhow::Error::from)?)?;
     } else if !args.quiet {
         let mode = if args.in_process {
             "in-process"
         } else {
             "multi-process"
         };
-        println!(
-            "{}",
-            crate::summary::text(&outcome, &policy, mode, r_min_m, dt_s)
-        );
+        print_out(crate::summary::text(&outcome, &policy, mode, r_min_m, dt_s))?;
     }
     Ok(())
 }

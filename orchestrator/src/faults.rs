@@ -58,6 +58,26 @@ pub enum Fault {
     Sensor(SensorFault),
 }
 
+/// The fault in the grammar it is written in (`kill:3@40`), for messages.
+impl std::fmt::Display for Fault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Fault::Kill { drone, tick } => write!(f, "kill:{drone}@{tick}"),
+            Fault::Stall { drone, tick, ticks } => write!(f, "stall:{drone}@{tick}+{ticks}"),
+            Fault::Restart { drone, tick } => write!(f, "restart:{drone}@{tick}"),
+            Fault::KillWorld { tick } => write!(f, "kill-world@{tick}"),
+            Fault::RandomKill {
+                rate,
+                restart_after,
+            } => match restart_after {
+                Some(t) => write!(f, "random-kill:{rate},restart-after:{t}"),
+                None => write!(f, "random-kill:{rate}"),
+            },
+            Fault::Sensor(s) => write!(f, "{}", s.spec()),
+        }
+    }
+}
+
 /// A malformed fault spec.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("bad fault {spec:?}: {why}\n  grammar: {GRAMMAR}")]
@@ -270,7 +290,7 @@ pub fn supervision_from_args(
         }
         if let Some(f) = faults.iter().find(|f| f.is_process()) {
             return Err(format!(
-                "{f:?} is a process fault: it needs processes; drop --in-process (sensor faults work in both modes)"
+                "{f} is a process fault: it needs processes; drop --in-process (sensor faults work in both modes)"
             ));
         }
     }

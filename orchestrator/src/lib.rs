@@ -35,10 +35,23 @@ pub fn entry() -> std::process::ExitCode {
         )
         .with_writer(std::io::stderr)
         .init();
+    // iceoryx2 logs to stderr on its own, in several lines per expected failure (a service
+    // that exists, a spawn that failed); our errors say what failed. The orchestrator shows
+    // only its fatal messages on the terminal; the world and agents write theirs to their
+    // logs. IOX2_LOG_LEVEL overrides both.
+    let iox_level = if child_role {
+        iceoryx2::prelude::LogLevel::Warn
+    } else {
+        iceoryx2::prelude::LogLevel::Fatal
+    };
+    iceoryx2::prelude::set_log_level_from_env_or(iox_level);
     match commands::dispatch(cli) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("swarm: error: {e}");
+            // A closed or full stderr (a world whose log cannot be written) must not turn
+            // the error into a panic: the exit code still says what happened.
+            use std::io::Write;
+            let _ = writeln!(std::io::stderr(), "swarm: error: {e}");
             std::process::ExitCode::from(e.exit_code())
         }
     }

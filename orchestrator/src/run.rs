@@ -381,7 +381,7 @@ fn fly_processes(
             "longest_tick_gap_s": supervisor.longest_gap_s,
             "longest_tick_gap_ends_at_tick": supervisor.longest_gap_tick,
             "longest_world_restart_s": supervisor.longest_restart_s,
-            "faults": sup.faults.iter().map(|f| format!("{f:?}")).collect::<Vec<_>>(),
+            "faults": sup.faults.iter().map(|f| f.to_string()).collect::<Vec<_>>(),
             "realtime_hz": sup.realtime_hz,
         }),
     );
@@ -406,8 +406,10 @@ pub(crate) fn wait_for_control(
         == 0
     {
         if let Ok(Some(status)) = world.child.try_wait() {
+            // A world that fails this early has no report channel yet: its log's last line
+            // (its `swarm: error: …`) names the cause.
             return Err(RunError::WorldExited {
-                status: status.to_string(),
+                status: format!("{status}: {}", last_line(&dir.file("logs/world.log"))),
                 dir: dir.path.display().to_string(),
             });
         }

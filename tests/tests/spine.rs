@@ -139,3 +139,129 @@ fn bad_scenario_is_refused_before_any_process_starts() {
         "no run was started"
     );
 }
+
+/// Runs `swarm ARGS` to the end (bounded) and returns its exit code and stderr.
+fn swarm_fails(args: &[&str]) -> (Option<i32>, String) {
+    let out = wait_bounded(
+        swarm()
+            .args(args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap(),
+        std::time::Duration::from_secs(60),
+        &format!("swarm {args:?}"),
+    );
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).to_string(),
+    )
+}
+
+#[test]
+fn a_closed_stdout_is_a_normal_end_not_a_panic() {
+    let tmp = tempfile::tempdir().unwrap();
+    let wall = scenario("wall.toml");
+    // `swarm run … --json | true`: the reader is gone before the summary is printed.
+    let mut child = swarm()
+        .args(["run", wall.to_str().unwrap(), "--in-process", "--json"])
+        .args(["--max-ticks", "20", "--no-report", "--no-record", "--out"])
+        .arg(tmp.path().join("run"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = wait_bounded(
+        child,
+        std::time::Duration::from_secs(120),
+        "swarm run | true",
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "exit code: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn an_unwritable_log_is_not_a_panic() {
+    // A world whose stderr (its log) cannot be written, failing at start: exit 3, no panic.
+    let full = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .unwrap();
+    let out = wait_bounded(
+        swarm()
+            .args([
+                "world",
+                "--run",
+                "no-such-run",
+                "--run-dir",
+                "/nonexistent/run",
+            ])
+            .stdout(std::process::Stdio::null())
+            .stderr(full)
+            .spawn()
+            .unwrap(),
+        std::time::Duration::from_secs(30),
+        "swarm world 2>/dev/full",
+    );
+    assert_eq!(out.status.code(), Some(3));
+}
+
+#[test]
+fn an_unknown_policy_is_bad_input_naming_the_valid_ones() {
+    let (code, err) = swarm_fails(&["run", "--policy", "evil", "--in-process"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--policy evil"), "{err}");
+    assert!(
+        err.contains("orca-alpha") && err.contains("straight"),
+        "{err}"
+    );
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("evil.toml");
+    let text = std::fs::read_to_string(scenario("open.toml")).unwrap();
+    let text = text.replace("name = \"orca-alpha\"", "name = \"evil\"");
+    assert!(text.contains("\"evil\""), "open.toml names its policy");
+    std::fs::write(&file, text).unwrap();
+    let (code, err) = swarm_fails(&["validate", file.to_str().unwrap()]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("evil.toml") && err.contains("policy.name"),
+        "{err}"
+    );
+    assert!(err.contains("orca-alpha"), "{err}");
+}
+
+#[test]
+fn a_huge_fixed_compute_is_refused() {
+    let (code, err) = swarm_fails(&[
+        "run",
+        "--policy",
+        "fixed-compute",
+        "--fixed-compute-us",
+        "4294967295",
+        "--in-process",
+    ]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--fixed-compute-us 4294967295"), "{err}");
+}
+
+#[test]
+fn cli_value_errors_name_the_flag_not_the_builtin_file() {
+    let cases: &[(&[&str], &str)] = &[
+        (&["--agents", "0"], "--agents 0"),
+        (&["--agents", "100000"], "--agents 100000"),
+        (&["--max-ticks", "0"], "--max-ticks 0"),
+        (&["--policy", "EVIL!"], "--policy EVIL!"),
+        (&["--fault", "kill:3@40"], "kill:3@40"),
+    ];
+    for (args, want) in cases {
+        let mut all = vec!["run", "--in-process"];
+        all.extend_from_slice(args);
+        let (code, err) = swarm_fails(&all);
+        assert_eq!(code, Some(2), "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: want {want:?} in {err}");
+        assert!(!err.contains("default.toml"), "{args:?}: {err}");
+        assert!(!err.contains("Kill {"), "{args:?}: Debug text in {err}");
+    }
+}
