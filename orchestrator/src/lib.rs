@@ -20,6 +20,7 @@ pub mod spawn;
 pub mod summary;
 pub mod supervise;
 pub mod sweep;
+pub mod timing;
 
 /// The whole `swarm` command: parse, set up logging, dispatch, map the outcome to an exit
 /// code (0 ok, 2 bad input, 3 run failure). Shared by every binary that embeds the CLI.

@@ -302,30 +302,21 @@ impl MetricsAccumulator {
                 m.solver_failures += u64::from(c.status & STATUS_SOLVER_FAILED != 0);
                 m.no_path_commands += u64::from(c.status & STATUS_NO_PATH != 0);
             }
-            let [send, recv, done, back] = d.timestamps_ns;
-            if send > 0 && recv >= send && done >= recv && back >= done {
-                let rec = |h: &mut Histogram<u64>, v: u64| {
-                    let _ = h.record(v.max(1));
-                };
-                rec(
-                    self.stages.get_mut("transport_out").expect("stage"),
-                    recv - send,
-                );
-                rec(self.stages.get_mut("compute").expect("stage"), done - recv);
-                rec(
-                    self.stages.get_mut("transport_back").expect("stage"),
-                    back - done,
-                );
-                rec(&mut self.per_drone_compute[i], done - recv);
-                rec(&mut self.per_drone_round_trip[i], back - send);
-            } else if recv == 0 && send == 0 && done > 0 {
-                // In-process: only the compute duration is stamped (in timestamps_ns[2]).
-                let _ = self
-                    .stages
-                    .get_mut("compute")
-                    .expect("stage")
-                    .record(done.max(1));
-                let _ = self.per_drone_compute[i].record(done.max(1));
+            let rec = |h: &mut Histogram<u64>, v: u64| {
+                let _ = h.record(v.max(1));
+            };
+            let stages = crate::timing::stages_ns(&d.timestamps_ns);
+            for (name, v) in crate::timing::STAGES.iter().zip(stages) {
+                // [`STAGES`] has no round trip: it is summarised per drone only.
+                if let (Some(h), Some(v)) = (self.stages.get_mut(name), v) {
+                    rec(h, v);
+                }
+            }
+            if let Some(c) = stages[1] {
+                rec(&mut self.per_drone_compute[i], c);
+            }
+            if let Some(rt) = stages[3] {
+                rec(&mut self.per_drone_round_trip[i], rt);
             }
         }
         if r.world_step_ns > 0 {

@@ -128,15 +128,12 @@ impl TicksCsv {
             (0u64, 0u64, 0u64, -1i64, 0u64);
         let mut misses = 0;
         for (i, d) in r.drones.iter().enumerate() {
-            let [send, recv, done, back] = d.timestamps_ns;
             if d.status == swarm_world::protocol::DRONE_FLYING && d.command.is_none() {
                 misses += 1;
             }
-            let (o, c, b) = if send > 0 && recv >= send && done >= recv && back >= done {
-                (recv - send, done - recv, back - done)
-            } else {
-                (0, done, 0)
-            };
+            // A stage that was not measured counts as 0 here (the CSV has no empty cells).
+            let [o, c, b, _] =
+                crate::timing::stages_ns(&d.timestamps_ns).map(Option::unwrap_or_default);
             out_max = out_max.max(o);
             compute_max = compute_max.max(c);
             back_max = back_max.max(b);

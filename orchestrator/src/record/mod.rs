@@ -257,28 +257,7 @@ struct TimingMsg {
     drones: Vec<DroneTiming>,
 }
 
-/// The stages of one drone's timestamps `[world send, agent receive, agent done, world
-/// receive]` (monotonic ns): transport out, compute, transport back, round trip. Multi-process
-/// stamps count only when all four are ordered; an in-process run stamps only the compute
-/// duration, in `timestamps_ns[2]`. Matches [`crate::metrics`].
-pub fn stages_ns(ts: &[u64; 4]) -> [Option<u64>; 4] {
-    let [send, recv, done, back] = *ts;
-    if send > 0 && recv >= send && done >= recv && back >= done {
-        [
-            Some(recv - send),
-            Some(done - recv),
-            Some(back - done),
-            Some(back - send),
-        ]
-    } else if send == 0 && recv == 0 && done > 0 {
-        [None, Some(done), None, None]
-    } else {
-        [None; 4]
-    }
-}
-
-/// Names of [`stages_ns`], in order.
-pub const STAGES: [&str; 4] = ["transport_out", "compute", "transport_back", "round_trip"];
+pub use crate::timing::{stages_ns, STAGES};
 
 fn max_opt(a: Option<u64>, b: Option<u64>) -> Option<u64> {
     match (a, b) {
