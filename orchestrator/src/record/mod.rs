@@ -30,9 +30,8 @@ use std::path::{Path, PathBuf};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
 use serde::Serialize;
-use swarm_world::protocol::report::{
-    TickRecord, DRONE_ARRIVED, DRONE_FLYING, DRONE_LOST, DRONE_REMOVED,
-};
+use swarm_world::protocol::report::TickRecord;
+use swarm_world::protocol::status_name;
 use swarm_world::scenario::Scenario;
 
 pub use read::{
@@ -71,17 +70,6 @@ pub fn sense_topic(i: usize) -> String {
 /// The topic of drone `i`'s commands.
 pub fn command_topic(i: usize) -> String {
     format!("/drone/{i}/command")
-}
-
-/// Name of a `DRONE_*` status code.
-pub fn status_name(status: u8) -> &'static str {
-    match status {
-        DRONE_FLYING => "flying",
-        DRONE_ARRIVED => "arrived",
-        DRONE_LOST => "lost",
-        DRONE_REMOVED => "removed",
-        _ => "unknown",
-    }
 }
 
 /// What the recorder writes besides `/world/tick`, `/world/events` and `/timing`.

@@ -198,10 +198,6 @@ impl Entity {
     }
 }
 
-fn status_name(status: u8) -> &'static str {
-    super::status_name(status)
-}
-
 /// Builds the `/scene` messages of one run.
 pub struct SceneBuilder {
     /// The static entities (arena, obstacles, goal) as JSON objects separated by commas.
@@ -336,7 +332,7 @@ impl SceneBuilder {
             let mut e = Entity::new(format!("drone/{i}"), t);
             e.metadata.push(KeyValue {
                 key: "status",
-                value: status_name(drone.status).into(),
+                value: swarm_world::protocol::status_name(drone.status).into(),
             });
             e.spheres.push(Sphere {
                 pose: pose(p),

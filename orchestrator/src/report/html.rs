@@ -2,7 +2,8 @@
 use std::fmt::Write as _;
 
 use serde_json::Value;
-use swarm_world::protocol::report::{DRONE_ARRIVED, DRONE_FLYING, DRONE_LOST, DRONE_REMOVED};
+use swarm_world::protocol::report::DRONE_ARRIVED;
+use swarm_world::protocol::status_name;
 
 use super::plots;
 use super::RunData;
@@ -227,16 +228,6 @@ fn card(out: &mut String, key: &str, value: &str, class: &str, detail: &str) {
         value,
         detail
     );
-}
-
-fn status_name(s: u8) -> &'static str {
-    match s {
-        DRONE_FLYING => "still flying",
-        DRONE_ARRIVED => "arrived",
-        DRONE_LOST => "lost",
-        DRONE_REMOVED => "removed",
-        _ => "unknown",
-    }
 }
 
 /// The report page.

@@ -11,12 +11,14 @@
 pub mod codec;
 pub mod report;
 pub mod services;
+mod status;
 #[allow(unsafe_code)]
 // derive(ZeroCopySend) expands to `unsafe impl`; contract: repr(C), no pointers.
 mod wire;
 
 pub use report::*;
 pub use services::*;
+pub use status::status_name;
 pub use wire::*;
 
 /// Version of the wire protocol; part of every service name and every `type_name`.
