@@ -337,28 +337,18 @@ const ID_COLUMNS: [&str; 9] = [
     "case", "family", "param", "value", "policy", "agents", "seed", "mode", "wall_s",
 ];
 
+/// Every scalar of `v` as a dotted column (arrays and empty objects left out; null → empty).
 fn flatten(prefix: &str, v: &serde_json::Value, out: &mut BTreeMap<String, String>) {
-    match v {
-        serde_json::Value::Object(m) => {
-            for (k, x) in m {
-                let key = if prefix.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{prefix}.{k}")
-                };
-                flatten(&key, x, out);
-            }
-        }
-        serde_json::Value::Array(_) => {}
-        serde_json::Value::Null => {
-            out.insert(prefix.to_string(), String::new());
-        }
-        serde_json::Value::String(s) => {
-            out.insert(prefix.to_string(), s.clone());
-        }
-        other => {
-            out.insert(prefix.to_string(), other.to_string());
-        }
+    let mut leaves = Vec::new();
+    crate::flatten::leaves(prefix, v, &mut leaves);
+    for (k, leaf) in leaves {
+        let text = match leaf {
+            serde_json::Value::Object(_) | serde_json::Value::Array(_) => continue,
+            serde_json::Value::Null => String::new(),
+            serde_json::Value::String(s) => s.clone(),
+            other => other.to_string(),
+        };
+        out.insert(k, text);
     }
 }
 
@@ -775,17 +765,6 @@ const PLOTS: [Metric; 7] = [
     }),
 ];
 
-const COLORS: [plotters::style::RGBColor; 8] = [
-    plotters::style::RGBColor(31, 119, 180),
-    plotters::style::RGBColor(255, 127, 14),
-    plotters::style::RGBColor(44, 160, 44),
-    plotters::style::RGBColor(214, 39, 40),
-    plotters::style::RGBColor(148, 103, 189),
-    plotters::style::RGBColor(140, 86, 75),
-    plotters::style::RGBColor(227, 119, 194),
-    plotters::style::RGBColor(127, 127, 127),
-];
-
 /// One SVG: `metric` against the family's parameter (its index when not numeric), a line
 /// per policy.
 pub fn plot_svg(
@@ -793,6 +772,7 @@ pub fn plot_svg(
     xlabel: &str,
     series: &[(String, Vec<(f64, f64)>)],
 ) -> Result<String, String> {
+    use crate::report::style::{legend_line, PALETTE};
     use plotters::prelude::*;
     let pts: Vec<(f64, f64)> = series.iter().flat_map(|(_, p)| p.iter().copied()).collect();
     if pts.is_empty() {
@@ -831,14 +811,12 @@ pub fn plot_svg(
             .draw()
             .map_err(|e| e.to_string())?;
         for (k, (name, p)) in series.iter().enumerate() {
-            let c = COLORS[k % COLORS.len()];
+            let c = PALETTE[k % PALETTE.len()];
             chart
                 .draw_series(LineSeries::new(p.iter().copied(), c.stroke_width(2)))
                 .map_err(|e| e.to_string())?
                 .label(name.as_str())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-                });
+                .legend(legend_line(c));
             chart
                 .draw_series(p.iter().map(|&q| Circle::new(q, 3, c.filled())))
                 .map_err(|e| e.to_string())?;

@@ -6,6 +6,7 @@ use swarm_world::protocol::report::DRONE_ARRIVED;
 use swarm_world::protocol::status_name;
 
 use super::plots;
+use super::style;
 use super::RunData;
 
 /// Escapes text for HTML content and attribute values.
@@ -71,25 +72,19 @@ fn json_scalar(v: &Value) -> String {
 
 /// Flattens nested objects into `a.b.c` rows.
 fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, String)>) {
-    match v {
-        Value::Object(m) if !m.is_empty() => {
-            for (k, x) in m {
-                let key = if prefix.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{prefix}.{k}")
-                };
-                flatten(&key, x, out);
+    let mut leaves = Vec::new();
+    crate::flatten::leaves(prefix, v, &mut leaves);
+    out.extend(leaves.into_iter().map(|(k, leaf)| {
+        let text = match leaf {
+            Value::Object(_) => "—".into(),
+            Value::Array(a) if a.iter().all(|x| !x.is_object() && !x.is_array()) => {
+                a.iter().map(json_scalar).collect::<Vec<_>>().join(", ")
             }
-        }
-        Value::Object(_) => out.push((prefix.to_string(), "—".into())),
-        Value::Array(a) if a.iter().all(|x| !x.is_object() && !x.is_array()) => out.push((
-            prefix.to_string(),
-            a.iter().map(json_scalar).collect::<Vec<_>>().join(", "),
-        )),
-        Value::Array(a) => out.push((prefix.to_string(), format!("{} entries", a.len()))),
-        _ => out.push((prefix.to_string(), json_scalar(v))),
-    }
+            Value::Array(a) => format!("{} entries", a.len()),
+            _ => json_scalar(leaf),
+        };
+        (k, text)
+    }));
 }
 
 /// What a metric means (and its unit).
@@ -485,7 +480,7 @@ pub(super) fn page(d: &RunData) -> String {
                 let _ = write!(
                     o,
                     "<span><span class=\"sw\" style=\"background:{}\"></span>drone {i} · {}</span>",
-                    plots::css(plots::drone_color(i)),
+                    style::css(style::drone_color(i)),
                     status_name(r.final_status.get(i).copied().unwrap_or(0))
                 );
             }
@@ -769,7 +764,7 @@ fn latency_section(o: &mut String, d: &RunData) {
     let order = |s: &str| STAGE_TEXT.iter().position(|(k, _)| *k == s).unwrap_or(99);
     rows.sort_by_key(|(s, _)| order(s));
     for (stage, v) in &rows {
-        let c = plots::css(plots::stage_color(stage));
+        let c = style::css(plots::stage_color(stage));
         let _ = write!(
             o,
             "<tr><td title=\"{}\"><span style=\"color:{c}\">■</span> {}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td></tr>",
@@ -871,7 +866,7 @@ fn events_section(o: &mut String, d: &RunData) {
         if detail.chars().count() > 180 {
             detail = detail.chars().take(180).collect::<String>() + "…";
         }
-        let c = plots::css(plots::event_color(&e.kind, &e.source));
+        let c = style::css(plots::event_color(&e.kind, &e.source));
         let _ = write!(
             o,
             "<tr><td class=\"n\">{}</td><td class=\"n\">{}</td><td>{}</td><td><span style=\"color:{c}\">◆</span> {}</td><td>{}</td></tr>",

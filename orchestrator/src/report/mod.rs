@@ -7,6 +7,7 @@
 //! report instead of failing it.
 mod html;
 mod plots;
+pub(crate) mod style;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

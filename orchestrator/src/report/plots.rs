@@ -2,112 +2,24 @@
 use std::collections::BTreeMap;
 
 use hdrhistogram::Histogram;
-use plotters::coord::ranged1d::ValueFormatter;
 use plotters::prelude::*;
 use swarm_world::protocol::report::{DRONE_ARRIVED, DRONE_LOST, DRONE_REMOVED};
 use swarm_world::scenario::{Obstacle, Scenario};
 
+use super::style::{
+    draw_legend, drone_color, finish, legend_line, style_mesh, FONT, GRID, GRID_BOLD, INK, PALETTE,
+};
 use super::{RecData, TickPoint};
 use crate::record::RecordedEvent;
 
 type Plot = Result<String, String>;
 
-fn err<E: std::fmt::Display>(e: E) -> String {
-    e.to_string()
-}
+use super::style::err;
 
-const FONT: &str = "sans-serif";
-const INK: RGBColor = RGBColor(40, 44, 52);
-const GRID: RGBColor = RGBColor(225, 228, 234);
-const GRID_BOLD: RGBColor = RGBColor(200, 204, 212);
 const OBSTACLE_FILL: RGBColor = RGBColor(150, 156, 168);
 const GOAL: RGBColor = RGBColor(46, 160, 67);
 const DANGER: RGBColor = RGBColor(214, 39, 40);
 const ARENA: RGBColor = RGBColor(120, 124, 132);
-
-/// Tableau-10: distinct and print-friendly; beyond ten drones, golden-angle hues.
-const PALETTE: [RGBColor; 10] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(23, 190, 207),
-    RGBColor(188, 189, 34),
-    RGBColor(127, 127, 127),
-    RGBColor(214, 39, 40),
-];
-
-/// The colour of drone `i`.
-pub(super) fn drone_color(i: usize) -> RGBColor {
-    if i < PALETTE.len() {
-        PALETTE[i]
-    } else {
-        let h = (i as f64 * 0.618_033_988_75).fract();
-        hsl_to_rgb(h, 0.65, 0.45)
-    }
-}
-
-fn hsl_to_rgb(h: f64, s: f64, l: f64) -> RGBColor {
-    let c = (1.0 - (2.0 * l - 1.0).abs()) * s;
-    let hp = h * 6.0;
-    let x = c * (1.0 - (hp % 2.0 - 1.0).abs());
-    let (r, g, b) = match hp as u32 {
-        0 => (c, x, 0.0),
-        1 => (x, c, 0.0),
-        2 => (0.0, c, x),
-        3 => (0.0, x, c),
-        4 => (x, 0.0, c),
-        _ => (c, 0.0, x),
-    };
-    let m = l - c / 2.0;
-    let to = |v: f64| ((v + m) * 255.0).round().clamp(0.0, 255.0) as u8;
-    RGBColor(to(r), to(g), to(b))
-}
-
-/// `#rrggbb` of a colour, for the HTML legend.
-pub(super) fn css(c: RGBColor) -> String {
-    format!("#{:02x}{:02x}{:02x}", c.0, c.1, c.2)
-}
-
-/// Plotters' SVG made inline-friendly: no namespace URL (inline SVG in HTML needs none),
-/// scalable to the column width.
-fn finish(svg: String) -> String {
-    svg.replacen(" xmlns=\"http://www.w3.org/2000/svg\"", "", 1)
-        .replacen("<svg ", "<svg class=\"plot\" role=\"img\" ", 1)
-}
-
-fn style_mesh<'a, DB, X, Y>(
-    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
-    x_desc: &str,
-    y_desc: &str,
-    x_fmt: &dyn Fn(&X::ValueType) -> String,
-    y_fmt: &dyn Fn(&Y::ValueType) -> String,
-) -> Result<(), String>
-where
-    DB: DrawingBackend + 'a,
-    X: Ranged + ValueFormatter<<X as Ranged>::ValueType>,
-    Y: Ranged + ValueFormatter<<Y as Ranged>::ValueType>,
-    X::ValueType: std::fmt::Debug,
-    Y::ValueType: std::fmt::Debug,
-{
-    chart
-        .configure_mesh()
-        .x_desc(x_desc)
-        .y_desc(y_desc)
-        .x_label_formatter(x_fmt)
-        .y_label_formatter(y_fmt)
-        .label_style((FONT, 13).into_font().color(&INK))
-        .axis_desc_style((FONT, 14).into_font().color(&INK))
-        .axis_style(INK.mix(0.8))
-        .bold_line_style(GRID_BOLD.mix(0.7))
-        .light_line_style(GRID.mix(0.6))
-        .x_labels(8)
-        .y_labels(7)
-        .draw()
-        .map_err(err)
-}
 
 /// A tidy number for an axis label.
 pub(super) fn tick_label(v: f64) -> String {
@@ -437,18 +349,14 @@ pub(super) fn separation(series: &[TickPoint], r_min_m: Option<f64>, width: u32)
                 .draw_series(LineSeries::new(clip_pts(&sep), PALETTE[0].stroke_width(2)))
                 .map_err(err)?
                 .label("min drone–drone separation")
-                .legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], PALETTE[0].stroke_width(2))
-                });
+                .legend(legend_line(PALETTE[0]));
         }
         if !clr.is_empty() {
             chart
                 .draw_series(LineSeries::new(clip_pts(&clr), PALETTE[4].stroke_width(2)))
                 .map_err(err)?
                 .label("min drone–obstacle clearance")
-                .legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], PALETTE[4].stroke_width(2))
-                });
+                .legend(legend_line(PALETTE[4]));
         }
         if r > 0.0 {
             chart
@@ -460,9 +368,7 @@ pub(super) fn separation(series: &[TickPoint], r_min_m: Option<f64>, width: u32)
                 ))
                 .map_err(err)?
                 .label(format!("r_min = {} m", tick_label(r)))
-                .legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], DANGER.stroke_width(2))
-                });
+                .legend(legend_line(DANGER));
         }
         // Mark the overall minimum of the separation.
         if let Some(&(t, d)) = sep.iter().min_by(|a, b| a.1.total_cmp(&b.1)) {
@@ -483,14 +389,7 @@ pub(super) fn separation(series: &[TickPoint], r_min_m: Option<f64>, width: u32)
                 }))
                 .map_err(err)?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.9))
-            .border_style(GRID_BOLD)
-            .label_font((FONT, 13).into_font().color(&INK))
-            .draw()
-            .map_err(err)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         root.present().map_err(err)?;
     }
     Ok(finish(svg))
@@ -537,15 +436,13 @@ pub(super) fn arrivals(series: &[TickPoint], drones: usize, width: u32) -> Plot 
             .draw_series(LineSeries::new(step(&|p| p.arrived), GOAL.stroke_width(2)))
             .map_err(err)?
             .label("arrived")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], GOAL.stroke_width(2)));
+            .legend(legend_line(GOAL));
         if series.iter().any(|p| p.lost > 0) {
             chart
                 .draw_series(LineSeries::new(step(&|p| p.lost), DANGER.stroke_width(2)))
                 .map_err(err)?
                 .label("lost")
-                .legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], DANGER.stroke_width(2))
-                });
+                .legend(legend_line(DANGER));
         }
         chart
             .draw_series(DashedLineSeries::new(
@@ -555,14 +452,7 @@ pub(super) fn arrivals(series: &[TickPoint], drones: usize, width: u32) -> Plot 
                 ARENA.stroke_width(1),
             ))
             .map_err(err)?;
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.9))
-            .border_style(GRID_BOLD)
-            .label_font((FONT, 13).into_font().color(&INK))
-            .draw()
-            .map_err(err)?;
+        draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
         root.present().map_err(err)?;
     }
     Ok(finish(svg))
@@ -672,18 +562,9 @@ pub(super) fn latency(stages: &BTreeMap<&'static str, Histogram<u64>>, width: u3
                 .draw_series(LineSeries::new(pts, c.stroke_width(2)))
                 .map_err(err)?
                 .label(stage.replace('_', " "))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-                });
+                .legend(legend_line(c));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.9))
-            .border_style(GRID_BOLD)
-            .label_font((FONT, 13).into_font().color(&INK))
-            .draw()
-            .map_err(err)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         root.present().map_err(err)?;
     }
     Ok(finish(svg))
