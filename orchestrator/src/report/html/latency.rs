@@ -1,0 +1,206 @@
+//! The latency and the faults-and-events sections.
+use std::fmt::Write as _;
+
+use super::*;
+
+const STAGE_TEXT: [(&str, &str); 6] = [
+    (
+        "transport_out",
+        "world publishes the frame → agent receives it",
+    ),
+    (
+        "compute",
+        "agent receives the frame → publishes its command",
+    ),
+    (
+        "transport_back",
+        "agent publishes → world receives the command",
+    ),
+    (
+        "round_trip",
+        "world publishes the frame → world receives the command",
+    ),
+    ("world_step", "world integrates and checks one tick"),
+    (
+        "tick",
+        "first frame out → last command in (one tick's policy phase)",
+    ),
+];
+
+fn stage_text(stage: &str) -> &'static str {
+    STAGE_TEXT
+        .iter()
+        .find(|(s, _)| *s == stage)
+        .map_or("", |(_, t)| t)
+}
+
+pub(super) fn latency_section(o: &mut String, d: &RunData) {
+    o.push_str("<section><h2>Latency</h2>");
+    let from_metrics = metric(d, "latency_us")
+        .and_then(Value::as_object)
+        .filter(|m| !m.is_empty());
+    let rec_has = d
+        .rec
+        .as_ref()
+        .is_some_and(|r| r.latency.values().any(|h| !h.is_empty()));
+    if from_metrics.is_none() && !rec_has {
+        o.push_str("<div class=\"none\">Not profiled: neither metrics.json nor the recording has timings for this run.</div></section>");
+        return;
+    }
+    o.push_str("<p class=\"cap\">Wall-clock durations per stage of a tick (monotonic clock). The distribution is computed from \
+        the recording's per-drone timestamps; the percentiles are those of metrics.json when it has them.</p><div class=\"grid2\"><div><h3>Distribution</h3>");
+    match &d.rec {
+        Some(r) if rec_has => figure(o, plots::latency(&r.latency, 600), "latency"),
+        _ => o.push_str("<div class=\"none\">No per-tick timings in the recording.</div>"),
+    }
+    o.push_str("</div><div><h3>Percentiles</h3><table class=\"lat\"><tr><th>stage</th><th class=\"n\">samples</th><th class=\"n\">p50</th><th class=\"n\">p90</th><th class=\"n\">p99</th><th class=\"n\">p99.9</th><th class=\"n\">max</th></tr>");
+    let mut rows: Vec<(String, [f64; 6])> = Vec::new();
+    if let Some(m) = from_metrics {
+        for (stage, p) in m {
+            let g = |k: &str| p.get(k).and_then(Value::as_f64).unwrap_or(f64::NAN);
+            rows.push((
+                stage.clone(),
+                [
+                    g("count"),
+                    g("p50"),
+                    g("p90"),
+                    g("p99"),
+                    g("p999"),
+                    g("max"),
+                ],
+            ));
+        }
+    } else if let Some(r) = &d.rec {
+        for (stage, h) in r.latency.iter().filter(|(_, h)| !h.is_empty()) {
+            let q = |x: f64| h.value_at_quantile(x) as f64 / 1000.0;
+            rows.push((
+                stage.to_string(),
+                [
+                    h.len() as f64,
+                    q(0.5),
+                    q(0.9),
+                    q(0.99),
+                    q(0.999),
+                    h.max() as f64 / 1000.0,
+                ],
+            ));
+        }
+    }
+    let order = |s: &str| STAGE_TEXT.iter().position(|(k, _)| *k == s).unwrap_or(99);
+    rows.sort_by_key(|(s, _)| order(s));
+    for (stage, v) in &rows {
+        let c = style::css(plots::stage_color(stage));
+        let _ = write!(
+            o,
+            "<tr><td title=\"{}\"><span style=\"color:{c}\">■</span> {}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td></tr>",
+            esc(stage_text(stage)),
+            esc(&stage.replace('_', " ")),
+            if v[0].is_finite() { format!("{}", v[0] as u64) } else { "—".into() },
+            us(v[1]),
+            us(v[2]),
+            us(v[3]),
+            us(v[4]),
+            us(v[5])
+        );
+    }
+    o.push_str("</table><p class=\"cap\">");
+    let known: Vec<String> = rows
+        .iter()
+        .map(|(s, _)| {
+            format!(
+                "<b>{}</b>: {}",
+                esc(&s.replace('_', " ")),
+                esc(stage_text(s))
+            )
+        })
+        .collect();
+    o.push_str(&known.join("<br>"));
+    o.push_str("</p>");
+    if let Some(Value::Array(per)) = metric(d, "latency_per_drone_us") {
+        if !per.is_empty() {
+            let _ = write!(o, "<details><summary>per drone ({} drones)</summary><table><tr><th>drone</th><th class=\"n\">compute p50</th><th class=\"n\">compute p99</th><th class=\"n\">round trip p99</th></tr>", per.len());
+            for p in per.iter().take(256) {
+                let g = |k: &str| p.get(k).and_then(Value::as_f64).unwrap_or(f64::NAN);
+                let _ = write!(
+                    o,
+                    "<tr><td>{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td></tr>",
+                    p.get("drone").map(json_scalar).unwrap_or_default(),
+                    us(g("compute_p50_us")),
+                    us(g("compute_p99_us")),
+                    us(g("round_trip_p99_us"))
+                );
+            }
+            o.push_str("</table></details>");
+        }
+    }
+    o.push_str("</div></div></section>");
+}
+
+pub(super) fn events_section(o: &mut String, d: &RunData) {
+    o.push_str("<section><h2>Faults and events</h2>");
+    let Some(r) = &d.rec else {
+        o.push_str("<div class=\"none\">No recording: no events.</div></section>");
+        return;
+    };
+    if r.events.is_empty() {
+        o.push_str("<div class=\"none\">No faults or events were recorded.</div></section>");
+        return;
+    }
+    o.push_str("<p class=\"cap\">Every event on <code>/world/events</code>: orchestrator events (faults, with their duration as a band) \
+        and world events, one lane per kind.</p>");
+    figure(
+        o,
+        plots::timeline(&r.events, r.t_end_s, r.dt_s, 1180),
+        "timeline",
+    );
+    let counts: Vec<String> = r
+        .event_counts
+        .iter()
+        .map(|(k, c)| format!("{} × {c}", esc(k)))
+        .collect();
+    let _ = write!(
+        o,
+        "<p class=\"cap\">{} events: {}.</p>",
+        r.events_total,
+        counts.join(", ")
+    );
+    const SHOWN: usize = 200;
+    let _ = write!(
+        o,
+        "<details{}><summary>event list{}</summary><table><tr><th class=\"n\">tick</th><th class=\"n\">time (s)</th><th>source</th><th>kind</th><th>details</th></tr>",
+        if r.events.len() <= 30 { " open" } else { "" },
+        if r.events.len() > SHOWN {
+            format!(" (first {SHOWN} of {})", r.events_total)
+        } else {
+            String::new()
+        }
+    );
+    for e in r.events.iter().take(SHOWN) {
+        let mut detail = match &e.payload {
+            // Events are externally tagged ({"kind": {fields}}): show the fields.
+            Value::Object(m) => m
+                .values()
+                .filter_map(Value::as_object)
+                .flatten()
+                .chain(m.iter().filter(|(_, v)| !v.is_object()))
+                .map(|(k, v)| format!("{k}={}", json_scalar(v)))
+                .collect::<Vec<_>>()
+                .join(", "),
+            v => json_scalar(v),
+        };
+        if detail.chars().count() > 180 {
+            detail = detail.chars().take(180).collect::<String>() + "…";
+        }
+        let c = style::css(plots::event_color(&e.kind, &e.source));
+        let _ = write!(
+            o,
+            "<tr><td class=\"n\">{}</td><td class=\"n\">{}</td><td>{}</td><td><span style=\"color:{c}\">◆</span> {}</td><td>{}</td></tr>",
+            e.tick,
+            num(e.sim_time_s),
+            esc(&e.source),
+            esc(&e.kind),
+            esc(&detail)
+        );
+    }
+    o.push_str("</table></details></section>");
+}
