@@ -6,6 +6,7 @@ pub mod cleanup;
 pub mod cli;
 pub mod commands;
 pub mod faults;
+pub mod flatten;
 pub mod inprocess;
 pub mod metrics;
 pub mod monitor_metrics;
@@ -21,6 +22,7 @@ pub mod summary;
 pub mod supervise;
 pub mod sweep;
 pub mod sweep_validate;
+pub mod timing;
 
 /// The whole `swarm` command: parse, set up logging, dispatch, map the outcome to an exit
 /// code (0 ok, 2 bad input, 3 run failure). Shared by every binary that embeds the CLI.

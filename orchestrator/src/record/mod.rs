@@ -30,9 +30,8 @@ use std::path::{Path, PathBuf};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
 use serde::Serialize;
-use swarm_world::protocol::report::{
-    TickRecord, DRONE_ARRIVED, DRONE_FLYING, DRONE_LOST, DRONE_REMOVED,
-};
+use swarm_world::protocol::report::TickRecord;
+use swarm_world::protocol::status_name;
 use swarm_world::scenario::Scenario;
 
 pub use read::{
@@ -71,17 +70,6 @@ pub fn sense_topic(i: usize) -> String {
 /// The topic of drone `i`'s commands.
 pub fn command_topic(i: usize) -> String {
     format!("/drone/{i}/command")
-}
-
-/// Name of a `DRONE_*` status code.
-pub fn status_name(status: u8) -> &'static str {
-    match status {
-        DRONE_FLYING => "flying",
-        DRONE_ARRIVED => "arrived",
-        DRONE_LOST => "lost",
-        DRONE_REMOVED => "removed",
-        _ => "unknown",
-    }
 }
 
 /// What the recorder writes besides `/world/tick`, `/world/events` and `/timing`.
@@ -257,28 +245,7 @@ struct TimingMsg {
     drones: Vec<DroneTiming>,
 }
 
-/// The stages of one drone's timestamps `[world send, agent receive, agent done, world
-/// receive]` (monotonic ns): transport out, compute, transport back, round trip. Multi-process
-/// stamps count only when all four are ordered; an in-process run stamps only the compute
-/// duration, in `timestamps_ns[2]`. Matches [`crate::metrics`].
-pub fn stages_ns(ts: &[u64; 4]) -> [Option<u64>; 4] {
-    let [send, recv, done, back] = *ts;
-    if send > 0 && recv >= send && done >= recv && back >= done {
-        [
-            Some(recv - send),
-            Some(done - recv),
-            Some(back - done),
-            Some(back - send),
-        ]
-    } else if send == 0 && recv == 0 && done > 0 {
-        [None, Some(done), None, None]
-    } else {
-        [None; 4]
-    }
-}
-
-/// Names of [`stages_ns`], in order.
-pub const STAGES: [&str; 4] = ["transport_out", "compute", "transport_back", "round_trip"];
+pub use crate::timing::{stages_ns, STAGES};
 
 fn max_opt(a: Option<u64>, b: Option<u64>) -> Option<u64> {
     match (a, b) {
