@@ -27,6 +27,8 @@ pub struct AgentArgs {
     pub attach_timeout_s: f64,
     /// Exit when no frame arrives for this long, seconds (the world is gone).
     pub idle_timeout_s: f64,
+    /// The session token from stdin: the HELLO and every command carry it.
+    pub token: swarm_world::session::Token,
 }
 
 /// Why an agent stopped with an error.
@@ -119,6 +121,7 @@ pub fn command_for(
         agent_done_ns: 0,
         alpha_mps: d.alpha_mps,
         slack: d.slack,
+        token: [0; 2],
     }
 }
 
@@ -307,6 +310,9 @@ pub fn poll_with_yield<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend>(
     false
 }
 
+/// While no frame comes, the HELLO is repeated this often.
+const HELLO_EVERY: Duration = Duration::from_millis(100);
+
 /// Runs one agent until the world says stop (or disappears).
 pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
     let i = args.drone;
@@ -321,6 +327,15 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
     let deadline = Instant::now() + Duration::from_secs_f64(args.attach_timeout_s);
     // Claim the drone's own channels first: a second agent for the same id fails here.
     let ports = open_ports(&node, args, deadline)?;
+    // Announce ourselves: the world admits this drone's ports only after a HELLO with the
+    // token the orchestrator gave this process (see world/src/node/connect.rs).
+    let hello = Command::hello(i, args.token);
+    let say_hello = || {
+        let _ = ports.cmd.send_copy(hello);
+        let _ = ports.wake_notifier.notify();
+    };
+    say_hello();
+    let mut last_hello = Instant::now();
     let (map, _map_subscriber) = receive_map(&node, args, deadline)?;
     let scenario = Arc::new(map.scenario);
     let scenario_wake_yield_us = scenario.run.wake_yield_us;
@@ -369,6 +384,7 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
                     c
                 }
             };
+            cmd.token = args.token;
             cmd.agent_receive_ns = receive_ns;
             cmd.agent_done_ns = monotonic_ns();
             ports
@@ -377,6 +393,12 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
                 .map_err(|e| ipc(i, "send command", e))?;
             let _ = ports.wake_notifier.notify();
             continue;
+        }
+        // No frames: a restarted world, or a re-admission after a stall, needs a new HELLO
+        // (the one sent at attach went to a subscriber that is gone or was drained).
+        if last_frame.elapsed() > HELLO_EVERY && last_hello.elapsed() > HELLO_EVERY {
+            say_hello();
+            last_hello = Instant::now();
         }
         if last_frame.elapsed() > idle {
             tracing::warn!(
@@ -391,10 +413,7 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
             let _ = ports.sense_listener.try_wait(|_| {});
             continue;
         }
-        if let Err(e) = ports
-            .sense_listener
-            .timed_wait(|_| {}, Duration::from_millis(500))
-        {
+        if let Err(e) = ports.sense_listener.timed_wait(|_| {}, HELLO_EVERY) {
             // SIGCONT after a stall (fault injection) interrupts the wait: just go on.
             if !format!("{e:?}").contains("Interrupt") {
                 return Err(ipc(i, "wait for frame", e));

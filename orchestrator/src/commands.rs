@@ -189,6 +189,7 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
             realtime_hz,
             paced,
         } => Ok(swarm_world::node::run(&swarm_world::node::WorldArgs {
+            token: take_token("world")?,
             run_id: run,
             run_dir,
             record_frames,
@@ -199,12 +200,18 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
             paced,
         })?),
         Cmd::Agent { run, id } => Ok(swarm_agent::node::run(&swarm_agent::node::AgentArgs {
+            token: take_token("agent")?,
             run_id: run,
             drone: id,
             attach_timeout_s: 30.0,
             idle_timeout_s: 120.0,
         })?),
     }
+}
+
+/// The session token a world or agent process reads from its stdin (exit 2 without one).
+fn take_token(role: &'static str) -> Result<swarm_world::session::Token, CommandError> {
+    swarm_world::session::take_token(role).map_err(|e| CommandError::BadArgs(e.to_string()))
 }
 
 fn run_command(args: &RunArgs) -> Result<(), CommandError> {

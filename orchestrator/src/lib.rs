@@ -6,6 +6,7 @@ pub mod cleanup;
 pub mod cli;
 pub mod commands;
 pub mod faults;
+pub mod gate;
 pub mod inprocess;
 pub mod metrics;
 pub mod monitor_metrics;

@@ -109,6 +109,10 @@ pub struct Metrics {
     /// Realtime deadline misses per drone (drone → count), only drones with any.
     #[serde(default)]
     pub deadline_misses_by_drone: BTreeMap<u32, u64>,
+    /// Foreign participants recorded (each once; also listed in `faults` as
+    /// `intruder_refused`): see docs/ARCHITECTURE.md, Channels.
+    #[serde(default)]
+    pub intruders: u64,
     /// Safety monitor and intention consistency (top-level keys of `metrics.json`).
     #[serde(flatten)]
     pub monitor: crate::monitor_metrics::MonitorMetrics,
@@ -280,7 +284,16 @@ impl MetricsAccumulator {
                     }
                     *m.rejected_by_drone.entry(*drone).or_insert(0) += 1;
                 }
-                Event::IntruderRefused { .. } => {}
+                Event::IntruderRefused { drone, detail } => {
+                    m.intruders += 1;
+                    m.faults.push(FaultEntry {
+                        tick: r.tick,
+                        event: e.kind().into(),
+                        kind: e.kind().into(),
+                        drone: (*drone != swarm_world::protocol::NO_DRONE).then_some(*drone),
+                        detail: detail.clone(),
+                    });
+                }
                 Event::ConditionViolation { .. } => {}
             }
         }

@@ -9,7 +9,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use swarm_world::node::{control_service, report_service};
-use swarm_world::protocol::{self, codec, Control, TickReport, CONTROL_AGENT_PID, CONTROL_STOP};
+use swarm_world::protocol::{self, codec, Control, TickReport, CONTROL_AGENT_PID};
 use swarm_world::scenario::Scenario;
 
 use crate::cleanup;
@@ -208,7 +208,7 @@ fn run_info(
 }
 
 pub(crate) struct OrchestratorPorts {
-    pub(crate) control_service:
+    _control_service:
         iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, Control, ()>,
     pub(crate) control: Publisher<ipc::Service, Control, ()>,
     pub(crate) report: Subscriber<ipc::Service, [u8], TickReport>,
@@ -238,7 +238,7 @@ fn open_ports(run_id: &str) -> Result<OrchestratorPorts, RunError> {
         .create()
         .map_err(|e| ipc("report subscriber", e))?;
     Ok(OrchestratorPorts {
-        control_service,
+        _control_service: control_service,
         control,
         report,
         node,
@@ -315,7 +315,8 @@ fn fly_processes(
         world_args.push(format!("{hz}"));
     }
     let mut world = spawn_role(&exe, "world".into(), world_args.clone())?;
-    wait_for_control(&ports, &mut world, dir, connect_timeout_s)?;
+    let mut gate = crate::gate::ReportGate::default();
+    wait_for_control(&ports, &mut world, dir, connect_timeout_s, &mut gate)?;
     let _ = ports.control.update_connections();
     let mut agents: Vec<Spawned> = Vec::with_capacity(n);
     for i in 0..n {
@@ -335,8 +336,9 @@ fn fly_processes(
             kind: CONTROL_AGENT_PID,
             drone: i as u32,
             pid: agent.pid(),
-            _reserved: 0,
-            tick: 0,
+            token: world.token,
+            agent_token: agent.token,
+            ..Control::default()
         };
         ports
             .control
@@ -367,12 +369,10 @@ fn fly_processes(
         sup.agent_exe.clone(),
         sup.faults.clone(),
         connect_timeout_s,
+        gate,
     );
     let outcome = supervisor.pump(sink);
-    let _ = ports.control.send_copy(Control {
-        kind: CONTROL_STOP,
-        ..Control::default()
-    });
+    supervisor.send_stop();
     supervisor.end();
     let _ = dir.write_json("pids.json", &supervisor.pids);
     let _ = dir.write_json(
@@ -390,21 +390,30 @@ fn fly_processes(
     outcome.map(|()| info)
 }
 
-/// Waits until the (new) world listens on the control channel: control messages have no
-/// history, so none may be sent before.
+/// Waits until the (new) world reports, with its session token, that it holds the single
+/// control subscriber slot: control messages have no history, and none may reach anyone
+/// but that world. Reports without the token are dropped (and recorded by `gate`).
 pub(crate) fn wait_for_control(
     ports: &OrchestratorPorts,
     world: &mut Spawned,
     dir: &RunDir,
     connect_timeout_s: f64,
+    gate: &mut crate::gate::ReportGate,
 ) -> Result<(), RunError> {
     let deadline = Instant::now() + Duration::from_secs_f64(connect_timeout_s);
-    while ports
-        .control_service
-        .dynamic_config()
-        .number_of_subscribers()
-        == 0
-    {
+    loop {
+        while let Some(sample) = ports
+            .report
+            .receive()
+            .map_err(|e| ipc("receive report", e))?
+        {
+            let publisher = format!("{:?}", sample.header().publisher_id());
+            if gate.admit(sample.user_header(), publisher, world.token)
+                && sample.user_header().kind == protocol::REPORT_LISTENING
+            {
+                return Ok(());
+            }
+        }
         if let Ok(Some(status)) = world.child.try_wait() {
             return Err(RunError::WorldExited {
                 status: status.to_string(),
@@ -419,5 +428,4 @@ pub(crate) fn wait_for_control(
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    Ok(())
 }

@@ -13,6 +13,8 @@ pub struct Spawned {
     pub name: String,
     /// The process.
     pub child: Child,
+    /// The session token handed to it on its stdin.
+    pub token: swarm_world::session::Token,
 }
 
 impl Spawned {
@@ -53,7 +55,9 @@ impl Drop for Spawned {
     }
 }
 
-/// Spawns `exe args…` as role `name`, output to `log`, dying with this process.
+/// Spawns `exe args…` as role `name`, output to `log`, dying with this process. A fresh
+/// session token is written to its stdin (one line, then the pipe is closed): only the
+/// child can know it (see `swarm_world::session`).
 pub fn spawn(exe: &Path, args: &[String], name: &str, log: &Path) -> std::io::Result<Spawned> {
     let out = File::create(log)?;
     let err = out.try_clone()?;
@@ -63,7 +67,7 @@ pub fn spawn(exe: &Path, args: &[String], name: &str, log: &Path) -> std::io::Re
     let mut command = Command::new(exe);
     command
         .args(args)
-        .stdin(Stdio::null())
+        .stdin(Stdio::piped())
         .stdout(out)
         .stderr(err);
     // SAFETY: the closure runs in the forked child before exec and only calls the
@@ -79,9 +83,18 @@ pub fn spawn(exe: &Path, args: &[String], name: &str, log: &Path) -> std::io::Re
             Ok(())
         });
     }
+    let mut child = command.spawn()?;
+    let token = swarm_world::session::new_token();
+    if let Some(mut stdin) = child.stdin.take() {
+        use std::io::Write;
+        // 33 bytes fit in the pipe buffer: this never blocks. A child that died already
+        // (a bad build) gives EPIPE, which its exit status reports better.
+        let _ = writeln!(stdin, "{}", swarm_world::session::format_token(token));
+    }
     Ok(Spawned {
         name: name.to_string(),
-        child: command.spawn()?,
+        child,
+        token,
     })
 }
 

@@ -7,9 +7,11 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::ipc;
+use iceoryx2::sample::Sample;
 use swarm_world::protocol::{
-    codec, Control, Event, ReportBody, CONTROL_AGENT_KILLED, CONTROL_AGENT_PID, CONTROL_GO,
-    DRONE_FLYING, NO_DRONE,
+    codec, Control, Event, ReportBody, TickReport, CONTROL_AGENT_KILLED, CONTROL_AGENT_PID,
+    CONTROL_GO, DRONE_FLYING, NO_DRONE,
 };
 use swarm_world::scenario::Scenario;
 
@@ -69,6 +71,7 @@ pub struct Supervisor<'a> {
     /// Longest wall time from a world's death to the restarted world's first new tick.
     pub longest_restart_s: f64,
     restarting: bool,
+    gate: crate::gate::ReportGate,
 }
 
 impl<'a> Supervisor<'a> {
@@ -85,6 +88,7 @@ impl<'a> Supervisor<'a> {
         agent_exe: BTreeMap<u32, PathBuf>,
         faults: Vec<Fault>,
         connect_timeout_s: f64,
+        gate: crate::gate::ReportGate,
     ) -> Self {
         let n = agents.len();
         let pids = AllPids {
@@ -110,6 +114,7 @@ impl<'a> Supervisor<'a> {
             longest_gap_tick: 0,
             longest_restart_s: 0.0,
             restarting: false,
+            gate,
             exe,
             dir,
             scenario,
@@ -123,10 +128,15 @@ impl<'a> Supervisor<'a> {
         }
     }
 
+    /// Sends `c` with the current world incarnation's token (only ever after that world's
+    /// authenticated LISTENING report, so only it can read the message).
     fn send_control(&self, c: Control) -> Result<(), RunError> {
         self.ports
             .control
-            .send_copy(c)
+            .send_copy(Control {
+                token: self.world.token,
+                ..c
+            })
             .map(|_| ())
             .map_err(|e| crate::run::ipc("send control", e))
     }
@@ -136,9 +146,30 @@ impl<'a> Supervisor<'a> {
             kind: CONTROL_AGENT_PID,
             drone,
             pid,
-            _reserved: 0,
             tick: self.last_tick.unwrap_or(0),
+            agent_token: self.agents[drone as usize].token,
+            ..Control::default()
         })
+    }
+
+    /// Asks the world to end the run, if the world that authenticated itself still lives.
+    pub fn send_stop(&mut self) {
+        if matches!(self.world.child.try_wait(), Ok(None)) {
+            let _ = self.send_control(Control {
+                kind: swarm_world::protocol::CONTROL_STOP,
+                ..Control::default()
+            });
+        }
+    }
+
+    /// True when the report is the current world's; otherwise it is recorded and dropped.
+    fn admit(&mut self, sample: &Sample<ipc::Service, [u8], TickReport>) -> bool {
+        let publisher = format!("{:?}", sample.header().publisher_id());
+        let ok = self
+            .gate
+            .admit(sample.user_header(), publisher, self.world.token);
+        self.pending.extend(self.gate.take_events());
+        ok
     }
 
     fn agent_alive(&mut self, d: usize) -> bool {
@@ -404,7 +435,9 @@ impl<'a> Supervisor<'a> {
             &mut self.world,
             self.dir,
             self.connect_timeout_s,
+            &mut self.gate,
         )?;
+        self.pending.extend(self.gate.take_events());
         let _ = self.ports.control.update_connections();
         for d in 0..self.agents.len() {
             if self.agent_alive(d) {
@@ -441,11 +474,15 @@ impl<'a> Supervisor<'a> {
                 .map_err(|e| crate::run::ipc("receive report", e))?
             {
                 idle = false;
+                if !self.admit(&sample) {
+                    continue;
+                }
                 let header_tick = sample.user_header().tick;
                 let body: ReportBody = codec::decode("report", sample.payload())?;
                 drop(sample);
                 match body {
                     ReportBody::Ready => started = true,
+                    ReportBody::Listening => {}
                     ReportBody::Barrier => {
                         if !self.barrier(header_tick)? {
                             break;
@@ -489,6 +526,9 @@ impl<'a> Supervisor<'a> {
                 // Take what the dead world still left in the buffer before restarting it.
                 let mut more = false;
                 while let Ok(Some(sample)) = self.ports.report.receive() {
+                    if !self.admit(&sample) {
+                        continue;
+                    }
                     let header_tick = sample.user_header().tick;
                     let body: ReportBody = codec::decode("report", sample.payload())?;
                     drop(sample);

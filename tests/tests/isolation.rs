@@ -1,7 +1,8 @@
 //! Isolation, proved with real processes: a second agent for a drone that is already flying
 //! is refused, and a rogue process that tries to read another drone's frames and to publish
 //! into its command channel or to listen to the shared wake-up is refused on all three; forged
-//! wake-ups and the attempts change nothing in the run's digest.
+//! wake-ups and the attempts change nothing in the run's digest. The trust attacks (forged
+//! reports, a spoofed ownership check, lurkers) are in `trust.rs`.
 mod common;
 
 use std::process::Stdio;
@@ -57,12 +58,19 @@ fn duplicate_agent_and_rogue_are_refused_and_the_run_is_unaffected() {
     // Give the agents time to claim their channels (the world waits for all of them).
     std::thread::sleep(Duration::from_millis(300));
 
-    let duplicate = swarm()
+    // Even with a (made-up) token on its stdin, the drone's slots are taken.
+    let mut duplicate = swarm()
         .args(["agent", "--run", &run_id, "--id", "0"])
+        .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
+    {
+        use std::io::Write;
+        let mut stdin = duplicate.stdin.take().unwrap();
+        writeln!(stdin, "{}", "ab".repeat(16)).unwrap();
+    }
     let duplicate = wait_bounded(duplicate, Duration::from_secs(60), "duplicate agent");
     let err = String::from_utf8_lossy(&duplicate.stderr);
     assert!(

@@ -14,4 +14,5 @@ pub mod node;
 pub mod protocol;
 pub mod scenario;
 pub mod sensing;
+pub mod session;
 pub mod sim;

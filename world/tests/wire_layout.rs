@@ -38,16 +38,20 @@ fn command_layout_is_pinned() {
     assert_eq!(offset_of!(Command, agent_done_ns), 72);
     assert_eq!(offset_of!(Command, alpha_mps), 80);
     assert_eq!(offset_of!(Command, slack), 88);
-    assert_eq!((size_of::<Command>(), align_of::<Command>()), (96, 8));
+    assert_eq!(offset_of!(Command, token), 96);
+    assert_eq!((size_of::<Command>(), align_of::<Command>()), (112, 8));
 }
 
 #[test]
 fn report_and_control_layouts_are_pinned() {
-    assert_eq!((size_of::<TickReport>(), align_of::<TickReport>()), (56, 8));
+    assert_eq!((size_of::<TickReport>(), align_of::<TickReport>()), (72, 8));
     assert_eq!(offset_of!(TickReport, min_separation_m), 32);
     assert_eq!(offset_of!(TickReport, makespan_ns), 48);
-    assert_eq!((size_of::<Control>(), align_of::<Control>()), (24, 8));
+    assert_eq!(offset_of!(TickReport, token), 56);
+    assert_eq!((size_of::<Control>(), align_of::<Control>()), (56, 8));
     assert_eq!(offset_of!(Control, tick), 16);
+    assert_eq!(offset_of!(Control, token), 24);
+    assert_eq!(offset_of!(Control, agent_token), 40);
 }
 
 #[test]

@@ -34,6 +34,14 @@ fn main() {
     if mode == "crash" {
         std::process::exit(3);
     }
+    // Like `swarm agent`: the session token comes on stdin and goes into every command.
+    let token = match swarm_world::session::take_token("agent") {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("{e}");
+            std::process::exit(2);
+        }
+    };
     let config = protocol::run_config(&run_id).expect("valid run id");
     let node = NodeBuilder::new()
         .config(&config)
@@ -110,6 +118,11 @@ fn main() {
         map_svc.is_some()
     });
     let _map = map_svc.unwrap().subscriber_builder().create().expect("map");
+    let hello = || {
+        let _ = cmd.send_copy(Command::hello(drone, token));
+        let _ = notifier.notify();
+    };
+    hello();
 
     let silent_after: Option<u64> = mode
         .strip_prefix("silent-after:")
@@ -127,7 +140,10 @@ fn main() {
                 return;
             }
             let tick = frame.tick;
-            let mut c = Command::zero(drone, tick);
+            let mut c = Command {
+                token,
+                ..Command::zero(drone, tick)
+            };
             let answer = match mode.as_str() {
                 "hang" => false,
                 "nan" => {
@@ -148,7 +164,10 @@ fn main() {
                 }
                 "flood" => {
                     for k in 0..200u64 {
-                        let _ = cmd.send_copy(Command::zero(drone, tick + 1 + k));
+                        let _ = cmd.send_copy(Command {
+                            token,
+                            ..Command::zero(drone, tick + 1 + k)
+                        });
                         let _ = notifier.notify();
                     }
                     true
@@ -167,6 +186,10 @@ fn main() {
         if last_frame.elapsed() > Duration::from_secs(60) {
             return;
         }
-        let _ = listener.timed_wait(|_| {}, Duration::from_millis(200));
+        // Idle (not admitted yet, or a restarted world): announce ourselves again.
+        if last_frame.elapsed() > Duration::from_millis(100) {
+            hello();
+        }
+        let _ = listener.timed_wait(|_| {}, Duration::from_millis(100));
     }
 }

@@ -5,10 +5,25 @@
 //! forges wake-ups in the drone's name, which must change nothing.
 //! Prints one JSON line `{"sense": "...", "cmd": "...", "wake": "...", "sense_refused": bool,
 //! "cmd_refused": bool, "wake_refused": bool, "forged_wakeups": n}`.
+//! With `SWARM_FIXTURE` set it runs one of the trust attacks of [`attacks`] instead.
+#[path = "rogue_agent/attacks.rs"]
+mod attacks;
+
 use iceoryx2::prelude::*;
 use swarm_world::protocol::{self, Command, SenseFrame};
 
 fn main() {
+    let all: Vec<String> = std::env::args().skip(1).collect();
+    let arg = |k: usize| all.get(k).cloned().unwrap_or_default();
+    match std::env::var("SWARM_FIXTURE").as_deref() {
+        Ok("forge-report") => return attacks::forge_report(&arg(0)),
+        Ok("spoof-owner") => {
+            let drone = arg(1).parse().unwrap_or(3);
+            return attacks::spoof_owner(&arg(0), drone, std::path::Path::new(&arg(2)));
+        }
+        Ok("lurk") => return attacks::lurk(&arg(0)),
+        _ => {}
+    }
     let mut args = std::env::args().skip(1);
     let (run_id, drone) = match (args.next(), args.next().and_then(|d| d.parse::<u32>().ok())) {
         (Some(r), Some(d)) => (r, d),

@@ -9,18 +9,26 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
 use crate::protocol::{
-    Control, Event, CONTROL_AGENT_KILLED, CONTROL_AGENT_PID, CONTROL_GO, CONTROL_STOP,
+    Control, Event, CONTROL_AGENT_KILLED, CONTROL_AGENT_PID, CONTROL_GO, CONTROL_STOP, NO_DRONE,
 };
+use crate::session::Token;
 
+use super::intruders::Intruders;
 use super::ports::{DronePorts, RunPorts};
 use super::WorldError;
 
 /// What the world knows about each drone's agent process.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Default)]
 pub struct AgentRoster {
+    /// This world incarnation's session token: control messages without it are ignored.
+    pub world_token: Token,
     /// Pid the orchestrator spawned for each drone (0 = not told yet).
     pub expected_pid: Vec<u32>,
-    /// Drones whose ports were verified to belong to the expected pid.
+    /// Session token the orchestrator gave each drone's current agent ([0, 0] = not told).
+    pub expected_token: Vec<Token>,
+    /// The node that sent a HELLO with the expected token on each drone's cmd channel.
+    pub hello_node: Vec<Option<UniqueNodeId>>,
+    /// Drones whose ports were verified to belong to the expected agent.
     pub verified: Vec<bool>,
     /// A stop was requested while connecting.
     pub stop_requested: bool,
@@ -30,28 +38,52 @@ pub struct AgentRoster {
     pub go_tick: Option<u64>,
     /// The pid whose ports the world accepted for each drone (0 = none yet).
     pub flying_pid: Vec<u32>,
+    /// The token of the agent the world accepted for each drone: its commands must carry it.
+    pub flying_token: Vec<Token>,
+    /// Foreign participants seen (recorded once each).
+    pub intruders: Intruders,
 }
 
 impl AgentRoster {
-    /// A roster for `n` drones.
-    pub fn new(n: usize) -> Self {
+    /// A roster for `n` drones of the world incarnation holding `world_token`.
+    pub fn new(n: usize, world_token: Token) -> Self {
         AgentRoster {
+            world_token,
             expected_pid: vec![0; n],
+            expected_token: vec![[0; 2]; n],
+            hello_node: vec![None; n],
             verified: vec![false; n],
             stop_requested: false,
             gone: vec![false; n],
             go_tick: None,
             flying_pid: vec![0; n],
+            flying_token: vec![[0; 2]; n],
+            intruders: Intruders::default(),
         }
     }
 
-    /// Applies one control message; returns the drone whose pid changed, if any.
+    /// Applies one control message; returns the drone whose agent changed, if any. A
+    /// message without this incarnation's token is ignored and recorded.
     pub fn apply(&mut self, c: &Control) -> Option<usize> {
+        if c.token != self.world_token {
+            self.intruders.record(
+                "control/unauthenticated".into(),
+                NO_DRONE,
+                format!(
+                    "a control message (kind {}) without the session token was ignored",
+                    c.kind
+                ),
+            );
+            return None;
+        }
         match c.kind {
             CONTROL_AGENT_PID if (c.drone as usize) < self.expected_pid.len() => {
-                self.expected_pid[c.drone as usize] = c.pid;
-                self.verified[c.drone as usize] = false;
-                Some(c.drone as usize)
+                let d = c.drone as usize;
+                self.expected_pid[d] = c.pid;
+                self.expected_token[d] = c.agent_token;
+                self.hello_node[d] = None;
+                self.verified[d] = false;
+                Some(d)
             }
             CONTROL_STOP => {
                 self.stop_requested = true;
@@ -68,6 +100,50 @@ impl AgentRoster {
             _ => None,
         }
     }
+
+    /// Drone `i`'s agent was accepted: its commands must carry its token from now on.
+    pub fn admit(&mut self, i: usize) {
+        self.verified[i] = true;
+        self.flying_pid[i] = self.expected_pid[i];
+        self.flying_token[i] = self.expected_token[i];
+    }
+}
+
+/// How many samples one look at a drone's cmd channel reads at most while connecting.
+const HELLO_DRAIN_LIMIT: usize = 64;
+
+/// Reads the HELLOs waiting on drone `i`'s cmd channel once its expected token is known.
+/// A HELLO with the token marks the channel's (single) publisher node as the one that knows
+/// it; a HELLO or command with another token is an intruder (`Err`). Flight commands with
+/// the right token (a continued agent answering an old frame) are dropped.
+pub fn read_hellos(ports: &DronePorts, i: usize, roster: &mut AgentRoster) -> Result<(), String> {
+    let expected = roster.expected_token[i];
+    if expected == [0; 2] {
+        return Ok(());
+    }
+    let publisher = ports.cmd_publisher_node();
+    for _ in 0..HELLO_DRAIN_LIMIT {
+        let Ok(Some(sample)) = ports.cmd.receive() else {
+            break;
+        };
+        let c = *sample.payload();
+        if c.token != expected {
+            let what = if c.is_hello() { "HELLO" } else { "command" };
+            return Err(format!(
+                "a {what} without drone {i}'s session token came on its cmd channel (node {})",
+                node_text(publisher.as_ref())
+            ));
+        }
+        if c.is_hello() {
+            roster.hello_node[i] = publisher;
+        }
+    }
+    Ok(())
+}
+
+/// A node id for messages.
+pub fn node_text(id: Option<&UniqueNodeId>) -> String {
+    id.map_or_else(|| "unknown".into(), |id| format!("{:?}", id.value()))
 }
 
 /// Drains the control channel into the roster.
@@ -113,19 +189,23 @@ pub fn dead_nodes(config: &Config) -> std::collections::BTreeSet<UniqueNodeId> {
     dead
 }
 
-/// Checks drone `i`'s attached ports against the expected pid. `Ok(true)` when they all
-/// belong to it, `Ok(false)` while unknown, `Err(detail)` for an intruder.
+/// Checks drone `i`'s attached ports: `Ok(true)` when all of them are on one node that
+/// sent a HELLO with the agent's session token (`hello_node`), `Ok(false)` while unknown,
+/// `Err(detail)` for an intruder. The pid in the node details (which the claimant writes
+/// itself) is only a cheap first filter: a match never grants ownership on its own.
 pub fn verify_owner(
     ports: &DronePorts,
     world_id: &UniqueNodeId,
     expected_pid: u32,
     pids: &BTreeMap<UniqueNodeId, u32>,
+    hello_node: Option<&UniqueNodeId>,
 ) -> Result<bool, String> {
     if expected_pid == 0 {
         return Ok(false);
     }
-    for id in ports.agent_node_ids(world_id) {
-        match pids.get(&id) {
+    let ids = ports.agent_node_ids(world_id);
+    for id in &ids {
+        match pids.get(id) {
             Some(&pid) if pid == expected_pid => {}
             Some(&pid) => {
                 return Err(format!(
@@ -135,7 +215,9 @@ pub fn verify_owner(
             None => return Ok(false),
         }
     }
-    Ok(true)
+    // Only one publisher is admitted on the cmd channel, so the HELLO came from the node
+    // holding it; every other port must be on that same node.
+    Ok(!ids.is_empty() && hello_node.is_some_and(|h| ids.iter().all(|id| id == h)))
 }
 
 /// Waits until every `required` drone's agent is attached and verified, publishing the map
@@ -154,9 +236,9 @@ pub fn wait_for_agents(
     events: &mut Vec<Event>,
 ) -> Result<Vec<usize>, WorldError> {
     let started = Instant::now();
-    let mut reported = vec![false; drones.len()];
     loop {
         drain_control(run, roster)?;
+        events.extend(roster.intruders.take_events());
         if roster.stop_requested {
             return Ok(Vec::new());
         }
@@ -174,22 +256,24 @@ pub fn wait_for_agents(
         if !pending.is_empty() {
             let pids = live_node_pids(node.config());
             for i in pending {
-                match verify_owner(&drones[i], node.id(), roster.expected_pid[i], &pids) {
-                    Ok(ok) => {
-                        roster.verified[i] = ok;
-                        if ok {
-                            roster.flying_pid[i] = roster.expected_pid[i];
-                        }
-                    }
+                let verdict = read_hellos(&drones[i], i, roster).and_then(|()| {
+                    verify_owner(
+                        &drones[i],
+                        node.id(),
+                        roster.expected_pid[i],
+                        &pids,
+                        roster.hello_node[i].as_ref(),
+                    )
+                });
+                match verdict {
+                    Ok(true) => roster.admit(i),
+                    Ok(false) => {}
                     Err(detail) => {
-                        if !reported[i] {
-                            tracing::warn!(drone = i, "{detail}");
-                            events.push(Event::IntruderRefused {
-                                drone: i as u32,
-                                detail,
-                            });
-                            reported[i] = true;
-                        }
+                        let key = format!(
+                            "drone/{i}/{}",
+                            node_text(drones[i].cmd_publisher_node().as_ref())
+                        );
+                        roster.intruders.record(key, i as u32, detail);
                     }
                 }
             }
@@ -201,6 +285,7 @@ pub fn wait_for_agents(
         // so the map must be subscribed by every agent before the last update.
         let map_subscribers = run.map_service.dynamic_config().number_of_subscribers();
         let gone: Vec<usize> = (0..drones.len()).filter(|&i| roster.gone[i]).collect();
+        events.extend(roster.intruders.take_events());
         if unverified.is_empty() && map_subscribers >= wanted {
             let _ = run.map.update_connections();
             return Ok(gone);
@@ -221,19 +306,28 @@ pub fn wait_for_agents(
     }
 }
 
-/// Checks whether lost drone `i`'s new agent (pid told by the orchestrator) is attached and
-/// owns all four agent-side ports. `Ok(true)` once it does; `Err` for an intruder.
+/// Checks whether lost drone `i`'s new agent (pid and token told by the orchestrator) is
+/// attached, said HELLO with its token and owns all four agent-side ports. `Ok(true)` once
+/// it does; `Err` for an intruder.
 pub fn try_reattach(
     node: &Node<ipc::Service>,
     run: &RunPorts,
     ports: &DronePorts,
-    expected_pid: u32,
+    i: usize,
+    roster: &mut AgentRoster,
 ) -> Result<bool, String> {
-    if expected_pid == 0 || !ports.agent_attached(&run.wake_notifier_nodes()) {
+    if roster.expected_pid[i] == 0 || !ports.agent_attached(&run.wake_notifier_nodes()) {
         return Ok(false);
     }
+    read_hellos(ports, i, roster)?;
     let pids = live_node_pids(node.config());
-    verify_owner(ports, node.id(), expected_pid, &pids)
+    verify_owner(
+        ports,
+        node.id(),
+        roster.expected_pid[i],
+        &pids,
+        roster.hello_node[i].as_ref(),
+    )
 }
 
 /// How long a paced world waits for the orchestrator's go before it gives up.

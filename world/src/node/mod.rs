@@ -2,6 +2,7 @@
 //! then runs the tick protocol (DESIGN §2) over iceoryx2 and reports each tick to the
 //! orchestrator. The only module of the crate that does I/O.
 mod connect;
+mod intruders;
 mod ports;
 mod realtime;
 mod wait;
@@ -44,6 +45,9 @@ pub struct WorldArgs {
     /// Paced: before every tick, report a barrier and wait for the orchestrator's go, so
     /// process faults (kills, stalls, restarts) land exactly between two ticks.
     pub paced: bool,
+    /// This incarnation's session token (from stdin): every report carries it, and only
+    /// control messages carrying it are obeyed.
+    pub token: crate::session::Token,
 }
 
 /// Why the world could not run.
@@ -108,7 +112,21 @@ pub fn run(args: &WorldArgs) -> Result<(), WorldError> {
         .create::<ipc::Service>()
         .map_err(|e| WorldError::ipc("create world node", e))?;
     let n = scenario.drones();
-    let run = RunPorts::create(&node, n, args.record_frames, args.resume.is_some())?;
+    let run = RunPorts::create(
+        &node,
+        n,
+        args.record_frames,
+        args.resume.is_some(),
+        args.token,
+    )?;
+    // We hold the single control subscriber slot now: the orchestrator may talk to us.
+    run.send_report(
+        TickReport {
+            kind: crate::protocol::REPORT_LISTENING,
+            ..TickReport::default()
+        },
+        &codec::encode("report", &ReportBody::Listening)?,
+    )?;
     let result = fly(&node, &run, scenario, args);
     if let Err(e) = &result {
         let body = codec::encode("report", &ReportBody::Failed(e.to_string()))?;
@@ -183,7 +201,7 @@ fn fly(
         engine.set_sensor_faults(faults);
     }
     let loss_timeout = Duration::from_secs_f64(scenario.run.loss_timeout_s);
-    let mut roster = AgentRoster::new(n);
+    let mut roster = AgentRoster::new(n, args.token);
     let mut events = Vec::new();
     // A resumed world waits for the drones still flying in the checkpoint; agents that died
     // with the old world are given up after the loss timeout (their drones are lost).
@@ -260,6 +278,9 @@ fn fly(
             &mut engine,
             &mut waiter,
         );
+        for e in roster.intruders.take_events() {
+            engine.push_event(e);
+        }
         // A restarted agent subscribes the map late: history reaches it at the next update.
         let subs = run.map_service.dynamic_config().number_of_subscribers();
         if subs != map_subscribers {
@@ -326,9 +347,13 @@ fn fly(
             &drones,
             tick,
             &expected,
+            &roster.flying_token,
             loss_timeout,
             deadline,
         )?;
+        for (d, key, detail) in std::mem::take(&mut outcome.forged) {
+            roster.intruders.record(key, d, detail);
+        }
         let last_in_ns = monotonic_ns();
         if let Some(s) = &mut schedule {
             // Any command, even a late one, shows the agent alive: only silence is loss.
@@ -390,6 +415,8 @@ fn fly(
             min_separation_m: report.min_separation_m,
             min_obstacle_clearance_m: report.min_obstacle_clearance_m,
             makespan_ns: last_in_ns.saturating_sub(first_send_ns),
+            // Stamped by send_report.
+            token: [0; 2],
         };
         run.send_report(header, &codec::encode("report", &ReportBody::Tick(record))?)?;
     }
@@ -434,6 +461,19 @@ fn reattach(
     engine: &mut Engine,
     waiter: &mut wait::CommandWaiter,
 ) {
+    // A lost drone's slots are free for anyone: whoever says HELLO or commands there
+    // without the drone's token is recorded (once) and never admitted.
+    for (i, ports) in drones.iter().enumerate() {
+        if engine.state().status[i] == crate::protocol::DRONE_LOST
+            && ports.cmd.has_samples().unwrap_or(false)
+        {
+            if let Err(detail) = connect::read_hellos(ports, i, roster) {
+                let holder = ports.cmd_publisher_node();
+                let key = format!("drone/{i}/{}", connect::node_text(holder.as_ref()));
+                roster.intruders.record(key, i as u32, detail);
+            }
+        }
+    }
     if !restoring.iter().any(|&r| r) {
         return;
     }
@@ -447,7 +487,7 @@ fn reattach(
             restoring[i] = false;
             continue;
         }
-        match connect::try_reattach(node, run, &drones[i], roster.expected_pid[i]) {
+        match connect::try_reattach(node, run, &drones[i], i, roster) {
             // The new agent waits for the map before it answers frames: re-admit it only
             // once it subscribed the map (history reaches it at the update below).
             Ok(true) if !subscribed_map(run, &drones[i].agent_node_ids(node.id())) => {}
@@ -458,12 +498,14 @@ fn reattach(
                 let _ = run.map.update_connections();
                 while let Ok(Some(_)) = drones[i].cmd.receive() {}
                 engine.mark_restored(i, roster.expected_pid[i]);
-                roster.flying_pid[i] = roster.expected_pid[i];
+                roster.admit(i);
                 tracing::info!(drone = i, pid = roster.expected_pid[i], "agent re-attached");
             }
             Ok(false) => {}
             Err(detail) => {
-                tracing::warn!(drone = i, "{detail}");
+                let holder = drones[i].cmd_publisher_node();
+                let key = format!("drone/{i}/{}", connect::node_text(holder.as_ref()));
+                roster.intruders.record(key, i as u32, detail);
             }
         }
     }

@@ -135,6 +135,17 @@ impl DronePorts {
         woken
     }
 
+    /// The node of the cmd channel's one publisher (the drone's agent, or whoever holds
+    /// its slot).
+    pub fn cmd_publisher_node(&self) -> Option<UniqueNodeId> {
+        let mut node = None;
+        self.cmd_service.dynamic_config().list_publishers(|d| {
+            node = Some(d.node_id);
+            CallbackProgression::Continue
+        });
+        node
+    }
+
     /// Node ids of the agent-side ports (subscriber, listener, publisher).
     pub fn agent_node_ids(
         &self,
@@ -172,12 +183,20 @@ pub struct RunPorts {
     pub wake_service: event::PortFactory<ipc::Service>,
     /// The world's listener on `world/wake` (the only one the service admits).
     pub wake_listener: Listener<ipc::Service>,
+    /// This world incarnation's session token, stamped on every report.
+    pub token: crate::session::Token,
     _report_service: publish_subscribe::PortFactory<ipc::Service, [u8], TickReport>,
     _control_service: publish_subscribe::PortFactory<ipc::Service, Control, ()>,
 }
 
 /// Notifier slots of `world/wake` beyond one per drone (restarts overlapping a cleanup).
 pub const WAKE_SPARE_PORTS: usize = 8;
+
+/// Publisher slots of `world/report`: the world's, plus spares so that a process squatting
+/// on a dead world's slot cannot keep the restarted world from reporting (the orchestrator
+/// reads only reports carrying the current incarnation's token). A squatter on every spare
+/// slot makes the restart fail (exit 3); it can never forge a result.
+pub const REPORT_PUBLISHERS: usize = 4;
 
 /// Reports buffered for the orchestrator; the world waits (backpressure) rather than drop one.
 pub const REPORT_BUFFER: usize = 16;
@@ -203,7 +222,7 @@ pub fn report_service(
     node.service_builder(&protocol::report().map_err(|e| ipc_err("report name", e))?)
         .publish_subscribe::<[u8]>()
         .user_header::<TickReport>()
-        .max_publishers(1)
+        .max_publishers(REPORT_PUBLISHERS)
         .max_subscribers(1)
         .subscriber_max_buffer_size(REPORT_BUFFER)
         .enable_safe_overflow(false)
@@ -233,6 +252,7 @@ impl RunPorts {
         drones: usize,
         record_frames: bool,
         resume: bool,
+        token: crate::session::Token,
     ) -> Result<Self, WorldError> {
         let control_svc = control_service(node)?;
         let control = control_svc
@@ -287,6 +307,7 @@ impl RunPorts {
             map_service: map_svc,
             wake_service: wake_svc,
             wake_listener,
+            token,
             _report_service: report_svc,
             _control_service: control_svc,
         })
@@ -308,7 +329,10 @@ impl RunPorts {
             .report
             .loan_slice_uninit(body.len())
             .map_err(|e| ipc_err("loan report", e))?;
-        *sample.user_header_mut() = header;
+        *sample.user_header_mut() = TickReport {
+            token: self.token,
+            ..header
+        };
         let sample = sample.write_from_slice(body);
         sample.send().map_err(|e| ipc_err("send report", e))?;
         Ok(())

@@ -12,6 +12,7 @@ use iceoryx2::prelude::*;
 use crate::clock::monotonic_ns;
 use crate::engine::Rejection;
 use crate::protocol::Command;
+use crate::session::Token;
 
 use super::connect::dead_nodes;
 use super::ports::DronePorts;
@@ -30,6 +31,8 @@ pub struct Collected {
     pub lost: Vec<(usize, String)>,
     /// Realtime: drones whose command was not in by the deadline (not lost).
     pub missed: Vec<usize>,
+    /// Commands without the drone's agent token, never applied: (drone, key, detail).
+    pub forged: Vec<(u32, String, String)>,
 }
 
 /// Waits for commands on every drone's `cmd` channel.
@@ -97,6 +100,7 @@ impl CommandWaiter {
         drones: &[DronePorts],
         tick: u64,
         expected: &[bool],
+        tokens: &[Token],
         loss_timeout: Duration,
         realtime_deadline: Option<Instant>,
     ) -> Result<Collected, WorldError> {
@@ -110,7 +114,7 @@ impl CommandWaiter {
         // Commands may already be waiting (a fast agent answered before we started waiting).
         for i in 0..n {
             if expected[i] {
-                missing -= drain(drones, i, tick, &mut out);
+                missing -= drain(drones, i, tick, tokens, &mut out);
             }
         }
         if let Some(window) = self.yield_window {
@@ -124,7 +128,7 @@ impl CommandWaiter {
                         && out.commands[i].is_none()
                         && drones[i].cmd.has_samples().unwrap_or(false)
                     {
-                        missing -= drain(drones, i, tick, &mut out);
+                        missing -= drain(drones, i, tick, tokens, &mut out);
                     }
                 }
                 if missing > 0 {
@@ -161,7 +165,7 @@ impl CommandWaiter {
                         let _ = wake.try_wait(|activation| {
                             let i = activation.id.as_value();
                             if i < n && expected[i] && out.commands[i].is_none() {
-                                got += drain(drones, i, tick, &mut out);
+                                got += drain(drones, i, tick, tokens, &mut out);
                             }
                         });
                         CallbackProgression::Continue
@@ -226,7 +230,15 @@ impl CommandWaiter {
 }
 
 /// Takes every command waiting on drone `i`'s channel; returns 1 if this tick's arrived now.
-fn drain(drones: &[DronePorts], i: usize, tick: u64, out: &mut Collected) -> usize {
+/// HELLOs (repeated by an idle agent) are skipped; a command without the agent's token is
+/// never applied.
+fn drain(
+    drones: &[DronePorts],
+    i: usize,
+    tick: u64,
+    tokens: &[Token],
+    out: &mut Collected,
+) -> usize {
     let mut got = 0;
     // Bounded: an agent flooding its channel cannot keep the world in this loop.
     for _ in 0..DRAIN_LIMIT {
@@ -234,6 +246,19 @@ fn drain(drones: &[DronePorts], i: usize, tick: u64, out: &mut Collected) -> usi
             break;
         };
         let c = *sample.payload();
+        if tokens.get(i) != Some(&c.token) {
+            let node = drones[i].cmd_publisher_node();
+            let node = super::connect::node_text(node.as_ref());
+            out.forged.push((
+                i as u32,
+                format!("drone/{i}/{node}/token"),
+                format!("a command without drone {i}'s session token (node {node}) was refused"),
+            ));
+            continue;
+        }
+        if c.is_hello() {
+            continue;
+        }
         if c.tick == tick && out.commands[i].is_none() {
             out.commands[i] = Some(c);
             out.received_ns[i] = monotonic_ns();

@@ -101,9 +101,12 @@ pub enum Event {
         /// Why (stale tick, non-finite, over limit).
         reason: String,
     },
-    /// A port was refused (wrong process attached to a drone's channel).
+    /// A foreign participant, recorded once per (node, service): a port on a drone's
+    /// channel that is not its verified agent's, a command or HELLO with a wrong token, a
+    /// control message or report without the session token, a foreign map subscriber or
+    /// wake notifier, a service under the run's prefix the run did not create.
     IntruderRefused {
-        /// Drone whose channel was targeted.
+        /// Drone whose channel was targeted ([`NO_DRONE`] for run-wide services).
         drone: u32,
         /// What was seen.
         detail: String,
@@ -215,4 +218,6 @@ pub enum ReportBody {
     Failed(String),
     /// A paced world waits before this report's tick (see [`super::REPORT_BARRIER`]).
     Barrier,
+    /// The world holds the control subscriber slot (see [`super::REPORT_LISTENING`]).
+    Listening,
 }

@@ -96,7 +96,7 @@ pub const STATUS_SOLVER_FAILED: u32 = 1 << 5;
 /// One drone's velocity command for one tick.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("swarm.Command.v1")]
+#[type_name("swarm.Command.v2")]
 pub struct Command {
     /// The tick of the frame this answers; a command for another tick is never applied.
     pub tick: u64,
@@ -116,7 +116,14 @@ pub struct Command {
     pub alpha_mps: f64,
     /// Total slack used by the policy's optimisation (0 when none was needed).
     pub slack: f64,
+    /// The agent's session token (from its stdin): the world applies a command only when
+    /// this matches the token the orchestrator gave the drone's current agent.
+    pub token: [u64; 2],
 }
+
+/// `Command::tick` of a HELLO: the agent announces itself (and its token) on its own cmd
+/// channel right after attaching; never a flight command.
+pub const HELLO_TICK: u64 = u64::MAX;
 
 impl Command {
     /// A zero command for `drone` at `tick`.
@@ -131,7 +138,21 @@ impl Command {
             agent_done_ns: 0,
             alpha_mps: 0.0,
             slack: 0.0,
+            token: [0; 2],
         }
+    }
+
+    /// The HELLO drone `drone`'s agent sends with its session `token` (see [`HELLO_TICK`]).
+    pub fn hello(drone: u32, token: [u64; 2]) -> Self {
+        Command {
+            token,
+            ..Command::zero(drone, HELLO_TICK)
+        }
+    }
+
+    /// True for a HELLO rather than a flight command.
+    pub fn is_hello(&self) -> bool {
+        self.tick == HELLO_TICK
     }
 }
 
@@ -148,12 +169,16 @@ pub const REPORT_FAILED: u32 = 4;
 /// Kind of a [`TickReport`]: a paced world is about to fly `tick` and waits for
 /// [`CONTROL_GO`] with that tick (the orchestrator injects process faults in between).
 pub const REPORT_BARRIER: u32 = 5;
+/// Kind of a [`TickReport`]: this world incarnation holds the single `world/control`
+/// subscriber slot; the orchestrator sends control messages only after this report
+/// carrying the incarnation's token, so no other process can ever read one.
+pub const REPORT_LISTENING: u32 = 6;
 
 /// Per-tick summary from the world to the orchestrator: the user header of every
 /// `world/report` sample. The bincode body ([`super::ReportBody`]) carries the details.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("swarm.TickReport.v1")]
+#[type_name("swarm.TickReport.v2")]
 pub struct TickReport {
     /// Tick number.
     pub tick: u64,
@@ -175,6 +200,8 @@ pub struct TickReport {
     pub min_obstacle_clearance_m: f64,
     /// Wall time from the first frame sent to the last command in, in ns.
     pub makespan_ns: u64,
+    /// The world incarnation's session token: the orchestrator drops every report without it.
+    pub token: [u64; 2],
 }
 
 /// Control kind: agent `drone` was spawned as process `pid`.
@@ -189,7 +216,7 @@ pub const CONTROL_GO: u32 = 3;
 /// A message from the orchestrator to the world.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
-#[type_name("swarm.Control.v1")]
+#[type_name("swarm.Control.v2")]
 pub struct Control {
     /// `CONTROL_*` kind.
     pub kind: u32,
@@ -201,4 +228,10 @@ pub struct Control {
     pub _reserved: u32,
     /// Tick the message refers to.
     pub tick: u64,
+    /// The current world incarnation's session token: the world ignores (and records) any
+    /// control message without it.
+    pub token: [u64; 2],
+    /// `CONTROL_AGENT_PID`: the session token given to that agent (its HELLO and every
+    /// command must carry it).
+    pub agent_token: [u64; 2],
 }
