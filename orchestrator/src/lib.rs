@@ -7,6 +7,7 @@ pub mod cli;
 pub mod commands;
 pub mod faults;
 pub mod flatten;
+pub mod gate;
 pub mod inprocess;
 pub mod metrics;
 pub mod monitor_metrics;

@@ -15,4 +15,5 @@ pub mod protocol;
 pub mod resume;
 pub mod scenario;
 pub mod sensing;
+pub mod session;
 pub mod sim;
