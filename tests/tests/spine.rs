@@ -198,9 +198,20 @@ fn an_unwritable_log_is_not_a_panic() {
                 "--run-dir",
                 "/nonexistent/run",
             ])
+            .stdin(std::process::Stdio::piped())
             .stdout(std::process::Stdio::null())
             .stderr(full)
             .spawn()
+            .map(|mut child| {
+                // A session token as the orchestrator would pipe it, so the world gets as far
+                // as its (failing) start rather than stopping at the token check.
+                use std::io::Write;
+                let mut stdin = child.stdin.take().unwrap();
+                stdin
+                    .write_all(b"0123456789abcdef0123456789abcdef\n")
+                    .unwrap();
+                child
+            })
             .unwrap(),
         std::time::Duration::from_secs(30),
         "swarm world 2>/dev/full",
