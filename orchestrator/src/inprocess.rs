@@ -77,6 +77,8 @@ pub fn fly_with<E>(
         if let Err(e) = sink(&record) {
             return Ok(Err(e));
         }
+        // The next tick refills this record's buffers instead of allocating new ones.
+        engine.recycle(record);
     }
     Ok(Ok(()))
 }

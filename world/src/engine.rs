@@ -6,16 +6,16 @@ use std::sync::Arc;
 use nalgebra::Vector3;
 
 use crate::geometry::ObstacleField;
-use crate::monitor::{self, Leg};
+use crate::monitor::{self, Leg, MonitorScratch};
 use crate::protocol::{
     Command, CommandRecord, DroneRecord, Event, SenseFrame, TickRecord, DRONE_FLYING,
     FRAME_ARRIVED, FRAME_STOP,
 };
 use crate::scenario::Scenario;
 use crate::sensing::{
-    distort_frame, fill_frame_with, max_delay, SenseGrid, SensorFault, SensorModel,
+    distort_frame, fill_frame_reusing, max_delay, SenseGrid, SenseScratch, SensorFault, SensorModel,
 };
-use crate::sim::{sanitize_command, step, Applied, SimState, StepReport};
+use crate::sim::{sanitize_command, step_with, Applied, SimState, StepReport, StepScratch};
 
 /// Why a command was not applied as sent.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -55,6 +55,20 @@ pub struct Engine {
     sensor_faults: Vec<SensorFault>,
     /// Past positions, newest first (`[0]` = one tick ago), kept for sensor delay.
     history: std::collections::VecDeque<Vec<[f64; 3]>>,
+    /// Buffers reused every tick, so a steady-state tick allocates nothing.
+    scratch: TickScratch,
+}
+
+/// The per-tick working memory of an [`Engine`]: no state, only capacity.
+#[derive(Debug, Clone, Default)]
+struct TickScratch {
+    grid: SenseGrid,
+    sense: SenseScratch,
+    applied: Vec<Applied>,
+    monitor: MonitorScratch,
+    step: StepScratch,
+    /// The drone records of the last record handed back through [`Engine::recycle`].
+    drones: Vec<DroneRecord>,
 }
 
 impl Engine {
@@ -78,6 +92,10 @@ impl Engine {
             record_frames,
             sensor_faults: Vec::new(),
             history: std::collections::VecDeque::new(),
+            scratch: TickScratch {
+                monitor: MonitorScratch::with_capacity(n),
+                ..TickScratch::default()
+            },
         }
     }
 
@@ -137,17 +155,23 @@ impl Engine {
     pub fn build_frames(&mut self) -> &[SenseFrame] {
         self.sensor_fault_events();
         // The grid pays off once the linear scan (N² per tick) costs more than building it.
-        let grid = (self.frames.len() > 64).then(|| SenseGrid::new(&self.state, &self.scenario));
+        let grid = if self.frames.len() > 64 {
+            self.scratch.grid.rebuild(&self.state, &self.scenario);
+            Some(&self.scratch.grid)
+        } else {
+            None
+        };
         for i in 0..self.frames.len() {
             let frame = &mut self.frames[i];
             if self.state.status[i] == DRONE_FLYING {
-                fill_frame_with(
+                fill_frame_reusing(
                     &self.state,
                     &self.scenario,
                     &SensorModel::Perfect,
-                    grid.as_ref(),
+                    grid,
                     i,
                     frame,
+                    &mut self.scratch.sense,
                 );
                 frame.flags = 0;
                 if !self.sensor_faults.is_empty() {
@@ -172,7 +196,15 @@ impl Engine {
         }
         let keep = max_delay(&self.sensor_faults);
         if keep > 0 {
-            self.history.push_front(self.state.positions_array());
+            // The oldest snapshot's buffer becomes the newest: no allocation once full.
+            let mut past = if self.history.len() >= keep {
+                self.history.pop_back().unwrap_or_default()
+            } else {
+                Vec::new()
+            };
+            past.clear();
+            past.extend(self.state.positions_m.iter().map(|p| [p.x, p.y, p.z]));
+            self.history.push_front(past);
             self.history.truncate(keep);
         }
         &self.frames
@@ -205,8 +237,11 @@ impl Engine {
         for &(drone, why) in rejections {
             events.push(rejected(drone, why));
         }
-        let mut applied = Vec::with_capacity(n);
-        let mut drones = Vec::with_capacity(n);
+        let mut applied = std::mem::take(&mut self.scratch.applied);
+        applied.clear();
+        let mut drones = std::mem::take(&mut self.scratch.drones);
+        drones.truncate(n);
+        drones.reserve(n - drones.len());
         for i in 0..n {
             let command = commands.get(i).copied().flatten();
             let mut act = Applied::Missing;
@@ -225,7 +260,21 @@ impl Engine {
             applied.push(act);
             let frame = &self.frames[i];
             let s = stamps.get(i).copied().unwrap_or_default();
-            drones.push(DroneRecord {
+            // A recycled record's neighbour list is refilled in place.
+            let mut neighbours = drones
+                .get_mut(i)
+                .map(|d| std::mem::take(&mut d.neighbours))
+                .unwrap_or_default();
+            neighbours.clear();
+            if self.record_frames && self.state.status[i] == DRONE_FLYING {
+                neighbours.extend(
+                    frame
+                        .neighbours()
+                        .iter()
+                        .map(|nb| (nb.id, nb.relative_position_m)),
+                );
+            }
+            let record = DroneRecord {
                 position_m: self.state.positions_m[i].into(),
                 velocity_mps: [0.0; 3],
                 status: self.state.status[i],
@@ -241,38 +290,44 @@ impl Engine {
                     slack: if c.slack.is_finite() { c.slack } else { 0.0 },
                 }),
                 sensed: frame.neighbour_count,
-                neighbours: if self.record_frames && self.state.status[i] == DRONE_FLYING {
-                    frame
-                        .neighbours()
-                        .iter()
-                        .map(|nb| (nb.id, nb.relative_position_m))
-                        .collect()
-                } else {
-                    Vec::new()
-                },
+                neighbours,
                 timestamps_ns: [
                     s.world_send_ns,
                     s.agent_receive_ns,
                     s.agent_done_ns,
                     s.world_receive_ns,
                 ],
-            });
+            };
+            match drones.get_mut(i) {
+                Some(d) => *d = record,
+                None => drones.push(record),
+            }
         }
         // The safety monitor: positions at the start of the tick, the bends just reported.
         // Its results go to the record only, never to an agent.
-        let legs: Vec<Leg> = (0..n)
-            .filter(|&i| self.expects_command(i))
-            .filter_map(|i| {
-                let c = commands.get(i).copied().flatten()?;
-                Some(Leg {
-                    drone: i as u32,
-                    from_m: self.state.positions_m[i],
-                    bend_m: Vector3::from(c.bend_m),
-                })
+        let mut monitor_scratch = std::mem::take(&mut self.scratch.monitor);
+        let legs = (0..n).filter(|&i| self.expects_command(i)).filter_map(|i| {
+            let c = commands.get(i).copied().flatten()?;
+            Some(Leg {
+                drone: i as u32,
+                from_m: self.state.positions_m[i],
+                bend_m: Vector3::from(c.bend_m),
             })
-            .collect();
-        let watch = monitor::check(&self.field, self.scenario.r_min_m, &legs);
-        let report = step(&mut self.state, &self.scenario, &self.field, &applied);
+        });
+        let watch = monitor::check_with(
+            &self.field,
+            self.scenario.r_min_m,
+            legs,
+            &mut monitor_scratch,
+        );
+        let mut step_scratch = std::mem::take(&mut self.scratch.step);
+        let report = step_with(
+            &mut self.state,
+            &self.scenario,
+            &self.field,
+            &applied,
+            &mut step_scratch,
+        );
         for (i, d) in drones.iter_mut().enumerate() {
             d.velocity_mps = self.state.velocities_mps[i].into();
         }
@@ -284,6 +339,9 @@ impl Engine {
             b_sees_a: w.b_sees_a,
             legs_distance_m: w.legs_distance_m,
         }));
+        self.scratch.monitor = monitor_scratch;
+        self.scratch.step = step_scratch;
+        self.scratch.applied = applied;
         let record = TickRecord {
             tick,
             sim_time_s,
@@ -295,6 +353,19 @@ impl Engine {
             min_obstacle_clearance_m: report.min_obstacle_clearance_m,
         };
         (record, report)
+    }
+}
+
+impl Engine {
+    /// Hands back a record of [`Engine::apply`] once it has been consumed, so the next tick
+    /// refills its buffers instead of allocating new ones (without it, each tick allocates
+    /// the record's drone list).
+    pub fn recycle(&mut self, record: TickRecord) {
+        self.scratch.drones = record.drones;
+        let mut events = record.events;
+        events.clear();
+        events.append(&mut self.pending_events);
+        self.pending_events = events;
     }
 }
 

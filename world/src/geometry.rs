@@ -208,6 +208,12 @@ impl Entry {
     }
 }
 
+/// Distance from `p` to segment a→b, metres (a degenerate segment is its point `a`). The one
+/// point–segment distance of the workspace (world, monitor, planner), so they cannot drift.
+pub fn segment_point_distance_m(a: &Vector3<f64>, b: &Vector3<f64>, p: &Vector3<f64>) -> f64 {
+    (closest_on_segment(a, b, p).1 - p).norm()
+}
+
 /// The point of segment a→b nearest to `p`, as (parameter in [0, 1], point).
 fn closest_on_segment(a: &Vector3<f64>, b: &Vector3<f64>, p: &Vector3<f64>) -> (f64, Vector3<f64>) {
     let d = b - a;

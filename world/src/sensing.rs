@@ -48,6 +48,28 @@ pub fn fill_frame_with(
     drone: usize,
     frame: &mut SenseFrame,
 ) {
+    let mut scratch = SenseScratch::default();
+    fill_frame_reusing(state, scenario, model, grid, drone, frame, &mut scratch);
+}
+
+/// The candidate list of [`fill_frame_reusing`], kept across frames so that building a frame
+/// allocates nothing once it has grown to the largest neighbourhood.
+#[derive(Debug, Clone, Default)]
+pub struct SenseScratch {
+    /// (squared distance, drone, relative position) of the drones in range.
+    seen: Vec<(f64, usize, Vector3<f64>)>,
+}
+
+/// [`fill_frame_with`] with a reusable candidate list (the same frame, bit for bit).
+pub fn fill_frame_reusing(
+    state: &SimState,
+    scenario: &Scenario,
+    model: &SensorModel,
+    grid: Option<&SenseGrid>,
+    drone: usize,
+    frame: &mut SenseFrame,
+    scratch: &mut SenseScratch,
+) {
     let previous = (frame.neighbour_count as usize).min(MAX_NEIGHBOURS);
     frame.tick = state.tick;
     frame.sim_time_s = state.sim_time_s;
@@ -60,7 +82,8 @@ pub fn fill_frame_with(
     };
     frame.own_position_m = [own.x, own.y, own.z];
     let range2 = scenario.sensing_range_m * scenario.sensing_range_m;
-    let mut seen: Vec<(f64, usize, Vector3<f64>)> = Vec::new();
+    let seen = &mut scratch.seen;
+    seen.clear();
     let mut consider = |j: usize| {
         if j != drone && state.is_airborne(j) {
             let rel = state.positions_m[j] - own;
@@ -105,7 +128,7 @@ pub fn fill_frame_with(
 /// A uniform grid of the airborne drones with cells one sensing range wide, built once per
 /// tick so each frame looks at 27 cells instead of every drone. Cells are a sorted `Vec`
 /// (no hashing), so the build is deterministic.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct SenseGrid {
     cell_m: f64,
     /// ((z, y, x) cell, drone), sorted.
@@ -115,6 +138,13 @@ pub struct SenseGrid {
 impl SenseGrid {
     /// Indexes the airborne drones of `state`.
     pub fn new(state: &SimState, scenario: &Scenario) -> SenseGrid {
+        let mut grid = SenseGrid::default();
+        grid.rebuild(state, scenario);
+        grid
+    }
+
+    /// Re-indexes for `state`, reusing the entry list (no allocation once it is large enough).
+    pub fn rebuild(&mut self, state: &SimState, scenario: &Scenario) {
         let r = scenario.sensing_range_m;
         // A hair wider than the range, so rounding in the division can never put two drones
         // within range two cells apart.
@@ -123,15 +153,17 @@ impl SenseGrid {
         } else {
             1.0
         };
-        let mut entries: Vec<([i64; 3], usize)> = (0..state.drones())
-            .filter(|&i| state.is_airborne(i))
-            .map(|i| {
-                let [x, y, z] = cell_of(&state.positions_m[i], cell_m);
-                ([z, y, x], i)
-            })
-            .collect();
-        entries.sort_unstable();
-        SenseGrid { cell_m, entries }
+        self.cell_m = cell_m;
+        self.entries.clear();
+        self.entries.extend(
+            (0..state.drones())
+                .filter(|&i| state.is_airborne(i))
+                .map(|i| {
+                    let [x, y, z] = cell_of(&state.positions_m[i], cell_m);
+                    ([z, y, x], i)
+                }),
+        );
+        self.entries.sort_unstable();
     }
 
     /// Calls `f` with every indexed drone in the 27 cells around `p` (a superset of those
@@ -337,8 +369,9 @@ pub fn distort_frame(
     frame: &mut SenseFrame,
 ) {
     let tick = frame.tick;
-    let active: Vec<&SensorFault> = faults.iter().filter(|f| f.active(tick)).collect();
-    if active.is_empty() {
+    // An iterator, not a list: distorting a frame allocates nothing.
+    let active = || faults.iter().filter(|f| f.active(tick));
+    if active().next().is_none() {
         return;
     }
     let own = frame.own_position_m;
@@ -347,7 +380,7 @@ pub fn distort_frame(
     for k in 0..count {
         let mut nb = frame.neighbours[k];
         let mut keep = true;
-        for (fi, f) in active.iter().enumerate() {
+        for (fi, f) in active().enumerate() {
             let purpose = 0x5E45 + fi as u64;
             match f.kind {
                 SensorFaultKind::Delay(d) if d > 0 => {

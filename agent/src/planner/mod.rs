@@ -28,7 +28,7 @@ use std::sync::Arc;
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use swarm_world::geometry::ObstacleField;
+use swarm_world::geometry::{segment_point_distance_m, ObstacleField};
 use swarm_world::scenario::{Arena, Dynamics, Scenario};
 
 mod closed_loop;
@@ -382,9 +382,9 @@ impl Planner {
                 if ctx.screen(&prev) {
                     // On the previous first leg the optimum is unchanged (same tangent line):
                     // skip the refinement; otherwise a few Newton-SQP steps re-converge.
-                    let on_leg = self
-                        .previous_start
-                        .is_some_and(|d0| point_segment(&d0, &prev, &d) <= 1e-9 * (1.0 + f));
+                    let on_leg = self.previous_start.is_some_and(|d0| {
+                        segment_point_distance_m(&d0, &prev, &d) <= 1e-9 * (1.0 + f)
+                    });
                     let mut best = if on_leg {
                         Eval {
                             s: prev,
@@ -489,18 +489,10 @@ fn leg_distances(
     g: &Vector3<f64>,
     p: &Vector3<f64>,
 ) -> (f64, f64) {
-    (point_segment(a, s, p), point_segment(s, g, p))
-}
-
-fn point_segment(a: &Vector3<f64>, b: &Vector3<f64>, p: &Vector3<f64>) -> f64 {
-    let ab = b - a;
-    let l2 = ab.norm_squared();
-    let t = if l2 > 0.0 {
-        ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (a + ab * t - p).norm()
+    (
+        segment_point_distance_m(a, s, p),
+        segment_point_distance_m(s, g, p),
+    )
 }
 
 #[cfg(test)]

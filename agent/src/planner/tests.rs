@@ -5,11 +5,11 @@ use std::sync::Arc;
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use swarm_world::geometry::ObstacleField;
+use swarm_world::geometry::{segment_point_distance_m, ObstacleField};
 use swarm_world::scenario::{Arena, Dynamics, Obstacle};
 
 use super::closed_loop::{tail_deviation_m, TAIL_ROUNDING};
-use super::{point_segment, seek_velocity, step_dynamics, PlanStatus, Planner, PlannerConfig};
+use super::{seek_velocity, step_dynamics, PlanStatus, Planner, PlannerConfig};
 
 fn lag(time_constant_s: f64, accel_limit_mps2: Option<f64>) -> Dynamics {
     Dynamics::FirstOrderLag {
@@ -211,7 +211,7 @@ fn tail_deviation_bounds_lagged_pursuit() {
                 let cmd = seek_velocity(&p, &goal, speed, dt);
                 v = step_dynamics(&dynamics, &v, &cmd, dt);
                 p += v * dt;
-                worst = worst.max(point_segment(&p0, &goal, &p));
+                worst = worst.max(segment_point_distance_m(&p0, &goal, &p));
             }
             // The rounding allowance the planner adds to the bound.
             let allow = TAIL_ROUNDING * (1.0 + 2.0 * p0.amax().max(goal.amax()));

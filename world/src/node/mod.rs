@@ -242,6 +242,7 @@ fn fly(
         .filter(|hz| hz.is_finite() && *hz > 0.0)
         .map(|hz| realtime::Schedule::new(hz, engine.tick(), n));
     let mut restoring = vec![false; n];
+    let (mut stamps, mut expected) = (vec![Stamps::default(); n], Vec::with_capacity(n));
     let mut map_subscribers = run.map_service.dynamic_config().number_of_subscribers();
     let mut first_tick = true;
     while !engine.is_finished() && !roster.stop_requested {
@@ -297,7 +298,8 @@ fn fly(
             s.sleep_until_start(tick);
         }
         engine.build_frames();
-        let mut stamps = vec![Stamps::default(); n];
+        // Per-tick lists refilled in place (allocated once, before the loop).
+        stamps.fill(Stamps::default());
         let first_send_ns = monotonic_ns();
         for (i, ports) in drones.iter().enumerate() {
             if !engine.expects_command(i) {
@@ -317,7 +319,8 @@ fn fly(
                 .map_err(|e| WorldError::ipc(format!("send frame to drone {i}"), e))?;
             let _ = ports.sense_notifier.notify();
         }
-        let expected: Vec<bool> = (0..n).map(|i| engine.expects_command(i)).collect();
+        expected.clear();
+        expected.extend((0..n).map(|i| engine.expects_command(i)));
         let deadline = schedule.as_ref().map(|s| s.deadline(tick));
         let mut outcome = waiter.collect(
             &waitset,

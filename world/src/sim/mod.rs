@@ -10,7 +10,7 @@ use nalgebra::Vector3;
 pub use dynamics::integrate;
 pub use state::{CheckpointError, SimState};
 
-use crate::geometry::ObstacleField;
+use crate::geometry::{segment_point_distance_m, ObstacleField};
 use crate::protocol::{Event, DRONE_ARRIVED, DRONE_FLYING, DRONE_LOST, DRONE_REMOVED};
 use crate::scenario::{OnAgentLoss, Scenario};
 
@@ -74,19 +74,45 @@ pub fn sanitize_command(
     Ok((unit * limit, Some("over speed limit, clamped")))
 }
 
-/// Advances `state` by one tick of `scenario.dt_s`. `applied[i]` is drone i's input (missing
-/// entries count as [`Applied::Missing`]). Separation is checked along each drone's motion
-/// during the tick (straight segments), among the drones in the airspace at its start;
-/// arrival is the segment coming within the goal radius of the goal centre.
+/// The buffers of [`step_with`], kept across ticks so that a steady-state step allocates
+/// nothing.
+#[derive(Debug, Clone, Default)]
+pub struct StepScratch {
+    prev: Vec<Vector3<f64>>,
+    airborne: Vec<usize>,
+    sweep: Vec<(f64, f64, usize)>,
+}
+
+/// [`step_with`] with fresh buffers.
 pub fn step(
     state: &mut SimState,
     scenario: &Scenario,
     field: &ObstacleField,
     applied: &[Applied],
 ) -> StepReport {
+    step_with(state, scenario, field, applied, &mut StepScratch::default())
+}
+
+/// Advances `state` by one tick of `scenario.dt_s`. `applied[i]` is drone i's input (missing
+/// entries count as [`Applied::Missing`]). Separation is checked along each drone's motion
+/// during the tick (straight segments), among the drones in the airspace at its start;
+/// arrival is the segment coming within the goal radius of the goal centre.
+pub fn step_with(
+    state: &mut SimState,
+    scenario: &Scenario,
+    field: &ObstacleField,
+    applied: &[Applied],
+    scratch: &mut StepScratch,
+) -> StepReport {
     let n = state.drones();
     let dt = scenario.dt_s;
-    let prev = state.positions_m.clone();
+    let StepScratch {
+        prev,
+        airborne,
+        sweep,
+    } = scratch;
+    prev.clear();
+    prev.extend_from_slice(&state.positions_m);
     let lost_land = scenario.run.on_agent_loss == OnAgentLoss::Land;
     for i in 0..n {
         if state.status[i] == DRONE_LOST && lost_land {
@@ -123,11 +149,12 @@ pub fn step(
         state.path_length_m[i] += dp.norm();
     }
 
-    let airborne: Vec<usize> = (0..n).filter(|&i| state.in_airspace[i]).collect();
+    airborne.clear();
+    airborne.extend((0..n).filter(|&i| state.in_airspace[i]));
     let r_min = scenario.r_min_m;
     let next = &state.positions_m;
-    let (pairs, min_sep) = separation::drone_pairs(&prev, next, &airborne, r_min);
-    let (contacts, min_clear) = separation::obstacle_contacts(&prev, next, &airborne, field, r_min);
+    let (pairs, min_sep) = separation::drone_pairs_with(prev, next, airborne, r_min, sweep);
+    let (contacts, min_clear) = separation::obstacle_contacts(prev, next, airborne, field, r_min);
 
     let mut events = Vec::new();
     let mut new_pairs = 0;
@@ -156,8 +183,15 @@ pub fn step(
             });
         }
     }
-    state.drone_contacts = pairs.iter().map(|&(a, b, _)| (a, b)).collect();
-    state.obstacle_contacts = contacts.iter().map(|&(a, b, _)| (a, b)).collect();
+    // Refilled in place: contacts that last many ticks cost no allocation per tick.
+    state.drone_contacts.clear();
+    state
+        .drone_contacts
+        .extend(pairs.iter().map(|&(a, b, _)| (a, b)));
+    state.obstacle_contacts.clear();
+    state
+        .obstacle_contacts
+        .extend(contacts.iter().map(|&(a, b, _)| (a, b)));
     state.separation_losses += new_pairs as u64;
     state.obstacle_contact_count += new_contacts as u64;
     state.min_separation_m = state.min_separation_m.min(min_sep);
@@ -168,7 +202,7 @@ pub fn step(
     for (i, from) in prev.iter().enumerate() {
         let to = &state.positions_m[i];
         if state.status[i] == DRONE_FLYING
-            && segment_point_distance(from, to, &goal) <= scenario.goal.radius_m
+            && segment_point_distance_m(from, to, &goal) <= scenario.goal.radius_m
         {
             state.status[i] = DRONE_ARRIVED;
             state.arrival_tick[i] = Some(state.tick);
@@ -191,15 +225,4 @@ pub fn step(
         arrived,
         live: state.live(),
     }
-}
-
-fn segment_point_distance(a: &Vector3<f64>, b: &Vector3<f64>, p: &Vector3<f64>) -> f64 {
-    let d = b - a;
-    let len2 = d.norm_squared();
-    let t = if len2 > 0.0 {
-        ((p - a).dot(&d) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (a + d * t - p).norm()
 }

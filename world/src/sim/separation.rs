@@ -28,11 +28,23 @@ fn swept(prev: &[Vector3<f64>], next: &[Vector3<f64>], a: usize, b: usize) -> f6
 /// max(best so far, r_min): a pair farther apart than that along the axis can be neither a
 /// loss nor the minimum. The first best comes from neighbours in sweep order, so the window
 /// is small from the start.
+#[cfg(test)]
 pub(crate) fn drone_pairs(
     prev: &[Vector3<f64>],
     next: &[Vector3<f64>],
     airborne: &[usize],
     r_min_m: f64,
+) -> (Vec<(u32, u32, f64)>, f64) {
+    drone_pairs_with(prev, next, airborne, r_min_m, &mut Vec::new())
+}
+
+/// [`drone_pairs`] with the sweep list kept by the caller (no allocation in steady state).
+pub(crate) fn drone_pairs_with(
+    prev: &[Vector3<f64>],
+    next: &[Vector3<f64>],
+    airborne: &[usize],
+    r_min_m: f64,
+    items: &mut Vec<(f64, f64, usize)>,
 ) -> (Vec<(u32, u32, f64)>, f64) {
     let mut best = f64::INFINITY;
     let mut hits = Vec::new();
@@ -58,14 +70,13 @@ pub(crate) fn drone_pairs(
     } else {
         2
     };
-    let mut items: Vec<(f64, f64, usize)> = airborne
-        .iter()
-        .map(|&i| {
-            let (a, b) = (prev[i][axis], next[i][axis]);
-            (a.min(b), a.max(b), i)
-        })
-        .collect();
-    items.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.2.cmp(&y.2)));
+    items.clear();
+    items.extend(airborne.iter().map(|&i| {
+        let (a, b) = (prev[i][axis], next[i][axis]);
+        (a.min(b), a.max(b), i)
+    }));
+    // Unstable sorts never allocate; the keys are unique (drone ids), so the order is the same.
+    items.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.2.cmp(&y.2)));
     for w in items.windows(2) {
         best = best.min(swept(prev, next, w[0].2, w[1].2));
     }
@@ -81,7 +92,7 @@ pub(crate) fn drone_pairs(
             }
         }
     }
-    hits.sort_by_key(|h| (h.0, h.1));
+    hits.sort_unstable_by_key(|h| (h.0, h.1));
     (hits, best)
 }
 
