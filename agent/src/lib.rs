@@ -1,6 +1,7 @@
 //! Silent Swarm's agent: one drone's brain. The pure core ([`planner`], [`orca`], [`lp`],
 //! [`policy`]) takes its inputs and time as values; only `node` touches iceoryx2.
 
+pub mod answered;
 pub mod lp;
 pub mod node;
 pub mod orca;

@@ -325,6 +325,7 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
     let scenario = Arc::new(map.scenario);
     let scenario_wake_yield_us = scenario.run.wake_yield_us;
     let checkpoint_every = scenario.run.checkpoint_every_ticks.min(1 << 20);
+    let max_ticks = scenario.max_ticks;
     let field = Arc::new(ObstacleField::new(&scenario.obstacles));
     let mut policy = make_policy(DroneContext {
         drone: i,
@@ -338,8 +339,8 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
     let yield_us = scenario_wake_yield_us;
     let yield_window = (yield_us > 0).then(|| Duration::from_micros(u64::from(yield_us)));
     let mut last_frame = Instant::now();
-    let mut answered: std::collections::BTreeMap<u64, Command> = Default::default();
     let replay_window = 2 * checkpoint_every + 16;
+    let mut answered = crate::answered::Answered::new(replay_window, max_ticks);
     loop {
         // Drain first, then sleep: a notification that lands in between is kept by the listener.
         // The newest frame is read in place in shared memory (older ones are released).
@@ -359,13 +360,11 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
             }
             // A world restarted from a checkpoint sends ticks again: answer them with the
             // command already computed, so the policy's state sees every tick once.
-            let mut cmd = match answered.get(&frame.tick) {
-                Some(c) => *c,
+            let mut cmd = match answered.get(frame.tick) {
+                Some(c) => c,
                 None => {
                     let c = command_for(frame, policy.as_mut(), &mut scratch);
-                    answered.insert(frame.tick, c);
-                    let oldest = frame.tick.saturating_sub(replay_window);
-                    answered.retain(|&t, _| t >= oldest);
+                    answered.insert(c);
                     c
                 }
             };

@@ -69,9 +69,10 @@ impl OrcaAlpha {
     pub fn new(context: DroneContext) -> Self {
         OrcaAlpha {
             brain: Brain::new(&context),
-            sorted: Vec::new(),
-            rows: Vec::new(),
-            obstacles: Vec::new(),
+            // Room for a full frame up front: deciding never allocates in steady state.
+            sorted: Vec::with_capacity(swarm_world::protocol::MAX_NEIGHBOURS),
+            rows: Vec::with_capacity(swarm_world::protocol::MAX_NEIGHBOURS + 16),
+            obstacles: Vec::with_capacity(16),
             obstacle_rows: true,
         }
     }
