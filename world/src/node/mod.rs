@@ -275,6 +275,7 @@ fn fly(
                 && roster.expected_pid[i] != 0
         })
         .collect();
+    let (mut stamps, mut expected) = (vec![Stamps::default(); n], Vec::with_capacity(n));
     let mut map_subscribers = run.map_service.dynamic_config().number_of_subscribers();
     let mut first_tick = true;
     while !engine.is_finished() && !roster.stop_requested {
@@ -336,7 +337,8 @@ fn fly(
         for (i, why) in lose_after_frames.drain(..) {
             engine.mark_lost(i, why);
         }
-        let mut stamps = vec![Stamps::default(); n];
+        // Per-tick lists refilled in place (allocated once, before the loop).
+        stamps.fill(Stamps::default());
         let first_send_ns = monotonic_ns();
         for (i, ports) in drones.iter().enumerate() {
             if !engine.expects_command(i) {
@@ -356,7 +358,8 @@ fn fly(
                 .map_err(|e| WorldError::ipc(format!("send frame to drone {i}"), e))?;
             let _ = ports.sense_notifier.notify();
         }
-        let expected: Vec<bool> = (0..n).map(|i| engine.expects_command(i)).collect();
+        expected.clear();
+        expected.extend((0..n).map(|i| engine.expects_command(i)));
         let deadline = schedule.as_ref().map(|s| s.deadline(tick));
         let mut outcome = waiter.collect(
             &waitset,
