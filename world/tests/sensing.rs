@@ -144,8 +144,10 @@ proptest! {
     }
 }
 
+/// At N = 1024 with about 260 drones in range of each (the 255 cap applies) the grid gives
+/// the linear scan's frames. Its speed is `world/benches/world.rs`'s `sensing` case.
 #[test]
-fn a_thousand_frames_are_fast_with_the_grid() {
+fn a_thousand_frames_with_the_grid_are_the_linear_scans() {
     let positions: Vec<[f64; 3]> = (0..1024)
         .map(|k| {
             [
@@ -156,12 +158,16 @@ fn a_thousand_frames_are_fast_with_the_grid() {
         })
         .collect();
     let (s, st) = with_positions(&positions, 10.0);
-    let mut f = SenseFrame::empty(0);
-    let t0 = std::time::Instant::now();
     let grid = SenseGrid::new(&st, &s);
+    let mut capped = 0;
     for i in 0..1024 {
-        fill_frame_with(&st, &s, &SensorModel::Perfect, Some(&grid), i, &mut f);
+        let mut a = SenseFrame::empty(i as u32);
+        let mut b = SenseFrame::empty(i as u32);
+        fill_frame(&st, &s, i, &mut a);
+        fill_frame_with(&st, &s, &SensorModel::Perfect, Some(&grid), i, &mut b);
+        assert_eq!(a.neighbours(), b.neighbours(), "drone {i}");
+        assert_eq!(a.neighbours_dropped, b.neighbours_dropped, "drone {i}");
+        capped += usize::from(b.neighbours_dropped > 0);
     }
-    let grid_time = t0.elapsed();
-    assert!(grid_time.as_millis() < 200, "{grid_time:?} for 1024 frames");
+    assert!(capped > 0, "the workload reaches the 255-neighbour cap");
 }

@@ -1,5 +1,5 @@
 //! The ground-truth step: dynamics, missing commands, lost drones, separation events,
-//! arrivals, checkpoints, and speed at N = 1024.
+//! arrivals, checkpoints, and N = 1024 (its speed: `world/benches/world.rs`).
 use nalgebra::Vector3;
 use swarm_world::digest::RunDigest;
 use swarm_world::geometry::ObstacleField;
@@ -262,9 +262,9 @@ fn drone_fields_for_tick_records() {
 }
 
 #[test]
-fn a_thousand_drones_step_fast() {
+fn a_thousand_drones_on_a_grid_step_without_a_loss() {
     // 1024 drones on a 32 × 32 grid, 1 m apart in y–z at one x (a worst case for a sweep
-    // along x), flying toward the goal.
+    // along x), flying toward the goal. Its speed is `world/benches/world.rs`'s `sim_step`.
     let mut starts = String::from("[");
     for k in 0..1024 {
         starts.push_str(&format!(
@@ -278,12 +278,9 @@ fn a_thousand_drones_step_fast() {
     let f = ObstacleField::new(&s.obstacles);
     let mut st = SimState::new(&s);
     let a: Vec<Applied> = (0..1024).map(|_| cmd(2.0, 0.0, 0.0)).collect();
-    let t0 = std::time::Instant::now();
     for _ in 0..20 {
         step(&mut st, &s, &f, &a);
     }
-    let per_step = t0.elapsed() / 20;
-    assert!(per_step.as_millis() < 50, "{per_step:?} per step");
     assert_eq!(st.separation_losses, 0);
     assert!((st.min_separation_m - 0.5).abs() < 1e-12);
 }

@@ -654,4 +654,6 @@ impl Recorder {
 }
 
 #[cfg(test)]
+mod synthetic;
+#[cfg(test)]
 pub(crate) mod tests;
