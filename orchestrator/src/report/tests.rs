@@ -160,15 +160,24 @@ fn nothing_to_report_is_an_error() {
     assert!(err.to_string().contains("nothing to report"), "{err}");
 }
 
-/// `SWARM_REPORT_SAMPLE=DIR cargo test -p swarm-orchestrator --lib report_sample` leaves a
-/// synthetic run folder with its report in DIR (for `tests/report_screenshot.sh`).
+/// `SWARM_REPORT_SAMPLE=DIR cargo test -p swarm-orchestrator --lib -- --ignored report_sample`
+/// leaves a synthetic run folder with its report in DIR (for `tests/report_screenshot.sh`);
+/// without the variable, in a kept temporary folder whose path it prints.
 #[test]
+#[ignore = "writes a sample report for eyeballing: SWARM_REPORT_SAMPLE=DIR cargo test -- --ignored report_sample"]
 fn report_sample() {
-    let Ok(dir) = std::env::var("SWARM_REPORT_SAMPLE") else {
-        return;
+    let dir = match std::env::var_os("SWARM_REPORT_SAMPLE") {
+        Some(dir) => std::path::PathBuf::from(dir),
+        None => tempfile::Builder::new()
+            .prefix("swarm-report-sample-")
+            .tempdir()
+            .unwrap()
+            .keep(),
     };
-    let dir = Path::new(&dir);
-    std::fs::create_dir_all(dir).unwrap();
-    synthetic_run(dir, 8, 400);
-    write_report(dir).unwrap();
+    std::fs::create_dir_all(&dir).unwrap();
+    synthetic_run(&dir, 8, 400);
+    write_report(&dir).unwrap();
+    let report = dir.join(REPORT_FILE);
+    assert!(report.is_file(), "{} written", report.display());
+    eprintln!("sample report: {}", report.display());
 }
