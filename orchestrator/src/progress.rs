@@ -26,11 +26,18 @@ impl Progress {
     /// A progress line for `total_ticks` ticks of `drones` drones; hidden when `enabled` is
     /// false or stdout is not a terminal.
     pub fn new(total_ticks: u64, drones: usize, enabled: bool) -> Progress {
-        Self::with_visibility(
+        Self::for_output(
             total_ticks,
             drones,
-            enabled && std::io::stdout().is_terminal(),
+            enabled,
+            std::io::stdout().is_terminal(),
         )
+    }
+
+    /// As [`Progress::new`], with whether stdout is a terminal given (so both cases are
+    /// testable on any host).
+    fn for_output(total_ticks: u64, drones: usize, enabled: bool, is_terminal: bool) -> Progress {
+        Self::with_visibility(total_ticks, drones, enabled && is_terminal)
     }
 
     fn with_visibility(total_ticks: u64, drones: usize, visible: bool) -> Progress {
@@ -122,9 +129,23 @@ mod tests {
 
     #[test]
     fn not_a_terminal_hides_it() {
-        // Under `cargo test` stdout is captured, not a terminal.
-        if !std::io::stdout().is_terminal() {
-            assert!(!Progress::new(10, 1, true).is_visible());
+        // Shown only when wanted and stdout is a terminal; the terminal check is injected,
+        // so every case is checked whatever the host's stdout is.
+        for (enabled, is_terminal, visible) in [
+            (true, true, true),
+            (true, false, false),
+            (false, true, false),
+            (false, false, false),
+        ] {
+            let p = Progress::for_output(10, 1, enabled, is_terminal);
+            if visible {
+                p.bar.set_draw_target(ProgressDrawTarget::hidden());
+            }
+            assert_eq!(
+                p.is_visible(),
+                visible,
+                "enabled {enabled}, terminal {is_terminal}"
+            );
         }
     }
 
