@@ -14,39 +14,8 @@ SWARM=${2:-target/release/swarm}
 [ -x "$SWARM" ] || cargo build --release -p swarm-orchestrator
 OUT=${SOAK_OUT:-runs/soak-$(date -u +%Y%m%dT%H%M%S)}
 mkdir -p "$OUT"
-cat > "$OUT/soak.toml" <<'TOML'
-name = "soak"
-seed = 1
-dt_s = 0.1
-max_ticks = 400
-r_min_m = 0.5
-v_max_mps = 2.0
-sensing_range_m = 10.0
-
-[arena]
-min_m = [0.0, 0.0, 0.0]
-max_m = [80.0, 80.0, 20.0]
-
-[drones]
-count = 64
-
-[drones.start_region]
-min_m = [2.0, 2.0, 2.0]
-max_m = [30.0, 78.0, 18.0]
-min_spacing_m = 2.0
-
-[goal]
-centre_m = [70.0, 40.0, 10.0]
-radius_m = 4.0
-
-[policy]
-name = "orca-alpha"
-
-[run]
-loss_timeout_s = 2.0
-on_agent_loss = "hover"
-checkpoint_every_ticks = 50
-TOML
+# The scenario is shared with the Rust tests (common::SOAK_SCENARIO), which check it loads.
+cp tests/data/soak.toml "$OUT/soak.toml"
 total=0
 seed=0
 started=$(date +%s)

@@ -10,39 +10,10 @@ use std::time::Duration;
 use common::*;
 use serde_json::Value;
 
-/// Four drones in open space, 20 m from the goal (about 100 ticks), a short loss timeout.
-const SCENARIO: &str = r#"
-name = "faults"
-seed = 7
-dt_s = 0.1
-max_ticks = 120
-r_min_m = 0.5
-v_max_mps = 2.0
-sensing_range_m = 10.0
-
-[arena]
-min_m = [0.0, 0.0, 0.0]
-max_m = [40.0, 40.0, 10.0]
-
-[drones]
-starts_m = [[5.0, 14.0, 5.0], [5.0, 18.0, 5.0], [5.0, 22.0, 5.0], [5.0, 26.0, 5.0]]
-
-[goal]
-centre_m = [25.0, 20.0, 5.0]
-radius_m = 1.5
-
-[policy]
-name = "orca-alpha"
-
-[run]
-loss_timeout_s = 0.5
-checkpoint_every_ticks = 25
-"#;
-
-fn write_scenario(dir: &Path, extra: &str) -> PathBuf {
-    let p = dir.join("faults.toml");
-    std::fs::write(&p, format!("{SCENARIO}{extra}")).unwrap();
-    p
+/// The fault tests' scenario (`common::FAULTS_SCENARIO`) with `extra` appended, as
+/// `dir/faults.toml` (the name the error messages are checked for).
+fn write_faults_scenario(dir: &Path, extra: &str) -> PathBuf {
+    write_scenario(dir, "faults.toml", FAULTS_SCENARIO, extra)
 }
 
 fn digest(m: &Value) -> String {
@@ -65,26 +36,7 @@ fn run_env(args: &[&str], out: &Path, env: &[(&str, &str)]) -> Value {
 }
 
 fn run_env_unlocked(args: &[&str], out: &Path, env: &[(&str, &str)]) -> Value {
-    let mut cmd = swarm();
-    cmd.arg("run")
-        .args(args)
-        .arg("--out")
-        .arg(out)
-        .arg("--quiet")
-        .arg("--no-report")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
-    for (k, v) in env {
-        cmd.env(k, v);
-    }
-    let output = wait_bounded(cmd.spawn().unwrap(), Duration::from_secs(120), "swarm run");
-    assert!(
-        output.status.success(),
-        "swarm run {args:?} failed: {}\n{}",
-        String::from_utf8_lossy(&output.stderr),
-        logs_of(out)
-    );
-    read_json(&out.join("metrics.json"))
+    run_swarm_env(&[args, &["--no-report"][..]].concat(), out, env)
 }
 
 /// `faults` entries of `m` as (event, kind, drone).
@@ -147,10 +99,24 @@ fn assert_all_gone(out: &Path) {
     }
 }
 
+/// The shared scenarios load, the soak's too (`tests/soak.sh` is not run by `cargo test`, so
+/// this keeps its file from rotting).
+#[test]
+fn the_fault_and_soak_scenarios_load() {
+    use swarm_world::scenario::{load_str, Overrides};
+    for (name, text, drones) in [
+        ("faults.toml", FAULTS_SCENARIO, 4),
+        ("soak.toml", SOAK_SCENARIO, 64),
+    ] {
+        let s = load_str(text, name, &Overrides::default()).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(s.drones(), drones, "{name}");
+    }
+}
+
 #[test]
 fn malformed_fault_specs_are_refused_with_the_grammar_before_any_process() {
     let tmp = tempfile::tempdir().unwrap();
-    let sc = write_scenario(tmp.path(), "");
+    let sc = write_faults_scenario(tmp.path(), "");
     for spec in [
         "kill:9@3",
         "stall:1@4",
@@ -178,7 +144,7 @@ fn malformed_fault_specs_are_refused_with_the_grammar_before_any_process() {
         );
     }
     // A bad [[faults]] entry in the scenario names the file and line.
-    let sc = write_scenario(tmp.path(), "\n[[faults]]\nspec = \"kill:1\"\n");
+    let sc = write_faults_scenario(tmp.path(), "\n[[faults]]\nspec = \"kill:1\"\n");
     let out = wait_bounded(
         swarm()
             .args(["run", sc.to_str().unwrap(), "--out"])
@@ -201,7 +167,7 @@ fn malformed_fault_specs_are_refused_with_the_grammar_before_any_process() {
 #[test]
 fn kill_world_restarts_from_the_checkpoint_with_the_same_digest() {
     let tmp = tempfile::tempdir().unwrap();
-    let sc = write_scenario(tmp.path(), "");
+    let sc = write_faults_scenario(tmp.path(), "");
     let sc = sc.to_str().unwrap();
     let clean = run_env(&[sc, "--in-process"], &tmp.path().join("clean"), &[]);
     let out = tmp.path().join("killed");
@@ -229,7 +195,7 @@ fn kill_restart_and_stall_are_supervised() {
     // kill + restart from the scenario's [[faults]], stall from the CLI. With process faults
     // the world waits at a barrier before every tick, so each fault lands exactly after its
     // tick: its event, and the loss it causes, are in the next tick's record.
-    let sc = write_scenario(
+    let sc = write_faults_scenario(
         tmp.path(),
         "\n[[faults]]\nspec = \"kill:1@10\"\n\n[[faults]]\nspec = \"restart:1@40\"\n",
     );
@@ -293,7 +259,7 @@ fn kill_restart_and_stall_are_supervised() {
 #[test]
 fn random_kills_with_restarts_and_on_agent_loss_land() {
     let tmp = tempfile::tempdir().unwrap();
-    let sc = write_scenario(tmp.path(), "");
+    let sc = write_faults_scenario(tmp.path(), "");
     let text = std::fs::read_to_string(&sc).unwrap().replace(
         "checkpoint_every_ticks = 25",
         "checkpoint_every_ticks = 25\non_agent_loss = \"hover\"",
@@ -336,7 +302,7 @@ fn kill_only_plans_are_reproducible() {
     // Paced, a kill lands exactly after its tick, so the same plan flies the same way twice;
     // and the kills change the flight (else this would prove nothing).
     let tmp = tempfile::tempdir().unwrap();
-    let sc = write_scenario(tmp.path(), "");
+    let sc = write_faults_scenario(tmp.path(), "");
     let sc = sc.to_str().unwrap();
     let plan = ["--fault", "kill:1@12", "--fault", "kill:3@30"];
     let first = run_env(&[&[sc][..], &plan[..]].concat(), &tmp.path().join("a"), &[]);
@@ -360,7 +326,7 @@ fn kill_only_plans_are_reproducible() {
 #[test]
 fn sensor_faults_are_deterministic_in_both_modes() {
     let tmp = tempfile::tempdir().unwrap();
-    let sc = write_scenario(tmp.path(), "");
+    let sc = write_faults_scenario(tmp.path(), "");
     let sc = sc.to_str().unwrap();
     let clean = run_env(&[sc, "--in-process"], &tmp.path().join("clean"), &[]);
     let faults = [
@@ -399,7 +365,7 @@ fn sensor_faults_are_deterministic_in_both_modes() {
 #[test]
 fn misbehaving_agents_hurt_only_themselves() {
     let tmp = tempfile::tempdir().unwrap();
-    let sc = write_scenario(tmp.path(), "");
+    let sc = write_faults_scenario(tmp.path(), "");
     let sc = sc.to_str().unwrap();
     let exe = format!("1={}", bad_agent());
     for mode in [
@@ -462,7 +428,7 @@ fn misbehaving_agents_hurt_only_themselves() {
 fn orchestrator_death_takes_every_child_and_the_next_run_cleans_up() {
     let _alone = RUNS.write().unwrap_or_else(|e| e.into_inner());
     let tmp = tempfile::tempdir().unwrap();
-    let sc = write_scenario(tmp.path(), "");
+    let sc = write_faults_scenario(tmp.path(), "");
     let out = tmp.path().join("doomed");
     // A hanging agent keeps the world waiting, so the run is alive when we kill it.
     let mut cmd = swarm();

@@ -9,64 +9,26 @@ use std::time::Duration;
 
 use common::*;
 
-const SCENARIO: &str = r#"
-name = "realtime"
-seed = 3
-dt_s = 0.1
-max_ticks = 12
-r_min_m = 0.5
-v_max_mps = 2.0
-
-[arena]
-min_m = [0.0, 0.0, 0.0]
-max_m = [40.0, 40.0, 10.0]
-
-[drones]
-starts_m = [[5.0, 14.0, 5.0], [5.0, 18.0, 5.0], [5.0, 22.0, 5.0]]
-
-[goal]
-centre_m = [25.0, 20.0, 5.0]
-radius_m = 1.5
-
-[policy]
-name = "orca-alpha"
-
-[run]
-loss_timeout_s = 5.0
-"#;
-
 #[test]
 fn a_late_agent_misses_its_deadlines_and_only_it() {
     let tmp = tempfile::tempdir().unwrap();
-    let sc = tmp.path().join("rt.toml");
-    std::fs::write(&sc, SCENARIO).unwrap();
+    let sc = write_scenario(tmp.path(), "rt.toml", REALTIME_SCENARIO, "");
     let out = tmp.path().join("run");
-    let child = swarm()
-        .args([
-            "run",
+    let late = format!("1={}", env!("CARGO_BIN_EXE_bad-agent"));
+    let m = run_swarm_env(
+        &[
             sc.to_str().unwrap(),
             "--mode",
             "realtime",
             "--hz",
             "3",
-        ])
-        .args(["--quiet", "--no-report", "--agent-exe"])
-        .arg(format!("1={}", env!("CARGO_BIN_EXE_bad-agent")))
-        .env("SWARM_FIXTURE", "late:800")
-        .arg("--out")
-        .arg(&out)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let o = wait_bounded(child, Duration::from_secs(120), "swarm run --mode realtime");
-    assert!(
-        o.status.success(),
-        "{}\n{}",
-        String::from_utf8_lossy(&o.stderr),
-        logs_of(&out)
+            "--no-report",
+            "--agent-exe",
+            &late,
+        ],
+        &out,
+        &[("SWARM_FIXTURE", "late:800")],
     );
-    let m = read_json(&out.join("metrics.json"));
     assert_eq!(m["ticks"], 12, "the world kept its schedule to the end");
     let misses = m["deadline_misses_by_drone"].as_object().unwrap();
     assert!(
@@ -88,8 +50,7 @@ fn a_late_agent_misses_its_deadlines_and_only_it() {
 #[test]
 fn normal_agents_at_a_low_rate_miss_nothing_and_lockstep_stays_the_default() {
     let tmp = tempfile::tempdir().unwrap();
-    let sc = tmp.path().join("rt.toml");
-    std::fs::write(&sc, SCENARIO).unwrap();
+    let sc = write_scenario(tmp.path(), "rt.toml", REALTIME_SCENARIO, "");
     let sc = sc.to_str().unwrap();
     let m = run_swarm(
         &[

@@ -40,7 +40,15 @@ pub fn wait_bounded(mut child: Child, limit: Duration, what: &str) -> Output {
 
 /// Runs `swarm run ARGS --out OUT --quiet` and returns the parsed metrics.json.
 pub fn run_swarm(args: &[&str], out: &Path) -> serde_json::Value {
-    let child = spawn_run(args, out);
+    run_swarm_env(args, out, &[])
+}
+
+/// As [`run_swarm`], with `env` set for the run (e.g. `SWARM_FIXTURE` for a fixture agent).
+pub fn run_swarm_env(args: &[&str], out: &Path, env: &[(&str, &str)]) -> serde_json::Value {
+    let child = run_command(args, out)
+        .envs(env.iter().copied())
+        .spawn()
+        .expect("spawn swarm run");
     let output = wait_bounded(child, Duration::from_secs(240), "swarm run");
     assert!(
         output.status.success(),
@@ -53,16 +61,20 @@ pub fn run_swarm(args: &[&str], out: &Path) -> serde_json::Value {
 
 /// Starts `swarm run ARGS --out OUT --quiet` without waiting.
 pub fn spawn_run(args: &[&str], out: &Path) -> Child {
-    swarm()
-        .arg("run")
+    run_command(args, out).spawn().expect("spawn swarm run")
+}
+
+/// `swarm run ARGS --out OUT --quiet` with its output piped.
+fn run_command(args: &[&str], out: &Path) -> Command {
+    let mut cmd = swarm();
+    cmd.arg("run")
         .args(args)
         .arg("--out")
         .arg(out)
         .arg("--quiet")
         .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn swarm run")
+        .stderr(Stdio::piped());
+    cmd
 }
 
 /// Reads a JSON file.
@@ -166,5 +178,25 @@ pub fn long_wall_scenario(dir: &Path, max_ticks: u64) -> PathBuf {
     let p = dir.join("long_wall.toml");
     let run = "\n[run]\nloss_timeout_s = 0.5\ncheckpoint_every_ticks = 50\n";
     std::fs::write(&p, format!("{text}{run}")).expect("write long_wall.toml");
+    p
+}
+
+/// The fault tests' scenario: four drones in open space, about 100 ticks to the goal, loss
+/// timeout 0.5 s, a checkpoint every 25 ticks (`tests/data/faults.toml`).
+pub const FAULTS_SCENARIO: &str = include_str!("../../data/faults.toml");
+
+/// The realtime tests' scenario: three drones in open space, 12 ticks, loss timeout 5 s
+/// (`tests/data/realtime.toml`).
+pub const REALTIME_SCENARIO: &str = include_str!("../../data/realtime.toml");
+
+/// The soak's scenario (`tests/soak.sh` reads the same file): 64 drones, 400 ticks.
+pub const SOAK_SCENARIO: &str = include_str!("../../data/soak.toml");
+
+/// Writes `toml` followed by `extra` (more TOML, e.g. `[[faults]]` entries) to `dir/name`;
+/// its path.
+pub fn write_scenario(dir: &Path, name: &str, toml: &str, extra: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, format!("{toml}{extra}"))
+        .unwrap_or_else(|e| panic!("write {}: {e}", p.display()));
     p
 }
