@@ -621,4 +621,6 @@ impl Recorder {
 }
 
 #[cfg(test)]
+mod synthetic;
+#[cfg(test)]
 pub(crate) mod tests;
