@@ -11,7 +11,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 MIN_EVENTS=${1:-100}
 SWARM=${2:-target/release/swarm}
-[ -x "$SWARM" ] || cargo build --release -p swarm-orchestrator
+[ -x "$SWARM" ] || cargo build --release -p swarm-cli
 OUT=${SOAK_OUT:-runs/soak-$(date -u +%Y%m%dT%H%M%S)}
 mkdir -p "$OUT"
 cat > "$OUT/soak.toml" <<'TOML'

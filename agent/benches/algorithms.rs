@@ -291,7 +291,7 @@ fn bench_vr(c: &mut Criterion) {
     g.finish();
 }
 
-/// The scale benchmark's situation (`orchestrator/src/bench/scenario.rs`): a 5 × 5 grid at
+/// The scale benchmark's situation (`orchestrator/lab/src/bench/scenario.rs`): a 5 × 5 grid at
 /// 3 m in open space, sensing range 6.5 m, ideal dynamics (the scenario sets none), goal
 /// 300 m away. The centre drone (12 neighbours) runs the whole `orca-alpha` policy step,
 /// planner included, flying its own commands in formation; every 200 ticks (the benchmark's

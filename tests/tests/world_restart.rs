@@ -41,7 +41,7 @@ fn run(dir: &Path, name: &str, faults: &[String], land: bool) -> (Value, Vec<Tic
         String::from_utf8_lossy(&output.stderr),
         logs_of(&out)
     );
-    let rec = swarm_orchestrator::record::read_recording(&out.join("recording.mcap")).unwrap();
+    let rec = swarm_runtime::record::read_recording(&out.join("recording.mcap")).unwrap();
     assert_nothing_left(&out);
     (read_json(&out.join("metrics.json")), rec.ticks)
 }

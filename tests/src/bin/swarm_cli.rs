@@ -1,4 +1,4 @@
 //! The `swarm` CLI, built inside the test package so its integration tests can run it.
 fn main() -> std::process::ExitCode {
-    swarm_orchestrator::entry()
+    swarm_cli::entry()
 }

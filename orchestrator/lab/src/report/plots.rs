@@ -10,7 +10,7 @@ use super::style::{
     draw_legend, drone_color, finish, legend_line, style_mesh, FONT, GRID, GRID_BOLD, INK, PALETTE,
 };
 use super::{RecData, TickPoint};
-use crate::record::RecordedEvent;
+use swarm_runtime::record::RecordedEvent;
 
 type Plot = Result<String, String>;
 

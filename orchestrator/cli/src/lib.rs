@@ -1,29 +1,9 @@
-//! Silent Swarm's orchestrator: the `swarm` CLI that spawns the world and one agent process
-//! per drone, supervises them, profiles each tick, records the run and reports it.
+//! Silent Swarm's `swarm` CLI: parses the command line and dispatches to the runtime
+//! (swarm-runtime: run, and the world and agent processes it spawns) and the lab tools
+//! (swarm-lab: sweep, bench, report, replay).
 
-pub mod bench;
-pub mod cleanup;
 pub mod cli;
 pub mod commands;
-pub mod faults;
-pub mod flatten;
-pub mod gate;
-pub mod inprocess;
-pub mod metrics;
-pub mod monitor_metrics;
-pub mod progress;
-pub mod record;
-pub mod replay;
-pub mod report;
-pub mod run;
-pub mod rundir;
-pub mod sink;
-pub mod spawn;
-pub mod summary;
-pub mod supervise;
-pub mod sweep;
-pub mod sweep_validate;
-pub mod timing;
 
 /// The whole `swarm` command: parse, set up logging, dispatch, map the outcome to an exit
 /// code (0 ok, 2 bad input, 3 run failure). Shared by every binary that embeds the CLI.

@@ -17,7 +17,7 @@ use serde_json::Value;
 use swarm_world::protocol::report::{Event, TickRecord, DRONE_ARRIVED, DRONE_LOST, DRONE_REMOVED};
 use swarm_world::scenario::Scenario;
 
-use crate::record::{
+use swarm_runtime::record::{
     self, ReadStatus, RecordError, RecordedEvent, RECORDING_FILE, TOPIC_EVENTS, TOPIC_TICK,
 };
 

@@ -34,8 +34,8 @@ use rayon::prelude::*;
 use serde::Deserialize;
 use swarm_world::scenario::{self, Overrides, Scenario};
 
-use crate::metrics::{Metrics, MetricsAccumulator, Percentiles};
-use crate::monitor_metrics::IntentionStats;
+use swarm_runtime::metrics::{Metrics, MetricsAccumulator, Percentiles};
+use swarm_runtime::monitor_metrics::IntentionStats;
 
 /// Arguments of `swarm sweep`.
 #[derive(Debug, clap::Args, Clone)]
@@ -295,7 +295,7 @@ pub fn fly_case(case: &Case) -> Result<(Metrics, f64), SweepError> {
     let s = Arc::new(case.scenario()?);
     let mut acc = MetricsAccumulator::new(&s);
     let started = Instant::now();
-    crate::inprocess::fly(s, false, |r| {
+    swarm_runtime::inprocess::fly(s, false, |r| {
         acc.absorb(r);
         Ok::<(), ()>(())
     })
@@ -315,16 +315,16 @@ fn run_processes(case: &Case, out: &Path) -> Result<(Metrics, f64), SweepError> 
     let dir = out
         .join("runs")
         .join(case.key.replace(['|', '/', ' '], "_"));
-    let opts = crate::run::RunOptions {
+    let opts = swarm_runtime::run::RunOptions {
         out: Some(dir),
         in_process: false,
-        sink: crate::sink::SinkOptions {
+        sink: swarm_runtime::sink::SinkOptions {
             record: false,
             progress: false,
         },
         record_frames: false,
     };
-    let o = crate::run::run(s, &opts).map_err(|e| SweepError::Run {
+    let o = swarm_runtime::run::run(s, &opts).map_err(|e| SweepError::Run {
         case: case.key.clone(),
         message: e.to_string(),
     })?;
@@ -933,7 +933,7 @@ mod tests {
     #[test]
     fn tiny_sweep_writes_rows_and_resumes() {
         let dir = tempfile::tempdir().expect("tempdir");
-        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         let sweep_file = dir.path().join("tiny.toml");
         let scenario = root.join("scenarios/counterexample.toml");
         std::fs::write(

@@ -19,7 +19,7 @@ pub enum Cmd {
     Run(RunArgs),
     /// Run a grid of scenarios × policies × seeds (in-process in parallel by default) into
     /// results.csv, summary.md and SVG plots; a rerun skips the finished cases.
-    Sweep(crate::sweep::SweepArgs),
+    Sweep(swarm_lab::sweep::SweepArgs),
     /// Check a scenario file and print what it resolves to.
     Validate {
         /// Scenario file.

@@ -12,8 +12,8 @@ use serde::Serialize;
 use swarm_world::digest::RunDigest;
 use swarm_world::scenario::Scenario;
 
-use crate::metrics::{Metrics, MetricsAccumulator};
-use crate::record::{self, ReadStatus, RecordError, RECORDING_FILE};
+use swarm_runtime::metrics::{Metrics, MetricsAccumulator};
+use swarm_runtime::record::{self, ReadStatus, RecordError, RECORDING_FILE};
 
 /// File name of the metrics inside a run folder.
 pub const METRICS_FILE: &str = "metrics.json";
@@ -225,8 +225,8 @@ fn diff_json(path: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::tests::{synthetic_scenario, synthetic_ticks, write_recording};
-    use crate::record::RecorderOptions;
+    use swarm_runtime::record::tests::{synthetic_scenario, synthetic_ticks, write_recording};
+    use swarm_runtime::record::RecorderOptions;
 
     fn run_dir(ticks: u64) -> (tempfile::TempDir, Metrics) {
         let dir = tempfile::tempdir().unwrap();

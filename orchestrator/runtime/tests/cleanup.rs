@@ -4,7 +4,7 @@
 use std::os::unix::fs::{symlink, PermissionsExt};
 use std::path::Path;
 
-use swarm_orchestrator::cleanup::{RootError, RunsRoot};
+use swarm_runtime::cleanup::{RootError, RunsRoot};
 
 /// A pid that is certainly dead: a child that has exited and been reaped.
 fn dead_pid() -> u32 {
@@ -104,7 +104,7 @@ fn a_runs_root_with_the_wrong_mode_owner_or_type_is_refused() {
     assert!(refusal(&link).contains("a symlink"));
 
     // Another user's folder: as root, make one; otherwise / is one.
-    let foreign = if swarm_orchestrator::cleanup::current_uid() == 0 {
+    let foreign = if swarm_runtime::cleanup::current_uid() == 0 {
         let p = tmp.path().join("foreign");
         std::fs::create_dir(&p).unwrap();
         std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o700)).unwrap();

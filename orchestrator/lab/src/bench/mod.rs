@@ -14,8 +14,8 @@ use std::time::Duration;
 
 pub use scenario::bench_scenario;
 
-use crate::run::{self, RunOptions, RunOutcome};
-use crate::sink::SinkOptions;
+use swarm_runtime::run::{self, RunOptions, RunOutcome};
+use swarm_runtime::sink::SinkOptions;
 
 /// One policy of the sweep: a name and, for `fixed-compute`, its busy time.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -148,7 +148,7 @@ pub enum BenchError {
     },
 }
 
-fn tick_stage(o: &RunOutcome, q: fn(&crate::metrics::Percentiles) -> f64) -> f64 {
+fn tick_stage(o: &RunOutcome, q: fn(&swarm_runtime::metrics::Percentiles) -> f64) -> f64 {
     o.metrics.latency_us.get("tick").map_or(f64::NAN, q) / 1000.0
 }
 

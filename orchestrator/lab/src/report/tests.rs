@@ -1,9 +1,9 @@
 use std::path::Path;
 
 use super::*;
-use crate::metrics::MetricsAccumulator;
-use crate::record::tests::{synthetic_scenario, synthetic_ticks};
-use crate::record::{Recorder, RecorderOptions};
+use swarm_runtime::metrics::MetricsAccumulator;
+use swarm_runtime::record::tests::{synthetic_scenario, synthetic_ticks};
+use swarm_runtime::record::{Recorder, RecorderOptions};
 
 const TOML: &str = "# resolved scenario <script>alert(1)</script> & co\nname = \"synthetic-line\"\nseed = 7\n\n[drones]\nstarts_m = [[0.0, -4.0, 2.0]]\n";
 
@@ -110,7 +110,7 @@ fn report_without_timings_says_not_profiled() {
             d.timestamps_ns = [0; 4];
         }
     }
-    crate::record::tests::write_recording(
+    swarm_runtime::record::tests::write_recording(
         &dir.path().join(RECORDING_FILE),
         &sc,
         &records,
@@ -160,7 +160,7 @@ fn nothing_to_report_is_an_error() {
     assert!(err.to_string().contains("nothing to report"), "{err}");
 }
 
-/// `SWARM_REPORT_SAMPLE=DIR cargo test -p swarm-orchestrator --lib report_sample` leaves a
+/// `SWARM_REPORT_SAMPLE=DIR cargo test -p swarm-lab --lib report_sample` leaves a
 /// synthetic run folder with its report in DIR (for `tests/report_screenshot.sh`).
 #[test]
 fn report_sample() {

@@ -620,5 +620,8 @@ impl Recorder {
     }
 }
 
-#[cfg(test)]
-pub(crate) mod tests;
+// Also built (feature test-support) for swarm-lab's report and replay tests, whose
+// synthetic runs these are; there only the shared helpers are used.
+#[cfg(any(test, feature = "test-support"))]
+#[cfg_attr(not(test), allow(dead_code, unused_imports))]
+pub mod tests;

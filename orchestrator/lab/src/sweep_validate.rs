@@ -12,7 +12,7 @@ use crate::sweep::{Case, SweepError};
 /// of the case rather than the file the user wrote.
 fn scenario_message(e: &ScenarioError) -> String {
     match e {
-        ScenarioError::Read { .. } => e.to_string(),
+        ScenarioError::Read { .. } | ScenarioError::Flag { .. } => e.to_string(),
         ScenarioError::Syntax { place, message } => format!("{}: {message}", place.origin),
         ScenarioError::Invalid {
             place,

@@ -28,7 +28,7 @@ fn swarm_sweep(file: &Path, out: &Path) -> std::process::Output {
 #[test]
 fn a_misspelt_param_fails_the_sweep_once_before_any_case_runs() {
     let tmp = tempfile::tempdir().unwrap();
-    let scenario = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/default.toml");
+    let scenario = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/default.toml");
     let file = tmp.path().join("typo.toml");
     std::fs::write(
         &file,

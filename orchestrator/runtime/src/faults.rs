@@ -252,10 +252,22 @@ pub fn kill_draw(seed: u64, drone: u32, tick: u64) -> f64 {
     swarm_world::sensing::keyed_uniform(seed ^ 0x0004_B111_u64, &[u64::from(drone), tick])
 }
 
+/// The `swarm run` options the supervision plan is made from: the CLI's `RunArgs` fields of
+/// the same names, passed as values so the runtime does not depend on the CLI.
+#[derive(Debug, Clone, Default)]
+pub struct SupervisionArgs {
+    pub scenario: Option<std::path::PathBuf>,
+    pub faults: Vec<String>,
+    pub mode: String,
+    pub hz: Option<f64>,
+    pub in_process: bool,
+    pub agent_exe: Vec<String>,
+}
+
 /// The fault plan, realtime mode and fixture agents of a `swarm run`, from its arguments
 /// and the scenario file's `[[faults]]`; every refusal (exit 2) comes before any process.
 pub fn supervision_from_args(
-    args: &crate::cli::RunArgs,
+    args: &SupervisionArgs,
     scenario: &swarm_world::scenario::Scenario,
 ) -> Result<crate::run::Supervision, String> {
     let n = scenario.drones();

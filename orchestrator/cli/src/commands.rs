@@ -4,8 +4,8 @@ use std::path::Path;
 use swarm_world::scenario::{self, Overrides, Scenario};
 
 use crate::cli::{Cli, Cmd, RunArgs};
-use crate::run::{self, RunOptions};
-use crate::sink::SinkOptions;
+use swarm_runtime::run::{self, RunOptions};
+use swarm_runtime::sink::SinkOptions;
 
 /// An error of a subcommand, with its exit code.
 #[derive(Debug, thiserror::Error)]
@@ -39,7 +39,9 @@ impl CommandError {
         match self {
             CommandError::Input(_) => 2,
             CommandError::BadArgs(_) => 2,
-            CommandError::Run(run::RunError::Dir(crate::rundir::RunDirError::InUse { .. })) => 2,
+            CommandError::Run(run::RunError::Dir(swarm_runtime::rundir::RunDirError::InUse {
+                ..
+            })) => 2,
             CommandError::Mismatch(_) => 1,
             _ => 3,
         }
@@ -134,7 +136,7 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
     match cli.command {
         Cmd::Run(args) => run_command(&args),
         Cmd::Sweep(args) => {
-            let o = crate::sweep::sweep(&args).map_err(|e| {
+            let o = swarm_lab::sweep::sweep(&args).map_err(|e| {
                 if e.is_input() {
                     CommandError::BadArgs(e.to_string())
                 } else {
@@ -197,7 +199,7 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
             }
             let policies = policies
                 .iter()
-                .map(|p| crate::bench::BenchPolicy::parse(p))
+                .map(|p| swarm_lab::bench::BenchPolicy::parse(p))
                 .collect::<Result<Vec<_>, _>>()
                 .map_err(|e| anyhow::anyhow!(e))?;
             for p in &policies {
@@ -210,8 +212,8 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
                     .into());
                 }
             }
-            let stamp = crate::rundir::new_run_id();
-            let plan = crate::bench::BenchPlan {
+            let stamp = swarm_runtime::rundir::new_run_id();
+            let plan = swarm_lab::bench::BenchPlan {
                 agents,
                 ticks,
                 policies,
@@ -222,28 +224,29 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
                 }),
             };
             eprintln!("swarm bench: writing {}", plan.out.display());
-            let rows = crate::bench::run_plan(&plan, |r| {
+            let rows = swarm_lab::bench::run_plan(&plan, |r| {
                 eprintln!(
                     "  {} N={} wake={}µs: tick p50 {:.3} ms, {:.0} ticks/s, overhead x{:.2}, transport {:.1} µs/agent, {} deadline misses, {} host stalls",
                     r.policy, r.agents, r.wake_yield_us, r.tick_p50_ms, r.ticks_per_s, r.overhead_ratio, r.transport_us_per_agent, r.deadline_misses, r.host_stalls
                 )
             })
             .map_err(anyhow::Error::from)?;
-            print_out(crate::bench::table(&rows))
+            print_out(swarm_lab::bench::table(&rows))
         }
         Cmd::Clean => {
-            let removed = crate::cleanup::remove_stale_runs().map_err(anyhow::Error::from)?;
+            let removed =
+                swarm_runtime::cleanup::remove_stale_runs().map_err(anyhow::Error::from)?;
             print_out(format_args!(
                 "removed the files of {} dead run(s)",
                 removed.len()
             ))
         }
         Cmd::Report { run_dir } => {
-            let path = crate::report::write_report(&run_dir).map_err(anyhow::Error::from)?;
+            let path = swarm_lab::report::write_report(&run_dir).map_err(anyhow::Error::from)?;
             print_out(path.display())
         }
         Cmd::Replay { run_dir } => {
-            let outcome = crate::replay::replay(&run_dir).map_err(anyhow::Error::from)?;
+            let outcome = swarm_lab::replay::replay(&run_dir).map_err(anyhow::Error::from)?;
             print_out(outcome.summary())?;
             if outcome.matches {
                 Ok(())
@@ -289,11 +292,24 @@ fn take_token(role: &'static str) -> Result<swarm_world::session::Token, Command
     swarm_world::session::take_token(role).map_err(|e| CommandError::BadArgs(e.to_string()))
 }
 
+/// The `swarm run` options the runtime's supervision plan is made from.
+fn supervision_args(args: &RunArgs) -> swarm_runtime::faults::SupervisionArgs {
+    swarm_runtime::faults::SupervisionArgs {
+        scenario: args.scenario.clone(),
+        faults: args.faults.clone(),
+        mode: args.mode.clone(),
+        hz: args.hz,
+        in_process: args.in_process,
+        agent_exe: args.agent_exe.clone(),
+    }
+}
+
 fn run_command(args: &RunArgs) -> Result<(), CommandError> {
     // Refuses an unknown policy (in load_scenario) before any process starts.
     let scenario = load_scenario(args.scenario.as_deref(), args)?;
     let supervision =
-        crate::faults::supervision_from_args(args, &scenario).map_err(CommandError::BadArgs)?;
+        swarm_runtime::faults::supervision_from_args(&supervision_args(args), &scenario)
+            .map_err(CommandError::BadArgs)?;
     let opts = RunOptions {
         out: args.out.clone(),
         in_process: args.in_process,
@@ -311,7 +327,7 @@ fn run_command(args: &RunArgs) -> Result<(), CommandError> {
     let outcome = run::run_with(scenario, &opts, &supervision)?;
     if !args.no_report {
         // A report that cannot be drawn is not a failed run: say so and go on.
-        if let Err(e) = crate::report::write_report(&outcome.dir.path) {
+        if let Err(e) = swarm_lab::report::write_report(&outcome.dir.path) {
             eprintln!("swarm: warning: report.html not written: {e}");
         }
     }
@@ -329,7 +345,9 @@ fn run_command(args: &RunArgs) -> Result<(), CommandError> {
         } else {
             "multi-process"
         };
-        print_out(crate::summary::text(&outcome, &policy, mode, r_min_m, dt_s))?;
+        print_out(swarm_runtime::summary::text(
+            &outcome, &policy, mode, r_min_m, dt_s,
+        ))?;
     }
     Ok(())
 }

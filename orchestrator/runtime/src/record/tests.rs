@@ -12,7 +12,7 @@ use super::*;
 
 /// A small scenario: `n` drones on a line at x = 0 flying to a goal at x = 20, with one
 /// obstacle of each kind in between.
-pub(crate) fn synthetic_scenario(n: usize) -> Scenario {
+pub fn synthetic_scenario(n: usize) -> Scenario {
     Scenario {
         name: "synthetic-line".into(),
         seed: 7,
@@ -69,7 +69,7 @@ pub(crate) fn synthetic_scenario(n: usize) -> Scenario {
 
 /// `ticks` synthetic tick records of `scenario`: every drone flies straight at the goal with
 /// speed growing with its id, arriving drones are marked arrived, tick 3 has a separation loss.
-pub(crate) fn synthetic_ticks(scenario: &Scenario, ticks: u64) -> Vec<TickRecord> {
+pub fn synthetic_ticks(scenario: &Scenario, ticks: u64) -> Vec<TickRecord> {
     let n = scenario.drones();
     let mut pos: Vec<[f64; 3]> = scenario.starts_m.clone();
     let mut status = vec![DRONE_FLYING; n];
@@ -180,7 +180,7 @@ fn min_separation(drones: &[DroneRecord]) -> f64 {
 }
 
 /// Writes a finished recording of `records` to `path`.
-pub(crate) fn write_recording(
+pub fn write_recording(
     path: &Path,
     scenario: &Scenario,
     records: &[TickRecord],

@@ -1,0 +1,20 @@
+//! Silent Swarm's runtime: spawns the world and one agent process per drone, supervises them
+//! (faults, restarts, the report gate), profiles each tick, records the run (MCAP writer and
+//! reader) and writes its metrics; `inprocess` is the twin that flies the same run in one
+//! process. No CLI here: the `swarm` binary (swarm-cli) and the lab tools (swarm-lab) call it.
+
+pub mod cleanup;
+pub mod faults;
+pub mod gate;
+pub mod inprocess;
+pub mod metrics;
+pub mod monitor_metrics;
+pub mod progress;
+pub mod record;
+pub mod run;
+pub mod rundir;
+pub mod sink;
+pub mod spawn;
+pub mod summary;
+pub mod supervise;
+pub mod timing;
