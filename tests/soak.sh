@@ -11,7 +11,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 MIN_EVENTS=${1:-100}
 SWARM=${2:-target/release/swarm}
-[ -x "$SWARM" ] || cargo build --release -p swarm-orchestrator
+[ -x "$SWARM" ] || cargo build --release -p swarm-cli
 OUT=${SOAK_OUT:-runs/soak-$(date -u +%Y%m%dT%H%M%S)}
 mkdir -p "$OUT"
 # The scenario is shared with the Rust tests (common::SOAK_SCENARIO), which check it loads.

@@ -620,7 +620,10 @@ impl Recorder {
     }
 }
 
-#[cfg(test)]
-mod synthetic;
-#[cfg(test)]
-pub(crate) mod tests;
+// The synthetic runs: for this crate's tests and, with feature test-support, for swarm-lab's
+// report and replay tests (the recorder bench includes the file by path).
+#[cfg(any(test, feature = "test-support"))]
+pub mod synthetic;
+#[cfg(any(test, feature = "test-support"))]
+#[cfg_attr(not(test), allow(dead_code, unused_imports))]
+pub mod tests;

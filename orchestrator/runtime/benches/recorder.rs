@@ -3,7 +3,7 @@
 //! in `record/tests.rs`; timing belongs here.
 //! `cargo bench -p swarm-orchestrator --bench recorder -- --warm-up-time 1 --measurement-time 3`
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use swarm_orchestrator::record::{Recorder, RecorderOptions, RECORDING_FILE};
+use swarm_runtime::record::{Recorder, RecorderOptions, RECORDING_FILE};
 
 // The tests' synthetic run, shared by path: it is test-only code of the library.
 #[path = "../src/record/synthetic.rs"]

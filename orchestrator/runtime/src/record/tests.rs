@@ -5,11 +5,11 @@ use std::path::Path;
 use swarm_world::protocol::report::TickRecord;
 use swarm_world::scenario::Scenario;
 
-pub(crate) use super::synthetic::{synthetic_scenario, synthetic_ticks};
+pub use super::synthetic::{synthetic_scenario, synthetic_ticks};
 use super::*;
 
 /// Writes a finished recording of `records` to `path`.
-pub(crate) fn write_recording(
+pub fn write_recording(
     path: &Path,
     scenario: &Scenario,
     records: &[TickRecord],

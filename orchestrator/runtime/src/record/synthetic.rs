@@ -1,5 +1,5 @@
 //! Synthetic runs shared by the recorder, report and replay tests and by the recorder
-//! benchmark (`orchestrator/benches/recorder.rs` includes this file by path, so it uses only
+//! benchmark (`orchestrator/runtime/benches/recorder.rs` includes this file by path, so it uses only
 //! `swarm_world`'s public types).
 use swarm_world::protocol::report::{
     CommandRecord, DroneRecord, Event, TickRecord, DRONE_ARRIVED, DRONE_FLYING,
@@ -10,7 +10,7 @@ use swarm_world::scenario::{
 
 /// A small scenario: `n` drones on a line at x = 0 flying to a goal at x = 20, with one
 /// obstacle of each kind in between.
-pub(crate) fn synthetic_scenario(n: usize) -> Scenario {
+pub fn synthetic_scenario(n: usize) -> Scenario {
     Scenario {
         name: "synthetic-line".into(),
         seed: 7,
@@ -67,7 +67,7 @@ pub(crate) fn synthetic_scenario(n: usize) -> Scenario {
 
 /// `ticks` synthetic tick records of `scenario`: every drone flies straight at the goal with
 /// speed growing with its id, arriving drones are marked arrived, tick 3 has a separation loss.
-pub(crate) fn synthetic_ticks(scenario: &Scenario, ticks: u64) -> Vec<TickRecord> {
+pub fn synthetic_ticks(scenario: &Scenario, ticks: u64) -> Vec<TickRecord> {
     let n = scenario.drones();
     let mut pos: Vec<[f64; 3]> = scenario.starts_m.clone();
     let mut status = vec![DRONE_FLYING; n];
