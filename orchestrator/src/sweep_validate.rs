@@ -13,6 +13,8 @@ use crate::sweep::{Case, SweepError};
 fn scenario_message(e: &ScenarioError) -> String {
     match e {
         ScenarioError::Read { .. } => e.to_string(),
+        // A CLI flag's error has no scenario line:col to strip.
+        ScenarioError::Flag { .. } => e.to_string(),
         ScenarioError::Syntax { place, message } => format!("{}: {message}", place.origin),
         ScenarioError::Invalid {
             place,
