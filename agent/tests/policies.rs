@@ -12,10 +12,10 @@ use swarm_agent::policy::common::Limits;
 use swarm_agent::policy::orca_alpha::orca_alpha_solve;
 use swarm_agent::policy::orca_full::Tracker;
 use swarm_agent::policy::vr_orca::{vr_orca_solve, VrOutcome, VrParams};
-use swarm_agent::policy::POLICY_NAMES;
+use swarm_agent::policy::{OrcaAlpha, Policy, VrOrca, POLICY_NAMES};
 use swarm_agent::{make_policy, DroneContext, Observation, SensedNeighbour};
 use swarm_world::geometry::ObstacleField;
-use swarm_world::protocol::{STATUS_INFEASIBLE, STATUS_SLACK};
+use swarm_world::protocol::{STATUS_INFEASIBLE, STATUS_SLACK, STATUS_SOLVER_FAILED};
 use swarm_world::scenario::{builtin_default, Obstacle, Scenario};
 
 fn scenario(policy: &str) -> Scenario {
@@ -120,6 +120,42 @@ proptest! {
             prop_assert!(!sol.feasible);
             prop_assert!((sol.max_violation - delta).abs() <= 1e-7);
         }
+    }
+}
+
+#[test]
+fn vr_orca_falls_back_to_exactly_the_orca_alpha_decision() {
+    // A NaN penalty makes the joint QP refuse (non-finite objective): the fallback must be
+    // orca-alpha's decision, bit for bit, plus STATUS_SOLVER_FAILED.
+    let mut vr = VrOrca::new(context("vr-orca", 0));
+    vr.params.penalty = f64::NAN;
+    let mut alpha = OrcaAlpha::new(context("orca-alpha", 0));
+    let own = Vector3::new(-10.0, 0.0, 5.0);
+    let nbs = [
+        SensedNeighbour {
+            id: 2,
+            relative_position_m: Vector3::new(1.0, 0.1, 0.0),
+        },
+        SensedNeighbour {
+            id: 1,
+            relative_position_m: Vector3::new(0.8, -0.2, 0.1),
+        },
+    ];
+    for tick in 0..3u64 {
+        let obs = Observation {
+            tick,
+            sim_time_s: tick as f64 * 0.1,
+            own_position_m: own + Vector3::x() * (0.1 * tick as f64),
+            neighbours: &nbs,
+        };
+        let want = alpha.decide(&obs);
+        let got = vr.decide(&obs);
+        assert_ne!(got.status & STATUS_SOLVER_FAILED, 0, "{got:?}");
+        assert_eq!(got.status, want.status | STATUS_SOLVER_FAILED);
+        assert_eq!(
+            (got.velocity_mps, got.bend_m, got.alpha_mps, got.slack),
+            (want.velocity_mps, want.bend_m, want.alpha_mps, want.slack)
+        );
     }
 }
 

@@ -53,12 +53,60 @@ pub fn orca_alpha_solve(
     (r_k, sol)
 }
 
+/// ORCA-α's solve-and-decide, with its reusable buffers: `orca-alpha` flies it every tick,
+/// `vr-orca` falls back to it when its joint QP fails (one function, so the two cannot drift).
+#[derive(Debug, Default)]
+pub struct AlphaDecider {
+    sorted: Vec<SensedNeighbour>,
+    rows: Vec<AlphaRow>,
+}
+
+impl AlphaDecider {
+    /// [`orca_alpha_solve`] on the canonical neighbours of `obs`, flown toward `bend`:
+    /// `status` plus `STATUS_INFEASIBLE` and the smallest largest violation as slack when
+    /// the interval was empty (slack 0 otherwise). Not yet passed through
+    /// [`common::finite`].
+    pub fn decide(
+        &mut self,
+        brain: &Brain,
+        obs: &Observation<'_>,
+        bend: &Vector3<f64>,
+        obstacles: &[(Vector3<f64>, f64)],
+        mut status: u32,
+    ) -> Decision {
+        common::canonical(obs.neighbours, &mut self.sorted);
+        let (r, sol) = orca_alpha_solve(
+            brain.lim.drone,
+            &obs.own_position_m,
+            bend,
+            &brain.goal,
+            &self.sorted,
+            obstacles,
+            &brain.lim,
+            &mut self.rows,
+        );
+        if !sol.feasible {
+            status |= STATUS_INFEASIBLE;
+        }
+        Decision {
+            velocity_mps: r * sol.alpha,
+            bend_m: *bend,
+            status,
+            alpha_mps: sol.alpha,
+            slack: if sol.feasible {
+                0.0
+            } else {
+                sol.max_violation.max(0.0)
+            },
+        }
+    }
+}
+
 /// The `orca-alpha` policy.
 #[derive(Debug)]
 pub struct OrcaAlpha {
     brain: Brain,
-    sorted: Vec<SensedNeighbour>,
-    rows: Vec<AlphaRow>,
+    alpha: AlphaDecider,
     obstacles: Vec<(Vector3<f64>, f64)>,
     /// Use the obstacle half-spaces (default true).
     pub obstacle_rows: bool,
@@ -69,8 +117,7 @@ impl OrcaAlpha {
     pub fn new(context: DroneContext) -> Self {
         OrcaAlpha {
             brain: Brain::new(&context),
-            sorted: Vec::new(),
-            rows: Vec::new(),
+            alpha: AlphaDecider::default(),
             obstacles: Vec::new(),
             obstacle_rows: true,
         }
@@ -84,11 +131,10 @@ impl Policy for OrcaAlpha {
 
     fn decide(&mut self, obs: &Observation<'_>) -> Decision {
         let v_own = self.brain.own_velocity(obs);
-        let (plan, mut status) = self.brain.plan(obs, &v_own);
+        let (plan, status) = self.brain.plan(obs, &v_own);
         if status & STATUS_NO_PATH != 0 {
             return common::hover(obs, status);
         }
-        common::canonical(obs.neighbours, &mut self.sorted);
         if self.obstacle_rows {
             common::obstacle_half_spaces(
                 &self.brain.field,
@@ -99,32 +145,9 @@ impl Policy for OrcaAlpha {
         } else {
             self.obstacles.clear();
         }
-        let (r, sol) = orca_alpha_solve(
-            self.brain.lim.drone,
-            &obs.own_position_m,
-            &plan.bend_m,
-            &self.brain.goal,
-            &self.sorted,
-            &self.obstacles,
-            &self.brain.lim,
-            &mut self.rows,
-        );
-        if !sol.feasible {
-            status |= STATUS_INFEASIBLE;
-        }
-        common::finite(
-            Decision {
-                velocity_mps: r * sol.alpha,
-                bend_m: plan.bend_m,
-                status,
-                alpha_mps: sol.alpha,
-                slack: if sol.feasible {
-                    0.0
-                } else {
-                    sol.max_violation.max(0.0)
-                },
-            },
-            self.brain.lim.v_max_mps,
-        )
+        let d = self
+            .alpha
+            .decide(&self.brain, obs, &plan.bend_m, &self.obstacles, status);
+        common::finite(d, self.brain.lim.v_max_mps)
     }
 }

@@ -17,14 +17,11 @@ use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT,
 };
 use nalgebra::Vector3;
-use swarm_world::protocol::{
-    STATUS_INFEASIBLE, STATUS_NO_PATH, STATUS_SLACK, STATUS_SOLVER_FAILED,
-};
+use swarm_world::protocol::{STATUS_NO_PATH, STATUS_SLACK, STATUS_SOLVER_FAILED};
 
 use super::common::{self, Brain, Limits};
-use super::orca_alpha::orca_alpha_solve;
-use super::{Decision, DroneContext, Observation, Policy, SensedNeighbour};
-use crate::lp::AlphaRow;
+use super::orca_alpha::AlphaDecider;
+use super::{Decision, DroneContext, Observation, Policy};
 use crate::orca::orca_pair;
 
 /// Penalty ρ per unit of pair slack (m/s).
@@ -216,8 +213,7 @@ pub fn vr_orca_solve(
 pub struct VrOrca {
     brain: Brain,
     members: Vec<(u32, Vector3<f64>)>,
-    sorted: Vec<SensedNeighbour>,
-    rows: Vec<AlphaRow>,
+    alpha: AlphaDecider,
     obstacles: Vec<(Vector3<f64>, f64)>,
     /// QP parameters.
     pub params: VrParams,
@@ -229,8 +225,7 @@ impl VrOrca {
         VrOrca {
             brain: Brain::new(&context),
             members: Vec::new(),
-            sorted: Vec::new(),
-            rows: Vec::new(),
+            alpha: AlphaDecider::default(),
             obstacles: Vec::new(),
             params: VrParams::default(),
         }
@@ -296,30 +291,14 @@ impl Policy for VrOrca {
                     slack: sol.slack,
                 }
             }
-            VrOutcome::Failed(_) => {
-                common::canonical(obs.neighbours, &mut self.sorted);
-                let (r, a) = orca_alpha_solve(
-                    own_id,
-                    &own_p,
-                    &plan.bend_m,
-                    &self.brain.goal,
-                    &self.sorted,
-                    &self.obstacles,
-                    &self.brain.lim,
-                    &mut self.rows,
-                );
-                status |= STATUS_SOLVER_FAILED;
-                if !a.feasible {
-                    status |= STATUS_INFEASIBLE;
-                }
-                Decision {
-                    velocity_mps: r * a.alpha,
-                    bend_m: plan.bend_m,
-                    status,
-                    alpha_mps: a.alpha,
-                    slack: a.max_violation.max(0.0),
-                }
-            }
+            // The fallback flies the 1-D ORCA-α solution (its slack: 0 when feasible).
+            VrOutcome::Failed(_) => self.alpha.decide(
+                &self.brain,
+                obs,
+                &plan.bend_m,
+                &self.obstacles,
+                status | STATUS_SOLVER_FAILED,
+            ),
         };
         common::finite(decision, self.brain.lim.v_max_mps)
     }
