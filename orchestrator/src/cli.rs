@@ -1,7 +1,7 @@
 //! Command-line interface of `swarm`: every role is a subcommand of the one binary.
 use std::path::PathBuf;
 
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 
 /// Silent Swarm: a multi-process emulator for drone swarms that fly without communicating.
 #[derive(Debug, Parser)]
@@ -153,12 +153,21 @@ pub struct RunArgs {
     #[arg(long = "fault", value_name = "SPEC")]
     pub faults: Vec<String>,
     /// Tick mode: `lockstep` (default: wait for every live agent) or `realtime` (tick at --hz).
-    #[arg(long, default_value = "lockstep")]
-    pub mode: String,
+    #[arg(long, value_enum, default_value_t = TickMode::Lockstep)]
+    pub mode: TickMode,
     /// Tick rate of `--mode realtime`, Hz.
     #[arg(long)]
     pub hz: Option<f64>,
     /// Tests only: run PATH as drone DRONE's agent (`PATH agent --run ID --id DRONE`).
     #[arg(long = "agent-exe", value_name = "DRONE=PATH", hide = true)]
     pub agent_exe: Vec<String>,
+}
+
+/// How `swarm run` paces its ticks (`--mode`); clap refuses any other word, listing these.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TickMode {
+    /// Wait for every live agent's command (deterministic).
+    Lockstep,
+    /// Tick at `--hz`; a late command misses its tick.
+    Realtime,
 }

@@ -22,7 +22,10 @@ pub enum CommandError {
     /// The agent process failed: exit 3.
     #[error(transparent)]
     Agent(#[from] swarm_agent::node::AgentError),
-    /// Bad command-line arguments (a malformed fault spec, a bad mode): exit 2.
+    /// A refused fault plan, tick mode or fixture agent: exit 2.
+    #[error(transparent)]
+    Supervision(#[from] crate::faults::SupervisionError),
+    /// Bad command-line arguments (a malformed bench policy, a sweep file): exit 2.
     #[error("{0}")]
     BadArgs(String),
     /// Replay found a difference: exit 1.
@@ -38,7 +41,7 @@ impl CommandError {
     pub fn exit_code(&self) -> u8 {
         match self {
             CommandError::Input(_) => 2,
-            CommandError::BadArgs(_) => 2,
+            CommandError::BadArgs(_) | CommandError::Supervision(_) => 2,
             CommandError::Run(run::RunError::Dir(crate::rundir::RunDirError::InUse { .. })) => 2,
             CommandError::Mismatch(_) => 1,
             _ => 3,
@@ -199,15 +202,14 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
                 .iter()
                 .map(|p| crate::bench::BenchPolicy::parse(p))
                 .collect::<Result<Vec<_>, _>>()
-                .map_err(|e| anyhow::anyhow!(e))?;
+                .map_err(|e| CommandError::BadArgs(e.to_string()))?;
             for p in &policies {
                 if !swarm_agent::policy::POLICY_NAMES.contains(&p.name.as_str()) {
-                    return Err(anyhow::anyhow!(
+                    return Err(CommandError::BadArgs(format!(
                         "unknown policy {:?}; choose one of: {}",
                         p.name,
                         swarm_agent::policy::POLICY_NAMES.join(", ")
-                    )
-                    .into());
+                    )));
                 }
             }
             let stamp = crate::rundir::new_run_id();
@@ -285,8 +287,7 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
 fn run_command(args: &RunArgs) -> Result<(), CommandError> {
     // Refuses an unknown policy (in load_scenario) before any process starts.
     let scenario = load_scenario(args.scenario.as_deref(), args)?;
-    let supervision =
-        crate::faults::supervision_from_args(args, &scenario).map_err(CommandError::BadArgs)?;
+    let supervision = crate::faults::supervision_from_args(args, &scenario)?;
     let opts = RunOptions {
         out: args.out.clone(),
         in_process: args.in_process,

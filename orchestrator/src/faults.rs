@@ -8,7 +8,10 @@
 use std::path::Path;
 
 use serde::Deserialize;
-use swarm_world::sensing::{SensorFault, SENSOR_FAULT_GRAMMAR};
+use swarm_world::sensing::SensorFault;
+
+mod error;
+pub use error::{FaultError, FaultFileError, FaultProblem, SupervisionError};
 
 /// The grammar, quoted in every refusal.
 pub const GRAMMAR: &str = "kill:DRONE@TICK | stall:DRONE@TICK+TICKS | restart:DRONE@TICK | \
@@ -78,33 +81,29 @@ impl std::fmt::Display for Fault {
     }
 }
 
-/// A malformed fault spec.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("bad fault {spec:?}: {why}\n  grammar: {GRAMMAR}")]
-pub struct FaultError {
-    /// The spec.
-    pub spec: String,
-    /// What is wrong.
-    pub why: String,
-}
-
-fn bad(spec: &str, why: impl Into<String>) -> FaultError {
+fn bad(spec: &str, why: FaultProblem) -> FaultError {
     FaultError {
         spec: spec.to_string(),
-        why: why.into(),
+        why,
     }
 }
 
-fn num<T: std::str::FromStr>(spec: &str, what: &str, text: &str) -> Result<T, FaultError> {
-    text.trim()
-        .parse()
-        .map_err(|_| bad(spec, format!("{what} {text:?} is not a whole number")))
+fn num<T: std::str::FromStr>(spec: &str, what: &'static str, text: &str) -> Result<T, FaultError> {
+    text.trim().parse().map_err(|_| {
+        bad(
+            spec,
+            FaultProblem::NotWholeNumber {
+                what,
+                text: text.to_string(),
+            },
+        )
+    })
 }
 
 fn drone_at(spec: &str, rest: &str) -> Result<(u32, &'static str, u64, Option<u64>), FaultError> {
     let (d, t) = rest
         .split_once('@')
-        .ok_or_else(|| bad(spec, "expected DRONE@TICK"))?;
+        .ok_or_else(|| bad(spec, FaultProblem::ExpectedDroneAtTick))?;
     let drone = num(spec, "DRONE", d)?;
     let (tick, extra) = match t.split_once('+') {
         Some((a, b)) => (num(spec, "TICK", a)?, Some(num(spec, "TICKS", b)?)),
@@ -121,10 +120,7 @@ impl Fault {
             if (drone as usize) < drones {
                 Ok(drone)
             } else {
-                Err(bad(
-                    spec,
-                    format!("drone {drone} does not exist (the run has {drones} drones)"),
-                ))
+                Err(bad(spec, FaultProblem::NoSuchDrone { drone, drones }))
             }
         };
         if let Some(rest) = s.strip_prefix("kill-world@") {
@@ -135,22 +131,22 @@ impl Fault {
         if let Some(rest) = s.strip_prefix("random-kill:") {
             let mut parts = rest.split(',');
             let rate_text = parts.next().unwrap_or("");
-            let rate: f64 = rate_text
-                .trim()
-                .parse()
-                .map_err(|_| bad(spec, format!("RATE {rate_text:?} is not a number")))?;
+            let rate: f64 = rate_text.trim().parse().map_err(|_| {
+                let text = rate_text.to_string();
+                bad(spec, FaultProblem::RateNotNumber { text })
+            })?;
             if !(0.0..=1.0).contains(&rate) {
-                return Err(bad(spec, "RATE must be a probability within 0..=1"));
+                return Err(bad(spec, FaultProblem::RateOutOfRange));
             }
             let mut restart_after = None;
             for p in parts {
-                let ticks = p
-                    .trim()
-                    .strip_prefix("restart-after:")
-                    .ok_or_else(|| bad(spec, format!("unknown option {p:?}")))?;
+                let ticks = p.trim().strip_prefix("restart-after:").ok_or_else(|| {
+                    let option = p.to_string();
+                    bad(spec, FaultProblem::UnknownOption { option })
+                })?;
                 let t: u64 = num(spec, "TICKS", ticks)?;
                 if t == 0 {
-                    return Err(bad(spec, "restart-after must be at least 1 tick"));
+                    return Err(bad(spec, FaultProblem::ZeroRestartAfter));
                 }
                 restart_after = Some(t);
             }
@@ -162,22 +158,28 @@ impl Fault {
         match SensorFault::parse(s) {
             Ok(Some(f)) => return Ok(Fault::Sensor(f)),
             Ok(None) => {}
-            Err(why) => return Err(bad(spec, format!("{why} ({SENSOR_FAULT_GRAMMAR})"))),
+            Err(why) => return Err(bad(spec, FaultProblem::Sensor { why })),
         }
         let (name, rest) = s
             .split_once(':')
-            .ok_or_else(|| bad(spec, "unknown fault"))?;
+            .ok_or_else(|| bad(spec, FaultProblem::Unknown))?;
         let (drone, _, tick, extra) = match name {
             "kill" | "stall" | "restart" => drone_at(spec, rest)?,
-            _ => return Err(bad(spec, format!("unknown fault kind {name:?}"))),
+            _ => {
+                let name = name.to_string();
+                return Err(bad(spec, FaultProblem::UnknownKind { name }));
+            }
         };
         let drone = check(drone)?;
         match (name, extra) {
             ("kill", None) => Ok(Fault::Kill { drone, tick }),
             ("restart", None) => Ok(Fault::Restart { drone, tick }),
             ("stall", Some(ticks)) if ticks > 0 => Ok(Fault::Stall { drone, tick, ticks }),
-            ("stall", _) => Err(bad(spec, "stall needs DRONE@TICK+TICKS with TICKS >= 1")),
-            _ => Err(bad(spec, format!("{name} takes DRONE@TICK (no +TICKS)"))),
+            ("stall", _) => Err(bad(spec, FaultProblem::StallNeedsTicks)),
+            _ => {
+                let name = name.to_string();
+                Err(bad(spec, FaultProblem::NoTicksAllowed { name }))
+            }
         }
     }
 
@@ -215,14 +217,20 @@ struct FaultTable {
 
 /// The `[[faults]]` entries (`spec = "kill:3@40"`) of a scenario file, each with its
 /// 1-based line, for error messages. Other keys are the scenario loader's business.
-pub fn scenario_fault_specs(path: &Path) -> Result<Vec<(String, usize)>, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    scenario_fault_specs_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+pub fn scenario_fault_specs(path: &Path) -> Result<Vec<(String, usize)>, FaultFileError> {
+    let text = std::fs::read_to_string(path).map_err(|error| FaultFileError::Read {
+        path: path.to_path_buf(),
+        error,
+    })?;
+    scenario_fault_specs_str(&text).map_err(|error| FaultFileError::Syntax {
+        path: path.to_path_buf(),
+        error,
+    })
 }
 
 /// [`scenario_fault_specs`] on a text.
-pub fn scenario_fault_specs_str(text: &str) -> Result<Vec<(String, usize)>, String> {
-    let parsed: FaultsOnly = toml::from_str(text).map_err(|e| e.to_string())?;
+pub fn scenario_fault_specs_str(text: &str) -> Result<Vec<(String, usize)>, toml::de::Error> {
+    let parsed: FaultsOnly = toml::from_str(text)?;
     // toml gives array-of-tables entries no useful span: the k-th entry is the k-th
     // `[[faults]]` header (its `spec` follows it).
     let headers: Vec<usize> = text
@@ -257,53 +265,57 @@ pub fn kill_draw(seed: u64, drone: u32, tick: u64) -> f64 {
 pub fn supervision_from_args(
     args: &crate::cli::RunArgs,
     scenario: &swarm_world::scenario::Scenario,
-) -> Result<crate::run::Supervision, String> {
+) -> Result<crate::run::Supervision, SupervisionError> {
+    use crate::cli::TickMode;
+    use SupervisionError as E;
     let n = scenario.drones();
     let mut faults = Vec::new();
     if let Some(path) = &args.scenario {
         for (spec, line) in scenario_fault_specs(path)? {
-            let f = Fault::parse(&spec, n)
-                .map_err(|e| format!("{}:{line}: [[faults]] spec: {e}", path.display()))?;
+            let f = Fault::parse(&spec, n).map_err(|error| E::ScenarioFault {
+                path: path.clone(),
+                line,
+                error,
+            })?;
             faults.push(f);
         }
     }
     for spec in &args.faults {
-        faults.push(Fault::parse(spec, n).map_err(|e| format!("--fault: {e}"))?);
+        faults.push(Fault::parse(spec, n).map_err(E::CliFault)?);
     }
-    let realtime_hz = match args.mode.as_str() {
-        "lockstep" => {
+    let realtime_hz = match args.mode {
+        TickMode::Lockstep => {
             if args.hz.is_some() {
-                return Err("--hz applies only to --mode realtime".into());
+                return Err(E::HzWithoutRealtime);
             }
             None
         }
-        "realtime" => match args.hz {
+        TickMode::Realtime => match args.hz {
             Some(hz) if hz.is_finite() && hz > 0.0 && hz <= 10_000.0 => Some(hz),
-            Some(hz) => return Err(format!("--hz {hz}: give a rate in (0, 10000] Hz")),
-            None => return Err("--mode realtime needs --hz H (ticks per second)".into()),
+            Some(hz) => return Err(E::BadHz { hz }),
+            None => return Err(E::RealtimeNeedsHz),
         },
-        m => return Err(format!("--mode {m:?}: choose lockstep or realtime")),
     };
     if args.in_process {
         if realtime_hz.is_some() {
-            return Err("--mode realtime needs processes; drop --in-process".into());
+            return Err(E::RealtimeInProcess);
         }
         if let Some(f) = faults.iter().find(|f| f.is_process()) {
-            return Err(format!(
-                "{f} is a process fault: it needs processes; drop --in-process (sensor faults work in both modes)"
-            ));
+            return Err(E::ProcessFaultInProcess { fault: f.clone() });
         }
     }
     let mut agent_exe = std::collections::BTreeMap::new();
     for a in &args.agent_exe {
+        let spec = || a.clone();
         let (d, p) = a
             .split_once('=')
-            .ok_or_else(|| format!("--agent-exe {a:?}: expected DRONE=PATH"))?;
-        let d: u32 = d
-            .parse()
-            .map_err(|_| format!("--agent-exe {a:?}: DRONE is not a number"))?;
+            .ok_or_else(|| E::AgentExeSyntax { spec: spec() })?;
+        let d: u32 = d.parse().map_err(|_| E::AgentExeDrone { spec: spec() })?;
         if d as usize >= n {
-            return Err(format!("--agent-exe {a:?}: the run has {n} drones"));
+            return Err(E::AgentExeNoSuchDrone {
+                spec: spec(),
+                drones: n,
+            });
         }
         agent_exe.insert(d, std::path::PathBuf::from(p));
     }

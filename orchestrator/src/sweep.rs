@@ -166,13 +166,29 @@ fn value_text(v: &toml::Value) -> String {
     }
 }
 
-fn set_dotted(doc: &mut toml::Value, key: &str, value: toml::Value) -> Result<(), String> {
+/// A sweep `param` (or `max_ticks`) that cannot be set in the scenario document.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum DottedKeyError {
+    /// `a.b` where `a` holds a value, not a table.
+    #[error("`{key}`: `{part}` is not inside a table")]
+    NotInATable {
+        /// The whole key.
+        key: String,
+        /// The part whose parent is not a table.
+        part: String,
+    },
+}
+
+fn set_dotted(doc: &mut toml::Value, key: &str, value: toml::Value) -> Result<(), DottedKeyError> {
     let mut at = doc;
     let parts: Vec<&str> = key.split('.').collect();
     for (n, part) in parts.iter().enumerate() {
         let table = at
             .as_table_mut()
-            .ok_or_else(|| format!("`{key}`: `{part}` is not inside a table"))?;
+            .ok_or_else(|| DottedKeyError::NotInATable {
+                key: key.to_string(),
+                part: (*part).to_string(),
+            })?;
         if n + 1 == parts.len() {
             table.insert((*part).to_string(), value);
             return Ok(());
@@ -226,7 +242,8 @@ pub fn plan(file: &Path) -> Result<(String, Vec<Case>), SweepError> {
         let mut doc: toml::Value =
             toml::from_str(&scen_text).map_err(|e| bad(format!("{}: {e}", scen_path.display())))?;
         if let Some(t) = sweep.max_ticks {
-            set_dotted(&mut doc, "max_ticks", toml::Value::Integer(t as i64)).map_err(bad)?;
+            set_dotted(&mut doc, "max_ticks", toml::Value::Integer(t as i64))
+                .map_err(|e| bad(e.to_string()))?;
         }
         let values: Vec<Option<toml::Value>> = match (&fam.param, fam.values.is_empty()) {
             (Some(_), false) => fam.values.iter().cloned().map(Some).collect(),
@@ -238,7 +255,7 @@ pub fn plan(file: &Path) -> Result<(String, Vec<Case>), SweepError> {
         for v in &values {
             let mut d = doc.clone();
             if let (Some(p), Some(v)) = (&fam.param, v) {
-                set_dotted(&mut d, p, v.clone()).map_err(bad)?;
+                set_dotted(&mut d, p, v.clone()).map_err(|e| bad(e.to_string()))?;
             }
             let text = toml::to_string(&d).map_err(|e| bad(e.to_string()))?;
             let fam_agents: Vec<Option<usize>> = match &fam.agents {
@@ -919,6 +936,18 @@ mod tests {
         set_dotted(&mut doc, "wall.x_m", toml::Value::Float(5.0)).expect("set");
         assert_eq!(doc["forest"]["density"].as_float(), Some(3.0));
         assert_eq!(doc["wall"]["x_m"].as_float(), Some(5.0));
+        let e = set_dotted(&mut doc, "forest.density.x", toml::Value::Float(1.0)).unwrap_err();
+        assert_eq!(
+            e,
+            DottedKeyError::NotInATable {
+                key: "forest.density.x".into(),
+                part: "x".into()
+            }
+        );
+        assert_eq!(
+            e.to_string(),
+            "`forest.density.x`: `x` is not inside a table"
+        );
         let cols = metric_columns();
         for c in [
             "arrived",

@@ -26,9 +26,27 @@ pub struct BenchPolicy {
     pub compute_us: u32,
 }
 
+/// A `--policies` entry that is not `NAME` or `fixed-compute:MICROSECONDS`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum BenchPolicyError {
+    /// `fixed-compute:x`.
+    #[error("bad policy {spec:?}: expected fixed-compute:MICROSECONDS")]
+    BadMicroseconds {
+        /// As given.
+        spec: String,
+    },
+    /// `orca-alpha:5`.
+    #[error("bad policy {spec:?}: only fixed-compute takes a :MICROSECONDS suffix")]
+    UnexpectedSuffix {
+        /// As given.
+        spec: String,
+    },
+}
+
 impl BenchPolicy {
     /// Parses `orca-alpha` or `fixed-compute:50`.
-    pub fn parse(spec: &str) -> Result<Self, String> {
+    pub fn parse(spec: &str) -> Result<Self, BenchPolicyError> {
+        let spec_owned = || spec.to_string();
         match spec.split_once(':') {
             Some(("fixed-compute", us)) => us
                 .parse()
@@ -36,10 +54,8 @@ impl BenchPolicy {
                     name: "fixed-compute".into(),
                     compute_us,
                 })
-                .map_err(|_| format!("bad policy {spec:?}: expected fixed-compute:MICROSECONDS")),
-            Some(_) => Err(format!(
-                "bad policy {spec:?}: only fixed-compute takes a :MICROSECONDS suffix"
-            )),
+                .map_err(|_| BenchPolicyError::BadMicroseconds { spec: spec_owned() }),
+            Some(_) => Err(BenchPolicyError::UnexpectedSuffix { spec: spec_owned() }),
             None => Ok(BenchPolicy {
                 name: spec.to_string(),
                 compute_us: 0,
@@ -306,4 +322,48 @@ pub fn run_plan(
         }
     }
     Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bad_policy_specs_give_typed_errors_with_the_old_messages() {
+        assert_eq!(
+            BenchPolicy::parse("fixed-compute:50"),
+            Ok(BenchPolicy {
+                name: "fixed-compute".into(),
+                compute_us: 50
+            })
+        );
+        let e = BenchPolicy::parse("fixed-compute:x").unwrap_err();
+        assert_eq!(
+            e,
+            BenchPolicyError::BadMicroseconds {
+                spec: "fixed-compute:x".into()
+            }
+        );
+        assert_eq!(
+            e.to_string(),
+            "bad policy \"fixed-compute:x\": expected fixed-compute:MICROSECONDS"
+        );
+        let e = BenchPolicy::parse("orca-alpha:5").unwrap_err();
+        assert!(matches!(e, BenchPolicyError::UnexpectedSuffix { .. }));
+        assert_eq!(
+            e.to_string(),
+            "bad policy \"orca-alpha:5\": only fixed-compute takes a :MICROSECONDS suffix"
+        );
+    }
+
+    #[test]
+    fn a_bad_bench_policy_is_bad_input_exit_2() {
+        use clap::Parser;
+        for policies in ["orca-alpha:5", "nope"] {
+            let cli = crate::cli::Cli::try_parse_from(["swarm", "bench", "--policies", policies])
+                .expect("clap accepts any text");
+            let e = crate::commands::dispatch(cli).expect_err(policies);
+            assert_eq!(e.exit_code(), 2, "{policies}: {e}");
+        }
+    }
 }
