@@ -265,3 +265,14 @@ fn cli_value_errors_name_the_flag_not_the_builtin_file() {
         assert!(!err.contains("Kill {"), "{args:?}: Debug text in {err}");
     }
 }
+
+#[test]
+fn a_bogus_mode_is_refused_by_clap_listing_the_modes() {
+    let (code, err) = swarm_fails(&["run", "--mode", "bogus", "--in-process"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("invalid value 'bogus'"), "{err}");
+    assert!(
+        err.contains("[possible values: lockstep, realtime]"),
+        "{err}"
+    );
+}
