@@ -22,7 +22,10 @@ pub enum CommandError {
     /// The agent process failed: exit 3.
     #[error(transparent)]
     Agent(#[from] swarm_agent::node::AgentError),
-    /// Bad command-line arguments (a malformed fault spec, a bad mode): exit 2.
+    /// A refused fault plan, tick mode or fixture agent: exit 2.
+    #[error(transparent)]
+    Supervision(#[from] swarm_runtime::faults::SupervisionError),
+    /// Bad command-line arguments (a malformed bench policy, a sweep file): exit 2.
     #[error("{0}")]
     BadArgs(String),
     /// Replay found a difference: exit 1.
@@ -38,7 +41,7 @@ impl CommandError {
     pub fn exit_code(&self) -> u8 {
         match self {
             CommandError::Input(_) => 2,
-            CommandError::BadArgs(_) => 2,
+            CommandError::BadArgs(_) | CommandError::Supervision(_) => 2,
             CommandError::Run(run::RunError::Dir(swarm_runtime::rundir::RunDirError::InUse {
                 ..
             })) => 2,
@@ -201,15 +204,14 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
                 .iter()
                 .map(|p| swarm_lab::bench::BenchPolicy::parse(p))
                 .collect::<Result<Vec<_>, _>>()
-                .map_err(|e| anyhow::anyhow!(e))?;
+                .map_err(|e| CommandError::BadArgs(e.to_string()))?;
             for p in &policies {
                 if !swarm_agent::policy::POLICY_NAMES.contains(&p.name.as_str()) {
-                    return Err(anyhow::anyhow!(
+                    return Err(CommandError::BadArgs(format!(
                         "unknown policy {:?}; choose one of: {}",
                         p.name,
                         swarm_agent::policy::POLICY_NAMES.join(", ")
-                    )
-                    .into());
+                    )));
                 }
             }
             let stamp = swarm_runtime::rundir::new_run_id();
@@ -297,7 +299,10 @@ fn supervision_args(args: &RunArgs) -> swarm_runtime::faults::SupervisionArgs {
     swarm_runtime::faults::SupervisionArgs {
         scenario: args.scenario.clone(),
         faults: args.faults.clone(),
-        mode: args.mode.clone(),
+        mode: match args.mode {
+            crate::cli::TickMode::Lockstep => swarm_runtime::faults::TickMode::Lockstep,
+            crate::cli::TickMode::Realtime => swarm_runtime::faults::TickMode::Realtime,
+        },
         hz: args.hz,
         in_process: args.in_process,
         agent_exe: args.agent_exe.clone(),
@@ -308,8 +313,7 @@ fn run_command(args: &RunArgs) -> Result<(), CommandError> {
     // Refuses an unknown policy (in load_scenario) before any process starts.
     let scenario = load_scenario(args.scenario.as_deref(), args)?;
     let supervision =
-        swarm_runtime::faults::supervision_from_args(&supervision_args(args), &scenario)
-            .map_err(CommandError::BadArgs)?;
+        swarm_runtime::faults::supervision_from_args(&supervision_args(args), &scenario)?;
     let opts = RunOptions {
         out: args.out.clone(),
         in_process: args.in_process,
@@ -350,4 +354,18 @@ fn run_command(args: &RunArgs) -> Result<(), CommandError> {
         ))?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_bad_bench_policy_is_bad_input_exit_2() {
+        use clap::Parser;
+        for policies in ["orca-alpha:5", "nope"] {
+            let cli = crate::cli::Cli::try_parse_from(["swarm", "bench", "--policies", policies])
+                .expect("clap accepts any text");
+            let e = super::dispatch(cli).expect_err(policies);
+            assert_eq!(e.exit_code(), 2, "{policies}: {e}");
+        }
+    }
 }
