@@ -1,7 +1,7 @@
 //! `swarm bench` end to end, small: it flies every case multi-process and in-process, writes
 //! `bench.md` and `bench.json` with one row per case, the multi-process flights match their
 //! in-process twins, and `--realtime-hz` counts misses. No timing is asserted.
-mod common;
+use crate::common;
 
 use std::process::Stdio;
 use std::time::Duration;
@@ -35,6 +35,7 @@ fn bench(args: &[&str], out: &std::path::Path) -> Vec<serde_json::Value> {
 
 #[test]
 fn bench_writes_one_row_per_case_and_every_flight_matches_its_twin() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("bench");
     let rows = bench(
@@ -98,6 +99,7 @@ fn bench_writes_one_row_per_case_and_every_flight_matches_its_twin() {
 
 #[test]
 fn realtime_bench_counts_misses_per_tick() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("bench");
     let rows = bench(

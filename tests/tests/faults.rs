@@ -1,7 +1,7 @@
 //! Faults end to end (docs/faults.md): every fault kind of the plan, supervision (lost,
 //! restarted and continued agents), the world's checkpoint restart with an unchanged
 //! lockstep digest, misbehaving agents that never hurt the others, and nothing left behind.
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
@@ -27,11 +27,9 @@ fn bad_agent() -> &'static str {
 /// Every run starts by removing the files of runs whose orchestrator is dead. The
 /// orchestrator-death test needs its dead run's files to survive until its own next run, so
 /// it holds this lock exclusively; every other run of this file holds it shared.
-static RUNS: std::sync::RwLock<()> = std::sync::RwLock::new(());
 
 /// Runs `swarm run` with `env` set, bounded; the metrics.
 fn run_env(args: &[&str], out: &Path, env: &[(&str, &str)]) -> Value {
-    let _shared = RUNS.read().unwrap_or_else(|e| e.into_inner());
     run_env_unlocked(args, out, env)
 }
 
@@ -103,6 +101,7 @@ fn assert_all_gone(out: &Path) {
 /// this keeps its file from rotting).
 #[test]
 fn the_fault_and_soak_scenarios_load() {
+    let _shared = common::run_shared();
     use swarm_world::scenario::{load_str, Overrides};
     for (name, text, drones) in [
         ("faults.toml", FAULTS_SCENARIO, 4),
@@ -115,6 +114,7 @@ fn the_fault_and_soak_scenarios_load() {
 
 #[test]
 fn malformed_fault_specs_are_refused_with_the_grammar_before_any_process() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let sc = write_faults_scenario(tmp.path(), "");
     for spec in [
@@ -166,6 +166,7 @@ fn malformed_fault_specs_are_refused_with_the_grammar_before_any_process() {
 
 #[test]
 fn kill_world_restarts_from_the_checkpoint_with_the_same_digest() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let sc = write_faults_scenario(tmp.path(), "");
     let sc = sc.to_str().unwrap();
@@ -191,6 +192,7 @@ fn kill_world_restarts_from_the_checkpoint_with_the_same_digest() {
 
 #[test]
 fn kill_restart_and_stall_are_supervised() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     // kill + restart from the scenario's [[faults]], stall from the CLI. With process faults
     // the world waits at a barrier before every tick, so each fault lands exactly after its
@@ -258,6 +260,7 @@ fn kill_restart_and_stall_are_supervised() {
 
 #[test]
 fn random_kills_with_restarts_and_on_agent_loss_land() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let sc = write_faults_scenario(tmp.path(), "");
     let text = std::fs::read_to_string(&sc).unwrap().replace(
@@ -299,6 +302,7 @@ fn random_kills_with_restarts_and_on_agent_loss_land() {
 
 #[test]
 fn kill_only_plans_are_reproducible() {
+    let _shared = common::run_shared();
     // Paced, a kill lands exactly after its tick, so the same plan flies the same way twice;
     // and the kills change the flight (else this would prove nothing).
     let tmp = tempfile::tempdir().unwrap();
@@ -325,6 +329,7 @@ fn kill_only_plans_are_reproducible() {
 
 #[test]
 fn sensor_faults_are_deterministic_in_both_modes() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let sc = write_faults_scenario(tmp.path(), "");
     let sc = sc.to_str().unwrap();
@@ -364,6 +369,7 @@ fn sensor_faults_are_deterministic_in_both_modes() {
 
 #[test]
 fn misbehaving_agents_hurt_only_themselves() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let sc = write_faults_scenario(tmp.path(), "");
     let sc = sc.to_str().unwrap();
@@ -426,7 +432,7 @@ fn misbehaving_agents_hurt_only_themselves() {
 
 #[test]
 fn orchestrator_death_takes_every_child_and_the_next_run_cleans_up() {
-    let _alone = RUNS.write().unwrap_or_else(|e| e.into_inner());
+    let _alone = common::run_alone();
     let tmp = tempfile::tempdir().unwrap();
     let sc = write_faults_scenario(tmp.path(), "");
     let out = tmp.path().join("doomed");

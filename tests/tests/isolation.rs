@@ -3,7 +3,7 @@
 //! into its command channel or to listen to the shared wake-up is refused on all three; forged
 //! wake-ups and the attempts change nothing in the run's digest. The trust attacks (forged
 //! reports, a spoofed ownership check, lurkers) are in `trust.rs`.
-mod common;
+use crate::common;
 
 use std::process::Stdio;
 use std::time::Duration;
@@ -24,6 +24,7 @@ fn run_id_of(out: &std::path::Path) -> String {
 
 #[test]
 fn duplicate_agent_and_rogue_are_refused_and_the_run_is_unaffected() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let s = scenario("open.toml");
     let s = s.to_str().unwrap();

@@ -2,7 +2,7 @@
 //! (transport out, compute, transport back, world step, tick) with ordered percentiles, the
 //! in-process twin reports the same `tick` and `compute` fields, ticks.csv has one row per
 //! tick, and profiling never changes the flight (same digest in both modes).
-mod common;
+use crate::common;
 
 use common::*;
 
@@ -30,6 +30,7 @@ fn assert_ordered(s: &serde_json::Value, name: &str) {
 
 #[test]
 fn every_stage_is_profiled_and_both_modes_compare_field_by_field() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let s = scenario("open.toml");
     let s = s.to_str().unwrap();

@@ -2,7 +2,7 @@
 //! own schedule; a drone whose command is not in by the tick's deadline misses it (counted
 //! per drone, the drone keeps its last command), a late command is stale. No wall-time
 //! assertion: a fixture agent answers later than a whole tick, the others at a low rate.
-mod common;
+use crate::common;
 
 use std::process::Stdio;
 use std::time::Duration;
@@ -11,6 +11,7 @@ use common::*;
 
 #[test]
 fn a_late_agent_misses_its_deadlines_and_only_it() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let sc = write_scenario(tmp.path(), "rt.toml", REALTIME_SCENARIO, "");
     let out = tmp.path().join("run");
@@ -49,6 +50,7 @@ fn a_late_agent_misses_its_deadlines_and_only_it() {
 
 #[test]
 fn normal_agents_at_a_low_rate_miss_nothing_and_lockstep_stays_the_default() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let sc = write_scenario(tmp.path(), "rt.toml", REALTIME_SCENARIO, "");
     let sc = sc.to_str().unwrap();

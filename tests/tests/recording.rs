@@ -1,7 +1,7 @@
 //! Recording and report end to end: a real multi-process run leaves `recording.mcap` and a
 //! self-contained `report.html`, and `swarm replay` recomputes the run's metrics and digest
 //! from the recording alone and finds them equal to `metrics.json`.
-mod common;
+use crate::common;
 
 use std::process::Stdio;
 use std::time::Duration;
@@ -10,6 +10,7 @@ use common::*;
 
 #[test]
 fn every_run_leaves_a_recording_that_replays_to_its_metrics_and_a_report() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("run");
     let s = scenario("default.toml");

@@ -1,7 +1,7 @@
 //! A run folder belongs to one run at a time: a second run on a busy `--out` is refused
 //! (exit 2, naming the folder) without touching it, and the first run's recording still
 //! replays.
-mod common;
+use crate::common;
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -19,6 +19,7 @@ fn signal(pid: u32, sig: &str) {
 
 #[test]
 fn a_second_run_on_a_busy_out_folder_exits_2_and_the_first_still_replays() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("run");
     let s = scenario("default.toml");

@@ -1,7 +1,7 @@
 //! The spine end to end: real world and agent processes over iceoryx2. The lockstep run is
 //! bit-identical to the in-process twin on every shipped scenario, two runs at once never
 //! meet, and nothing of a run is left behind.
-mod common;
+use crate::common;
 
 use common::*;
 
@@ -13,6 +13,7 @@ fn digest(m: &serde_json::Value) -> String {
 
 #[test]
 fn multi_process_digest_equals_in_process_on_every_shipped_scenario() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let mut names: Vec<String> = std::fs::read_dir(scenario(""))
         .unwrap()
@@ -56,6 +57,7 @@ fn multi_process_digest_equals_in_process_on_every_shipped_scenario() {
 
 #[test]
 fn two_runs_at_once_give_the_digests_they_give_alone() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     // The forest is generated from the seed, so two seeds fly two different worlds.
     let s = scenario("default.toml");
@@ -117,6 +119,7 @@ fn two_runs_at_once_give_the_digests_they_give_alone() {
 
 #[test]
 fn bad_scenario_is_refused_before_any_process_starts() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let bad = tmp.path().join("bad.toml");
     std::fs::write(&bad, "name = \"bad\"\nr_min_m = -1.0\n").unwrap();
@@ -160,6 +163,7 @@ fn swarm_fails(args: &[&str]) -> (Option<i32>, String) {
 
 #[test]
 fn a_closed_stdout_is_a_normal_end_not_a_panic() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let wall = scenario("wall.toml");
     // `swarm run … --json | true`: the reader is gone before the summary is printed.
@@ -184,6 +188,7 @@ fn a_closed_stdout_is_a_normal_end_not_a_panic() {
 
 #[test]
 fn an_unwritable_log_is_not_a_panic() {
+    let _shared = common::run_shared();
     // A world whose stderr (its log) cannot be written, failing at start: exit 3, no panic.
     let full = std::fs::OpenOptions::new()
         .write(true)
@@ -221,6 +226,7 @@ fn an_unwritable_log_is_not_a_panic() {
 
 #[test]
 fn an_unknown_policy_is_bad_input_naming_the_valid_ones() {
+    let _shared = common::run_shared();
     let (code, err) = swarm_fails(&["run", "--policy", "evil", "--in-process"]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("--policy evil"), "{err}");
@@ -245,6 +251,7 @@ fn an_unknown_policy_is_bad_input_naming_the_valid_ones() {
 
 #[test]
 fn a_huge_fixed_compute_is_refused() {
+    let _shared = common::run_shared();
     let (code, err) = swarm_fails(&[
         "run",
         "--policy",
@@ -259,6 +266,7 @@ fn a_huge_fixed_compute_is_refused() {
 
 #[test]
 fn cli_value_errors_name_the_flag_not_the_builtin_file() {
+    let _shared = common::run_shared();
     let cases: &[(&[&str], &str)] = &[
         (&["--agents", "0"], "--agents 0"),
         (&["--agents", "100000"], "--agents 100000"),
@@ -279,6 +287,7 @@ fn cli_value_errors_name_the_flag_not_the_builtin_file() {
 
 #[test]
 fn a_bogus_mode_is_refused_by_clap_listing_the_modes() {
+    let _shared = common::run_shared();
     let (code, err) = swarm_fails(&["run", "--mode", "bogus", "--in-process"]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("invalid value 'bogus'"), "{err}");

@@ -2,7 +2,7 @@
 //! the world's reports after the world's death cannot end or shape the run; a rogue that
 //! takes a dead agent's slots and rewrites its node details to the restarted agent's pid is
 //! never admitted; lurkers on the run's services are recorded once each.
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::{Child, Stdio};
@@ -75,6 +75,7 @@ const BASE: [&str; 6] = [
 
 #[test]
 fn forged_reports_after_the_worlds_death_neither_end_nor_shape_the_run() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let s = scenario("open.toml");
     let s = s.to_str().unwrap();
@@ -112,6 +113,7 @@ fn forged_reports_after_the_worlds_death_neither_end_nor_shape_the_run() {
 
 #[test]
 fn a_rogue_spoofing_the_restarted_agents_pid_is_never_admitted() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let s = scenario("open.toml");
     let s = s.to_str().unwrap();

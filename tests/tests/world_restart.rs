@@ -3,7 +3,7 @@
 //! the same digest, the same per-tick positions and statuses, the same losses and arrivals,
 //! and every event of the run without it (the restart's own events aside). The scenario is
 //! the issue's long wall, where a drone held in place by a wrong restart shows at once.
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Stdio;
@@ -110,6 +110,7 @@ fn transparent_with(name: &str, faults: &[&str], world_kills: &[u64], land: bool
 
 #[test]
 fn world_restart_after_an_agent_kill_is_transparent() {
+    let _shared = common::run_shared();
     // The issue: drone 3 is lost at tick 61, the world dies after tick 70 and resumes from
     // its checkpoint of tick 50, where drone 3 still flew.
     transparent("kill", &["kill:3@60"], &[70]);
@@ -117,6 +118,7 @@ fn world_restart_after_an_agent_kill_is_transparent() {
 
 #[test]
 fn world_restart_at_the_kill_and_on_a_checkpoint_tick_is_transparent() {
+    let _shared = common::run_shared();
     // Killed at the same barrier as the world: its agent is gone when the world resumes (at
     // tick 100, a checkpoint tick), and it must be lost in tick 100 as without the restart.
     transparent("kill at kill-world", &["kill:3@99", "kill:5@40"], &[99]);
@@ -124,17 +126,20 @@ fn world_restart_at_the_kill_and_on_a_checkpoint_tick_is_transparent() {
 
 #[test]
 fn world_restart_during_a_stall_is_transparent() {
+    let _shared = common::run_shared();
     // Lost while stopped (tick 56), continued after the world's restart (tick 86).
     transparent("stall", &["stall:2@55+30"], &[65]);
 }
 
 #[test]
 fn world_restart_among_random_kills_is_transparent() {
+    let _shared = common::run_shared();
     transparent("random-kill", &["random-kill:0.004"], &[60, 110]);
 }
 
 #[test]
 fn world_restart_after_an_agent_restart_is_transparent() {
+    let _shared = common::run_shared();
     // With on_agent_loss = "land" the restarted drone is not re-admitted, so the run without
     // the world kill is reproducible (a re-admission's tick depends on timing): the restart
     // (killing the live agent), the landing and the idle new agent span the world restart.

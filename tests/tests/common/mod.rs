@@ -200,3 +200,20 @@ pub fn write_scenario(dir: &Path, name: &str, toml: &str, extra: &str) -> PathBu
         .unwrap_or_else(|e| panic!("write {}: {e}", p.display()));
     p
 }
+
+/// Runs that must see no other run start: the orchestrator-death test checks a dead run's
+/// files before the next run's start-up cleanup removes them, so it holds this lock
+/// exclusively ([`run_alone`]) and every other test of the binary holds it shared
+/// ([`run_shared`]). Under cargo-nextest (one process per test) `.config/nextest.toml`'s
+/// `run-alone` group does the same.
+static RUNS: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
+/// The shared side of [`RUNS`]: held for a whole test.
+pub fn run_shared() -> std::sync::RwLockReadGuard<'static, ()> {
+    RUNS.read().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The exclusive side of [`RUNS`].
+pub fn run_alone() -> std::sync::RwLockWriteGuard<'static, ()> {
+    RUNS.write().unwrap_or_else(|e| e.into_inner())
+}

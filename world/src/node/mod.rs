@@ -9,7 +9,7 @@ mod wait;
 
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
@@ -276,6 +276,8 @@ fn fly(
         })
         .collect();
     let (mut stamps, mut expected) = (vec![Stamps::default(); n], Vec::with_capacity(n));
+    let mut restore_until: Vec<Option<Instant>> = vec![None; n];
+    let restore_wait = loss_timeout.max(Duration::from_secs(5));
     let mut map_subscribers = run.map_service.dynamic_config().number_of_subscribers();
     let mut first_tick = true;
     while !engine.is_finished() && !roster.stop_requested {
@@ -328,6 +330,31 @@ fn fly(
             }
             if roster.stop_requested {
                 break;
+            }
+            // Paced runs are deterministic: a drone being restored (a restarted or continued
+            // agent) is waited for here, so it is re-admitted at this tick whatever the
+            // machine's timing, once per restoration and for a bounded time.
+            let now = Instant::now();
+            for i in 0..n {
+                restore_until[i] = match (restoring[i], restore_until[i]) {
+                    (true, None) => Some(now + restore_wait),
+                    (true, until) => until,
+                    (false, _) => None,
+                };
+            }
+            while (0..n)
+                .any(|i| restoring[i] && restore_until[i].is_some_and(|t| Instant::now() < t))
+            {
+                reattach(
+                    node,
+                    run,
+                    &drones,
+                    &mut roster,
+                    &mut restoring,
+                    &mut engine,
+                    &mut waiter,
+                );
+                std::thread::sleep(Duration::from_millis(1));
             }
         }
         if let Some(s) = &schedule {

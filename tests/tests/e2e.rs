@@ -1,0 +1,14 @@
+//! Every end-to-end test in one binary (one link of the whole stack instead of one per
+//! topic): each module is a topic, `common` their shared helpers.
+mod common;
+
+mod bench;
+mod faults;
+mod isolation;
+mod profiling;
+mod realtime;
+mod recording;
+mod run_folder;
+mod spine;
+mod trust;
+mod world_restart;
