@@ -97,15 +97,15 @@ pub enum RunError {
         detail: String,
     },
     /// The world reported a failure.
-    #[error("the world failed: {0} (see {1}/logs/world.log)")]
+    #[error("the world failed: {0} (see {1})")]
     World(String, String),
     /// The world exited before the run ended.
-    #[error("the world exited ({status}) before the run ended (see {dir}/logs/world.log)")]
+    #[error("the world exited ({status}) before the run ended (see {log})")]
     WorldExited {
         /// Exit status.
         status: String,
-        /// Run folder.
-        dir: String,
+        /// The log of the world incarnation that exited.
+        log: String,
     },
     /// An agent exited before the run started.
     #[error("{role} exited ({status}) before the run started: {last_line}")]
@@ -126,6 +126,14 @@ pub enum RunError {
     /// A report could not be decoded.
     #[error(transparent)]
     Codec(#[from] codec::CodecError),
+}
+
+/// The log of world incarnation `restarts` (0 = the first world).
+pub(crate) fn world_log(dir: &RunDir, restarts: u32) -> PathBuf {
+    match restarts {
+        0 => dir.file("logs/world.log"),
+        n => dir.file(&format!("logs/world-restart{n}.log")),
+    }
 }
 
 pub(crate) fn last_line(log: &std::path::Path) -> String {
@@ -318,7 +326,13 @@ fn fly_processes(
     }
     let mut world = spawn_role(&exe, "world".into(), world_args.clone())?;
     let mut gate = crate::gate::ReportGate::default();
-    wait_for_control(&ports, &mut world, dir, connect_timeout_s, &mut gate)?;
+    wait_for_control(
+        &ports,
+        &mut world,
+        &world_log(dir, 0),
+        connect_timeout_s,
+        &mut gate,
+    )?;
     let _ = ports.control.update_connections();
     let mut agents: Vec<Spawned> = Vec::with_capacity(n);
     for i in 0..n {
@@ -398,7 +412,7 @@ fn fly_processes(
 pub(crate) fn wait_for_control(
     ports: &OrchestratorPorts,
     world: &mut Spawned,
-    dir: &RunDir,
+    log: &std::path::Path,
     connect_timeout_s: f64,
     gate: &mut crate::gate::ReportGate,
 ) -> Result<(), RunError> {
@@ -420,14 +434,14 @@ pub(crate) fn wait_for_control(
             // A world that fails this early has no report channel yet: its log's last line
             // (its `swarm: error: …`) names the cause.
             return Err(RunError::WorldExited {
-                status: format!("{status}: {}", last_line(&dir.file("logs/world.log"))),
-                dir: dir.path.display().to_string(),
+                status: format!("{status}: {}", last_line(log)),
+                log: log.display().to_string(),
             });
         }
         if Instant::now() > deadline {
             return Err(RunError::World(
                 "did not open its control channel".into(),
-                dir.path.display().to_string(),
+                log.display().to_string(),
             ));
         }
         std::thread::sleep(Duration::from_millis(1));

@@ -396,17 +396,18 @@ impl<'a> Supervisor<'a> {
             .flatten()
             .map(|s| s.to_string())
             .unwrap_or_else(|| "killed".into());
-        let dir = self.dir.path.display().to_string();
-        let Some(resumed) = self.resume.resume(&self.scenario, &dir)? else {
+        let dead_log = crate::run::world_log(self.dir, self.world_restarts);
+        let dead_log = dead_log.display().to_string();
+        let Some(resumed) = self.resume.resume(&self.scenario, &dead_log)? else {
             return Err(RunError::WorldExited {
                 status: format!("{status}; no checkpoint to restart from"),
-                dir: self.dir.path.display().to_string(),
+                log: dead_log,
             });
         };
         if self.world_restarts >= MAX_WORLD_RESTARTS {
             return Err(RunError::WorldExited {
                 status: format!("{status}; restarted {MAX_WORLD_RESTARTS} times already"),
-                dir: self.dir.path.display().to_string(),
+                log: dead_log,
             });
         }
         self.world_restarts += 1;
@@ -422,9 +423,7 @@ impl<'a> Supervisor<'a> {
         let mut args = self.world_args.clone();
         args.push("--resume".into());
         args.push(path.to_string_lossy().to_string());
-        let log = self
-            .dir
-            .file(&format!("logs/world-restart{}.log", self.world_restarts));
+        let log = crate::run::world_log(self.dir, self.world_restarts);
         let world =
             spawn::spawn(&self.exe, &args, "world", &log).map_err(|source| RunError::Spawn {
                 role: "world".into(),
@@ -436,7 +435,7 @@ impl<'a> Supervisor<'a> {
         crate::run::wait_for_control(
             self.ports,
             &mut self.world,
-            self.dir,
+            &log,
             self.connect_timeout_s,
             &mut self.gate,
         )?;
@@ -524,7 +523,8 @@ impl<'a> Supervisor<'a> {
                     }
                     ReportBody::Done(_) => return Ok(()),
                     ReportBody::Failed(msg) => {
-                        return Err(RunError::World(msg, self.dir.path.display().to_string()))
+                        let log = crate::run::world_log(self.dir, self.world_restarts);
+                        return Err(RunError::World(msg, log.display().to_string()));
                     }
                 }
             }

@@ -147,5 +147,190 @@ fn a_rogue_spoofing_the_restarted_agents_pid_is_never_admitted() {
         "the spoofer is not recorded: {faults:?}"
     );
     assert!(m["intruders"].as_u64().unwrap() >= 1);
+    // The spoofer holds drone 3's slots at every re-attach attempt (each tick): it is
+    // logged once, not once per tick.
+    let warnings = intruder_warnings(&out);
+    assert!(
+        warnings.len() <= intruders.len(),
+        "{} WARN lines for {} intruders: {warnings:#?}",
+        warnings.len(),
+        intruders.len()
+    );
+    assert_nothing_left(&out);
+}
+
+/// The world log's WARN lines about intruders.
+fn intruder_warnings(out: &Path) -> Vec<String> {
+    let mut lines = Vec::new();
+    for entry in std::fs::read_dir(out.join("logs")).unwrap().flatten() {
+        if !entry.file_name().to_string_lossy().starts_with("world") {
+            continue;
+        }
+        let text = std::fs::read_to_string(entry.path()).unwrap_or_default();
+        lines.extend(
+            text.lines()
+                .filter(|l| l.contains("WARN") && l.contains("intruder"))
+                .map(str::to_string),
+        );
+    }
+    lines
+}
+
+#[test]
+fn lurkers_on_the_runs_services_are_recorded_once_each() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = scenario("open.toml");
+    let s = s.to_str().unwrap();
+    // Long enough that the lurker (3 s) overlaps several once-a-second scans.
+    let mut args = vec![s, "--max-ticks", "700"];
+    args.extend(BASE);
+    let alone = run_swarm(
+        &[&args[..], &["--in-process"]].concat(),
+        &tmp.path().join("alone"),
+    );
+    let out = tmp.path().join("lurked");
+    let run = spawn_run(&args, &out);
+    let run_id = run_id_of(&out);
+    let lurker = rogue("lurk", &[&run_id]);
+    let v = verdict(lurker, "lurker");
+    assert_eq!(v["map_subscriber"], true, "{v}");
+    assert_eq!(v["created_service"], true, "{v}");
+    assert!(v["notified"].as_u64().unwrap_or(0) > 0, "{v}");
+    let m = finished(run, &out);
+    let intruders = intruder_entries(&m);
+    let count = |needle: &str| {
+        intruders
+            .iter()
+            .filter(|f| f["detail"].as_str().unwrap_or("").contains(needle))
+            .count()
+    };
+    assert_eq!(count("map subscriber"), 1, "{intruders:?}");
+    assert_eq!(count("world/wake notifier"), 1, "{intruders:?}");
+    assert_eq!(count("swarm/v1/lurker"), 1, "{intruders:?}");
+    assert!(m["intruders"].as_u64().unwrap() >= 3, "{}", m["intruders"]);
+    assert_eq!(m["digest"], alone["digest"], "the lurker changed the run");
+    assert_eq!(m["ticks"], alone["ticks"]);
+    // One WARN line per intruder, not one per tick or per scan.
+    let warnings = intruder_warnings(&out);
+    assert!(
+        warnings.len() <= intruders.len(),
+        "{} WARN lines for {} intruders: {warnings:#?}",
+        warnings.len(),
+        intruders.len()
+    );
+    assert_nothing_left(&out);
+}
+
+/// Lines of iceoryx2's console logger (`<counter> [W] <origin>` then `| <message>`; see
+/// iceoryx2-bb-loggers' console.rs) or any terminal colour code.
+fn iceoryx2_lines(stderr: &str) -> Vec<&str> {
+    stderr
+        .lines()
+        .filter(|l| {
+            let mut words = l.split_whitespace();
+            let counter = words
+                .next()
+                .is_some_and(|w| w.bytes().all(|b| b.is_ascii_digit()));
+            let level = words
+                .next()
+                .is_some_and(|w| w.len() == 3 && w.starts_with('[') && w.ends_with(']'));
+            (counter && level) || l.starts_with("| ") || l.contains('\x1b')
+        })
+        .collect()
+}
+
+/// No process of the run (its world and agents name the run folder) is left.
+fn no_process_names(out: &Path) {
+    let needle = out.to_string_lossy().to_string();
+    let deadline = std::time::Instant::now() + Duration::from_secs(10);
+    loop {
+        let left: Vec<String> = std::fs::read_dir("/proc")
+            .unwrap()
+            .flatten()
+            .filter(|e| {
+                e.file_name()
+                    .to_string_lossy()
+                    .parse::<u64>()
+                    .is_ok_and(alive)
+            })
+            .filter_map(|e| std::fs::read(e.path().join("cmdline")).ok())
+            .map(|c| String::from_utf8_lossy(&c).replace('\0', " "))
+            .filter(|c| c.contains(&needle))
+            .collect();
+        if left.is_empty() {
+            return;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "left behind: {left:?}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn a_spawn_failure_is_one_line_without_iceoryx2_noise() {
+    let tmp = tempfile::tempdir().unwrap();
+    let exe = tmp.path().join("not-executable");
+    std::fs::write(&exe, "#!/bin/sh\n").unwrap();
+    let out = tmp.path().join("spawn-failed");
+    let s = scenario("open.toml");
+    let agent_exe = format!("1={}", exe.display());
+    let child = swarm()
+        .arg("run")
+        .arg(&s)
+        .args(["--agents", "4", "--max-ticks", "20", "--quiet"])
+        .args(["--agent-exe", &agent_exe, "--out"])
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let o = wait_bounded(child, Duration::from_secs(120), "run with a bad agent exe");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{stderr}");
+    assert!(
+        stderr.contains("cannot start agent-1") && stderr.contains("not-executable"),
+        "the error does not name the cause: {stderr}"
+    );
+    let noise = iceoryx2_lines(&stderr);
+    assert!(
+        noise.is_empty(),
+        "iceoryx2 log lines reached the terminal: {noise:#?}"
+    );
+    no_process_names(&out);
+}
+
+#[test]
+fn a_world_that_cannot_restart_names_its_cause_without_iceoryx2_noise() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = scenario("open.toml");
+    let s = s.to_str().unwrap();
+    let out = tmp.path().join("squatted");
+    let mut args = vec![s, "--max-ticks", "200", "--fault", "kill-world@60"];
+    args.extend(BASE);
+    let run = spawn_run(&args, &out);
+    let run_id = run_id_of(&out);
+    let squatter = rogue("squat-control", &[&run_id]);
+    let o = wait_bounded(run, Duration::from_secs(240), "squatted run");
+    let v = verdict(squatter, "squatter");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(
+        v["squatted"], true,
+        "the restarted world won the slot, so the test proves nothing: {stderr}"
+    );
+    assert_eq!(o.status.code(), Some(3), "{stderr}");
+    // The restarted world's own error (the last line of its log) reaches the user, with the
+    // log it is in.
+    assert!(
+        stderr.contains("control subscriber failed") && stderr.contains("world-restart1.log"),
+        "the world's failure does not reach the orchestrator's error: {stderr}\n{}",
+        logs_of(&out)
+    );
+    let noise = iceoryx2_lines(&stderr);
+    assert!(
+        noise.is_empty(),
+        "iceoryx2 log lines reached the terminal: {noise:#?}"
+    );
     assert_nothing_left(&out);
 }

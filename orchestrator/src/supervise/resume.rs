@@ -51,7 +51,7 @@ impl ResumePoint {
     pub fn resume(
         &mut self,
         scenario: &Arc<Scenario>,
-        dir: &str,
+        log: &str,
     ) -> Result<Option<Resumed>, RunError> {
         let Some((from, bytes)) = &self.checkpoint else {
             return Ok(None);
@@ -59,7 +59,7 @@ impl ResumePoint {
         let (bytes, tick, status) =
             catch_up(scenario.clone(), bytes, &self.since).map_err(|e| RunError::WorldExited {
                 status: format!("killed; its checkpoint of tick {from} cannot be resumed: {e}"),
-                dir: dir.to_string(),
+                log: log.to_string(),
             })?;
         self.checkpoint(tick, bytes.clone());
         Ok(Some(Resumed {

@@ -22,6 +22,7 @@ fn main() {
             return attacks::spoof_owner(&arg(0), drone, std::path::Path::new(&arg(2)));
         }
         Ok("lurk") => return attacks::lurk(&arg(0)),
+        Ok("squat-control") => return attacks::squat_control(&arg(0)),
         _ => {}
     }
     let mut args = std::env::args().skip(1);

@@ -5,6 +5,7 @@ mod connect;
 mod intruders;
 mod ports;
 mod realtime;
+mod scan;
 mod wait;
 
 use std::path::PathBuf;
@@ -276,6 +277,7 @@ fn fly(
         })
         .collect();
     let mut map_subscribers = run.map_service.dynamic_config().number_of_subscribers();
+    let mut scanner = scan::Scanner::new(run, &drones);
     let mut first_tick = true;
     while !engine.is_finished() && !roster.stop_requested {
         for i in connect::drain_control(run, &mut roster)? {
@@ -293,6 +295,7 @@ fn fly(
             &mut engine,
             &mut waiter,
         );
+        scanner.maybe_scan(node, run, &drones, &mut roster);
         for e in roster.intruders.take_events() {
             engine.push_event(e);
         }

@@ -313,6 +313,18 @@ impl RunPorts {
         })
     }
 
+    /// The `world/report` service (its ports are scanned for foreign participants).
+    pub fn report_factory(
+        &self,
+    ) -> &publish_subscribe::PortFactory<ipc::Service, [u8], TickReport> {
+        &self._report_service
+    }
+
+    /// The `world/control` service (its ports are scanned for foreign participants).
+    pub fn control_factory(&self) -> &publish_subscribe::PortFactory<ipc::Service, Control, ()> {
+        &self._control_service
+    }
+
     /// Nodes holding a notifier of `world/wake`.
     pub fn wake_notifier_nodes(&self) -> BTreeSet<UniqueNodeId> {
         let mut nodes = BTreeSet::new();

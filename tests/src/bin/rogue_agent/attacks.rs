@@ -7,6 +7,8 @@
 //!   details file to that pid; says HELLO and flies with a guessed token.
 //! - `lurk RUN_ID`: subscribes to the map, notifies `world/wake` from its own node and creates
 //!   a service under the run's prefix, then holds them a while.
+//! - `squat-control RUN_ID`: waits until the world's node dies, cleans the dead node and takes
+//!   the single `world/control` subscriber slot, so the restarted world cannot start.
 //!
 //! Each prints one JSON line of what it managed.
 use std::path::Path;
@@ -363,4 +365,48 @@ pub fn lurk(run_id: &str) {
         sub.is_ok(),
         extra.is_ok()
     );
+}
+
+pub fn squat_control(run_id: &str) {
+    let node = node(run_id, "rogue-squatter");
+    let config = node.config().clone();
+    let deadline = Instant::now() + GIVE_UP;
+    let mut world = Vec::new();
+    while world.is_empty() && Instant::now() < deadline {
+        world = alive_named(&config, "world");
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    while alive_named(&config, "world") == world && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_micros(200));
+    }
+    let name = protocol::control().expect("name");
+    let mut polls = 0u64;
+    let squatted = loop {
+        let _ = node.try_cleanup_dead_nodes();
+        let sub = node
+            .service_builder(&name)
+            .publish_subscribe::<protocol::Control>()
+            .open()
+            .ok()
+            .and_then(|svc| svc.subscriber_builder().create().ok());
+        if let Some(sub) = sub {
+            break Some(sub);
+        }
+        polls += 1;
+        // The restarted world won the slot: the run goes on and ends without us.
+        if Instant::now() > deadline
+            || (polls.is_multiple_of(50) && alive_named(&config, "orchestrator").is_empty())
+        {
+            break None;
+        }
+        std::thread::sleep(Duration::from_micros(200));
+    };
+    // Hold the slot while the orchestrator lives (it gives up on the restarted world).
+    while squatted.is_some()
+        && !alive_named(&config, "orchestrator").is_empty()
+        && Instant::now() < deadline
+    {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    println!("{{\"squatted\": {}}}", squatted.is_some());
 }
