@@ -5,10 +5,11 @@
 //!
 //! What it looks at: the ports on the world's own services (their dynamic configs, read in
 //! shared memory) and the list of the run's services (`ipc::Service::list` with the run's
-//! config: one static file and one dynamic segment per service). A node's pid is read
-//! (`Node::list`) only when a port of a node not yet known as a drone's agent is found.
-//! Measured once on a 64-drone run (193 services, debug build, 2 busy cores): a full scan
-//! costs about 4 ms, i.e. under 0.5 % of the wall time at one scan per second.
+//! config, only when the listing of its static files shows a service the world did not
+//! create). A node's pid is read (`Node::list`) only when a port of a node not yet known as a
+//! drone's agent or the orchestrator is found. Measured once on a 64-drone run (196
+//! services, test profile, 2 busy cores): about 1 ms per scan (8 ms when it reads the
+//! pids), i.e. 0.1 % of the wall time.
 use std::collections::{BTreeMap, BTreeSet};
 use std::time::{Duration, Instant};
 
@@ -56,8 +57,11 @@ pub struct Scanner {
     agent_nodes: Vec<BTreeSet<UniqueNodeId>>,
     /// The services the world created (or opened) for this run.
     own: BTreeSet<ServiceHash>,
-    /// The orchestrator: the world's parent process.
+    /// The orchestrator: the world's parent process, and its node once seen.
     parent_pid: u32,
+    orchestrator: BTreeSet<UniqueNodeId>,
+    /// Foreign services already recorded (their static file is not looked at again).
+    reported: BTreeSet<String>,
     /// The first scan's cost, logged once.
     measured: bool,
 }
@@ -75,12 +79,26 @@ impl Scanner {
             own.insert(*d.sense_event.service_hash());
             own.insert(*d.cmd_service.service_hash());
         }
+        // The single control publisher slot is the one whose authenticated messages admitted
+        // the agents, and the single report subscriber reads our reports: the orchestrator's.
+        // Knowing its node saves a `Node::list` per scan.
+        let mut orchestrator = BTreeSet::new();
+        run.control_factory().dynamic_config().list_publishers(|p| {
+            orchestrator.insert(p.node_id);
+            CallbackProgression::Continue
+        });
+        run.report_factory().dynamic_config().list_subscribers(|p| {
+            orchestrator.insert(p.node_id);
+            CallbackProgression::Continue
+        });
         Scanner {
             next: None,
             verified: vec![false; drones.len()],
             agent_nodes: vec![BTreeSet::new(); drones.len()],
             own,
             parent_pid: std::os::unix::process::parent_id(),
+            orchestrator,
+            reported: BTreeSet::new(),
             measured: false,
         }
     }
@@ -138,6 +156,9 @@ impl Scanner {
                 continue;
             };
             if self.expected(p.place, pid, roster) {
+                if p.place == Place::Orchestrator {
+                    self.orchestrator.insert(p.node);
+                }
                 continue;
             }
             let who = node_text(Some(&p.node));
@@ -176,7 +197,8 @@ impl Scanner {
         match p.place {
             Place::Drone(i) => self.agent_nodes[i].contains(&p.node),
             Place::Shared => self.agent_nodes.iter().any(|s| s.contains(&p.node)),
-            Place::Orchestrator | Place::World => false,
+            Place::Orchestrator => self.orchestrator.contains(&p.node),
+            Place::World => false,
         }
     }
 
@@ -192,11 +214,45 @@ impl Scanner {
         }
     }
 
-    /// Records every service under the run's prefix the world did not create, once per node.
-    fn foreign_services(&self, config: &Config, roster: &mut AgentRoster) {
+    /// Hashes of the services under the run's prefix that are neither the world's nor
+    /// recorded yet: one directory listing of the static service files (cheap; reading every
+    /// service's details with `Service::list` costs about 1 ms per 2 services).
+    fn unknown_services(&self, config: &Config) -> Vec<String> {
+        let dir = config.global.service_dir().to_string();
+        let prefix = config.global.prefix.to_string();
+        let suffix = config
+            .global
+            .service
+            .static_config_storage_suffix
+            .to_string();
+        let own: BTreeSet<&str> = self.own.iter().map(|h| h.as_str()).collect();
+        std::fs::read_dir(dir)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter_map(|e| {
+                let name = e.file_name().to_string_lossy().to_string();
+                let hash = name
+                    .strip_prefix(&prefix)?
+                    .strip_suffix(&suffix)?
+                    .to_string();
+                (!own.contains(hash.as_str()) && !self.reported.contains(&hash)).then_some(hash)
+            })
+            .collect()
+    }
+
+    /// Records every service under the run's prefix the world did not create, once per node
+    /// on it when it is found.
+    fn foreign_services(&mut self, config: &Config, roster: &mut AgentRoster) {
+        let unknown = self.unknown_services(config);
+        if unknown.is_empty() {
+            return;
+        }
         let mut found: Vec<(String, Vec<UniqueNodeId>)> = Vec::new();
         let _ = ipc::Service::list(config, |s| {
-            if !self.own.contains(s.static_details.service_hash()) {
+            let hash = s.static_details.service_hash().as_str();
+            if unknown.iter().any(|u| u == hash) {
+                self.reported.insert(hash.to_string());
                 let nodes = s
                     .dynamic_details
                     .map(|d| d.nodes.iter().map(|n| *n.node_id()).collect())
