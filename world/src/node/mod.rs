@@ -5,6 +5,7 @@ mod connect;
 mod intruders;
 mod ports;
 mod realtime;
+mod scan;
 mod wait;
 
 use std::path::PathBuf;
@@ -279,6 +280,7 @@ fn fly(
     let mut restore_until: Vec<Option<Instant>> = vec![None; n];
     let restore_wait = loss_timeout.max(Duration::from_secs(5));
     let mut map_subscribers = run.map_service.dynamic_config().number_of_subscribers();
+    let mut scanner = scan::Scanner::new(run, &drones);
     let mut first_tick = true;
     while !engine.is_finished() && !roster.stop_requested {
         for i in connect::drain_control(run, &mut roster)? {
@@ -296,6 +298,7 @@ fn fly(
             &mut engine,
             &mut waiter,
         );
+        scanner.maybe_scan(node, run, &drones, &mut roster);
         for e in roster.intruders.take_events() {
             engine.push_event(e);
         }
