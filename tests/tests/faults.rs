@@ -24,10 +24,6 @@ fn bad_agent() -> &'static str {
     env!("CARGO_BIN_EXE_bad-agent")
 }
 
-/// Every run starts by removing the files of runs whose orchestrator is dead. The
-/// orchestrator-death test needs its dead run's files to survive until its own next run, so
-/// it holds this lock exclusively; every other run of this file holds it shared.
-
 /// Runs `swarm run` with `env` set, bounded; the metrics.
 fn run_env(args: &[&str], out: &Path, env: &[(&str, &str)]) -> Value {
     run_env_unlocked(args, out, env)

@@ -180,6 +180,7 @@ fn intruder_warnings(out: &Path) -> Vec<String> {
 
 #[test]
 fn lurkers_on_the_runs_services_are_recorded_once_each() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let s = scenario("open.toml");
     let s = s.to_str().unwrap();
@@ -272,6 +273,7 @@ fn no_process_names(out: &Path) {
 
 #[test]
 fn a_spawn_failure_is_one_line_without_iceoryx2_noise() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let exe = tmp.path().join("not-executable");
     std::fs::write(&exe, "#!/bin/sh\n").unwrap();
@@ -305,6 +307,7 @@ fn a_spawn_failure_is_one_line_without_iceoryx2_noise() {
 
 #[test]
 fn a_world_that_cannot_restart_names_its_cause_without_iceoryx2_noise() {
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let s = scenario("open.toml");
     let s = s.to_str().unwrap();

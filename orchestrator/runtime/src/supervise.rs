@@ -444,7 +444,15 @@ impl<'a> Supervisor<'a> {
         for d in 0..self.agents.len() {
             let flying = resumed.status.get(d) == Some(&DRONE_FLYING);
             if self.stopped[d] && !flying {
-                // Lost while stopped: re-admitted when continued, as without the restart.
+                // Lost while stopped: known to the new world, re-admitted when continued, as
+                // without the restart.
+                self.send_control(Control {
+                    kind: swarm_world::protocol::CONTROL_AGENT_STOPPED,
+                    drone: d as u32,
+                    pid: self.agents[d].pid(),
+                    agent_token: self.agents[d].token,
+                    ..Control::default()
+                })?;
             } else if self.agent_alive(d) {
                 self.send_pid(d as u32, self.agents[d].pid())?;
             } else {

@@ -9,7 +9,8 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
 use crate::protocol::{
-    Control, Event, CONTROL_AGENT_KILLED, CONTROL_AGENT_PID, CONTROL_GO, CONTROL_STOP, NO_DRONE,
+    Control, Event, CONTROL_AGENT_KILLED, CONTROL_AGENT_PID, CONTROL_AGENT_STOPPED, CONTROL_GO,
+    CONTROL_STOP, NO_DRONE,
 };
 use crate::session::Token;
 
@@ -91,6 +92,12 @@ impl AgentRoster {
             }
             CONTROL_STOP => {
                 self.stop_requested = true;
+                None
+            }
+            CONTROL_AGENT_STOPPED if (c.drone as usize) < self.flying_pid.len() => {
+                // Known (its ports are no intruder's), not restored until continued.
+                self.flying_pid[c.drone as usize] = c.pid;
+                self.flying_token[c.drone as usize] = c.agent_token;
                 None
             }
             CONTROL_AGENT_KILLED if (c.drone as usize) < self.gone.len() => {
@@ -287,7 +294,22 @@ pub fn wait_for_agents(
             .collect();
         // History reaches a new subscriber only at the publisher's next connection update,
         // so the map must be subscribed by every agent before the last update.
-        let map_subscribers = run.map_service.dynamic_config().number_of_subscribers();
+        // Only the verified agents' own map subscribers count: a foreign subscriber must not
+        // let the run start before a rightful agent has the map.
+        let mut map_nodes = std::collections::BTreeSet::new();
+        run.map_service.dynamic_config().list_subscribers(|d| {
+            map_nodes.insert(d.node_id);
+            CallbackProgression::Continue
+        });
+        let map_subscribers = (0..drones.len())
+            .filter(|&i| {
+                required[i]
+                    && drones[i]
+                        .agent_node_ids(node.id())
+                        .iter()
+                        .any(|id| map_nodes.contains(id))
+            })
+            .count();
         let gone: Vec<usize> = (0..drones.len()).filter(|&i| roster.gone[i]).collect();
         events.extend(roster.intruders.take_events());
         if unverified.is_empty() && map_subscribers >= wanted {

@@ -212,6 +212,10 @@ pub const CONTROL_STOP: u32 = 1;
 pub const CONTROL_AGENT_KILLED: u32 = 2;
 /// Control kind: a paced world may fly `tick` (the answer to [`REPORT_BARRIER`]).
 pub const CONTROL_GO: u32 = 3;
+/// Drone `drone`'s agent (`pid`, `agent_token`) lives but is stopped by a stall fault: a
+/// restarted world knows it (the scan does not flag it) but does not wait for it; it is
+/// re-admitted by a [`CONTROL_AGENT_PID`] when continued.
+pub const CONTROL_AGENT_STOPPED: u32 = 4;
 
 /// A message from the orchestrator to the world.
 #[repr(C)]
