@@ -80,11 +80,10 @@ impl AgentRoster {
         match c.kind {
             CONTROL_AGENT_PID if (c.drone as usize) < self.expected_pid.len() => {
                 let d = c.drone as usize;
-                // The same agent told again (a stalled agent continued) keeps the node its
-                // HELLO proved; a new agent must prove its own.
-                if (self.expected_pid[d], self.expected_token[d]) != (c.pid, c.agent_token) {
-                    self.hello_node[d] = None;
-                }
+                // Every (re-)admission needs a fresh HELLO, a continued agent's too: it comes
+                // after the agent's answer to the frame it was stopped on, so that stale
+                // answer is drained at re-admission, the same with or without a world restart.
+                self.hello_node[d] = None;
                 self.expected_pid[d] = c.pid;
                 self.expected_token[d] = c.agent_token;
                 self.verified[d] = false;

@@ -98,6 +98,30 @@ impl WorldError {
     }
 }
 
+/// The run's ports. A restarted world retries for a while, cleaning dead nodes between
+/// tries: another process cleaning the dead world's node at the same moment (iceoryx2 0.10
+/// lets only one cleaner in) can leave its ports counted a little longer. A slot a live
+/// process holds stays taken, and the world then fails naming it.
+fn create_run_ports(
+    node: &Node<ipc::Service>,
+    n: usize,
+    args: &WorldArgs,
+) -> Result<RunPorts, WorldError> {
+    let resume = args.resume.is_some();
+    let deadline = std::time::Instant::now() + Duration::from_secs(3);
+    loop {
+        match RunPorts::create(node, n, args.record_frames, resume, args.token) {
+            Ok(run) => return Ok(run),
+            Err(e) if resume && std::time::Instant::now() < deadline => {
+                tracing::debug!("run ports not ready yet ({e}); cleaning dead nodes and retrying");
+                let _ = node.try_cleanup_dead_nodes();
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            Err(e) => return Err(e),
+        }
+    }
+}
+
 /// Runs the world until the run ends; reports failures to the orchestrator before returning.
 pub fn run(args: &WorldArgs) -> Result<(), WorldError> {
     let scenario = Arc::new(scenario::load(
@@ -113,13 +137,7 @@ pub fn run(args: &WorldArgs) -> Result<(), WorldError> {
         .create::<ipc::Service>()
         .map_err(|e| WorldError::ipc("create world node", e))?;
     let n = scenario.drones();
-    let run = RunPorts::create(
-        &node,
-        n,
-        args.record_frames,
-        args.resume.is_some(),
-        args.token,
-    )?;
+    let run = create_run_ports(&node, n, args)?;
     // We hold the single control subscriber slot now: the orchestrator may talk to us.
     run.send_report(
         TickReport {
