@@ -74,7 +74,6 @@ const BASE: [&str; 6] = [
 ];
 
 #[test]
-#[ignore = "flaky: the forger cleans the dead world's node concurrently with the orchestrator, and iceoryx2 0.10 then sometimes leaves the dead control subscriber behind, so the restarted world fails (exit 3) instead of completing; run with --ignored"]
 fn forged_reports_after_the_worlds_death_neither_end_nor_shape_the_run() {
     // A race against the restarting world: it runs with no other run on the machine.
     let _alone = common::run_alone();
@@ -318,7 +317,6 @@ fn a_spawn_failure_is_one_line_without_iceoryx2_noise() {
 }
 
 #[test]
-#[ignore = "flaky: the squatter races the restarting world and wins the control slot, another slot (a different cause) or none; run with --ignored"]
 fn a_world_that_cannot_restart_names_its_cause_without_iceoryx2_noise() {
     // A race against the restarting world: it runs with no other run on the machine.
     let _alone = common::run_alone();
