@@ -12,16 +12,6 @@ use common::*;
 
 const TICKS: &str = "150";
 
-fn run_id_of(out: &std::path::Path) -> String {
-    wait_for_file(&out.join("run.json"), Duration::from_secs(60));
-    // run.json is written in one go after every process started.
-    std::thread::sleep(Duration::from_millis(50));
-    read_json(&out.join("run.json"))["run_id"]
-        .as_str()
-        .unwrap()
-        .to_string()
-}
-
 #[test]
 fn duplicate_agent_and_rogue_are_refused_and_the_run_is_unaffected() {
     let _shared = common::run_shared();

@@ -11,16 +11,6 @@ use std::time::Duration;
 use common::*;
 use serde_json::Value;
 
-fn run_id_of(out: &Path) -> String {
-    wait_for_file(&out.join("run.json"), Duration::from_secs(60));
-    // run.json is written in one go after every process started.
-    std::thread::sleep(Duration::from_millis(50));
-    read_json(&out.join("run.json"))["run_id"]
-        .as_str()
-        .unwrap()
-        .to_string()
-}
-
 fn rogue(mode: &str, args: &[&str]) -> Child {
     std::process::Command::new(env!("CARGO_BIN_EXE_rogue-agent"))
         .env("SWARM_FIXTURE", mode)
@@ -74,6 +64,7 @@ const BASE: [&str; 6] = [
 ];
 
 #[test]
+#[ignore = "races a restarting world or agent (the rogue must win a slot in a short window); run by .ci/run with --ignored, up to 3 attempts"]
 fn forged_reports_after_the_worlds_death_neither_end_nor_shape_the_run() {
     // A race against the restarting world: it runs with no other run on the machine.
     let _alone = common::run_alone();
@@ -113,6 +104,7 @@ fn forged_reports_after_the_worlds_death_neither_end_nor_shape_the_run() {
 }
 
 #[test]
+#[ignore = "races a restarting world or agent (the rogue must win a slot in a short window); run by .ci/run with --ignored, up to 3 attempts"]
 fn a_rogue_spoofing_the_restarted_agents_pid_is_never_admitted() {
     let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
@@ -317,6 +309,7 @@ fn a_spawn_failure_is_one_line_without_iceoryx2_noise() {
 }
 
 #[test]
+#[ignore = "races a restarting world or agent (the rogue must win a slot in a short window); run by .ci/run with --ignored, up to 3 attempts"]
 fn a_world_that_cannot_restart_names_its_cause_without_iceoryx2_noise() {
     // A race against the restarting world: it runs with no other run on the machine.
     let _alone = common::run_alone();

@@ -318,13 +318,7 @@ impl<'a> Supervisor<'a> {
                 _ => {}
             }
         }
-        let due: Vec<(u32, u64)> = self
-            .conts
-            .iter()
-            .copied()
-            .filter(|&(_, at)| at <= t)
-            .collect();
-        self.conts.retain(|&(_, at)| at > t);
+        let due = take_due(&mut self.conts, t);
         for (drone, _) in due {
             let d = drone as usize;
             if self.stopped[d] && self.agent_alive(d) {
@@ -340,13 +334,7 @@ impl<'a> Supervisor<'a> {
                 ));
             }
         }
-        let due: Vec<(u32, u64)> = self
-            .restarts
-            .iter()
-            .copied()
-            .filter(|&(_, at)| at <= t)
-            .collect();
-        self.restarts.retain(|&(_, at)| at > t);
+        let due = take_due(&mut self.restarts, t);
         for (drone, _) in due {
             if !self.agent_alive(drone as usize) {
                 self.restart_agent(drone as usize, "random-kill restart-after", &mut events)?;
@@ -623,4 +611,11 @@ impl<'a> Supervisor<'a> {
             a.end(deadline.saturating_duration_since(Instant::now()));
         }
     }
+}
+
+/// Removes and returns the (drone, tick) entries due at tick `t`, in their order.
+fn take_due(pending: &mut Vec<(u32, u64)>, t: u64) -> Vec<(u32, u64)> {
+    let due = pending.iter().copied().filter(|&(_, at)| at <= t).collect();
+    pending.retain(|&(_, at)| at > t);
+    due
 }

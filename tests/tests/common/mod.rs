@@ -217,3 +217,14 @@ pub fn run_shared() -> std::sync::RwLockReadGuard<'static, ()> {
 pub fn run_alone() -> std::sync::RwLockWriteGuard<'static, ()> {
     RUNS.write().unwrap_or_else(|e| e.into_inner())
 }
+
+/// The run id of the run writing into `out`, once its `run.json` exists.
+pub fn run_id_of(out: &Path) -> String {
+    wait_for_file(&out.join("run.json"), Duration::from_secs(60));
+    // run.json is written in one go after every process started.
+    std::thread::sleep(Duration::from_millis(50));
+    read_json(&out.join("run.json"))["run_id"]
+        .as_str()
+        .unwrap()
+        .to_string()
+}
