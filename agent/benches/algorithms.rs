@@ -18,6 +18,7 @@ use swarm_agent::policy::orca_full::orca_full_solve;
 use swarm_agent::policy::vr_orca::{vr_orca_solve, VrParams};
 use swarm_agent::{make_policy, DroneContext, Observation, SensedNeighbour};
 use swarm_world::geometry::ObstacleField;
+use swarm_world::protocol::DroneMap;
 use swarm_world::scenario::{self, Arena, Dynamics, Obstacle, Overrides};
 
 fn forest(n: usize) -> Vec<Obstacle> {
@@ -333,11 +334,9 @@ fn bench_policy(c: &mut Criterion) {
         .collect();
     let mut sorted = Vec::new();
     swarm_agent::policy::common::canonical(&nbs, &mut sorted);
-    let mut policy = make_policy(DroneContext {
-        drone: me as u32,
-        scenario: Arc::clone(&scenario),
-        field: Arc::new(ObstacleField::new(&scenario.obstacles)),
-    })
+    let mut policy = make_policy(DroneContext::from_map(DroneMap::for_drone(
+        &scenario, "bench", me as u32,
+    )))
     .expect("orca-alpha");
     let (mut pos, mut tick) = (starts[me], 0u64);
     let mut g = c.benchmark_group("policy_step");

@@ -1,7 +1,6 @@
 //! `swarm agent --run RUN --id I`: one drone's brain as a process. It opens only drone I's
 //! channels (whose single agent slot iceoryx2 enforces), learns the map from the world, and
 //! answers each sense frame with a command. The only module of the crate that does I/O.
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::listener::Listener;
@@ -11,8 +10,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use nalgebra::Vector3;
 use swarm_world::clock::monotonic_ns;
-use swarm_world::geometry::ObstacleField;
-use swarm_world::protocol::{self, codec, Command, MapMsg, SenseFrame, FRAME_STOP};
+use swarm_world::protocol::{self, Command, DroneMap, MapError, SenseFrame, FRAME_STOP};
 
 use crate::policy::{make_policy, DroneContext, Observation, Policy, PolicyError, SensedNeighbour};
 
@@ -64,14 +62,14 @@ pub enum AgentError {
         /// iceoryx2's error.
         detail: String,
     },
-    /// The map could not be decoded.
+    /// The map could not be read (or is another drone's or run's).
     #[error("drone {drone}: {source}")]
     Map {
         /// Drone id.
         drone: u32,
-        /// Codec error.
+        /// What is wrong with the map.
         #[source]
-        source: codec::CodecError,
+        source: MapError,
     },
     /// The policy could not be built.
     #[error("drone {drone}: {source}")]
@@ -252,42 +250,65 @@ fn open_ports(
     })
 }
 
-/// Receives the map (history 1). The subscriber is returned so it stays attached for the
-/// run: the world counts map subscribers to know that every agent asked for the map.
+/// Receives this drone's own map (JSON, history 1) on `drone/<i>/map`. The subscriber is
+/// returned so it stays attached for the run: the world waits until agent i's node
+/// subscribes its map before tick 0 (and before re-admitting a restarted agent).
 fn receive_map(
     node: &Node<ipc::Service>,
     args: &AgentArgs,
     deadline: Instant,
-) -> Result<(MapMsg, MapSubscriber), AgentError> {
+) -> Result<(DroneMap, MapSubscriber), AgentError> {
     let i = args.drone;
-    let name = protocol::map().map_err(|e| ipc(i, "map name", e))?;
+    let name = protocol::map(i).map_err(|e| ipc(i, "map name", e))?;
+    let no_world = || AgentError::NoWorld {
+        drone: i,
+        run_id: args.run_id.clone(),
+        waited_s: args.attach_timeout_s,
+    };
     let svc = retry(deadline, || {
         node.service_builder(&name)
             .publish_subscribe::<[u8]>()
             .open()
     })
-    .map_err(|_| AgentError::NoWorld {
-        drone: i,
-        run_id: args.run_id.clone(),
-        waited_s: args.attach_timeout_s,
+    .map_err(|f| match f {
+        OpenFailure::Timeout => no_world(),
+        OpenFailure::Refused(detail) => AgentError::AlreadyFlying {
+            drone: i,
+            channel: "map",
+            detail,
+        },
     })?;
+    // One subscriber slot besides the world's: another holder means another agent.
     let sub = svc
         .subscriber_builder()
         .create()
-        .map_err(|e| ipc(i, "map subscriber", e))?;
+        .map_err(|e| AgentError::AlreadyFlying {
+            drone: i,
+            channel: "map",
+            detail: format!("{e:?}"),
+        })?;
     loop {
         if let Some(sample) = sub.receive().map_err(|e| ipc(i, "receive map", e))? {
-            let map: MapMsg = codec::decode("map", sample.payload())
+            let map = DroneMap::from_json(sample.payload())
                 .map_err(|source| AgentError::Map { drone: i, source })?;
             drop(sample);
+            let wrong = |field: &'static str, detail: String| AgentError::Map {
+                drone: i,
+                source: MapError::Field { field, detail },
+            };
+            if map.drone != i {
+                return Err(wrong("drone", format!("the map is drone {}'s", map.drone)));
+            }
+            if map.run_id != args.run_id {
+                return Err(wrong(
+                    "run_id",
+                    format!("the map is run {:?}'s", map.run_id),
+                ));
+            }
             return Ok((map, sub));
         }
         if Instant::now() >= deadline {
-            return Err(AgentError::NoWorld {
-                drone: i,
-                run_id: args.run_id.clone(),
-                waited_s: args.attach_timeout_s,
-            });
+            return Err(no_world());
         }
         std::thread::sleep(Duration::from_millis(2));
     }
@@ -337,22 +358,15 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
     say_hello();
     let mut last_hello = Instant::now();
     let (map, _map_subscriber) = receive_map(&node, args, deadline)?;
-    let scenario = Arc::new(map.scenario);
-    let scenario_wake_yield_us = scenario.run.wake_yield_us;
-    let checkpoint_every = scenario.run.checkpoint_every_ticks.min(1 << 20);
-    let max_ticks = scenario.max_ticks;
-    let field = Arc::new(ObstacleField::new(&scenario.obstacles));
-    let mut policy = make_policy(DroneContext {
-        drone: i,
-        scenario,
-        field,
-    })
-    .map_err(|source| AgentError::Policy { drone: i, source })?;
+    let wake_yield_us = map.wake_yield_us;
+    let checkpoint_every = map.checkpoint_every_ticks.min(1 << 20);
+    let max_ticks = map.max_ticks;
+    let mut policy = make_policy(DroneContext::from_map(map))
+        .map_err(|source| AgentError::Policy { drone: i, source })?;
     tracing::info!(drone = i, policy = policy.name(), "attached; flying");
     let mut scratch = Vec::with_capacity(protocol::MAX_NEIGHBOURS);
     let idle = Duration::from_secs_f64(args.idle_timeout_s);
-    let yield_us = scenario_wake_yield_us;
-    let yield_window = (yield_us > 0).then(|| Duration::from_micros(u64::from(yield_us)));
+    let yield_window = (wake_yield_us > 0).then(|| Duration::from_micros(u64::from(wake_yield_us)));
     let mut last_frame = Instant::now();
     let replay_window = 2 * checkpoint_every + 16;
     let mut answered = crate::answered::Answered::new(replay_window, max_ticks);

@@ -2,8 +2,6 @@
 //! u_ij, slack, canonical problems, and the tracked/zero baselines.
 mod common;
 
-use std::sync::Arc;
-
 use nalgebra::Vector3;
 use proptest::prelude::*;
 use swarm_agent::lp::AlphaRow;
@@ -14,8 +12,7 @@ use swarm_agent::policy::orca_full::Tracker;
 use swarm_agent::policy::vr_orca::{vr_orca_solve, VrOutcome, VrParams};
 use swarm_agent::policy::{OrcaAlpha, Policy, VrOrca, POLICY_NAMES};
 use swarm_agent::{make_policy, DroneContext, Observation, SensedNeighbour};
-use swarm_world::geometry::ObstacleField;
-use swarm_world::protocol::{STATUS_INFEASIBLE, STATUS_SLACK, STATUS_SOLVER_FAILED};
+use swarm_world::protocol::{DroneMap, STATUS_INFEASIBLE, STATUS_SLACK, STATUS_SOLVER_FAILED};
 use swarm_world::scenario::{builtin_default, Obstacle, Scenario};
 
 fn scenario(policy: &str) -> Scenario {
@@ -33,13 +30,12 @@ fn scenario(policy: &str) -> Scenario {
 }
 
 fn context(policy: &str, drone: u32) -> DroneContext {
-    let s = scenario(policy);
-    let field = Arc::new(ObstacleField::new(&s.obstacles));
-    DroneContext {
-        drone,
-        scenario: Arc::new(s),
-        field,
-    }
+    context_of(&scenario(policy), drone)
+}
+
+/// Drone `drone`'s context of `s`, built as the agent builds it: from its map.
+fn context_of(s: &Scenario, drone: u32) -> DroneContext {
+    DroneContext::from_map(DroneMap::for_drone(s, "test", drone))
 }
 
 fn lim() -> Limits {
@@ -294,11 +290,7 @@ fn infeasible_joint_problem_is_solved_with_slack() {
     s.preferred_speed_mps = 0.1;
     s.obstacles.clear();
     s.goal.centre_m = [0.15, 0.0, 5.0];
-    let ctx = DroneContext {
-        drone: 0,
-        field: Arc::new(ObstacleField::new(&[])),
-        scenario: Arc::new(s),
-    };
+    let ctx = context_of(&s, 0);
     let mut p = make_policy(ctx).unwrap();
     let nbs = [SensedNeighbour {
         id: 1,
@@ -368,11 +360,7 @@ fn orca_tracked_avoids_a_tracked_oncoming_drone() {
     // turns away from the straight line.
     let mut s = scenario("orca-tracked");
     s.obstacles.clear();
-    let ctx = DroneContext {
-        drone: 0,
-        field: Arc::new(ObstacleField::new(&[])),
-        scenario: Arc::new(s),
-    };
+    let ctx = context_of(&s, 0);
     let mut p = make_policy(ctx).unwrap();
     let mut own = Vector3::new(0.0, 0.0, 5.0);
     let mut prev_own = own;

@@ -1,7 +1,7 @@
 //! Isolation, proved with real processes: a second agent for a drone that is already flying
-//! is refused, and a rogue process that tries to read another drone's frames and to publish
-//! into its command channel or to listen to the shared wake-up is refused on all three; forged
-//! wake-ups and the attempts change nothing in the run's digest. The trust attacks (forged
+//! is refused, and a rogue process that tries to read another drone's frames or map, to
+//! publish into its command channel or map, or to listen to the shared wake-up is refused on
+//! all of them; forged wake-ups and the attempts change nothing in the run's digest. The trust attacks (forged
 //! reports, a spoofed ownership check, lurkers) are in `trust.rs`.
 use crate::common;
 
@@ -90,6 +90,20 @@ fn duplicate_agent_and_rogue_are_refused_and_the_run_is_unaffected() {
     assert_eq!(
         verdict["cmd_refused"], true,
         "rogue published as drone 1: {verdict}"
+    );
+    // Drone 1's map service exists but its one agent slot (node and subscriber) is drone 1's
+    // agent's: the rogue can neither read drone 1's map (its start) nor publish a forged one.
+    assert_eq!(
+        verdict["map_refused"], true,
+        "rogue read drone 1's map: {verdict}"
+    );
+    assert!(
+        verdict["map"].as_str().unwrap_or("").contains("ExceedsMax"),
+        "drone 1's map service must exist and refuse for lack of slots: {verdict}"
+    );
+    assert_eq!(
+        verdict["map_publish_refused"], true,
+        "rogue published a map for drone 1: {verdict}"
     );
     assert_eq!(
         verdict["wake_refused"], true,

@@ -199,7 +199,15 @@ fn lurkers_on_the_runs_services_are_recorded_once_each() {
     let run_id = run_id_of(&out);
     let lurker = rogue("lurk", &[&run_id]);
     let v = verdict(lurker, "lurker");
-    assert_eq!(v["map_subscriber"], true, "{v}");
+    // Drone 0's map has one agent slot, its agent's: a lurker cannot even read it.
+    assert_eq!(v["map_subscriber"], false, "{v}");
+    assert!(
+        v["map_refusal"]
+            .as_str()
+            .unwrap_or("")
+            .contains("ExceedsMax"),
+        "{v}"
+    );
     assert_eq!(v["created_service"], true, "{v}");
     assert!(v["notified"].as_u64().unwrap_or(0) > 0, "{v}");
     let m = finished(run, &out);
@@ -210,10 +218,9 @@ fn lurkers_on_the_runs_services_are_recorded_once_each() {
             .filter(|f| f["detail"].as_str().unwrap_or("").contains(needle))
             .count()
     };
-    assert_eq!(count("map subscriber"), 1, "{intruders:?}");
     assert_eq!(count("world/wake notifier"), 1, "{intruders:?}");
     assert_eq!(count("swarm/v1/lurker"), 1, "{intruders:?}");
-    assert!(m["intruders"].as_u64().unwrap() >= 3, "{}", m["intruders"]);
+    assert!(m["intruders"].as_u64().unwrap() >= 2, "{}", m["intruders"]);
     assert_eq!(m["digest"], alone["digest"], "the lurker changed the run");
     assert_eq!(m["ticks"], alone["ticks"]);
     // One WARN line per intruder, not one per tick or per scan.

@@ -29,7 +29,8 @@ use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use swarm_world::geometry::{segment_point_distance_m, ObstacleField};
-use swarm_world::scenario::{Arena, Dynamics, Scenario};
+use swarm_world::protocol::DroneMap;
+use swarm_world::scenario::{Arena, Dynamics};
 
 mod closed_loop;
 mod refine;
@@ -43,7 +44,7 @@ const REFINE_CANDIDATES: usize = 3;
 /// Shell growth factor of the feasibility search.
 const SHELL_GROWTH: f64 = 1.3;
 
-/// Planner parameters (from the scenario; see [`PlannerConfig::from_scenario`]).
+/// Planner parameters (from the drone's map; see [`PlannerConfig::from_map`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlannerConfig {
     /// Safety distance to obstacle surfaces, metres.
@@ -71,20 +72,20 @@ pub struct PlannerConfig {
 }
 
 impl PlannerConfig {
-    /// The configuration of drone `drone` in `scenario`.
-    pub fn from_scenario(scenario: &Scenario, drone: u32) -> Self {
+    /// The configuration of the drone `map` is for.
+    pub fn from_map(map: &DroneMap) -> Self {
         PlannerConfig {
-            r_min_m: scenario.r_min_m,
-            tracking_margin_m: scenario.policy.tracking_margin_m,
-            samples: scenario.policy.planner_samples.max(1),
+            r_min_m: map.r_min_m,
+            tracking_margin_m: map.policy.tracking_margin_m,
+            samples: map.policy.planner_samples.max(1),
             warm_samples: 4,
             max_sqp_iterations: 60,
-            speed_mps: scenario.preferred_speed_mps,
-            dt_s: scenario.dt_s,
-            dynamics: scenario.dynamics,
-            seed: scenario.seed,
-            drone,
-            arena: scenario.arena.clone(),
+            speed_mps: map.preferred_speed_mps,
+            dt_s: map.dt_s,
+            dynamics: Dynamics::from(map.dynamics),
+            seed: map.seed,
+            drone: map.drone,
+            arena: Arena::from(&map.arena),
         }
     }
 }

@@ -13,7 +13,7 @@ use crate::planner::{Plan, PlanStatus, Planner, PlannerConfig};
 /// Obstacle time horizon τ_o of the obstacle half-spaces (algorithms.md §1.8), seconds.
 pub const OBSTACLE_HORIZON_S: f64 = 1.0;
 
-/// Scalar parameters of a drone's controller, from the scenario.
+/// Scalar parameters of a drone's controller, from its map.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Limits {
     /// This drone.
@@ -35,7 +35,7 @@ pub struct Limits {
 impl Limits {
     /// From a drone context.
     pub fn from_context(c: &DroneContext) -> Self {
-        let s = &c.scenario;
+        let s = &c.map;
         Limits {
             drone: c.drone,
             r_min_m: s.r_min_m,
@@ -147,11 +147,8 @@ impl Brain {
     pub fn new(c: &DroneContext) -> Self {
         Brain {
             lim: Limits::from_context(c),
-            goal: Vector3::from(c.scenario.goal.centre_m),
-            planner: Planner::new(
-                PlannerConfig::from_scenario(&c.scenario, c.drone),
-                Arc::clone(&c.field),
-            ),
+            goal: Vector3::from(c.map.goal.centre_m),
+            planner: Planner::new(PlannerConfig::from_map(&c.map), Arc::clone(&c.field)),
             field: Arc::clone(&c.field),
             last_own: None,
         }

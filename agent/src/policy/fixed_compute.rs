@@ -16,7 +16,7 @@ impl FixedCompute {
     /// For one drone.
     pub fn new(context: DroneContext) -> Self {
         FixedCompute {
-            spin: Duration::from_micros(u64::from(context.scenario.policy.fixed_compute_us)),
+            spin: Duration::from_micros(u64::from(context.map.policy.fixed_compute_us)),
             straight: Straight::new(context),
         }
     }

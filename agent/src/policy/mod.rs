@@ -4,7 +4,8 @@ use std::sync::Arc;
 
 use nalgebra::Vector3;
 use swarm_world::geometry::ObstacleField;
-use swarm_world::scenario::Scenario;
+use swarm_world::protocol::DroneMap;
+use swarm_world::scenario::Obstacle;
 
 pub mod common;
 mod fixed_compute;
@@ -66,15 +67,46 @@ pub struct Decision {
     pub slack: f64,
 }
 
-/// Everything static a drone's brain knows: its id, the map and its limits.
+/// Everything static a drone's brain knows: its id and its own map (goal, arena, obstacles,
+/// limits, policy parameters; its own start, never the others').
 #[derive(Debug, Clone)]
 pub struct DroneContext {
     /// This drone's id.
     pub drone: u32,
-    /// The resolved scenario (map, goal, limits, policy parameters).
-    pub scenario: Arc<Scenario>,
-    /// The obstacles as queryable shapes.
+    /// The map the world sent this drone.
+    pub map: Arc<DroneMap>,
+    /// The map's obstacles as queryable shapes.
     pub field: Arc<ObstacleField>,
+}
+
+impl DroneContext {
+    /// The context of the drone `map` is for (builds the obstacle field).
+    pub fn from_map(map: DroneMap) -> DroneContext {
+        let obstacles: Vec<Obstacle> = map.obstacles.iter().map(Obstacle::from).collect();
+        DroneContext {
+            drone: map.drone,
+            field: Arc::new(ObstacleField::new(&obstacles)),
+            map: Arc::new(map),
+        }
+    }
+
+    /// The scenario's `[policy.params]` value under `key`, as given.
+    pub fn param(&self, key: &str) -> Option<&serde_json::Value> {
+        self.map.policy.params.get(key)
+    }
+
+    /// `[policy.params]` `key` as a number (an integer too); `None` when absent, an error
+    /// naming the key when it is something else.
+    pub fn param_f64(&self, key: &str) -> Result<Option<f64>, PolicyError> {
+        match self.param(key) {
+            None => Ok(None),
+            Some(v) => v.as_f64().map(Some).ok_or_else(|| PolicyError::Param {
+                key: key.to_string(),
+                expected: "a number",
+                found: v.to_string(),
+            }),
+        }
+    }
 }
 
 /// A drone's controller. Pure: the same sequence of observations gives the same decisions,
@@ -95,11 +127,24 @@ pub enum PolicyError {
         /// The name given.
         name: String,
     },
+    /// The drone's map could not be read.
+    #[error("the drone's map: {0}")]
+    Map(#[from] swarm_world::protocol::MapError),
+    /// A `[policy.params]` value has the wrong type.
+    #[error("policy.params.{key} must be {expected}, found {found} (fix it in the scenario's [policy.params])")]
+    Param {
+        /// The key under `[policy.params]`.
+        key: String,
+        /// What the policy accepts.
+        expected: &'static str,
+        /// The value given (JSON).
+        found: String,
+    },
 }
 
-/// Builds the policy named in `context.scenario.policy.name` for one drone.
+/// Builds the policy named in `context.map.policy.name` for one drone.
 pub fn make_policy(context: DroneContext) -> Result<Box<dyn Policy>, PolicyError> {
-    match context.scenario.policy.name.as_str() {
+    match context.map.policy.name.as_str() {
         "straight" => Ok(Box::new(Straight::new(context))),
         "orca-alpha" => Ok(Box::new(OrcaAlpha::new(context))),
         "vr-orca" => Ok(Box::new(VrOrca::new(context))),

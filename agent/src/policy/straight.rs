@@ -16,7 +16,7 @@ pub struct Straight {
 impl Straight {
     /// A straight policy for the drone of `context`.
     pub fn new(context: DroneContext) -> Self {
-        let s = &context.scenario;
+        let s = &context.map;
         Straight {
             goal_m: Vector3::from(s.goal.centre_m),
             speed_mps: s.preferred_speed_mps,

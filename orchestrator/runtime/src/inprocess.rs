@@ -8,9 +8,33 @@ use rayon::prelude::*;
 use swarm_agent::node::command_for;
 use swarm_agent::{make_policy, DroneContext, Policy, PolicyError};
 use swarm_world::engine::{Engine, Stamps};
-use swarm_world::protocol::{Command, TickRecord, MAX_NEIGHBOURS};
+use swarm_world::protocol::{Command, DroneMap, TickRecord, MAX_NEIGHBOURS};
 use swarm_world::scenario::Scenario;
 use swarm_world::sensing::SensorFault;
+
+/// Every drone's context, built from the very JSON bytes the world sends agent i (so both
+/// modes feed policies identical values). The obstacle field is built once and shared when a
+/// drone's obstacles equal the first drone's (they are the same list in every map).
+pub fn contexts(scenario: &Scenario) -> Result<Vec<DroneContext>, PolicyError> {
+    let mut out: Vec<DroneContext> = Vec::with_capacity(scenario.drones());
+    for drone in 0..scenario.drones() as u32 {
+        let json = DroneMap::for_drone(scenario, IN_PROCESS_RUN_ID, drone).to_json();
+        let map = DroneMap::from_json(&json)?;
+        let context = match out.first() {
+            Some(first) if first.map.obstacles == map.obstacles => DroneContext {
+                drone,
+                map: Arc::new(map),
+                field: first.field.clone(),
+            },
+            _ => DroneContext::from_map(map),
+        };
+        out.push(context);
+    }
+    Ok(out)
+}
+
+/// The run id the in-process twin writes into its maps (it has no iceoryx2 run).
+pub const IN_PROCESS_RUN_ID: &str = "in-process";
 
 /// Flies `scenario` to the end, handing every tick record to `sink` in order.
 pub fn fly<E>(
@@ -31,16 +55,10 @@ pub fn fly_with<E>(
 ) -> Result<Result<(), E>, PolicyError> {
     let mut engine = Engine::new(scenario.clone(), record_frames);
     engine.set_sensor_faults(sensor_faults);
-    let field = engine.field().clone();
     let n = scenario.drones();
-    let mut policies: Vec<Box<dyn Policy>> = (0..n as u32)
-        .map(|drone| {
-            make_policy(DroneContext {
-                drone,
-                scenario: scenario.clone(),
-                field: field.clone(),
-            })
-        })
+    let mut policies: Vec<Box<dyn Policy>> = contexts(&scenario)?
+        .into_iter()
+        .map(make_policy)
         .collect::<Result<_, _>>()?;
     while !engine.is_finished() {
         engine.build_frames();

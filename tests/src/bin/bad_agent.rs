@@ -106,8 +106,8 @@ fn main() {
         .default_event_id(EventId::new(drone as usize))
         .create()
         .expect("notifier");
-    // The world waits for every agent to subscribe the map before tick 0.
-    let map_name = protocol::map().expect("name");
+    // The world waits for every agent to subscribe its own map before tick 0.
+    let map_name = protocol::map(drone).expect("name");
     let mut map_svc = None;
     retry(&mut || {
         map_svc = node

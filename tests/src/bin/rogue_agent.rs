@@ -1,10 +1,12 @@
 //! A rogue process that tries to break isolation: it opens another drone's `sense` channel
-//! to read its frames, that drone's `cmd` channel to publish commands in its name, and a
-//! listener on the shared `world/wake` event to watch the other agents' wake-ups. All three
-//! must be refused by iceoryx2 (one slot each, already held by the rightful owner). It then
-//! forges wake-ups in the drone's name, which must change nothing.
-//! Prints one JSON line `{"sense": "...", "cmd": "...", "wake": "...", "sense_refused": bool,
-//! "cmd_refused": bool, "wake_refused": bool, "forged_wakeups": n}`.
+//! to read its frames, that drone's `cmd` channel to publish commands in its name, that
+//! drone's `map` to read its map (its start) or publish a forged one, and a listener on the
+//! shared `world/wake` event to watch the other agents' wake-ups. All of them must be refused
+//! by iceoryx2 (one slot each, already held by the rightful owner). It then forges wake-ups
+//! in the drone's name, which must change nothing.
+//! Prints one JSON line `{"sense": "...", "cmd": "...", "map": "...", "map_publish": "...",
+//! "wake": "...", "sense_refused": bool, "cmd_refused": bool, "map_refused": bool,
+//! "map_publish_refused": bool, "wake_refused": bool, "forged_wakeups": n}`.
 //! With `SWARM_FIXTURE` set it runs one of the trust attacks of [`attacks`] instead.
 #[path = "rogue_agent/attacks.rs"]
 mod attacks;
@@ -69,6 +71,33 @@ fn main() {
             }
         },
     };
+    let map_name = protocol::map(drone).expect("valid name");
+    let map_svc = node
+        .service_builder(&map_name)
+        .publish_subscribe::<[u8]>()
+        .open();
+    let map = match &map_svc {
+        Err(e) => Err(format!("open refused: {e:?}")),
+        Ok(svc) => match svc.subscriber_builder().create() {
+            Err(e) => Err(format!("subscriber refused: {e:?}")),
+            Ok(sub) => Ok(format!(
+                "SUBSCRIBED; received {:?}",
+                sub.receive().map(|s| s.map(|s| s.payload().len()))
+            )),
+        },
+    };
+    let map_publish = match &map_svc {
+        Err(e) => Err(format!("open refused: {e:?}")),
+        Ok(svc) => match svc.publisher_builder().create() {
+            Err(e) => Err(format!("publisher refused: {e:?}")),
+            Ok(publisher) => Ok(format!(
+                "PUBLISHED: {:?}",
+                publisher
+                    .loan_slice_uninit(2)
+                    .map(|s| s.write_from_slice(b"{}").send())
+            )),
+        },
+    };
     let wake_name = protocol::wake().expect("valid name");
     let wake_svc = node.service_builder(&wake_name).event().open();
     let wake = match &wake_svc {
@@ -101,12 +130,16 @@ fn main() {
         Ok(s) | Err(s) => s.replace('"', "'"),
     };
     println!(
-        "{{\"sense\": \"{}\", \"cmd\": \"{}\", \"wake\": \"{}\", \"sense_refused\": {}, \"cmd_refused\": {}, \"wake_refused\": {}, \"forged_wakeups\": {}}}",
+        "{{\"sense\": \"{}\", \"cmd\": \"{}\", \"map\": \"{}\", \"map_publish\": \"{}\", \"wake\": \"{}\", \"sense_refused\": {}, \"cmd_refused\": {}, \"map_refused\": {}, \"map_publish_refused\": {}, \"wake_refused\": {}, \"forged_wakeups\": {}}}",
         text(&sense),
         text(&cmd),
+        text(&map),
+        text(&map_publish),
         text(&wake),
         sense.is_err(),
         cmd.is_err(),
+        map.is_err(),
+        map_publish.is_err(),
         wake.is_err(),
         forged
     );

@@ -5,7 +5,6 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::identifiers::UniqueNodeId;
 use iceoryx2::node::NodeView;
-use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
 use crate::protocol::{
@@ -230,9 +229,9 @@ pub fn verify_owner(
     Ok(!ids.is_empty() && hello_node.is_some_and(|h| ids.iter().all(|id| id == h)))
 }
 
-/// Waits until every `required` drone's agent is attached and verified, publishing the map
-/// meanwhile. Intruders are reported as events (the run waits for the rightful agent).
-/// With `give_up` (a resumed world), drones still unverified after that long are returned
+/// Waits until every `required` drone's agent is attached, verified and subscribed to its
+/// map, connecting the maps to their subscribers meanwhile. Intruders are reported as
+/// events (the run waits for the rightful agent). With `give_up` (a resumed world), drones still unverified after that long are returned
 /// instead of failing the run: their agents died with the old world and they are lost.
 #[allow(clippy::too_many_arguments)]
 pub fn wait_for_agents(
@@ -256,7 +255,7 @@ pub fn wait_for_agents(
             .map(|i| required[i] && !roster.gone[i])
             .collect();
         let wanted = required.iter().filter(|&&r| r).count();
-        let _ = run.map.update_connections();
+        super::map::refresh_all(drones);
         let wake_nodes = run.wake_notifier_nodes();
         let pending: Vec<usize> = (0..drones.len())
             .filter(|&i| {
@@ -292,32 +291,25 @@ pub fn wait_for_agents(
             .filter(|&i| required[i] && !roster.verified[i])
             .collect();
         // History reaches a new subscriber only at the publisher's next connection update,
-        // so the map must be subscribed by every agent before the last update.
-        // Only the verified agents' own map subscribers count: a foreign subscriber must not
-        // let the run start before a rightful agent has the map.
-        let mut map_nodes = std::collections::BTreeSet::new();
-        run.map_service.dynamic_config().list_subscribers(|d| {
-            map_nodes.insert(d.node_id);
-            CallbackProgression::Continue
-        });
+        // so each map must be subscribed by its agent before the last update. Only drone
+        // i's verified agent's own subscriber counts (its map has one slot besides ours).
         let map_subscribers = (0..drones.len())
             .filter(|&i| {
                 required[i]
                     && drones[i]
-                        .agent_node_ids(node.id())
-                        .iter()
-                        .any(|id| map_nodes.contains(id))
+                        .map
+                        .subscribed_by(&drones[i].agent_node_ids(node.id()))
             })
             .count();
         let gone: Vec<usize> = (0..drones.len()).filter(|&i| roster.gone[i]).collect();
         events.extend(roster.intruders.take_events());
         if unverified.is_empty() && map_subscribers >= wanted {
-            let _ = run.map.update_connections();
+            super::map::refresh_all(drones);
             return Ok(gone);
         }
         if let Some(limit) = give_up {
             if started.elapsed() > limit {
-                let _ = run.map.update_connections();
+                super::map::refresh_all(drones);
                 return Ok(unverified.into_iter().chain(gone).collect());
             }
         }

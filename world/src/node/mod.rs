@@ -3,6 +3,7 @@
 //! orchestrator. The only module of the crate that does I/O.
 mod connect;
 mod intruders;
+mod map;
 mod ports;
 mod realtime;
 mod scan;
@@ -18,8 +19,8 @@ use iceoryx2::prelude::*;
 use crate::clock::monotonic_ns;
 use crate::engine::{Engine, Stamps};
 use crate::protocol::{
-    codec, MapMsg, ReportBody, TickReport, FRAME_STOP, REPORT_CHECKPOINT, REPORT_DONE,
-    REPORT_FAILED, REPORT_READY, REPORT_TICK,
+    codec, ReportBody, TickReport, FRAME_STOP, REPORT_CHECKPOINT, REPORT_DONE, REPORT_FAILED,
+    REPORT_READY, REPORT_TICK,
 };
 use crate::scenario::{self, Scenario};
 
@@ -175,21 +176,7 @@ fn fly(
         resume,
         "drone services ready"
     );
-    let map = codec::encode(
-        "map",
-        &MapMsg {
-            run_id: args.run_id.clone(),
-            scenario: (*scenario).clone(),
-        },
-    )?;
-    let sample = run
-        .map
-        .loan_slice_uninit(map.len())
-        .map_err(|e| WorldError::ipc("loan map", e))?;
-    sample
-        .write_from_slice(&map)
-        .send()
-        .map_err(|e| WorldError::ipc("send map", e))?;
+    map::publish_all(&drones, &scenario, &args.run_id)?;
 
     let mut engine = match &args.resume {
         None => Engine::new(scenario.clone(), args.record_frames),
@@ -297,7 +284,6 @@ fn fly(
     let (mut stamps, mut expected) = (vec![Stamps::default(); n], Vec::with_capacity(n));
     let mut restore_until: Vec<Option<Instant>> = vec![None; n];
     let restore_wait = loss_timeout.max(Duration::from_secs(5));
-    let mut map_subscribers = run.map_service.dynamic_config().number_of_subscribers();
     let mut scanner = scan::Scanner::new(run, &drones);
     let mut first_tick = true;
     while !engine.is_finished() && !roster.stop_requested {
@@ -320,12 +306,8 @@ fn fly(
         for e in roster.intruders.take_events() {
             engine.push_event(e);
         }
-        // A restarted agent subscribes the map late: history reaches it at the next update.
-        let subs = run.map_service.dynamic_config().number_of_subscribers();
-        if subs != map_subscribers {
-            map_subscribers = subs;
-            let _ = run.map.update_connections();
-        }
+        // A restarted agent subscribes its map late: history reaches it at the next update.
+        map::refresh_all(&drones);
         let tick = engine.tick();
         if checkpoint_every > 0 && tick % checkpoint_every == 0 && !(resume && first_tick) {
             let header = TickReport {
@@ -559,12 +541,15 @@ fn reattach(
         match connect::try_reattach(node, run, &drones[i], i, roster) {
             // The new agent waits for the map before it answers frames: re-admit it only
             // once it subscribed the map (history reaches it at the update below).
-            Ok(true) if !subscribed_map(run, &drones[i].agent_node_ids(node.id())) => {}
+            Ok(true)
+                if !drones[i]
+                    .map
+                    .subscribed_by(&drones[i].agent_node_ids(node.id())) => {}
             Ok(true) => {
                 restoring[i] = false;
                 waiter.refresh(node, drones, i);
                 let _ = drones[i].sense.update_connections();
-                let _ = run.map.update_connections();
+                drones[i].map.update();
                 while let Ok(Some(_)) = drones[i].cmd.receive() {}
                 engine.mark_restored(i, roster.expected_pid[i]);
                 roster.admit(i);
@@ -578,14 +563,4 @@ fn reattach(
             }
         }
     }
-}
-
-/// True when one of `agent` (node ids of an agent's ports) subscribes the map.
-fn subscribed_map(run: &RunPorts, agent: &[iceoryx2::identifiers::UniqueNodeId]) -> bool {
-    let mut found = false;
-    run.map_service.dynamic_config().list_subscribers(|d| {
-        found |= agent.contains(&d.node_id);
-        CallbackProgression::Continue
-    });
-    found
 }

@@ -1,5 +1,6 @@
 //! The iceoryx2 ports of the world: per-drone sense/cmd channels with one slot for the world
-//! and one for the drone's agent, the map, the report and the control channels.
+//! and one for the drone's agent (its map too, see [`super::map`]), the report and the
+//! control channels.
 use std::collections::BTreeSet;
 
 use iceoryx2::identifiers::UniqueNodeId;
@@ -12,6 +13,7 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 use crate::protocol::{self, Command, Control, SenseFrame, TickReport, MAX_DRONES};
 
+use super::map::MapPort;
 use super::WorldError;
 
 /// `create()` for a fresh world, `open_or_create()` for a resumed one (the agents kept
@@ -43,6 +45,8 @@ pub struct DronePorts {
     pub sense_notifier: Notifier<ipc::Service>,
     /// Commands in.
     pub cmd: Subscriber<ipc::Service, Command, ()>,
+    /// `drone/<i>/map`: this drone's own map.
+    pub map: MapPort,
 }
 
 /// Commands buffered per drone: enough to see (and count) a burst of stale commands.
@@ -56,7 +60,7 @@ fn ipc_err(what: impl Into<String>, e: impl std::fmt::Debug) -> WorldError {
 }
 
 impl DronePorts {
-    /// Creates drone `i`'s three services and attaches the world's side. A resumed world
+    /// Creates drone `i`'s four services (sense, its event, cmd, map) and attaches the world's side. A resumed world
     /// (`resume`) opens them instead where they still exist: the agents held on to them
     /// while the old world died (its dead node is cleaned when the service is opened).
     pub fn create(node: &Node<ipc::Service>, i: u32, resume: bool) -> Result<Self, WorldError> {
@@ -114,6 +118,7 @@ impl DronePorts {
             sense,
             sense_notifier,
             cmd,
+            map: MapPort::create(node, i, resume)?,
         })
     }
 
@@ -171,14 +176,10 @@ impl DronePorts {
 
 /// The world's run-wide ports.
 pub struct RunPorts {
-    /// `map` publisher (history 1, so late agents get it).
-    pub map: Publisher<ipc::Service, [u8], ()>,
     /// `world/report` publisher (TickReport header + bincode body).
     pub report: Publisher<ipc::Service, [u8], TickReport>,
     /// `world/control` subscriber.
     pub control: Subscriber<ipc::Service, Control, ()>,
-    /// The map service (its subscriber count tells who has asked for the map).
-    pub map_service: publish_subscribe::PortFactory<ipc::Service, [u8], ()>,
     /// `world/wake`: the one wake-up every agent notifies (event id = drone id).
     pub wake_service: event::PortFactory<ipc::Service>,
     /// The world's listener on `world/wake` (the only one the service admits).
@@ -246,7 +247,7 @@ fn report_slice_estimate(drones: usize, record_frames: bool) -> usize {
 
 impl RunPorts {
     /// Creates the run-wide services: control first (the orchestrator may already publish),
-    /// then the map and the report.
+    /// then the wake-up and the report.
     pub fn create(
         node: &Node<ipc::Service>,
         drones: usize,
@@ -259,23 +260,6 @@ impl RunPorts {
             .subscriber_builder()
             .create()
             .map_err(|e| ipc_err("control subscriber", e))?;
-        let map_svc = create_or_open!(
-            node.service_builder(&protocol::map().map_err(|e| ipc_err("map name", e))?)
-                .publish_subscribe::<[u8]>()
-                .max_publishers(1)
-                .max_subscribers(drones.max(1) + 1)
-                .max_nodes(drones + 8)
-                .history_size(1)
-                .subscriber_max_buffer_size(1),
-            resume
-        )
-        .map_err(|e| ipc_err("create map", e))?;
-        let map = map_svc
-            .publisher_builder()
-            .initial_max_slice_len(4096)
-            .allocation_strategy(AllocationStrategy::PowerOfTwo)
-            .create()
-            .map_err(|e| ipc_err("map publisher", e))?;
         let wake_svc = create_or_open!(
             node.service_builder(&protocol::wake().map_err(|e| ipc_err("wake name", e))?)
                 .event()
@@ -301,10 +285,8 @@ impl RunPorts {
             .create()
             .map_err(|e| ipc_err("report publisher", e))?;
         Ok(RunPorts {
-            map,
             report,
             control,
-            map_service: map_svc,
             wake_service: wake_svc,
             wake_listener,
             token,

@@ -29,20 +29,20 @@ pub const SCAN_PERIOD: Duration = Duration::from_secs(1);
 /// Where a port was found.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 enum Place {
-    /// One of drone i's three services: only its agent may be there.
+    /// One of drone i's services (sense, cmd, map): only its agent may be there.
     Drone(usize),
-    /// `map` or `world/wake`: any drone's agent may be there.
+    /// `world/wake`: any drone's agent may be there.
     Shared,
     /// `world/report` or `world/control`: only the orchestrator may be there.
     Orchestrator,
-    /// The map publisher and the wake listener: the world's alone.
+    /// The map publishers and the wake listener: the world's alone.
     World,
 }
 
 /// One port of a node other than the world's.
 struct Port {
     place: Place,
-    /// `map/subscriber`, `world/wake/notifier`, `drone/3/cmd/publisher`, …
+    /// `drone/3/map subscriber`, `world/wake notifier`, `drone/3/cmd publisher`, …
     what: String,
     node: UniqueNodeId,
 }
@@ -70,7 +70,6 @@ impl Scanner {
     /// A scanner knowing the world's own services.
     pub fn new(run: &RunPorts, drones: &[DronePorts]) -> Self {
         let mut own = BTreeSet::new();
-        own.insert(*run.map_service.service_hash());
         own.insert(*run.wake_service.service_hash());
         own.insert(*run.report_factory().service_hash());
         own.insert(*run.control_factory().service_hash());
@@ -78,6 +77,7 @@ impl Scanner {
             own.insert(*d.sense_service.service_hash());
             own.insert(*d.sense_event.service_hash());
             own.insert(*d.cmd_service.service_hash());
+            own.insert(*d.map.service.service_hash());
         }
         // The single control publisher slot is the one whose authenticated messages admitted
         // the agents, and the single report subscriber reads our reports: the orchestrator's.
@@ -326,16 +326,16 @@ fn ports(run: &RunPorts, drones: &[DronePorts]) -> Vec<Port> {
             add(at, &format!("drone/{i}/cmd subscriber"), p.node_id);
             CallbackProgression::Continue
         });
+        let map = d.map.service.dynamic_config();
+        map.list_subscribers(|p| {
+            add(at, &format!("drone/{i}/map subscriber"), p.node_id);
+            CallbackProgression::Continue
+        });
+        map.list_publishers(|p| {
+            add(Place::World, &format!("drone/{i}/map publisher"), p.node_id);
+            CallbackProgression::Continue
+        });
     }
-    let map = run.map_service.dynamic_config();
-    map.list_subscribers(|p| {
-        add(Place::Shared, "map subscriber", p.node_id);
-        CallbackProgression::Continue
-    });
-    map.list_publishers(|p| {
-        add(Place::World, "map publisher", p.node_id);
-        CallbackProgression::Continue
-    });
     let wake = run.wake_service.dynamic_config();
     wake.list_notifiers(|p| {
         add(Place::Shared, "world/wake notifier", p.node_id);

@@ -2,13 +2,15 @@
 //!
 //! Everything that crosses a process boundary is defined here: the fixed-size `#[repr(C)]`
 //! frames on the per-drone channels ([`SenseFrame`], [`Command`]), the per-tick [`TickReport`]
-//! header and [`Control`] messages, and the bincode bodies of the variable-size channels
-//! ([`MapMsg`], [`ReportBody`]), which go through [`codec`] only.
+//! header and [`Control`] messages, the per-drone [`DroneMap`] (JSON, readable in any
+//! language; layout in `docs/protocol.md`), and the bincode bodies of the report channel
+//! ([`ReportBody`]), which go through [`codec`] only.
 //!
 //! A layout change is a protocol bump: change [`PROTOCOL_VERSION`] and every `type_name`.
 #![warn(missing_docs)]
 
 pub mod codec;
+pub mod map;
 pub mod report;
 pub mod services;
 mod status;
@@ -16,6 +18,7 @@ mod status;
 // derive(ZeroCopySend) expands to `unsafe impl`; contract: repr(C), no pointers.
 mod wire;
 
+pub use map::*;
 pub use report::*;
 pub use services::*;
 pub use status::status_name;

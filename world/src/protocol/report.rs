@@ -1,19 +1,6 @@
-//! Variable-size bodies (bincode, through [`super::codec`]): the map sent to agents and the
-//! per-tick records sent to the orchestrator.
+//! Variable-size bodies (bincode, through [`super::codec`]): the per-tick records sent to
+//! the orchestrator.
 use serde::{Deserialize, Serialize};
-
-use crate::scenario::Scenario;
-
-/// The static map every agent receives on `map` (history 1): the resolved scenario minus
-/// nothing an agent may not know. Start positions of others are not secret (they are sensed
-/// at tick 0 anyway), but agents must not use them; the agent API gives them only the frame.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct MapMsg {
-    /// Run id the map belongs to.
-    pub run_id: String,
-    /// The resolved scenario.
-    pub scenario: Scenario,
-}
 
 /// One drone's state in a [`TickRecord`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

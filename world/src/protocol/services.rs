@@ -42,9 +42,10 @@ pub fn wake() -> Result<ServiceName, ServiceNameError> {
     name(format!("swarm/v{PROTOCOL_VERSION}/world/wake"))
 }
 
-/// `map`: world → every agent, the static map (history 1).
-pub fn map() -> Result<ServiceName, ServiceNameError> {
-    name(format!("swarm/v{PROTOCOL_VERSION}/map"))
+/// `drone/<i>/map`: world → agent i, drone i's own [`super::DroneMap`] as JSON bytes
+/// (history 1, published once before tick 0 and again by a restarted world).
+pub fn map(drone: u32) -> Result<ServiceName, ServiceNameError> {
+    name(format!("swarm/v{PROTOCOL_VERSION}/drone/{drone}/map"))
 }
 
 /// `world/report`: world → orchestrator, one sample per tick.

@@ -29,7 +29,8 @@ pub(crate) struct RawFile {
     pub drones: Option<Spanned<RawDrones>>,
     pub goal: Option<Spanned<RawGoal>>,
     pub dynamics: Option<Spanned<RawDynamics>>,
-    pub policy: Option<Spanned<RawPolicy>>,
+    /// Not `Spanned`: toml cannot span a table made only implicitly by `[policy.params]`.
+    pub policy: Option<RawPolicy>,
     pub run: Option<Spanned<RawRun>>,
     /// `[[faults]]`: the fault plan, read and checked by the orchestrator (`spec = "…"`).
     #[serde(default)]
@@ -117,6 +118,8 @@ pub(crate) struct RawPolicy {
     pub tracking_margin_m: Option<Spanned<f64>>,
     pub planner_samples: Option<Spanned<i64>>,
     pub fixed_compute_us: Option<Spanned<i64>>,
+    /// `[policy.params]`: the user's keys, passed to the policies unchanged.
+    pub params: Option<toml::Table>,
 }
 
 /// `[run]`.

@@ -8,6 +8,7 @@ mod error;
 mod file;
 pub mod generate;
 pub mod generators;
+mod map;
 mod queries;
 mod resolve;
 mod resolve_layout;
@@ -111,6 +112,7 @@ fn fallback() -> Scenario {
             tracking_margin_m: defaults::TRACKING_MARGIN_M,
             planner_samples: defaults::PLANNER_SAMPLES,
             fixed_compute_us: defaults::FIXED_COMPUTE_US,
+            params: Default::default(),
         },
         run: RunParams {
             loss_timeout_s: defaults::LOSS_TIMEOUT_S,

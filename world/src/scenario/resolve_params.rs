@@ -55,21 +55,27 @@ pub(super) fn dynamics(
 pub(super) fn policy(
     ctx: &Ctx,
     spans: &mut Spans,
-    raw: Option<Spanned<RawPolicy>>,
+    raw: Option<RawPolicy>,
     overrides: &Overrides,
 ) -> Result<PolicyParams, ScenarioError> {
     let raw = match raw {
-        Some(r) => {
-            spans.key("policy", r.span());
-            r.into_inner()
-        }
+        Some(r) => r,
         None => RawPolicy {
             name: None,
             time_horizon_s: None,
             tracking_margin_m: None,
             planner_samples: None,
             fixed_compute_us: None,
+            params: None,
         },
+    };
+    // toml spans neither a free-form table's values nor an implicit [policy]: the error
+    // names the file and the key.
+    let params = match raw.params {
+        Some(table) => {
+            params_to_json(table, "policy.params").map_err(|(key, why)| ctx.err(None, &key, why))?
+        }
+        None => PolicyParamTable::new(),
     };
     let name = take(spans, "policy.name", raw.name, d::POLICY.to_string());
     Ok(PolicyParams {
@@ -98,6 +104,54 @@ pub(super) fn policy(
             raw.fixed_compute_us,
             d::FIXED_COMPUTE_US,
         )?,
+        params,
+    })
+}
+
+/// `[policy.params]` as JSON: integers stay integers, floats floats, tables tables. A
+/// datetime (JSON has none) or a non-finite float (JSON has none) is refused with its key.
+fn params_to_json(table: toml::Table, path: &str) -> Result<PolicyParamTable, (String, String)> {
+    table
+        .into_iter()
+        .map(|(k, v)| {
+            let key = format!("{path}.{k}");
+            let v = param_to_json(v, &key)?;
+            Ok((k, v))
+        })
+        .collect()
+}
+
+fn param_to_json(v: toml::Value, key: &str) -> Result<serde_json::Value, (String, String)> {
+    use serde_json::Value as J;
+    Ok(match v {
+        toml::Value::String(s) => J::String(s),
+        toml::Value::Integer(i) => J::from(i),
+        toml::Value::Float(f) => match serde_json::Number::from_f64(f) {
+            Some(n) => J::Number(n),
+            None => {
+                let why = format!(
+                    "{f} cannot be passed to a policy (the map is JSON, which has no nan or \
+                     inf): use a finite number or a string"
+                );
+                return Err((key.to_string(), why));
+            }
+        },
+        toml::Value::Boolean(b) => J::Bool(b),
+        toml::Value::Datetime(d) => {
+            let why = format!(
+                "the datetime {d} cannot be passed to a policy (the map is JSON, which has \
+                 no datetimes): write it as a string, e.g. \"{d}\""
+            );
+            return Err((key.to_string(), why));
+        }
+        toml::Value::Array(items) => J::Array(
+            items
+                .into_iter()
+                .enumerate()
+                .map(|(i, item)| param_to_json(item, &format!("{key}[{i}]")))
+                .collect::<Result<_, _>>()?,
+        ),
+        toml::Value::Table(t) => J::Object(params_to_json(t, key)?),
     })
 }
 

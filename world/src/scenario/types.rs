@@ -109,6 +109,41 @@ pub struct PolicyParams {
     pub planner_samples: u32,
     /// Busy compute time of the `fixed-compute` policy, microseconds.
     pub fixed_compute_us: u32,
+    /// `[policy.params]`: free-form keys for the policy, handed to every agent's map
+    /// unchanged (TOML integers as JSON integers, floats as floats; no datetimes).
+    #[serde(default, with = "params_encoding")]
+    pub params: PolicyParamTable,
+}
+
+/// The `[policy.params]` table as JSON values (keys sorted).
+pub type PolicyParamTable = serde_json::Map<String, serde_json::Value>;
+
+/// A JSON value needs a self-describing format: human-readable formats (JSON recordings) get
+/// the table itself, binary ones (bincode) its canonical JSON text.
+mod params_encoding {
+    use serde::de::Error as _;
+    use serde::ser::Error as _;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    use super::PolicyParamTable;
+
+    pub fn serialize<S: Serializer>(t: &PolicyParamTable, s: S) -> Result<S::Ok, S::Error> {
+        if s.is_human_readable() {
+            t.serialize(s)
+        } else {
+            let text = serde_json::to_string(t).map_err(S::Error::custom)?;
+            text.serialize(s)
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<PolicyParamTable, D::Error> {
+        if d.is_human_readable() {
+            PolicyParamTable::deserialize(d)
+        } else {
+            let text = String::deserialize(d)?;
+            serde_json::from_str(&text).map_err(D::Error::custom)
+        }
+    }
 }
 
 /// Run-time behaviour of the world.

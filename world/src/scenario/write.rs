@@ -25,6 +25,35 @@ fn s(text: &str) -> String {
     toml::Value::String(text.to_string()).to_string()
 }
 
+/// `[policy.params]` as an inline TOML table (keys quoted, floats exact), read back to the
+/// same JSON values.
+fn table(t: &super::types::PolicyParamTable) -> String {
+    let items: Vec<String> = t
+        .iter()
+        .map(|(k, v)| format!("{} = {}", s(k), value(v)))
+        .collect();
+    format!("{{ {} }}", items.join(", "))
+}
+
+fn value(v: &serde_json::Value) -> String {
+    use serde_json::Value as J;
+    match v {
+        J::String(text) => s(text),
+        J::Number(n) => match n.as_i64() {
+            Some(i) => i.to_string(),
+            None => f(n.as_f64().unwrap_or(f64::NAN)),
+        },
+        J::Bool(b) => b.to_string(),
+        J::Array(items) => {
+            let items: Vec<String> = items.iter().map(value).collect();
+            format!("[{}]", items.join(", "))
+        }
+        J::Object(t) => table(t),
+        // Never produced from TOML (it has no null); written so the file names the problem.
+        J::Null => s("null"),
+    }
+}
+
 /// Writes `scenario` as a complete scenario file.
 pub fn to_toml(sc: &Scenario) -> String {
     let mut o = String::new();
@@ -88,6 +117,9 @@ pub fn to_toml(sc: &Scenario) -> String {
     let _ = writeln!(o, "tracking_margin_m = {}", f(p.tracking_margin_m));
     let _ = writeln!(o, "planner_samples = {}", p.planner_samples);
     let _ = writeln!(o, "fixed_compute_us = {}", p.fixed_compute_us);
+    if !p.params.is_empty() {
+        let _ = writeln!(o, "params = {}", table(&p.params));
+    }
 
     let r = &sc.run;
     let loss = match r.on_agent_loss {

@@ -54,6 +54,7 @@ pub fn synthetic_scenario(n: usize) -> Scenario {
             tracking_margin_m: 0.1,
             planner_samples: 64,
             fixed_compute_us: 0,
+            params: Default::default(),
         },
         run: RunParams {
             loss_timeout_s: 1.0,

@@ -5,8 +5,9 @@
 //! - `spoof-owner RUN_ID DRONE RUN_DIR`: waits until drone DRONE's agent dies, takes its
 //!   slots, then finds the agent the orchestrator restarts for it and rewrites its own node
 //!   details file to that pid; says HELLO and flies with a guessed token.
-//! - `lurk RUN_ID`: subscribes to the map, notifies `world/wake` from its own node and creates
-//!   a service under the run's prefix, then holds them a while.
+//! - `lurk RUN_ID`: once the agents are attached, tries drone 0's map (its one agent slot is
+//!   taken: refused), notifies `world/wake` from its own node and creates a service under the
+//!   run's prefix, then holds them a while.
 //! - `squat-control RUN_ID`: waits until the world's node dies, cleans the dead node and takes
 //!   the single `world/control` subscriber slot, so the restarted world cannot start.
 //!
@@ -194,7 +195,7 @@ pub fn spoof_owner(run_id: &str, drone: u32, run_dir: &Path) {
     let sense_name = protocol::sense(drone).expect("name");
     let cmd_name = protocol::cmd(drone).expect("name");
     let wake_name = protocol::wake().expect("name");
-    let map_name = protocol::map().expect("name");
+    let map_name = protocol::map(drone).expect("name");
     // The attack is on a restart: let the drone's own agent start first (its services admit
     // two nodes, the world's and the agent's, so we cannot even open them meanwhile).
     let agent_name = format!("agent-{drone}");
@@ -325,21 +326,42 @@ pub fn spoof_owner(run_id: &str, drone: u32, run_dir: &Path) {
 pub fn lurk(run_id: &str) {
     let node = node(run_id, "rogue-lurker");
     let deadline = Instant::now() + GIVE_UP;
-    let map_name = protocol::map().expect("name");
     let wake_name = protocol::wake().expect("name");
-    let map = loop {
-        if let Ok(svc) = node
-            .service_builder(&map_name)
-            .publish_subscribe::<[u8]>()
-            .open()
-        {
-            break svc;
+    let map_name = protocol::map(0).expect("name");
+    // Opening a drone's service before its agent would take the agent's node slot and fail
+    // the run: wait (listing, which joins nothing) until drone 0's map has its two nodes.
+    loop {
+        let mut nodes = 0;
+        let _ = ipc::Service::list(node.config(), |s| {
+            if s.static_details.name() == &map_name {
+                nodes = s.dynamic_details.as_ref().map_or(0, |d| d.nodes.len());
+            }
+            CallbackProgression::Continue
+        });
+        if nodes >= 2 {
+            break;
         }
-        assert!(Instant::now() < deadline, "no map service");
+        assert!(
+            Instant::now() < deadline,
+            "drone 0's agent never opened its map"
+        );
         std::thread::sleep(Duration::from_millis(5));
-    };
-    let sub = map.subscriber_builder().create();
+    }
     let wake = node.service_builder(&wake_name).event().open();
+    let map = node
+        .service_builder(&map_name)
+        .publish_subscribe::<[u8]>()
+        .open()
+        .map_err(|e| format!("{e:?}"))
+        .and_then(|svc| {
+            svc.subscriber_builder()
+                .create()
+                .map_err(|e| format!("{e:?}"))
+        });
+    let map_refusal = match &map {
+        Ok(_) => "none".to_string(),
+        Err(e) => e.clone(),
+    };
     let notifier = wake
         .as_ref()
         .ok()
@@ -361,8 +383,8 @@ pub fn lurk(run_id: &str) {
         std::thread::sleep(Duration::from_millis(10));
     }
     println!(
-        "{{\"map_subscriber\": {}, \"notified\": {notified}, \"created_service\": {}}}",
-        sub.is_ok(),
+        "{{\"map_subscriber\": {}, \"map_refusal\": {map_refusal:?}, \"notified\": {notified}, \"created_service\": {}}}",
+        map.is_ok(),
         extra.is_ok()
     );
 }

@@ -1,0 +1,124 @@
+//! Each drone's own map on `drone/<i>/map`: the JSON of [`DroneMap::for_drone`], published
+//! once before tick 0 (and again by a restarted world) with history 1, so an agent that
+//! subscribes later still gets it. Like drone i's other channels the service has one slot
+//! besides the world's: agent i's subscriber, which the agent keeps for the whole run.
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use iceoryx2::identifiers::UniqueNodeId;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe;
+
+use crate::protocol::{self, DroneMap};
+use crate::scenario::Scenario;
+
+use super::ports::DronePorts;
+use super::WorldError;
+
+/// The world's side of `drone/<i>/map`.
+pub struct MapPort {
+    /// The service (its subscriber list tells whether agent i asked for its map).
+    pub service: publish_subscribe::PortFactory<ipc::Service, [u8], ()>,
+    publisher: Publisher<ipc::Service, [u8], ()>,
+    /// Subscribers seen at the last connection update (see [`MapPort::refresh`]).
+    seen: AtomicUsize,
+}
+
+fn ipc_err(what: String, e: impl std::fmt::Debug) -> WorldError {
+    WorldError::Ipc {
+        what,
+        detail: format!("{e:?}"),
+    }
+}
+
+impl MapPort {
+    /// Creates drone `i`'s map service and the world's publisher; a resumed world opens the
+    /// service where agent i kept it alive.
+    pub fn create(node: &Node<ipc::Service>, i: u32, resume: bool) -> Result<Self, WorldError> {
+        let name = protocol::map(i).map_err(|e| ipc_err("map name".into(), e))?;
+        let builder = node
+            .service_builder(&name)
+            .publish_subscribe::<[u8]>()
+            .max_publishers(1)
+            .max_subscribers(1)
+            .max_nodes(2)
+            .history_size(1)
+            .subscriber_max_buffer_size(1);
+        let service = if resume {
+            builder.open_or_create().map_err(|e| format!("{e:?}"))
+        } else {
+            builder.create().map_err(|e| format!("{e:?}"))
+        }
+        .map_err(|e| ipc_err(format!("create drone {i} map"), e))?;
+        let publisher = service
+            .publisher_builder()
+            .initial_max_slice_len(4096)
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .create()
+            .map_err(|e| ipc_err(format!("drone {i} map publisher"), e))?;
+        Ok(MapPort {
+            service,
+            publisher,
+            seen: AtomicUsize::new(0),
+        })
+    }
+
+    /// Publishes `map` (kept as the service's history).
+    pub fn publish(&self, map: &DroneMap) -> Result<(), WorldError> {
+        let json = map.to_json();
+        let sample = self
+            .publisher
+            .loan_slice_uninit(json.len())
+            .map_err(|e| ipc_err(format!("loan drone {} map", map.drone), e))?;
+        sample
+            .write_from_slice(&json)
+            .send()
+            .map_err(|e| ipc_err(format!("send drone {} map", map.drone), e))?;
+        Ok(())
+    }
+
+    /// History reaches a new subscriber only at the publisher's next connection update:
+    /// updates when the subscriber count changed since the last one (cheap otherwise).
+    pub fn refresh(&self) {
+        let subs = self.service.dynamic_config().number_of_subscribers();
+        if self.seen.swap(subs, Ordering::Relaxed) != subs {
+            let _ = self.publisher.update_connections();
+        }
+    }
+
+    /// Connects the publisher to new subscribers now (a re-admitted agent's).
+    pub fn update(&self) {
+        let _ = self.publisher.update_connections();
+    }
+
+    /// True when one of `agent` (the node ids of an agent's ports) subscribes this map.
+    pub fn subscribed_by(&self, agent: &[UniqueNodeId]) -> bool {
+        let mut found = false;
+        self.service.dynamic_config().list_subscribers(|d| {
+            found |= agent.contains(&d.node_id);
+            CallbackProgression::Continue
+        });
+        found
+    }
+}
+
+/// Publishes every drone's own map (before tick 0, and on a restarted world).
+pub fn publish_all(
+    drones: &[DronePorts],
+    scenario: &Scenario,
+    run_id: &str,
+) -> Result<(), WorldError> {
+    for (i, d) in drones.iter().enumerate() {
+        d.map
+            .publish(&DroneMap::for_drone(scenario, run_id, i as u32))?;
+    }
+    Ok(())
+}
+
+/// [`MapPort::refresh`] for every drone.
+pub fn refresh_all(drones: &[DronePorts]) {
+    for d in drones {
+        d.map.refresh();
+    }
+}

@@ -1,0 +1,420 @@
+//! The per-drone map: everything static drone i's brain may know, and nothing more (this
+//! drone's start only, never the others'). The world publishes it once as JSON on
+//! `drone/<i>/map` (see [`super::services::map`]); JSON so that an agent in any language can
+//! read it without this project's code. Every field is documented in `docs/protocol.md`.
+//!
+//! This module does not depend on the simulation: the conversion from a resolved scenario,
+//! [`DroneMap::for_drone`], lives in `crate::scenario::map`.
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+/// Version of the map's JSON layout; a reader refuses any other.
+pub const MAP_FORMAT: u32 = 1;
+
+/// The goal region (every drone is told the same one).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MapGoal {
+    /// Centre G, metres. The planner plans to this point.
+    pub centre_m: [f64; 3],
+    /// A drone whose centre is within this distance of G has arrived, metres.
+    pub radius_m: f64,
+    /// Arrived drones land and leave the airspace.
+    pub land_on_arrival: bool,
+}
+
+/// The flyable box: ground at `min_m[2]`, ceiling at `max_m[2]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MapArena {
+    /// Lower corner (x, y, ground z), metres.
+    pub min_m: [f64; 3],
+    /// Upper corner (x, y, ceiling z), metres.
+    pub max_m: [f64; 3],
+}
+
+/// A static obstacle: `{"kind": "sphere" | "box" | "cylinder", …}`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum MapObstacle {
+    /// A sphere.
+    Sphere {
+        /// Centre, metres.
+        centre_m: [f64; 3],
+        /// Radius, metres.
+        radius_m: f64,
+    },
+    /// An axis-aligned box.
+    Box {
+        /// Centre, metres.
+        centre_m: [f64; 3],
+        /// Half extents along x, y, z, metres.
+        half_extents_m: [f64; 3],
+    },
+    /// A vertical cylinder standing on `base_m` (its bottom centre).
+    Cylinder {
+        /// Centre of the bottom face, metres.
+        base_m: [f64; 3],
+        /// Radius, metres.
+        radius_m: f64,
+        /// Height, metres.
+        height_m: f64,
+    },
+}
+
+/// How the drone tracks its velocity command: `{"model": "ideal" | "first_order_lag", …}`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case")]
+pub enum MapDynamics {
+    /// The velocity equals the command (after clamping) at once.
+    Ideal,
+    /// First-order lag toward the command, with an optional acceleration limit.
+    FirstOrderLag {
+        /// Time constant, seconds.
+        time_constant_s: f64,
+        /// Acceleration limit, m/s² (`null` = unlimited).
+        accel_limit_mps2: Option<f64>,
+    },
+}
+
+/// The policy to run and its parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MapPolicy {
+    /// Policy name (`straight`, `orca-alpha`, …, or a user policy's).
+    pub name: String,
+    /// ORCA time horizon τ, seconds.
+    pub time_horizon_s: f64,
+    /// Extra clearance the planner keeps beyond `r_min` for tracking error, metres.
+    pub tracking_margin_m: f64,
+    /// Informed samples per planning call.
+    pub planner_samples: u32,
+    /// Busy compute time of the `fixed-compute` policy, microseconds.
+    pub fixed_compute_us: u32,
+    /// The scenario's `[policy.params]` table, unchanged (free-form keys).
+    pub params: serde_json::Map<String, serde_json::Value>,
+}
+
+/// Everything static drone `drone` may know (see the module docs).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DroneMap {
+    /// [`MAP_FORMAT`].
+    pub format: u32,
+    /// The run this map belongs to.
+    pub run_id: String,
+    /// The drone this map is for.
+    pub drone: u32,
+    /// This drone's start position, metres (never another drone's).
+    pub start_m: [f64; 3],
+    /// The goal region.
+    pub goal: MapGoal,
+    /// The flyable box.
+    pub arena: MapArena,
+    /// Static obstacles (generated ones included).
+    pub obstacles: Vec<MapObstacle>,
+    /// Fixed time step, seconds.
+    pub dt_s: f64,
+    /// Safety distance: centre to centre between drones, centre to surface to obstacles, metres.
+    pub r_min_m: f64,
+    /// Speed limit, m/s.
+    pub v_max_mps: f64,
+    /// Preferred speed α0, m/s.
+    pub preferred_speed_mps: f64,
+    /// Drones farther than this are not sensed, metres.
+    pub sensing_range_m: f64,
+    /// The drone's dynamics model.
+    pub dynamics: MapDynamics,
+    /// The policy and its parameters.
+    pub policy: MapPolicy,
+    /// The run seed: the only randomness source a policy may use.
+    pub seed: u64,
+    /// The run ends after this many ticks at the latest.
+    pub max_ticks: u64,
+    /// The world checkpoints every this many ticks (0 = never): a restarted world replays
+    /// ticks since the last one, so an agent keeps its answers this far back.
+    pub checkpoint_every_ticks: u64,
+    /// Poll the sense channel with `sched_yield` this long before blocking, microseconds
+    /// (0 = block at once).
+    pub wake_yield_us: u32,
+}
+
+/// A map could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum MapError {
+    /// Not JSON at all.
+    #[error("the map is not valid JSON: {source}")]
+    Json {
+        /// serde_json's error.
+        #[source]
+        source: serde_json::Error,
+    },
+    /// JSON, but not an object.
+    #[error("the map is not a JSON object")]
+    NotAnObject,
+    /// A field is missing.
+    #[error("the map has no field {field:?}")]
+    Missing {
+        /// The field.
+        field: &'static str,
+    },
+    /// A field has the wrong type or value.
+    #[error("the map's field {field:?} is malformed: {detail}")]
+    Field {
+        /// The field.
+        field: &'static str,
+        /// What is wrong.
+        detail: String,
+    },
+    /// A field this format does not have.
+    #[error("the map has an unknown field {field:?} (map format {MAP_FORMAT})")]
+    Unknown {
+        /// The field.
+        field: String,
+    },
+    /// Another layout version.
+    #[error("the map has format {found}, this reader understands format {MAP_FORMAT} only")]
+    Format {
+        /// The version found.
+        found: u32,
+    },
+}
+
+type Object = serde_json::Map<String, serde_json::Value>;
+
+fn field<T: DeserializeOwned>(obj: &mut Object, name: &'static str) -> Result<T, MapError> {
+    let value = obj.remove(name).ok_or(MapError::Missing { field: name })?;
+    serde_json::from_value(value).map_err(|e| MapError::Field {
+        field: name,
+        detail: e.to_string(),
+    })
+}
+
+impl DroneMap {
+    /// The map as JSON text (UTF-8). Floats are written in their shortest round-trip form
+    /// and read back bit for bit by [`DroneMap::from_json`].
+    pub fn to_json(&self) -> Vec<u8> {
+        // Only string-keyed maps and plain values: serialising cannot fail.
+        serde_json::to_vec(self).expect("a DroneMap always serialises to JSON")
+    }
+
+    /// Reads a map written by [`DroneMap::to_json`] (or by anyone following
+    /// `docs/protocol.md`); the error names the field that is wrong.
+    pub fn from_json(bytes: &[u8]) -> Result<DroneMap, MapError> {
+        let value: serde_json::Value =
+            serde_json::from_slice(bytes).map_err(|source| MapError::Json { source })?;
+        let serde_json::Value::Object(mut o) = value else {
+            return Err(MapError::NotAnObject);
+        };
+        let format: u32 = field(&mut o, "format")?;
+        if format != MAP_FORMAT {
+            return Err(MapError::Format { found: format });
+        }
+        // Field by field, in declaration order, so an error names its field.
+        let map = DroneMap {
+            format,
+            run_id: field(&mut o, "run_id")?,
+            drone: field(&mut o, "drone")?,
+            start_m: field(&mut o, "start_m")?,
+            goal: field(&mut o, "goal")?,
+            arena: field(&mut o, "arena")?,
+            obstacles: field(&mut o, "obstacles")?,
+            dt_s: field(&mut o, "dt_s")?,
+            r_min_m: field(&mut o, "r_min_m")?,
+            v_max_mps: field(&mut o, "v_max_mps")?,
+            preferred_speed_mps: field(&mut o, "preferred_speed_mps")?,
+            sensing_range_m: field(&mut o, "sensing_range_m")?,
+            dynamics: field(&mut o, "dynamics")?,
+            policy: field(&mut o, "policy")?,
+            seed: field(&mut o, "seed")?,
+            max_ticks: field(&mut o, "max_ticks")?,
+            checkpoint_every_ticks: field(&mut o, "checkpoint_every_ticks")?,
+            wake_yield_us: field(&mut o, "wake_yield_us")?,
+        };
+        if let Some(extra) = o.keys().next() {
+            return Err(MapError::Unknown {
+                field: extra.clone(),
+            });
+        }
+        Ok(map)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    /// Floats whose shortest decimal forms are awkward (and -0.0), in every float field.
+    fn awkward() -> DroneMap {
+        let params = json!({
+            "int": 7, "neg": -9_007_199_254_740_993_i64, "float": 0.1 + 0.2, "tiny": 5e-324,
+            "string": "a \"quoted\" ünïcode", "bool": true,
+            "array": [1, 2.5, "x", false, [3]], "table": {"nested": {"k": -0.0}}
+        });
+        let serde_json::Value::Object(params) = params else {
+            unreachable!()
+        };
+        DroneMap {
+            format: MAP_FORMAT,
+            run_id: "20250101T000000-1-0".into(),
+            drone: 3,
+            start_m: [0.1 + 0.2, -0.0, 1e-300],
+            goal: MapGoal {
+                centre_m: [1.0 / 3.0, 2.0f64.sqrt(), f64::MAX],
+                radius_m: f64::MIN_POSITIVE,
+                land_on_arrival: false,
+            },
+            arena: MapArena {
+                min_m: [-1e-17, 0.0, -0.0],
+                max_m: [123456.789, 1e23, 1.0],
+            },
+            obstacles: vec![
+                MapObstacle::Sphere {
+                    centre_m: [0.7, 0.30000000000000004, 2.2250738585072014e-308],
+                    radius_m: 0.1,
+                },
+                MapObstacle::Box {
+                    centre_m: [1.1, 2.2, 3.3],
+                    half_extents_m: [std::f64::consts::PI, std::f64::consts::E, 0.5],
+                },
+                MapObstacle::Cylinder {
+                    base_m: [4.4, 5.5, 0.0],
+                    radius_m: 0.35,
+                    height_m: 7.000000000000001,
+                },
+            ],
+            dt_s: 0.05,
+            r_min_m: 0.6,
+            v_max_mps: 1.7976931348623157e308,
+            preferred_speed_mps: 0.9,
+            sensing_range_m: 6.5,
+            dynamics: MapDynamics::FirstOrderLag {
+                time_constant_s: 0.15,
+                accel_limit_mps2: Some(4.000000000000001),
+            },
+            policy: MapPolicy {
+                name: "orca-alpha".into(),
+                time_horizon_s: 2.0,
+                tracking_margin_m: 0.05,
+                planner_samples: u32::MAX,
+                fixed_compute_us: 0,
+                params,
+            },
+            seed: u64::MAX,
+            max_ticks: (1 << 53) | 1,
+            checkpoint_every_ticks: 50,
+            wake_yield_us: 7,
+        }
+    }
+
+    fn bits(map: &DroneMap) -> Vec<u64> {
+        let mut out = Vec::new();
+        let v3 = |v: &[f64; 3], out: &mut Vec<u64>| out.extend(v.iter().map(|x| x.to_bits()));
+        v3(&map.start_m, &mut out);
+        v3(&map.goal.centre_m, &mut out);
+        out.push(map.goal.radius_m.to_bits());
+        v3(&map.arena.min_m, &mut out);
+        v3(&map.arena.max_m, &mut out);
+        for o in &map.obstacles {
+            match o {
+                MapObstacle::Sphere { centre_m, radius_m } => {
+                    v3(centre_m, &mut out);
+                    out.push(radius_m.to_bits());
+                }
+                MapObstacle::Box {
+                    centre_m,
+                    half_extents_m,
+                } => {
+                    v3(centre_m, &mut out);
+                    v3(half_extents_m, &mut out);
+                }
+                MapObstacle::Cylinder {
+                    base_m,
+                    radius_m,
+                    height_m,
+                } => {
+                    v3(base_m, &mut out);
+                    out.extend([radius_m.to_bits(), height_m.to_bits()]);
+                }
+            }
+        }
+        for x in [
+            map.dt_s,
+            map.r_min_m,
+            map.v_max_mps,
+            map.preferred_speed_mps,
+            map.sensing_range_m,
+            map.policy.time_horizon_s,
+            map.policy.tracking_margin_m,
+        ] {
+            out.push(x.to_bits());
+        }
+        if let MapDynamics::FirstOrderLag {
+            time_constant_s,
+            accel_limit_mps2,
+        } = map.dynamics
+        {
+            out.push(time_constant_s.to_bits());
+            out.extend(accel_limit_mps2.map(f64::to_bits));
+        }
+        out
+    }
+
+    #[test]
+    fn every_field_round_trips_bit_for_bit() {
+        let map = awkward();
+        let back = DroneMap::from_json(&map.to_json()).unwrap();
+        assert_eq!(back, map);
+        // PartialEq on f64 says 0.0 == -0.0: compare the bit patterns too.
+        assert_eq!(bits(&back), bits(&map));
+        assert_eq!(
+            back.policy.params["table"]["nested"]["k"]
+                .as_f64()
+                .map(f64::to_bits),
+            Some((-0.0f64).to_bits())
+        );
+        // Ints stay ints (not floats) and floats stay floats.
+        assert!(back.policy.params["int"].is_i64());
+        assert!(back.policy.params["neg"].is_i64());
+        assert!(back.policy.params["float"].is_f64());
+        assert_eq!(back.to_json(), map.to_json());
+    }
+
+    #[test]
+    fn both_dynamics_and_unlimited_acceleration_round_trip() {
+        for dynamics in [
+            MapDynamics::Ideal,
+            MapDynamics::FirstOrderLag {
+                time_constant_s: 0.2,
+                accel_limit_mps2: None,
+            },
+        ] {
+            let map = DroneMap {
+                dynamics,
+                ..awkward()
+            };
+            let json = String::from_utf8(map.to_json()).unwrap();
+            assert_eq!(DroneMap::from_json(json.as_bytes()).unwrap(), map);
+        }
+        let json = String::from_utf8(awkward().to_json()).unwrap();
+        assert!(json.contains(r#""kind":"cylinder","base_m""#), "{json}");
+    }
+
+    #[test]
+    fn errors_name_the_field() {
+        let mut v: serde_json::Value = serde_json::from_slice(&awkward().to_json()).unwrap();
+        v["dt_s"] = json!("fast");
+        let e = DroneMap::from_json(v.to_string().as_bytes()).unwrap_err();
+        assert!(e.to_string().contains("\"dt_s\""), "{e}");
+        v.as_object_mut().unwrap().remove("dt_s");
+        let e = DroneMap::from_json(v.to_string().as_bytes()).unwrap_err();
+        assert!(matches!(e, MapError::Missing { field: "dt_s" }), "{e}");
+        let mut v: serde_json::Value = serde_json::from_slice(&awkward().to_json()).unwrap();
+        v["format"] = json!(2);
+        let e = DroneMap::from_json(v.to_string().as_bytes()).unwrap_err();
+        assert!(matches!(e, MapError::Format { found: 2 }), "{e}");
+        v["format"] = json!(MAP_FORMAT);
+        v["other_starts"] = json!([]);
+        let e = DroneMap::from_json(v.to_string().as_bytes()).unwrap_err();
+        assert!(e.to_string().contains("other_starts"), "{e}");
+        assert!(DroneMap::from_json(b"[1]").is_err());
+        assert!(DroneMap::from_json(b"{").is_err());
+    }
+}
