@@ -2,6 +2,7 @@
 //! topic): each module is a topic, `common` their shared helpers.
 mod common;
 
+mod agent_cmd;
 mod bench;
 mod faults;
 mod isolation;

@@ -53,6 +53,10 @@ pub enum Cmd {
         /// Output folder (default runs/bench-<time>).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Fly the multi-process runs with this agent command, as `swarm run --agent-cmd`
+        /// (repeatable; the in-process twin keeps the built-in policy).
+        #[arg(long = "agent-cmd", value_name = "[RANGE=]CMD")]
+        agent_cmd: Vec<String>,
     },
     /// Remove the iceoryx2 files of runs whose orchestrator died (never of live runs).
     Clean,
@@ -158,6 +162,13 @@ pub struct RunArgs {
     /// Tick rate of `--mode realtime`, Hz.
     #[arg(long)]
     pub hz: Option<f64>,
+    /// Run CMD (through `/bin/sh -c`) as the agent of every drone, or of the drones in RANGE
+    /// (`3`, `0-7`, `0-3,8-11`); repeatable, the other drones keep the built-in agent.
+    /// `{run}`, `{id}` and `{swarm}` (this executable) are substituted; SWARM_RUN,
+    /// SWARM_DRONE, SWARM_EXE are set. Overrides the scenario's [[agents]] for the drones it
+    /// names. See docs/scenario-format.md.
+    #[arg(long = "agent-cmd", value_name = "[RANGE=]CMD")]
+    pub agent_cmd: Vec<String>,
     /// Tests only: run PATH as drone DRONE's agent (`PATH agent --run ID --id DRONE`).
     #[arg(long = "agent-exe", value_name = "DRONE=PATH", hide = true)]
     pub agent_exe: Vec<String>,

@@ -193,6 +193,7 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
             wake_yield_us,
             realtime_hz,
             out,
+            agent_cmd,
         } => {
             if realtime_hz.is_some_and(|hz| !(hz.is_finite() && hz > 0.0)) {
                 return Err(anyhow::anyhow!(
@@ -214,6 +215,12 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
                     )));
                 }
             }
+            // Checked against every N before any run starts (a RANGE beyond the smallest N).
+            for &n in &agents {
+                swarm_runtime::faults::agent_plan(None, &agent_cmd, n).map_err(|e| {
+                    CommandError::BadArgs(format!("swarm bench with {n} agents: {e}"))
+                })?;
+            }
             let stamp = swarm_runtime::rundir::new_run_id();
             let plan = swarm_lab::bench::BenchPlan {
                 agents,
@@ -221,6 +228,7 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
                 policies,
                 wake_yield_us,
                 realtime_hz,
+                agent_cmd,
                 out: out.unwrap_or_else(|| {
                     std::path::PathBuf::from("runs").join(format!("bench-{stamp}"))
                 }),
@@ -306,6 +314,7 @@ fn supervision_args(args: &RunArgs) -> swarm_runtime::faults::SupervisionArgs {
         hz: args.hz,
         in_process: args.in_process,
         agent_exe: args.agent_exe.clone(),
+        agent_cmd: args.agent_cmd.clone(),
     }
 }
 
@@ -329,6 +338,10 @@ fn run_command(args: &RunArgs) -> Result<(), CommandError> {
         scenario.r_min_m,
     );
     let outcome = run::run_with(scenario, &opts, &supervision)?;
+    // The run completed; a drone whose agent misbehaved is named with its command and log.
+    for p in &outcome.agent_problems {
+        eprintln!("swarm: warning: {p}");
+    }
     if !args.no_report {
         // A report that cannot be drawn is not a failed run: say so and go on.
         if let Err(e) = swarm_lab::report::write_report(&outcome.dir.path) {

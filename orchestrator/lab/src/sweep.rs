@@ -307,6 +307,22 @@ impl Case {
     }
 }
 
+impl Case {
+    /// The case's `[[agents]]` (user agent commands), checked against its drone count.
+    pub fn agent_plan(&self) -> Result<swarm_runtime::agents::AgentPlan, SweepError> {
+        let n = self.scenario()?.drones();
+        let origin = Path::new(&self.origin);
+        let specs = swarm_runtime::agents::scenario_agent_specs_str(&self.scenario_text, origin, n)
+            .and_then(|sc| swarm_runtime::agents::launchers(&sc, &[]));
+        specs
+            .map(|launchers| swarm_runtime::agents::AgentPlan { launchers })
+            .map_err(|e| SweepError::File {
+                path: self.origin.clone(),
+                message: format!("case {}: {e}", self.key),
+            })
+    }
+}
+
 /// Flies one case in this process and returns its metrics and wall time.
 pub fn fly_case(case: &Case) -> Result<(Metrics, f64), SweepError> {
     let s = Arc::new(case.scenario()?);
@@ -341,7 +357,11 @@ fn run_processes(case: &Case, out: &Path) -> Result<(Metrics, f64), SweepError> 
         },
         record_frames: false,
     };
-    let o = swarm_runtime::run::run(s, &opts).map_err(|e| SweepError::Run {
+    let sup = swarm_runtime::run::Supervision {
+        agents: case.agent_plan()?,
+        ..Default::default()
+    };
+    let o = swarm_runtime::run::run_with(s, &opts, &sup).map_err(|e| SweepError::Run {
         case: case.key.clone(),
         message: e.to_string(),
     })?;
@@ -474,6 +494,15 @@ pub struct SweepOutcome {
 pub fn sweep(args: &SweepArgs) -> Result<SweepOutcome, SweepError> {
     let (name, cases) = plan(&args.file)?;
     crate::sweep_validate::validate(&args.file, &cases)?;
+    for case in &cases {
+        if case.agent_plan()?.has_commands() && !args.processes {
+            return Err(SweepError::File {
+                path: case.origin.clone(),
+                message: "[[agents]] runs user agent processes: run the sweep with --processes"
+                    .into(),
+            });
+        }
+    }
     let out = args
         .out
         .clone()

@@ -280,6 +280,8 @@ pub struct SupervisionArgs {
     pub hz: Option<f64>,
     pub in_process: bool,
     pub agent_exe: Vec<String>,
+    /// `--agent-cmd [RANGE=]CMD` (repeatable), over the scenario's `[[agents]]`.
+    pub agent_cmd: Vec<String>,
 }
 
 /// The fault plan, realtime mode and fixture agents of a `swarm run`, from its arguments
@@ -325,7 +327,20 @@ pub fn supervision_from_args(
             return Err(E::ProcessFaultInProcess { fault: f.clone() });
         }
     }
-    let mut agent_exe = std::collections::BTreeMap::new();
+    let mut agents = agent_plan(args.scenario.as_deref(), &args.agent_cmd, n)?;
+    if args.in_process {
+        if let Some(first) = args.agent_cmd.first() {
+            let at = format!("--agent-cmd {first:?}");
+            return Err(crate::agents::AgentCmdError::InProcess { at }.into());
+        }
+        if agents.has_commands() {
+            let at = format!(
+                "{}: [[agents]]",
+                args.scenario.as_deref().unwrap_or(Path::new("")).display()
+            );
+            return Err(crate::agents::AgentCmdError::InProcess { at }.into());
+        }
+    }
     for a in &args.agent_exe {
         let spec = || a.clone();
         let (d, p) = a
@@ -338,12 +353,33 @@ pub fn supervision_from_args(
                 drones: n,
             });
         }
-        agent_exe.insert(d, std::path::PathBuf::from(p));
+        let exe = crate::agents::AgentLauncher::Exe(std::path::PathBuf::from(p));
+        agents.launchers.insert(d, exe);
     }
     Ok(crate::run::Supervision {
         faults,
         realtime_hz,
-        agent_exe,
+        agents,
+    })
+}
+
+/// The agent plan of a run of `drones` drones: the scenario file's `[[agents]]`, overridden
+/// by `--agent-cmd` specs for the drones they name (`swarm bench` passes no file).
+pub fn agent_plan(
+    scenario: Option<&Path>,
+    agent_cmd: &[String],
+    drones: usize,
+) -> Result<crate::agents::AgentPlan, crate::agents::AgentCmdError> {
+    let from_file = match scenario {
+        Some(path) => crate::agents::scenario_agent_specs(path, drones)?,
+        None => Vec::new(),
+    };
+    let cli = agent_cmd
+        .iter()
+        .map(|s| crate::agents::parse_cli_spec(s, drones))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(crate::agents::AgentPlan {
+        launchers: crate::agents::launchers(&from_file, &cli)?,
     })
 }
 

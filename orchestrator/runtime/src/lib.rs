@@ -3,6 +3,7 @@
 //! reader) and writes its metrics; `inprocess` is the twin that flies the same run in one
 //! process. No CLI here: the `swarm` binary (swarm-cli) and the lab tools (swarm-lab) call it.
 
+pub mod agents;
 pub mod cleanup;
 pub mod faults;
 pub mod gate;

@@ -40,8 +40,8 @@ pub struct Supervision {
     pub faults: Vec<crate::faults::Fault>,
     /// Realtime mode at this rate (Hz); None = lockstep.
     pub realtime_hz: Option<f64>,
-    /// Run this executable as drone i's agent instead of `swarm agent` (tests only).
-    pub agent_exe: std::collections::BTreeMap<u32, PathBuf>,
+    /// Who runs each drone's agent (default: the built-in `swarm agent` for every drone).
+    pub agents: crate::agents::AgentPlan,
 }
 
 /// A finished run.
@@ -57,6 +57,9 @@ pub struct RunOutcome {
     pub startup_s: Option<f64>,
     /// From the first to the last tick record, seconds (the tick loop's throughput).
     pub loop_s: Option<f64>,
+    /// One message per drone whose agent crashed, stopped answering or sent rejected
+    /// commands: the drone, the command, the last lines of its log (multi-process only).
+    pub agent_problems: Vec<String>,
 }
 
 /// Why a run failed.
@@ -107,15 +110,13 @@ pub enum RunError {
         /// The log of the world incarnation that exited.
         log: String,
     },
-    /// An agent exited before the run started.
-    #[error("{role} exited ({status}) before the run started: {last_line}")]
+    /// Every agent exited before the run started (the first one is named).
+    #[error("every agent exited before the run started; {role} {detail}")]
     AgentExited {
         /// Role.
         role: String,
-        /// Exit status.
-        status: String,
-        /// Last line of its log.
-        last_line: String,
+        /// Its command, exit status and the last lines of its log.
+        detail: String,
     },
     /// Writing outputs failed.
     #[error(transparent)]
@@ -171,6 +172,7 @@ pub fn run_with(
     let dir = RunDir::create(opts.out.as_deref(), &scenario)?;
     let started = Instant::now();
     let mut sink = TickSink::new(&dir, &scenario, opts.sink)?;
+    let mut agent_problems = Vec::new();
     let info = if opts.in_process {
         let info = run_info(&dir, &scenario, "in-process", None, vec![]);
         dir.write_json("run.json", &info)
@@ -181,7 +183,9 @@ pub fn run_with(
         })??;
         info
     } else {
-        multi_process(&scenario, &dir, opts, sup, &mut sink)?
+        let (info, problems) = multi_process(&scenario, &dir, opts, sup, &mut sink)?;
+        agent_problems = problems;
+        info
     };
     let _ = info;
     let timing = sink.timing();
@@ -196,6 +200,7 @@ pub fn run_with(
             .first
             .zip(timing.last)
             .map(|(a, b)| (b - a).as_secs_f64()),
+        agent_problems,
     })
 }
 
@@ -263,7 +268,7 @@ fn multi_process(
     opts: &RunOptions,
     sup: &Supervision,
     sink: &mut TickSink,
-) -> Result<RunInfo, RunError> {
+) -> Result<(RunInfo, Vec<String>), RunError> {
     spawn::raise_fd_limit();
     let root = cleanup::RunsRoot::open_default()?;
     root.remove_stale_runs();
@@ -281,7 +286,7 @@ fn fly_processes(
     opts: &RunOptions,
     sup: &Supervision,
     sink: &mut TickSink,
-) -> Result<RunInfo, RunError> {
+) -> Result<(RunInfo, Vec<String>), RunError> {
     let exe = std::env::current_exe().map_err(|source| RunError::Spawn {
         role: "swarm".into(),
         exe: PathBuf::from("swarm"),
@@ -336,17 +341,12 @@ fn fly_processes(
     let _ = ports.control.update_connections();
     let mut agents: Vec<Spawned> = Vec::with_capacity(n);
     for i in 0..n {
-        let agent_exe = sup.agent_exe.get(&(i as u32)).unwrap_or(&exe);
-        let agent = spawn_role(
-            agent_exe,
-            format!("agent-{i}"),
-            vec![
-                "agent".into(),
-                "--run".into(),
-                dir.run_id.clone(),
-                "--id".into(),
-                i.to_string(),
-            ],
+        let agent = crate::agents::spawn_agent(
+            sup.agents.launcher(i as u32),
+            &exe,
+            &dir.run_id,
+            i as u32,
+            &dir.file(&format!("logs/agent-{i}.log")),
         )?;
         let control = Control {
             kind: CONTROL_AGENT_PID,
@@ -382,7 +382,7 @@ fn fly_processes(
         world_args,
         world,
         agents,
-        sup.agent_exe.clone(),
+        sup.agents.clone(),
         sup.faults.clone(),
         connect_timeout_s,
         gate,
@@ -391,6 +391,12 @@ fn fly_processes(
     supervisor.send_stop();
     supervisor.end();
     let _ = dir.write_json("pids.json", &supervisor.pids);
+    let logs: Vec<PathBuf> = (0..n)
+        .map(|d| supervisor.agent_log(d).to_path_buf())
+        .collect();
+    let problems = supervisor
+        .watch
+        .problems(&sup.agents, &supervisor.exits, &dir.path, &logs);
     let _ = dir.write_json(
         "supervision.json",
         &serde_json::json!({
@@ -399,11 +405,12 @@ fn fly_processes(
             "longest_world_restart_s": supervisor.longest_restart_s,
             "faults": sup.faults.iter().map(|f| f.to_string()).collect::<Vec<_>>(),
             "realtime_hz": sup.realtime_hz,
+            "agent_problems": problems,
         }),
     );
     drop(supervisor);
     drop(ports);
-    outcome.map(|()| info)
+    outcome.map(|()| (info, problems))
 }
 
 /// Waits until the (new) world reports, with its session token, that it holds the single

@@ -1,5 +1,7 @@
 //! Starting and ending child processes: every child dies with the orchestrator
-//! (`PR_SET_PDEATHSIG`), writes its output to `logs/<name>.log`, and is reaped by us.
+//! (`PR_SET_PDEATHSIG`), writes its output to `logs/<name>.log`, and is reaped by us. A
+//! child started in its own process group (an external agent command, which may fork) is
+//! signalled as a whole group, so a wrapper's children are stopped and killed with it.
 use std::fs::File;
 use std::os::unix::process::CommandExt;
 use std::path::Path;
@@ -15,6 +17,8 @@ pub struct Spawned {
     pub child: Child,
     /// The session token handed to it on its stdin.
     pub token: swarm_world::session::Token,
+    /// It leads its own process group (pgid = pid): signals go to the whole group.
+    pub group: bool,
 }
 
 impl Spawned {
@@ -23,9 +27,38 @@ impl Spawned {
         self.child.id()
     }
 
-    /// Sends SIGKILL (fault injection and last-resort teardown).
+    /// Sends SIGKILL (fault injection and last-resort teardown), to its whole group if it
+    /// leads one.
     pub fn kill(&mut self) {
+        self.signal(libc::SIGKILL);
         let _ = self.child.kill();
+    }
+
+    /// Sends `sig` to the child, or to its whole process group if it leads one. Only while
+    /// the child is not reaped (its pid, and so its group id, cannot be reused before).
+    pub fn signal(&mut self, sig: libc::c_int) {
+        if !matches!(self.child.try_wait(), Ok(None)) && !self.group {
+            return;
+        }
+        let pid = self.child.id() as libc::pid_t;
+        // SAFETY: kill(2) on a pid / group we spawned; the group outlives its leader only
+        // while one of its members lives, and no new process can take its id meanwhile.
+        #[allow(unsafe_code)]
+        unsafe {
+            if self.group {
+                libc::kill(-pid, sig);
+            } else {
+                libc::kill(pid, sig);
+            }
+        }
+    }
+
+    /// Kills whatever is left of its process group (a wrapper's children after the wrapper
+    /// exited); nothing for a child without its own group.
+    fn kill_group(&mut self) {
+        if self.group {
+            self.signal(libc::SIGKILL);
+        }
     }
 
     /// Waits up to `grace` for the child to exit on its own, then kills it; always reaps.
@@ -33,12 +66,15 @@ impl Spawned {
         let deadline = Instant::now() + grace;
         loop {
             match self.child.try_wait() {
-                Ok(Some(status)) => return Some(status),
+                Ok(Some(status)) => {
+                    self.kill_group();
+                    return Some(status);
+                }
                 Ok(None) if Instant::now() < deadline => {
                     std::thread::sleep(Duration::from_millis(2))
                 }
                 _ => {
-                    let _ = self.child.kill();
+                    self.kill();
                     return self.child.wait().ok();
                 }
             }
@@ -49,9 +85,10 @@ impl Spawned {
 impl Drop for Spawned {
     fn drop(&mut self) {
         if let Ok(None) = self.child.try_wait() {
-            let _ = self.child.kill();
+            self.kill();
             let _ = self.child.wait();
         }
+        self.kill_group();
     }
 }
 
@@ -59,6 +96,19 @@ impl Drop for Spawned {
 /// session token is written to its stdin (one line, then the pipe is closed): only the
 /// child can know it (see `swarm_world::session`).
 pub fn spawn(exe: &Path, args: &[String], name: &str, log: &Path) -> std::io::Result<Spawned> {
+    spawn_with(exe, args, &[], false, name, log)
+}
+
+/// [`spawn`] with `env` added to the child's environment and, with `own_group`, the child
+/// made the leader of a new process group (signalled as a group by [`Spawned`]).
+pub fn spawn_with(
+    exe: &Path,
+    args: &[String],
+    env: &[(String, String)],
+    own_group: bool,
+    name: &str,
+    log: &Path,
+) -> std::io::Result<Spawned> {
     let out = File::create(log)?;
     let err = out.try_clone()?;
     // SAFETY: getpid is async-signal-safe and runs before fork in the parent.
@@ -67,14 +117,20 @@ pub fn spawn(exe: &Path, args: &[String], name: &str, log: &Path) -> std::io::Re
     let mut command = Command::new(exe);
     command
         .args(args)
+        .envs(env.iter().map(|(k, v)| (k, v)))
         .stdin(Stdio::piped())
         .stdout(out)
         .stderr(err);
     // SAFETY: the closure runs in the forked child before exec and only calls the
-    // async-signal-safe prctl, getppid and _exit.
+    // async-signal-safe setpgid, prctl, getppid and _exit.
     #[allow(unsafe_code)]
     unsafe {
         command.pre_exec(move || {
+            // Before anything else: once the orchestrator can signal the group, every
+            // process of it is the child's own.
+            if own_group && libc::setpgid(0, 0) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
             libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
             // The parent may have died before prctl took effect.
             if libc::getppid() != parent {
@@ -95,6 +151,7 @@ pub fn spawn(exe: &Path, args: &[String], name: &str, log: &Path) -> std::io::Re
         name: name.to_string(),
         child,
         token,
+        group: own_group,
     })
 }
 

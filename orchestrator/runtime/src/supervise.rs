@@ -1,7 +1,6 @@
 //! Supervision of a multi-process run: read the world's reports, execute the fault plan at
 //! the ticks it names, restart agents and the world, and keep the outputs free of gaps and
 //! duplicates (a restarted world resumes after the last tick written). See docs/faults.md.
-use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -21,6 +20,7 @@ use crate::rundir::RunDir;
 use crate::sink::TickSink;
 use crate::spawn::{self, Spawned};
 
+mod agents;
 mod resume;
 
 /// A restarted world gives up after this many restarts in one run.
@@ -44,7 +44,13 @@ pub struct Supervisor<'a> {
     pub(crate) world_args: Vec<String>,
     pub(crate) world: Spawned,
     pub(crate) agents: Vec<Spawned>,
-    pub(crate) agent_exe: BTreeMap<u32, PathBuf>,
+    pub(crate) plan: crate::agents::AgentPlan,
+    /// Each drone's current agent log (a restart writes a new one).
+    logs: Vec<PathBuf>,
+    /// What the records said about each agent (for the problems `swarm run` reports).
+    pub watch: crate::agents::AgentWatch,
+    /// How each drone's last agent process ended (filled by [`Supervisor::end`]).
+    pub exits: Vec<crate::agents::AgentExit>,
     pub(crate) faults: Vec<Fault>,
     pub(crate) connect_timeout_s: f64,
     done: Vec<bool>,
@@ -87,7 +93,7 @@ impl<'a> Supervisor<'a> {
         world_args: Vec<String>,
         world: Spawned,
         agents: Vec<Spawned>,
-        agent_exe: BTreeMap<u32, PathBuf>,
+        plan: crate::agents::AgentPlan,
         faults: Vec<Fault>,
         connect_timeout_s: f64,
         gate: crate::gate::ReportGate,
@@ -98,6 +104,11 @@ impl<'a> Supervisor<'a> {
             agents: agents.iter().map(Spawned::pid).collect(),
         };
         Supervisor {
+            logs: (0..n)
+                .map(|d| dir.file(&format!("logs/agent-{d}.log")))
+                .collect(),
+            watch: crate::agents::AgentWatch::new(n),
+            exits: vec![crate::agents::AgentExit::Unknown; n],
             done: vec![false; faults.len()],
             stopped: vec![false; n],
             gone_told: vec![false; n],
@@ -124,7 +135,7 @@ impl<'a> Supervisor<'a> {
             world_args,
             world,
             agents,
-            agent_exe,
+            plan,
             faults,
             connect_timeout_s,
         }
@@ -172,83 +183,6 @@ impl<'a> Supervisor<'a> {
             .admit(sample.user_header(), publisher, self.world.token);
         self.pending.extend(self.gate.take_events());
         ok
-    }
-
-    fn agent_alive(&mut self, d: usize) -> bool {
-        matches!(self.agents[d].child.try_wait(), Ok(None))
-    }
-
-    fn fault_event(fault: &str, drone: u32, detail: String) -> Event {
-        Event::FaultInjected {
-            fault: fault.to_string(),
-            drone,
-            detail,
-        }
-    }
-
-    fn kill_agent(&mut self, d: usize, why: &str, events: &mut Vec<Event>) {
-        if !self.agent_alive(d) {
-            return;
-        }
-        let pid = self.agents[d].pid();
-        self.agents[d].kill();
-        let _ = self.agents[d].child.wait();
-        self.stopped[d] = false;
-        events.push(Self::fault_event(
-            "kill",
-            d as u32,
-            format!("SIGKILL agent process {pid} ({why})"),
-        ));
-    }
-
-    fn signal(&mut self, d: usize, sig: libc::c_int) {
-        let pid = self.agents[d].pid();
-        // SAFETY: kill(2) with a pid we spawned and have not reaped (checked alive).
-        #[allow(unsafe_code)]
-        unsafe {
-            libc::kill(pid as libc::pid_t, sig);
-        }
-    }
-
-    fn restart_agent(
-        &mut self,
-        d: usize,
-        why: &str,
-        events: &mut Vec<Event>,
-    ) -> Result<(), RunError> {
-        self.kill_agent(d, why, events);
-        self.spawned[d] += 1;
-        let role = format!("agent-{d}");
-        let log = self
-            .dir
-            .file(&format!("logs/agent-{d}-restart{}.log", self.spawned[d]));
-        let exe = self
-            .agent_exe
-            .get(&(d as u32))
-            .cloned()
-            .unwrap_or(self.exe.clone());
-        let args = vec![
-            "agent".to_string(),
-            "--run".into(),
-            self.dir.run_id.clone(),
-            "--id".into(),
-            d.to_string(),
-        ];
-        let agent = spawn::spawn(&exe, &args, &role, &log).map_err(|source| RunError::Spawn {
-            role: role.clone(),
-            exe: exe.clone(),
-            source,
-        })?;
-        let pid = agent.pid();
-        self.pids.agents.push(pid);
-        self.agents[d] = agent;
-        self.send_pid(d as u32, pid)?;
-        events.push(Self::fault_event(
-            "restart",
-            d as u32,
-            format!("spawned a fresh agent, process {pid} ({why})"),
-        ));
-        Ok(())
     }
 
     /// Executes the faults due after tick `t` (drone statuses as of tick `t`); returns their
@@ -514,6 +448,7 @@ impl<'a> Supervisor<'a> {
                         // Process faults are injected at the barriers (the world is paced
                         // whenever the plan has any); records only carry their events.
                         self.resume.record(&record);
+                        self.watch.record(&record);
                         sink.tick(&record)?;
                         self.last_tick = Some(record.tick);
                     }
@@ -545,6 +480,7 @@ impl<'a> Supervisor<'a> {
                             }
                             record.events.append(&mut self.pending);
                             self.resume.record(&record);
+                            self.watch.record(&record);
                             sink.tick(&record)?;
                             self.last_tick = Some(record.tick);
                         }
@@ -579,36 +515,20 @@ impl<'a> Supervisor<'a> {
                 }
                 if exited == self.agents.len() {
                     if let Some((d, status)) = first_exit {
-                        let name = self.agents[d].name.clone();
+                        let detail = format!(
+                            "({}) exited ({status}); {}",
+                            self.plan.launcher(d as u32).describe(),
+                            crate::agents::log_tail_text(&self.dir.path, &self.logs[d])
+                        );
                         return Err(RunError::AgentExited {
-                            last_line: crate::run::last_line(
-                                &self.dir.file(&format!("logs/{name}.log")),
-                            ),
-                            role: name,
-                            status,
+                            role: self.agents[d].name.clone(),
+                            detail,
                         });
                     }
                 }
             }
             // A paced world is waiting on us at every tick: answer fast.
             std::thread::sleep(Duration::from_micros(if self.paced { 20 } else { 500 }));
-        }
-    }
-
-    /// Continues stopped agents (so they can exit) and ends every process.
-    pub fn end(&mut self) {
-        for d in 0..self.agents.len() {
-            if self.stopped[d] && self.agent_alive(d) {
-                self.signal(d, libc::SIGCONT);
-                self.stopped[d] = false;
-            }
-        }
-        self.world.end(Duration::from_secs(10));
-        // One grace period for all agents (an agent restarted for a drone that never flew
-        // again gets no stop frame and is killed when it ends).
-        let deadline = Instant::now() + Duration::from_secs(5);
-        for a in &mut self.agents {
-            a.end(deadline.saturating_duration_since(Instant::now()));
         }
     }
 }

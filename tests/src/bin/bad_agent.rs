@@ -8,7 +8,11 @@
 //! - `nan`, `inf`, `huge`: answers every tick with a NaN / infinite / 1e300 m/s velocity;
 //! - `wrong-tick`: answers every tick with a command for another tick;
 //! - `flood`: answers every tick, after 200 commands for other ticks;
-//! - `late:MS`: answers every tick (hover) MS milliseconds after the frame came.
+//! - `late:MS`: answers every tick (hover) MS milliseconds after the frame came;
+//! - `other-drone`: answers every tick on its own channel, in the name of drone I + 1.
+//!
+//! With `SWARM_DRONE` set and no `--id` (a user agent command, `swarm run --agent-cmd`), it
+//! takes its drone and run from `SWARM_DRONE` / `SWARM_RUN`.
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
@@ -24,8 +28,10 @@ fn arg(name: &str) -> Option<String> {
 fn main() {
     let mode = std::env::var("SWARM_FIXTURE").unwrap_or_else(|_| "hang".into());
     let (Some(run_id), Some(drone)) = (
-        arg("--run"),
-        arg("--id").and_then(|d| d.parse::<u32>().ok()),
+        arg("--run").or_else(|| std::env::var("SWARM_RUN").ok()),
+        arg("--id")
+            .or_else(|| std::env::var("SWARM_DRONE").ok())
+            .and_then(|d| d.parse::<u32>().ok()),
     ) else {
         eprintln!("usage: bad-agent agent --run RUN --id I (SWARM_FIXTURE=mode)");
         std::process::exit(2);
@@ -156,6 +162,10 @@ fn main() {
                 }
                 "huge" => {
                     c.velocity_mps = [1e300, 1e300, 0.0];
+                    true
+                }
+                "other-drone" => {
+                    c.drone = drone + 1;
                     true
                 }
                 "wrong-tick" => {

@@ -202,7 +202,9 @@ pub fn dead_nodes(config: &Config) -> std::collections::BTreeSet<UniqueNodeId> {
 /// Checks drone `i`'s attached ports: `Ok(true)` when all of them are on one node that
 /// sent a HELLO with the agent's session token (`hello_node`), `Ok(false)` while unknown,
 /// `Err(detail)` for an intruder. The pid in the node details (which the claimant writes
-/// itself) is only a cheap first filter: a match never grants ownership on its own.
+/// itself) is only a cheap first filter: a match never grants ownership on its own. It
+/// matches when it is the agent's pid or a descendant's (a user's wrapper command whose
+/// child attaches; `lineage` reads the kernel's parent chain).
 pub fn verify_owner(
     ports: &DronePorts,
     world_id: &UniqueNodeId,
@@ -216,10 +218,10 @@ pub fn verify_owner(
     let ids = ports.agent_node_ids(world_id);
     for id in &ids {
         match pids.get(id) {
-            Some(&pid) if pid == expected_pid => {}
+            Some(&pid) if super::lineage::is_self_or_descendant(pid, expected_pid) => {}
             Some(&pid) => {
                 return Err(format!(
-                    "a port of process {pid} is attached where only agent process {expected_pid} may be"
+                    "a port of process {pid} is attached where only agent process {expected_pid} (or a descendant of it) may be"
                 ))
             }
             None => return Ok(false),

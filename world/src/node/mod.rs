@@ -3,6 +3,7 @@
 //! orchestrator. The only module of the crate that does I/O.
 mod connect;
 mod intruders;
+mod lineage;
 mod ports;
 mod realtime;
 mod scan;

@@ -205,7 +205,9 @@ impl Scanner {
     /// True when `pid` is a process the orchestrator told us about for this place: an agent
     /// not admitted yet (its HELLO is checked on admission), or the orchestrator itself.
     fn expected(&self, place: Place, pid: u32, roster: &AgentRoster) -> bool {
-        let agent = |i: usize| roster.expected_pid[i] == pid || roster.flying_pid[i] == pid;
+        // A user's wrapper command's child attaches: descendants count as the agent's.
+        let of = |agent_pid: u32| super::lineage::is_self_or_descendant(pid, agent_pid);
+        let agent = |i: usize| of(roster.expected_pid[i]) || of(roster.flying_pid[i]);
         match place {
             Place::Drone(i) => agent(i),
             Place::Shared => (0..roster.expected_pid.len()).any(agent),

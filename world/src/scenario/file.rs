@@ -35,6 +35,11 @@ pub(crate) struct RawFile {
     #[serde(default)]
     #[allow(dead_code)]
     pub faults: Vec<toml::Value>,
+    /// `[[agents]]`: user agent commands (`drones = "0-7"`, `cmd = "…"`), read and checked
+    /// by the orchestrator.
+    #[serde(default)]
+    #[allow(dead_code)]
+    pub agents: Vec<toml::Value>,
 }
 
 /// `[arena]`.

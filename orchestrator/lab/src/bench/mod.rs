@@ -86,6 +86,8 @@ pub struct BenchPlan {
     pub wake_yield_us: Vec<u32>,
     /// Multi-process runs in realtime mode at this rate; None = lockstep.
     pub realtime_hz: Option<f64>,
+    /// `--agent-cmd` specs the multi-process runs fly (empty = the built-in agents).
+    pub agent_cmd: Vec<String>,
     /// Output folder.
     pub out: PathBuf,
 }
@@ -153,6 +155,15 @@ pub enum BenchError {
         #[source]
         source: run::RunError,
     },
+    /// A refused `--agent-cmd` for this N.
+    #[error("with {agents} agents: {source}")]
+    AgentCmd {
+        /// Agents.
+        agents: usize,
+        /// Cause.
+        #[source]
+        source: swarm_runtime::agents::AgentCmdError,
+    },
     /// Output.
     #[error("writing {path}: {source}")]
     Io {
@@ -205,8 +216,15 @@ fn fly(
     in_process: bool,
 ) -> Result<RunOutcome, BenchError> {
     let s = bench_scenario(n, plan.ticks, &p.name, p.compute_us, wake)?;
+    let agents = if in_process {
+        Default::default()
+    } else {
+        swarm_runtime::faults::agent_plan(None, &plan.agent_cmd, n)
+            .map_err(|source| BenchError::AgentCmd { agents: n, source })?
+    };
     let sup = run::Supervision {
         realtime_hz: plan.realtime_hz.filter(|_| !in_process),
+        agents,
         ..run::Supervision::default()
     };
     let tag = if in_process { "in" } else { "multi" };

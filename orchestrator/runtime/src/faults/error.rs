@@ -161,6 +161,9 @@ pub enum SupervisionError {
         /// As given.
         spec: String,
     },
+    /// A refused `--agent-cmd` or `[[agents]]` entry.
+    #[error(transparent)]
+    AgentCmd(#[from] crate::agents::AgentCmdError),
     /// `--agent-exe 9=PATH` in a smaller run.
     #[error("--agent-exe {spec:?}: the run has {drones} drones")]
     AgentExeNoSuchDrone {

@@ -1,0 +1,176 @@
+//! Who runs each drone's brain: the built-in `swarm agent`, or a user's command
+//! (`--agent-cmd [RANGE=]CMD`, the scenario's `[[agents]]`). The one place an agent's
+//! command line is built, for its first spawn and for every restart. See
+//! docs/scenario-format.md ("Running your own agent process").
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use crate::run::RunError;
+use crate::spawn::{self, Spawned};
+
+mod report;
+mod spec;
+
+pub use report::{AgentExit, AgentWatch};
+pub use spec::{
+    launchers, parse_cli_spec, parse_range, scenario_agent_specs, scenario_agent_specs_str,
+    AgentCmdError, AgentCmdSpec,
+};
+
+/// How one drone's agent process is started.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum AgentLauncher {
+    /// `swarm agent --run R --id I` (this executable).
+    Builtin,
+    /// `PATH agent --run R --id I` (the hidden test-only `--agent-exe DRONE=PATH`).
+    Exe(PathBuf),
+    /// `/bin/sh -c CMD` with `{run}`, `{id}`, `{swarm}` substituted, `SWARM_RUN`,
+    /// `SWARM_DRONE`, `SWARM_EXE`, `SWARM_SERVICE_PREFIX` in its environment, in its own
+    /// process group.
+    Command(String),
+}
+
+impl AgentLauncher {
+    /// The command as the user reads it in messages.
+    pub fn describe(&self) -> String {
+        match self {
+            AgentLauncher::Builtin => "`swarm agent` (built-in)".to_string(),
+            AgentLauncher::Exe(p) => format!("`{} agent`", p.display()),
+            AgentLauncher::Command(c) => format!("`sh -c {c}`"),
+        }
+    }
+}
+
+/// Every drone's launcher: absent = built-in.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct AgentPlan {
+    /// Drones that do not run the built-in agent.
+    pub launchers: BTreeMap<u32, AgentLauncher>,
+}
+
+impl AgentPlan {
+    /// Drone `d`'s launcher.
+    pub fn launcher(&self, d: u32) -> &AgentLauncher {
+        self.launchers.get(&d).unwrap_or(&AgentLauncher::Builtin)
+    }
+
+    /// True when some drone runs a user command (it cannot fly in-process).
+    pub fn has_commands(&self) -> bool {
+        self.launchers
+            .values()
+            .any(|l| matches!(l, AgentLauncher::Command(_)))
+    }
+}
+
+/// `text` quoted for `sh` (single quotes; a quote inside becomes `'\''`).
+fn sh_quote(text: &str) -> String {
+    format!("'{}'", text.replace('\'', r"'\''"))
+}
+
+/// `cmd` with `{run}`, `{id}` and `{swarm}` (the `swarm` executable, shell-quoted) replaced.
+pub fn substitute(cmd: &str, run_id: &str, drone: u32, swarm_exe: &Path) -> String {
+    cmd.replace("{run}", run_id)
+        .replace("{id}", &drone.to_string())
+        .replace("{swarm}", &sh_quote(&swarm_exe.to_string_lossy()))
+}
+
+/// Starts drone `drone`'s agent per `launcher`, output to `log`, as role `agent-<drone>`:
+/// the one function behind the first spawn and every restart.
+pub fn spawn_agent(
+    launcher: &AgentLauncher,
+    swarm_exe: &Path,
+    run_id: &str,
+    drone: u32,
+    log: &Path,
+) -> Result<Spawned, RunError> {
+    let role = format!("agent-{drone}");
+    let builtin_args = || {
+        vec![
+            "agent".to_string(),
+            "--run".into(),
+            run_id.to_string(),
+            "--id".into(),
+            drone.to_string(),
+        ]
+    };
+    let (exe, args, env, group) = match launcher {
+        AgentLauncher::Builtin => (swarm_exe.to_path_buf(), builtin_args(), vec![], false),
+        AgentLauncher::Exe(p) => (p.clone(), builtin_args(), vec![], false),
+        AgentLauncher::Command(cmd) => {
+            let env = vec![
+                ("SWARM_RUN".to_string(), run_id.to_string()),
+                ("SWARM_DRONE".to_string(), drone.to_string()),
+                (
+                    "SWARM_EXE".to_string(),
+                    swarm_exe.to_string_lossy().to_string(),
+                ),
+                (
+                    "SWARM_SERVICE_PREFIX".to_string(),
+                    swarm_world::protocol::run_prefix(run_id),
+                ),
+            ];
+            let line = substitute(cmd, run_id, drone, swarm_exe);
+            // Its own group: a wrapper's children are stopped, killed and torn down with it.
+            (PathBuf::from("/bin/sh"), vec!["-c".into(), line], env, true)
+        }
+    };
+    spawn::spawn_with(&exe, &args, &env, group, &role, log).map_err(|source| RunError::Spawn {
+        role: role.clone(),
+        exe,
+        source,
+    })
+}
+
+/// The last `n` non-empty lines of `log` (fewer if it has fewer), for messages.
+pub fn last_lines(log: &Path, n: usize) -> Vec<String> {
+    let text = std::fs::read_to_string(log).unwrap_or_default();
+    let mut lines: Vec<String> = text
+        .lines()
+        .rev()
+        .filter(|l| !l.trim().is_empty())
+        .take(n)
+        .map(str::to_string)
+        .collect();
+    lines.reverse();
+    lines
+}
+
+/// "last lines of logs/agent-3.log: …" (or "logs/agent-3.log is empty").
+pub fn log_tail_text(dir: &Path, log: &Path) -> String {
+    let shown = log.strip_prefix(dir).unwrap_or(log).display().to_string();
+    let lines = last_lines(log, 5);
+    if lines.is_empty() {
+        format!("{shown} is empty")
+    } else {
+        format!("last lines of {shown}:\n    {}", lines.join("\n    "))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn placeholders_are_substituted_and_the_exe_quoted() {
+        let line = substitute(
+            "exec {swarm} agent --run {run} --id {id} # ${HOME}",
+            "R1",
+            3,
+            Path::new("/a b/it's/swarm"),
+        );
+        assert_eq!(
+            line,
+            r"exec '/a b/it'\''s/swarm' agent --run R1 --id 3 # ${HOME}"
+        );
+    }
+
+    #[test]
+    fn an_absent_drone_is_built_in() {
+        let mut plan = AgentPlan::default();
+        plan.launchers
+            .insert(2, AgentLauncher::Command("./x.sh".into()));
+        assert_eq!(plan.launcher(0), &AgentLauncher::Builtin);
+        assert!(plan.has_commands());
+        assert_eq!(plan.launcher(2).describe(), "`sh -c ./x.sh`");
+    }
+}

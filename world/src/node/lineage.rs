@@ -1,0 +1,60 @@
+//! Process lineage for the ownership check: the orchestrator names the pid it spawned for a
+//! drone, and a user's agent command may be a wrapper (`sh -c`, `python3 -m …`, `uv run …`)
+//! whose child attaches. A node's process is accepted when it is that pid or a descendant
+//! of it, read from the kernel's `/proc/<pid>/stat` parent chain, which no process can
+//! forge (the pid in iceoryx2's node details is the claimant's own word). Pid reuse cannot
+//! make a stranger a descendant: the chain is walked while the named process lives, and a
+//! process's parent changes only to a reaper when its parent dies.
+
+/// Longest parent chain walked (wrappers nest a few levels at most).
+const MAX_DEPTH: usize = 32;
+
+/// The parent pid of `pid`, from `/proc/<pid>/stat` (None if it is gone or unreadable).
+pub fn parent_of(pid: u32) -> Option<u32> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // `pid (comm) state ppid …`: comm may hold spaces and parentheses, so split after the
+    // last `)`.
+    let rest = &stat[stat.rfind(')')? + 1..];
+    rest.split_whitespace().nth(1)?.parse().ok()
+}
+
+/// True when `pid` is `ancestor` or one of its descendants.
+pub fn is_self_or_descendant(pid: u32, ancestor: u32) -> bool {
+    if ancestor == 0 {
+        return false;
+    }
+    let mut p = pid;
+    for _ in 0..MAX_DEPTH {
+        if p == ancestor {
+            return true;
+        }
+        match parent_of(p) {
+            Some(parent) if parent > 1 && parent != p => p = parent,
+            _ => return false,
+        }
+    }
+    false
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_child_descends_from_us_and_we_do_not_descend_from_it() {
+        let me = std::process::id();
+        let mut child = std::process::Command::new("sleep")
+            .arg("5")
+            .spawn()
+            .expect("spawn sleep");
+        let pid = child.id();
+        assert!(is_self_or_descendant(me, me));
+        assert!(is_self_or_descendant(pid, me));
+        assert!(!is_self_or_descendant(me, pid));
+        assert!(!is_self_or_descendant(pid, 0));
+        assert_eq!(parent_of(pid), Some(me));
+        let _ = child.kill();
+        let _ = child.wait();
+        assert!(!is_self_or_descendant(pid, me), "a reaped child is gone");
+    }
+}
