@@ -109,8 +109,8 @@ pub struct Case {
     pub agents: Option<usize>,
     /// Seed.
     pub seed: u64,
-    scenario_text: String,
-    origin: String,
+    pub(crate) scenario_text: String,
+    pub(crate) origin: String,
 }
 
 /// A sweep failure.
@@ -307,22 +307,6 @@ impl Case {
     }
 }
 
-impl Case {
-    /// The case's `[[agents]]` (user agent commands), checked against its drone count.
-    pub fn agent_plan(&self) -> Result<swarm_runtime::agents::AgentPlan, SweepError> {
-        let n = self.scenario()?.drones();
-        let origin = Path::new(&self.origin);
-        let specs = swarm_runtime::agents::scenario_agent_specs_str(&self.scenario_text, origin, n)
-            .and_then(|sc| swarm_runtime::agents::launchers(&sc, &[]));
-        specs
-            .map(|launchers| swarm_runtime::agents::AgentPlan { launchers })
-            .map_err(|e| SweepError::File {
-                path: self.origin.clone(),
-                message: format!("case {}: {e}", self.key),
-            })
-    }
-}
-
 /// Flies one case in this process and returns its metrics and wall time.
 pub fn fly_case(case: &Case) -> Result<(Metrics, f64), SweepError> {
     let s = Arc::new(case.scenario()?);
@@ -494,15 +478,7 @@ pub struct SweepOutcome {
 pub fn sweep(args: &SweepArgs) -> Result<SweepOutcome, SweepError> {
     let (name, cases) = plan(&args.file)?;
     crate::sweep_validate::validate(&args.file, &cases)?;
-    for case in &cases {
-        if case.agent_plan()?.has_commands() && !args.processes {
-            return Err(SweepError::File {
-                path: case.origin.clone(),
-                message: "[[agents]] runs user agent processes: run the sweep with --processes"
-                    .into(),
-            });
-        }
-    }
+    crate::sweep_validate::check_agents(&cases, args.processes)?;
     let out = args
         .out
         .clone()

@@ -73,10 +73,72 @@ pub fn validate(file: &Path, cases: &[Case]) -> Result<(), SweepError> {
     })
 }
 
+impl Case {
+    /// The case's `[[agents]]` (user agent commands), checked against its drone count.
+    pub fn agent_plan(&self) -> Result<swarm_runtime::agents::AgentPlan, SweepError> {
+        let n = self.scenario()?.drones();
+        let origin = Path::new(&self.origin);
+        let specs = swarm_runtime::agents::scenario_agent_specs_str(&self.scenario_text, origin, n)
+            .and_then(|sc| swarm_runtime::agents::launchers(&sc, &[]));
+        specs
+            .map(|launchers| swarm_runtime::agents::AgentPlan { launchers })
+            .map_err(|e| SweepError::File {
+                path: self.origin.clone(),
+                message: format!("case {}: {e}", self.key),
+            })
+    }
+}
+
+/// Refuses user agent commands (`[[agents]]`) in an in-process sweep: they need processes.
+pub fn check_agents(cases: &[Case], processes: bool) -> Result<(), SweepError> {
+    for case in cases {
+        if case.agent_plan()?.has_commands() && !processes {
+            return Err(SweepError::File {
+                path: case.origin.clone(),
+                message: "[[agents]] runs user agent processes: run the sweep with --processes"
+                    .into(),
+            });
+        }
+    }
+    Ok(())
+}
+
 impl SweepError {
     /// Bad input (the sweep file, a scenario it names, a results.csv of another version):
     /// exit 2; anything else (I/O, a failed run) exits 3.
     pub fn is_input(&self) -> bool {
         matches!(self, SweepError::File { .. } | SweepError::Scenario { .. })
+    }
+}
+
+#[cfg(test)]
+mod agent_tests {
+    use super::*;
+
+    fn case(extra: &str) -> Case {
+        Case {
+            key: "k".into(),
+            family: "f".into(),
+            param: String::new(),
+            value: String::new(),
+            policy: "straight".into(),
+            agents: Some(4),
+            seed: 1,
+            scenario_text: format!("{}{extra}", swarm_world::scenario::DEFAULT_TOML),
+            origin: "s.toml".into(),
+        }
+    }
+
+    #[test]
+    fn user_agents_need_a_multi_process_sweep_and_valid_ranges() {
+        let with = case("\n[[agents]]\ndrones = \"1-2\"\ncmd = \"./a.sh\"\n");
+        assert_eq!(with.agent_plan().expect("plan").launchers.len(), 2);
+        check_agents(std::slice::from_ref(&with), true).expect("multi-process flies them");
+        let e = check_agents(&[with], false).expect_err("in-process refused");
+        assert!(e.is_input() && e.to_string().contains("--processes"), "{e}");
+        check_agents(&[case("")], false).expect("no [[agents]]: in-process is fine");
+        let bad = case("\n[[agents]]\ndrones = \"4\"\ncmd = \"./a.sh\"\n");
+        let e = bad.agent_plan().expect_err("beyond");
+        assert!(e.to_string().contains("drone 4 does not exist"), "{e}");
     }
 }
