@@ -109,8 +109,8 @@ pub struct Case {
     pub agents: Option<usize>,
     /// Seed.
     pub seed: u64,
-    scenario_text: String,
-    origin: String,
+    pub(crate) scenario_text: String,
+    pub(crate) origin: String,
 }
 
 /// A sweep failure.
@@ -341,7 +341,11 @@ fn run_processes(case: &Case, out: &Path) -> Result<(Metrics, f64), SweepError> 
         },
         record_frames: false,
     };
-    let o = swarm_runtime::run::run(s, &opts).map_err(|e| SweepError::Run {
+    let sup = swarm_runtime::run::Supervision {
+        agents: case.agent_plan()?,
+        ..Default::default()
+    };
+    let o = swarm_runtime::run::run_with(s, &opts, &sup).map_err(|e| SweepError::Run {
         case: case.key.clone(),
         message: e.to_string(),
     })?;
@@ -474,6 +478,7 @@ pub struct SweepOutcome {
 pub fn sweep(args: &SweepArgs) -> Result<SweepOutcome, SweepError> {
     let (name, cases) = plan(&args.file)?;
     crate::sweep_validate::validate(&args.file, &cases)?;
+    crate::sweep_validate::check_agents(&cases, args.processes)?;
     let out = args
         .out
         .clone()
