@@ -1,0 +1,417 @@
+"""The agent loop: `run(policy)` does exactly what the built-in agent (agent/src/node.rs) does,
+with a Python policy in place of the Rust one.
+
+Order of a run: make the process non-dumpable, read the session token (first stdin line),
+open drone i's sense subscriber, sense listener, cmd publisher and a `world/wake` notifier
+(event id = i) on one node, send the HELLO (repeated every 100 ms while no frame comes),
+receive the map, then answer the newest frame of every wake-up until a FRAME_STOP frame
+(exit 0) or no frame for `idle_timeout_s` (the world is gone).
+"""
+
+import argparse
+import ctypes
+import os
+import sys
+import time
+from typing import Any, Callable, Optional
+
+import numpy as np
+
+import iceoryx2 as iox2
+
+from . import wire
+from .map import DroneMap, MapError, decode_map
+from .policy import Observation, PolicyFailed, to_wire_fields
+
+PROTOCOL_PREFIX = f"swarm/v{wire.PROTOCOL_VERSION}"
+MAX_RUN_ID_LEN = 24
+HELLO_EVERY_S = 0.1
+PR_SET_DUMPABLE = 4
+
+
+class SwarmError(Exception):
+    """The agent could not run; `exit_code` is 2 for bad input, 3 for a run it could not fly."""
+
+    exit_code = 3
+
+
+class BadInput(SwarmError):
+    exit_code = 2
+
+
+def sense_service(drone: int) -> str:
+    return f"{PROTOCOL_PREFIX}/drone/{drone}/sense"
+
+
+def cmd_service(drone: int) -> str:
+    return f"{PROTOCOL_PREFIX}/drone/{drone}/cmd"
+
+
+def map_service(drone: int) -> str:
+    return f"{PROTOCOL_PREFIX}/drone/{drone}/map"
+
+
+def wake_service() -> str:
+    return f"{PROTOCOL_PREFIX}/world/wake"
+
+
+def run_root(run_id: str) -> str:
+    return f"/tmp/ssw-{os.geteuid()}/{run_id}/"
+
+
+def run_config(run_id: str) -> Any:
+    """The run's iceoryx2 config, as world/src/protocol/services.rs `run_config` builds it:
+    the defaults (never a config file), prefix `swarm_<id>_`, root `/tmp/ssw-<euid>/<id>/`,
+    and no dead-node scans on node creation or service open."""
+    if (
+        not run_id
+        or len(run_id) > MAX_RUN_ID_LEN
+        or not all(c.isascii() and (c.isalnum() or c in "-_") for c in run_id)
+    ):
+        raise BadInput(
+            f"run id {run_id!r} is not usable as an iceoryx2 prefix "
+            f"(use at most {MAX_RUN_ID_LEN} letters, digits, '-' and '_')"
+        )
+    config = iox2.config.default()
+    g = config.global_cfg
+    g.prefix = iox2.FileName.new(f"swarm_{run_id}_")
+    g.root_path = iox2.Path.new(run_root(run_id))
+    g.node.cleanup_dead_nodes_on_creation = False
+    g.service.cleanup_dead_nodes_on_open = False
+    return config
+
+
+def harden() -> None:
+    """prctl(PR_SET_DUMPABLE, 0): other same-uid processes can no longer read this process's
+    memory, descriptors or environment through /proc, nor ptrace it (before the token)."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(PR_SET_DUMPABLE, 0, 0, 0, 0)
+
+
+def take_token() -> tuple:
+    """Hardens the process, then reads the token line from stdin, byte by byte up to the
+    newline (nothing after it is consumed)."""
+    harden()
+    if os.isatty(0):
+        raise BadInput("no session token on stdin: agents are started by swarm run (stdin is a terminal)")
+    buf = b""
+    while len(buf) < 33:
+        try:
+            b = os.read(0, 1)
+        except InterruptedError:
+            continue
+        except OSError as e:
+            raise BadInput(f"no session token on stdin: agents are started by swarm run ({e})") from None
+        if not b:
+            break
+        buf += b
+        if b == b"\n":
+            break
+    token = wire.parse_token(buf.decode("ascii", "replace"))
+    if token is None:
+        detail = "stdin is empty" if not buf else f"expected 32 lowercase hex digits, read {len(buf)} bytes"
+        raise BadInput(f"no session token on stdin: agents are started by swarm run ({detail})")
+    return token
+
+
+class _Refused(Exception):
+    pass
+
+
+def _retry(deadline: float, f: Callable[[], Any]) -> Any:
+    """Retries `f` until it succeeds or the deadline passes (the world may still be starting);
+    a refusal for lack of slots is final at once."""
+    backoff = 0.002
+    while True:
+        try:
+            return f()
+        except Exception as e:  # iceoryx2's errors are plain Exceptions carrying the Rust Debug text
+            detail = f"{type(e).__name__}: {e}"
+            if "ExceedsMax" in detail:
+                raise _Refused(detail) from None
+            if time.monotonic() >= deadline:
+                raise TimeoutError(detail) from None
+            # A thousand agents polling every few ms would slow the world's startup down.
+            time.sleep(backoff)
+            backoff = min(backoff * 2, 0.1)
+
+
+class _Ports:
+    def __init__(self, node: Any, run_id: str, drone: int, deadline: float, attach_timeout_s: float):
+        def opened(channel: str, f: Callable[[], Any]) -> Any:
+            try:
+                return _retry(deadline, f)
+            except _Refused as e:
+                raise self._taken(drone, channel, e) from None
+            except TimeoutError:
+                raise SwarmError(
+                    f"drone {drone}: the world's channels did not appear within "
+                    f"{attach_timeout_s:.1f} s (is a world running for run {run_id}?)"
+                ) from None
+
+        def port(channel: str, f: Callable[[], Any]) -> Any:
+            try:
+                return f()
+            except Exception as e:
+                raise self._taken(drone, channel, f"{type(e).__name__}: {e}") from None
+
+        sense_name = iox2.ServiceName.new(sense_service(drone))
+        cmd_name = iox2.ServiceName.new(cmd_service(drone))
+        wake_name = iox2.ServiceName.new(wake_service())
+        # Same order as the built-in agent: claim the drone's own channels first.
+        sense_svc = opened(
+            "sense", lambda: node.service_builder(sense_name).publish_subscribe(wire.SenseFrame).open()
+        )
+        self.sense = port("sense", lambda: sense_svc.subscriber_builder().create())
+        sense_event = opened("sense event", lambda: node.service_builder(sense_name).event().open())
+        self.listener = port("sense event", lambda: sense_event.listener_builder().create())
+        cmd_svc = opened("cmd", lambda: node.service_builder(cmd_name).publish_subscribe(wire.Command).open())
+        self.cmd = port("cmd", lambda: cmd_svc.publisher_builder().create())
+        wake_event = opened("wake event", lambda: node.service_builder(wake_name).event().open())
+        try:
+            self.wake = wake_event.notifier_builder().default_event_id(iox2.EventId.new(drone)).create()
+        except Exception as e:
+            raise SwarmError(f"drone {drone}: iceoryx2: wake notifier failed: {e}") from None
+
+    @staticmethod
+    def _taken(drone: int, channel: str, detail: Any) -> SwarmError:
+        return SwarmError(
+            f"drone {drone} is already flying: its {channel} channel has no free slot "
+            f"(refused by iceoryx2: {detail})"
+        )
+
+
+def _receive_map(node: Any, run_id: str, drone: int, deadline: float, attach_timeout_s: float):
+    """The map (history 1) and its subscriber, which must stay alive for the whole run: the
+    world counts map subscribers to know that every agent has its map."""
+    no_world = SwarmError(
+        f"drone {drone}: the world's map did not appear within {attach_timeout_s:.1f} s "
+        f"(is a world running for run {run_id}?)"
+    )
+    name = iox2.ServiceName.new(map_service(drone))
+    try:
+        svc = _retry(
+            deadline,
+            lambda: node.service_builder(name).publish_subscribe(iox2.Slice[ctypes.c_uint8]).open(),
+        )
+    except (_Refused, TimeoutError):
+        raise no_world from None
+    sub = svc.subscriber_builder().create()
+    while True:
+        sample = sub.receive()
+        if sample is not None:
+            data = bytes(sample.payload().as_memory_view())
+            sample.delete()
+            try:
+                return decode_map(data, drone), sub
+            except MapError as e:
+                raise SwarmError(str(e)) from None
+        if time.monotonic() >= deadline:
+            raise no_world
+        time.sleep(0.002)
+
+
+class _Answered:
+    """The commands already sent, by tick (agent/src/answered.rs): a world restarted from a
+    checkpoint gets the same answers for the ticks it sends again, so the policy sees every
+    tick once. Slot `tick % capacity`; capacity `window + 1`, at most `max_ticks`."""
+
+    def __init__(self, window: int, max_ticks: int):
+        self.capacity = min(window + 1, max(max_ticks, 1))
+        self.slots: list = [None] * min(self.capacity, 4096)
+
+    def get(self, tick: int) -> Optional[wire.Command]:
+        k = tick % self.capacity
+        c = self.slots[k] if k < len(self.slots) else None
+        return c if c is not None and c.tick == tick else None
+
+    def insert(self, command: wire.Command) -> None:
+        k = command.tick % self.capacity
+        if k >= len(self.slots):
+            self.slots.extend([None] * (k + 1 - len(self.slots)))
+        self.slots[k] = command
+
+
+def _observation(sample: Any, drone: int, drone_map: DroneMap) -> Observation:
+    ptr = sample.payload_ptr
+    frame = wire.SenseFrame.from_address(ptr)
+    k = min(frame.neighbour_count, wire.MAX_NEIGHBOURS)
+    raw = (ctypes.c_char * (k * wire.NEIGHBOUR_DTYPE.itemsize)).from_address(ptr + wire.NEIGHBOURS_OFFSET)
+    nbrs = np.frombuffer(raw, dtype=wire.NEIGHBOUR_DTYPE, count=k)
+    return Observation(
+        tick=frame.tick,
+        sim_time_s=frame.sim_time_s,
+        own_position_m=np.array(frame.own_position_m, dtype=np.float64),
+        neighbour_ids=nbrs["id"].copy(),
+        neighbour_relative_m=nbrs["relative_position_m"].copy().reshape(k, 3),
+        neighbours_dropped=frame.neighbours_dropped,
+        arrived=bool(frame.flags & wire.FRAME_ARRIVED),
+        drone=drone,
+        map=drone_map,
+    )
+
+
+def _now_ns() -> int:
+    return time.clock_gettime_ns(time.CLOCK_MONOTONIC)
+
+
+def _args(run_id: Optional[str], drone: Optional[int], argv: Optional[list]) -> tuple:
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument("--run")
+    parser.add_argument("--id")
+    known, _ = parser.parse_known_args(sys.argv[1:] if argv is None else argv)
+    run_id = run_id or known.run or os.environ.get("SWARM_RUN")
+    raw = drone if drone is not None else (known.id if known.id is not None else os.environ.get("SWARM_DRONE"))
+    if not run_id:
+        raise BadInput("no run id: pass --run RUN (swarm run substitutes {run}) or set SWARM_RUN")
+    if raw is None:
+        raise BadInput("no drone id: pass --id ID (swarm run substitutes {id}) or set SWARM_DRONE")
+    try:
+        drone_id = int(raw)
+        if not 0 <= drone_id < 4096:
+            raise ValueError
+    except ValueError:
+        raise BadInput(f"drone id {raw!r} is not a number in 0..4095") from None
+    return run_id, drone_id
+
+
+def fly(
+    policy: Callable[[Observation], Any],
+    *,
+    run: Optional[str] = None,
+    drone: Optional[int] = None,
+    argv: Optional[list] = None,
+    attach_timeout_s: float = 30.0,
+    idle_timeout_s: float = 120.0,
+) -> None:
+    """The agent loop; raises `SwarmError` (the agent could not fly) or `PolicyFailed`."""
+    run_id, i = _args(run, drone, argv)
+    token = take_token()
+    iox2.set_log_level_from_env_or(iox2.LogLevel.Warn)
+    node = (
+        iox2.NodeBuilder.new()
+        .name(iox2.NodeName.new(f"agent-{i}"))
+        .config(run_config(run_id))
+        .signal_handling_mode(iox2.SignalHandlingMode.Disabled)
+        .create(iox2.ServiceType.Ipc)
+    )
+    deadline = time.monotonic() + attach_timeout_s
+    ports = _Ports(node, run_id, i, deadline, attach_timeout_s)
+    hello = wire.hello(i, token)
+
+    def say_hello() -> None:
+        try:
+            ports.cmd.send_copy(hello)
+            ports.wake.notify()
+        except Exception:
+            pass  # the world may not listen yet; the HELLO is repeated
+
+    say_hello()
+    last_hello = time.monotonic()
+    drone_map, map_subscriber = _receive_map(node, run_id, i, deadline, attach_timeout_s)
+    checkpoint_every = min(drone_map.checkpoint_every_ticks, 1 << 20)
+    answered = _Answered(2 * checkpoint_every + 16, drone_map.max_ticks)
+    yield_s = drone_map.wake_yield_us / 1e6
+    wait = iox2.Duration.from_millis(int(HELLO_EVERY_S * 1000))
+    last_frame = time.monotonic()
+    while True:
+        # Drain first, then sleep: a notification landing in between is kept by the listener.
+        latest, receive_ns = None, 0
+        while True:
+            s = ports.sense.receive()
+            if s is None:
+                break
+            if latest is not None:
+                latest.delete()  # release older frames at once; only the newest is answered
+            latest, receive_ns = s, _now_ns()
+        if latest is not None:
+            last_frame = time.monotonic()
+            frame = wire.SenseFrame.from_address(latest.payload_ptr)
+            if frame.flags & wire.FRAME_STOP:
+                latest.delete()
+                del map_subscriber
+                return
+            tick = frame.tick
+            cmd = answered.get(tick)
+            if cmd is None:
+                obs = _observation(latest, i, drone_map)
+                latest.delete()
+                try:
+                    decision = policy(obs)
+                except Exception as e:
+                    raise PolicyFailed(f"drone {i}: the policy raised at tick {tick}: {type(e).__name__}: {e}") from e
+                cmd = wire.Command()
+                cmd.tick, cmd.drone = tick, i
+                (
+                    cmd.velocity_mps[:],
+                    cmd.bend_m[:],
+                    cmd.status,
+                    cmd.alpha_mps,
+                    cmd.slack,
+                ) = to_wire_fields(decision, i, tick, drone_map.goal.centre_m)
+                answered.insert(cmd)
+            else:
+                latest.delete()
+            out = wire.Command.from_buffer_copy(cmd)
+            out.token[0], out.token[1] = token
+            out.agent_receive_ns = receive_ns
+            out.agent_done_ns = _now_ns()
+            ports.cmd.send_copy(out)
+            try:
+                ports.wake.notify()
+            except Exception:
+                pass
+            continue
+        now = time.monotonic()
+        # No frames: a restarted world, or a re-admission after a stall, needs a new HELLO.
+        if now - last_frame > HELLO_EVERY_S and now - last_hello > HELLO_EVERY_S:
+            say_hello()
+            last_hello = now
+        if now - last_frame > idle_timeout_s:
+            print(
+                f"silent_swarm: drone {i}: no frame for {idle_timeout_s:.1f} s; the world is gone, exiting",
+                file=sys.stderr,
+            )
+            return
+        if yield_s > 0 and _poll_with_yield(ports.sense, yield_s):
+            try:
+                ports.listener.try_wait()  # drop the wake-up the world sent with that frame
+            except Exception:
+                pass
+            continue
+        try:
+            ports.listener.timed_wait(wait)
+        except Exception as e:
+            # SIGCONT after a stall (fault injection) interrupts the wait: just go on.
+            if "Interrupt" not in str(e):
+                raise SwarmError(f"drone {i}: iceoryx2: wait for frame failed: {e}") from None
+
+
+def _poll_with_yield(sub: Any, window_s: float) -> bool:
+    start = time.monotonic()
+    while time.monotonic() - start < window_s:
+        if sub.has_samples():
+            return True
+        os.sched_yield()
+    return False
+
+
+def run(policy: Callable[[Observation], Any], *, run: Optional[str] = None, drone: Optional[int] = None) -> None:
+    """Flies one drone with `policy(observation) -> Command` until the run ends, then returns.
+
+    The run id and drone id come from `run`/`drone`, else `--run RUN --id ID` on the command
+    line, else `SWARM_RUN` / `SWARM_DRONE`. On an error the process exits with one line on
+    stderr naming the drone: 2 for bad input (arguments, token), 3 when it could not fly
+    (no world, channels taken), 1 when the policy raised or returned a bad command.
+    """
+    try:
+        fly(policy, run=run, drone=drone)
+    except SwarmError as e:
+        print(f"silent_swarm: error: {e}", file=sys.stderr)
+        sys.exit(e.exit_code)
+    except PolicyFailed as e:
+        import traceback
+
+        traceback.print_exception(type(e), e, e.__traceback__, file=sys.stderr)
+        print(f"silent_swarm: error: {e}", file=sys.stderr)
+        sys.exit(1)

@@ -1,0 +1,95 @@
+"""What a Python policy sees (`Observation`) and answers (`Command`), and the check of the
+answer: a bad command (NaN, wrong shape, wrong type) is an error naming the drone and the
+tick, never a silent NaN on the wire."""
+
+import math
+from dataclasses import dataclass
+from typing import Any, Optional, Sequence
+
+import numpy as np
+
+from .map import DroneMap
+
+
+@dataclass
+class Observation:
+    """One sense frame, decoded. Arrays are fresh copies the policy may keep or modify."""
+
+    tick: int
+    sim_time_s: float
+    #: Own position, metres, shape (3,), float64.
+    own_position_m: np.ndarray
+    #: Ids of the neighbours in range, nearest first (ties by id), shape (k,), uint32.
+    neighbour_ids: np.ndarray
+    #: Neighbour position minus own position, metres, shape (k, 3), float64.
+    neighbour_relative_m: np.ndarray
+    #: Neighbours in range that did not fit in the frame (the farthest ones).
+    neighbours_dropped: int
+    #: True once this drone has arrived (it is landing).
+    arrived: bool
+    #: This drone's id.
+    drone: int
+    #: This drone's map (the same object every tick).
+    map: DroneMap
+
+
+@dataclass
+class Command:
+    """A policy's answer. Only `velocity_mps` is required.
+
+    `bend_m`: the point the drone flies toward (default: the goal centre, as when flying
+    straight); `status`: `STATUS_*` bits; `alpha_mps`: speed along the own direction;
+    `slack`: slack the policy's optimisation needed.
+    """
+
+    velocity_mps: Sequence[float]
+    bend_m: Optional[Sequence[float]] = None
+    status: int = 0
+    alpha_mps: float = 0.0
+    slack: float = 0.0
+
+
+class PolicyFailed(Exception):
+    """The policy raised, or answered something that is not a valid command."""
+
+
+def _vec3(value: Any, what: str, drone: int, tick: int) -> tuple:
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise PolicyFailed(f"drone {drone}: tick {tick}: {what} must be 3 numbers, got {value!r}") from None
+    if a.shape != (3,):
+        raise PolicyFailed(f"drone {drone}: tick {tick}: {what} must have shape (3,), got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise PolicyFailed(f"drone {drone}: tick {tick}: {what} must be finite, got {a.tolist()}")
+    return (float(a[0]), float(a[1]), float(a[2]))
+
+
+def _finite(value: Any, what: str, drone: int, tick: int) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise PolicyFailed(f"drone {drone}: tick {tick}: {what} must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise PolicyFailed(f"drone {drone}: tick {tick}: {what} must be finite, got {v}")
+    return v
+
+
+def to_wire_fields(decision: Any, drone: int, tick: int, goal_m: Sequence[float]) -> tuple:
+    """(velocity, bend, status, alpha, slack) of a policy's answer: a `Command`, or just a
+    velocity (3 numbers), checked."""
+    if not isinstance(decision, Command):
+        if isinstance(decision, (list, tuple, np.ndarray)):
+            decision = Command(velocity_mps=decision)
+        else:
+            raise PolicyFailed(
+                f"drone {drone}: tick {tick}: the policy must return a silent_swarm.Command "
+                f"or 3 numbers, got {type(decision).__name__}"
+            )
+    velocity = _vec3(decision.velocity_mps, "velocity_mps", drone, tick)
+    bend = _vec3(goal_m if decision.bend_m is None else decision.bend_m, "bend_m", drone, tick)
+    status = decision.status
+    if isinstance(status, bool) or not isinstance(status, (int, np.integer)) or not 0 <= int(status) < 2**32:
+        raise PolicyFailed(f"drone {drone}: tick {tick}: status must be an integer in 0..2**32, got {status!r}")
+    alpha = _finite(decision.alpha_mps, "alpha_mps", drone, tick)
+    slack = _finite(decision.slack, "slack", drone, tick)
+    return velocity, bend, int(status), alpha, slack
