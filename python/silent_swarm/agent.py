@@ -27,6 +27,8 @@ PROTOCOL_PREFIX = f"swarm/v{wire.PROTOCOL_VERSION}"
 MAX_RUN_ID_LEN = 24
 HELLO_EVERY_S = 0.1
 PR_SET_DUMPABLE = 4
+PR_SET_PDEATHSIG = 1
+SIGKILL = 9
 
 
 class SwarmError(Exception):
@@ -83,9 +85,15 @@ def run_config(run_id: str) -> Any:
 
 def harden() -> None:
     """prctl(PR_SET_DUMPABLE, 0): other same-uid processes can no longer read this process's
-    memory, descriptors or environment through /proc, nor ptrace it (before the token)."""
+    memory, descriptors or environment through /proc, nor ptrace it (before the token).
+    Also PR_SET_PDEATHSIG = SIGKILL, as swarm sets for its direct children: an agent started
+    through a wrapper (`sh -c`) dies with that wrapper instead of idling on."""
+    parent = os.getppid()
     libc = ctypes.CDLL(None, use_errno=True)
     libc.prctl(PR_SET_DUMPABLE, 0, 0, 0, 0)
+    libc.prctl(PR_SET_PDEATHSIG, SIGKILL, 0, 0, 0)
+    if os.getppid() != parent:
+        os._exit(1)  # the parent died before the death signal was armed
 
 
 def take_token() -> tuple:

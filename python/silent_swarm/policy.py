@@ -54,15 +54,23 @@ class PolicyFailed(Exception):
 
 
 def _vec3(value: Any, what: str, drone: int, tick: int) -> tuple:
+    # Plain Python floats and math.isfinite: a few µs cheaper per tick than numpy here.
+    if isinstance(value, np.ndarray):
+        if value.shape != (3,):
+            raise PolicyFailed(f"drone {drone}: tick {tick}: {what} must have shape (3,), got shape {value.shape}")
+        value = value.tolist()
+    if not isinstance(value, (list, tuple)) or len(value) != 3:
+        shape = f"{len(value)} items" if isinstance(value, (list, tuple)) else type(value).__name__
+        raise PolicyFailed(f"drone {drone}: tick {tick}: {what} must be 3 numbers, got {shape}")
     try:
-        a = np.asarray(value, dtype=np.float64)
+        if any(isinstance(c, (bool, str, bytes)) for c in value):
+            raise TypeError
+        x, y, z = float(value[0]), float(value[1]), float(value[2])
     except (TypeError, ValueError):
         raise PolicyFailed(f"drone {drone}: tick {tick}: {what} must be 3 numbers, got {value!r}") from None
-    if a.shape != (3,):
-        raise PolicyFailed(f"drone {drone}: tick {tick}: {what} must have shape (3,), got shape {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise PolicyFailed(f"drone {drone}: tick {tick}: {what} must be finite, got {a.tolist()}")
-    return (float(a[0]), float(a[1]), float(a[2]))
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+        raise PolicyFailed(f"drone {drone}: tick {tick}: {what} must be finite, got {[x, y, z]}")
+    return (x, y, z)
 
 
 def _finite(value: Any, what: str, drone: int, tick: int) -> float:

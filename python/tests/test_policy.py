@@ -23,7 +23,10 @@ def test_a_full_command_and_a_bare_velocity():
     "answer, needle",
     [
         (Command(velocity_mps=[math.nan, 0, 0]), "velocity_mps must be finite"),
-        (Command(velocity_mps=[0, 0]), "velocity_mps must have shape (3,), got shape (2,)"),
+        (Command(velocity_mps=[0, 0]), "velocity_mps must be 3 numbers, got 2 items"),
+        (Command(velocity_mps=np.zeros(2)), "velocity_mps must have shape (3,), got shape (2,)"),
+        (Command(velocity_mps=[0, "1", 0]), "velocity_mps must be 3 numbers"),
+        (Command(velocity_mps=[0, [1], 0]), "velocity_mps must be 3 numbers"),
         (Command(velocity_mps=np.zeros((1, 3))), "must have shape (3,)"),
         (Command(velocity_mps="fast"), "velocity_mps must be 3 numbers"),
         (Command(velocity_mps=[0, 0, 0], bend_m=[math.inf, 0, 0]), "bend_m must be finite"),

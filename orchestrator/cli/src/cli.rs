@@ -56,6 +56,13 @@ pub enum Cmd {
     },
     /// Remove the iceoryx2 files of runs whose orchestrator died (never of live runs).
     Clean,
+    /// Describe the wire protocol (for agents written in other languages).
+    Protocol {
+        /// Print, as JSON, each wire type's size, alignment, iceoryx2 type name and every
+        /// field's offset, size and type, plus the protocol's constants.
+        #[arg(long, required = true)]
+        layout: bool,
+    },
     /// Write `report.html` for a run folder (done at the end of every `swarm run`).
     Report {
         /// Run folder.

@@ -243,6 +243,11 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
                 removed.len()
             ))
         }
+        Cmd::Protocol { layout: _ } => {
+            let layout = swarm_world::protocol::layout::protocol_layout();
+            let text = serde_json::to_string_pretty(&layout).map_err(anyhow::Error::from)?;
+            print_out(text)
+        }
         Cmd::Report { run_dir } => {
             let path = swarm_lab::report::write_report(&run_dir).map_err(anyhow::Error::from)?;
             print_out(path.display())

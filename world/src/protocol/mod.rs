@@ -9,6 +9,7 @@
 #![warn(missing_docs)]
 
 pub mod codec;
+pub mod layout;
 pub mod report;
 pub mod services;
 mod status;
