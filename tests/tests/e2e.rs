@@ -6,6 +6,7 @@ mod bench;
 mod faults;
 mod isolation;
 mod profiling;
+mod python;
 mod realtime;
 mod recording;
 mod run_folder;

@@ -1,0 +1,220 @@
+//! The Python SDK (`python/`) against the real stack: Python agents launched with
+//! `swarm run --agent-cmd` fly bit for bit like the built-in ones (a cross-language
+//! determinism test), mix with them, fly an avoidance policy, are refused on another drone's
+//! channels, and a failing Python policy costs only its own drone.
+//!
+//! They need a Python with `pip install ./python` done: `SWARM_PYTHON` names its interpreter
+//! (`.ci/run` makes the venv and runs these with `--ignored`). Ignored in a plain
+//! `cargo test`; run with `--ignored` but without a working `SWARM_PYTHON` they fail.
+use crate::common;
+
+use std::path::{Path, PathBuf};
+use std::process::Stdio;
+use std::time::Duration;
+
+use common::*;
+use serde_json::Value;
+
+/// The venv interpreter; panics (the test fails) when it is unset or cannot import the SDK.
+fn python() -> String {
+    let py = std::env::var("SWARM_PYTHON").unwrap_or_else(|_| {
+        panic!("SWARM_PYTHON is not set: make a venv with `pip install ./python` and set SWARM_PYTHON=<venv>/bin/python")
+    });
+    let out = std::process::Command::new(&py)
+        .args(["-c", "import silent_swarm, iceoryx2, numpy"])
+        .output()
+        .unwrap_or_else(|e| panic!("SWARM_PYTHON={py} cannot be started: {e}"));
+    assert!(
+        out.status.success(),
+        "SWARM_PYTHON={py} cannot import silent_swarm (pip install ./python): {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    py
+}
+
+fn python_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../python")
+}
+
+/// `--agent-cmd` for `script` (relative to python/) run by the venv interpreter.
+fn agent_cmd(py: &str, script: &str) -> String {
+    let path = python_dir().join(script);
+    format!("{py} {} --run {{run}} --id {{id}}", path.display())
+}
+
+fn digest(m: &Value) -> &str {
+    m["digest"].as_str().expect("digest")
+}
+
+fn default_scenario() -> String {
+    scenario("default.toml").to_str().unwrap().to_string()
+}
+
+#[test]
+#[ignore = "needs SWARM_PYTHON"]
+fn python_straight_gives_the_builtin_straight_digest() {
+    let _shared = common::run_shared();
+    let py = python();
+    let tmp = tempfile::tempdir().unwrap();
+    let s = default_scenario();
+    let base = [s.as_str(), "--policy", "straight", "--max-ticks", "120"];
+    let builtin = run_swarm(
+        &[&base[..], &["--in-process"]].concat(),
+        &tmp.path().join("rust"),
+    );
+    let cmd = agent_cmd(&py, "examples/straight.py");
+    let out = tmp.path().join("python");
+    let m = run_swarm(&[&base[..], &["--agent-cmd", &cmd]].concat(), &out);
+    assert_eq!(m["lost_agents"], 0, "{}", logs_of(&out));
+    assert_eq!(m["ticks"], builtin["ticks"]);
+    assert_eq!(
+        digest(&m),
+        digest(&builtin),
+        "the Python port of straight must fly bit for bit like the Rust one"
+    );
+    assert_nothing_left(&out);
+}
+
+#[test]
+#[ignore = "needs SWARM_PYTHON"]
+fn a_half_python_swarm_flies_like_the_builtin_one() {
+    let _shared = common::run_shared();
+    let py = python();
+    let tmp = tempfile::tempdir().unwrap();
+    let s = default_scenario();
+    let base = [s.as_str(), "--policy", "straight", "--max-ticks", "80"];
+    let builtin = run_swarm(
+        &[&base[..], &["--in-process"]].concat(),
+        &tmp.path().join("rust"),
+    );
+    let cmd = format!("0-7={}", agent_cmd(&py, "examples/straight.py"));
+    let out = tmp.path().join("mixed");
+    let m = run_swarm(&[&base[..], &["--agent-cmd", &cmd]].concat(), &out);
+    assert_eq!(m["lost_agents"], 0, "{}", logs_of(&out));
+    assert_eq!(digest(&m), digest(&builtin));
+    assert_nothing_left(&out);
+}
+
+#[test]
+#[ignore = "needs SWARM_PYTHON"]
+fn the_python_potential_field_flies_the_default_scenario() {
+    let _shared = common::run_shared();
+    let py = python();
+    let tmp = tempfile::tempdir().unwrap();
+    let s = default_scenario();
+    let cmd = agent_cmd(&py, "examples/potential_field.py");
+    let out = tmp.path().join("field");
+    let m = run_swarm(&[s.as_str(), "--agent-cmd", &cmd], &out);
+    assert_eq!(m["lost_agents"], 0, "{}", logs_of(&out));
+    assert_eq!(m["arrived"], 16, "every drone reaches the goal: {m}");
+    assert_eq!(m["collisions_drone_obstacle"], 0, "no tree is hit: {m}");
+    assert_eq!(
+        m["rejected_commands"], 0,
+        "no command is refused or clamped: {m}"
+    );
+    assert_nothing_left(&out);
+}
+
+#[test]
+#[ignore = "needs SWARM_PYTHON"]
+fn a_python_rogue_on_another_drones_channels_is_refused() {
+    let _shared = common::run_shared();
+    let py = python();
+    let tmp = tempfile::tempdir().unwrap();
+    let s = scenario("open.toml");
+    let s = s.to_str().unwrap();
+    let base = [
+        s,
+        "--max-ticks",
+        "150",
+        "--policy",
+        "fixed-compute",
+        "--fixed-compute-us",
+        "2000",
+    ];
+    let alone = run_swarm(
+        &[&base[..], &["--in-process"]].concat(),
+        &tmp.path().join("alone"),
+    );
+    let out = tmp.path().join("attacked");
+    let run = spawn_run(&base, &out);
+    let run_id = run_id_of(&out);
+    // Give the agents time to claim their channels (the world waits for all of them).
+    std::thread::sleep(Duration::from_millis(300));
+    let mut rogue = std::process::Command::new(&py)
+        .arg(python_dir().join("tests/rogue.py"))
+        .args([&run_id, "3"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    {
+        use std::io::Write;
+        // A made-up token: the slots are taken whatever it says.
+        let mut stdin = rogue.stdin.take().unwrap();
+        writeln!(stdin, "{}", "ab".repeat(16)).unwrap();
+    }
+    let rogue = wait_bounded(rogue, Duration::from_secs(60), "python rogue");
+    let report = String::from_utf8_lossy(&rogue.stdout);
+    assert!(
+        rogue.status.success(),
+        "the rogue got a port on drone 3's channels:\n{report}\n{}",
+        String::from_utf8_lossy(&rogue.stderr)
+    );
+    for what in [
+        "agent: refused: drone 3 is already flying",
+        "sense subscriber: refused",
+        "sense listener: refused",
+        "cmd publisher: refused",
+        "map subscriber: refused",
+        "wake listener: refused",
+    ] {
+        assert!(report.contains(what), "{what:?} expected in:\n{report}");
+    }
+    let output = wait_bounded(run, Duration::from_secs(240), "attacked run");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let m = read_json(&out.join("metrics.json"));
+    assert_eq!(digest(&m), digest(&alone), "the rogue changed the flight");
+    assert_nothing_left(&out);
+}
+
+#[test]
+#[ignore = "needs SWARM_PYTHON"]
+fn a_python_policy_that_raises_loses_only_its_drone() {
+    let _shared = common::run_shared();
+    let py = python();
+    let tmp = tempfile::tempdir().unwrap();
+    let s = scenario("open.toml");
+    let cmd = format!("2={}", agent_cmd(&py, "tests/raising_policy.py"));
+    let out = tmp.path().join("raising");
+    let m = run_swarm(
+        &[
+            s.to_str().unwrap(),
+            "--max-ticks",
+            "60",
+            "--agent-cmd",
+            &cmd,
+        ],
+        &out,
+    );
+    assert_eq!(m["ticks"], 60, "the run completes");
+    assert_eq!(m["lost_agents"], 1, "drone 2 is lost: {m}");
+    let faults = m["faults"].as_array().unwrap();
+    assert!(
+        faults.iter().all(|f| f["drone"] == 2),
+        "only drone 2 is affected: {faults:?}"
+    );
+    let log = std::fs::read_to_string(out.join("logs/agent-2.log")).unwrap();
+    assert!(
+        log.contains(
+            "silent_swarm: error: drone 2: the policy raised at tick 5: RuntimeError: boom"
+        ),
+        "the agent's log names the drone, the tick and the error:\n{log}"
+    );
+    assert_nothing_left(&out);
+}
