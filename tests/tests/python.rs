@@ -163,7 +163,7 @@ fn a_python_rogue_on_another_drones_channels_is_refused() {
         String::from_utf8_lossy(&rogue.stderr)
     );
     for what in [
-        "agent: refused: drone 3 is already flying",
+        "agent: refused: RuntimeError: drone 3 is already flying",
         "sense subscriber: refused",
         "sense listener: refused",
         "cmd publisher: refused",
