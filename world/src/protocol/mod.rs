@@ -10,6 +10,7 @@
 #![warn(missing_docs)]
 
 pub mod codec;
+pub mod layout;
 pub mod map;
 pub mod report;
 pub mod services;
