@@ -64,10 +64,8 @@ const BASE: [&str; 6] = [
 ];
 
 #[test]
-#[ignore = "races a restarting world or agent (the rogue must win a slot in a short window); run by .ci/run with --ignored, up to 3 attempts"]
 fn forged_reports_after_the_worlds_death_neither_end_nor_shape_the_run() {
-    // A race against the restarting world: it runs with no other run on the machine.
-    let _alone = common::run_alone();
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let s = scenario("open.toml");
     let s = s.to_str().unwrap();
@@ -79,14 +77,17 @@ fn forged_reports_after_the_worlds_death_neither_end_nor_shape_the_run() {
     );
 
     let out = tmp.path().join("forged");
-    let run = spawn_run(&[&args[..], &["--fault", "kill-world@60"]].concat(), &out);
+    // The world stays dead for 3 s: the forger, which strikes once the first world's pid is
+    // gone, has the dead world's slots for that long (its sends take about 1 s).
+    let fault = ["--fault", &format!("kill-world@60+{WORLD_DOWN_S}s")];
+    let run = spawn_run(&[&args[..], &fault[..]].concat(), &out);
     let run_id = run_id_of(&out);
-    let forger = rogue("forge-report", &[&run_id]);
+    let forger = rogue("forge-report", &[&run_id, out.to_str().unwrap()]);
     let attacked = finished(run, &out);
     let v = verdict(forger, "forger");
     assert!(
-        v["forged_reports"].as_u64().unwrap_or(0) > 0,
-        "the forger sent nothing, so the test proves nothing: {v}"
+        v["while_down"].as_u64().unwrap_or(0) > 0,
+        "the forger sent nothing while the world was dead, so the test proves nothing: {v}"
     );
     assert_eq!(
         attacked["digest"], alone["digest"],
@@ -95,26 +96,46 @@ fn forged_reports_after_the_worlds_death_neither_end_nor_shape_the_run() {
     assert_eq!(attacked["ticks"], alone["ticks"]);
     assert_eq!(attacked["arrived"], alone["arrived"]);
     assert_eq!(attacked["world_restarts"], 1);
-    assert!(
-        attacked["intruders"].as_u64().unwrap_or(0) >= 1,
-        "the forger is not recorded: {}",
-        attacked["faults"]
+    // Its one publisher is recorded once, however many reports it forged.
+    let intruders = intruder_entries(&attacked);
+    let forged: Vec<_> = intruders
+        .iter()
+        .filter(|f| {
+            f["detail"]
+                .as_str()
+                .unwrap_or("")
+                .starts_with("a report (kind")
+        })
+        .collect();
+    assert_eq!(
+        forged.len(),
+        1,
+        "the forger is not recorded once: {intruders:?}"
     );
     assert_nothing_left(&out);
 }
 
+/// How long the trust tests' killed world stays dead (`kill-world@T+Ds`).
+const WORLD_DOWN_S: u32 = 3;
+
 #[test]
-#[ignore = "races a restarting world or agent (the rogue must win a slot in a short window); run by .ci/run with --ignored, up to 3 attempts"]
 fn a_rogue_spoofing_the_restarted_agents_pid_is_never_admitted() {
     let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
-    let s = scenario("open.toml");
-    let s = s.to_str().unwrap();
+    // The long wall, so the drones still fly when the agent is restarted; 5 ms of compute
+    // per tick, so the 400 ticks between the agent's kill and its restart last at least 2 s:
+    // the spoofer, which strikes once the first agent's pid is gone, takes the slots in
+    // that window, before the restarted agent exists.
+    let sc = long_wall_scenario(tmp.path(), 700);
+    let sc = sc.to_str().unwrap();
+    let args = [sc, "--agents", "4", "--policy", "fixed-compute"];
+    let args = [&args[..], &["--fixed-compute-us", "5000"]].concat();
+    let kill = ["--fault", "kill:3@200"];
+    let twin = run_swarm(&[&args[..], &kill[..]].concat(), &tmp.path().join("twin"));
+    assert_nothing_left(&tmp.path().join("twin"));
     let out = tmp.path().join("spoofed");
-    let mut args = vec![s, "--max-ticks", "100"];
-    args.extend(BASE);
-    args.extend(["--fault", "kill:3@10", "--fault", "restart:3@60"]);
-    let run = spawn_run(&args, &out);
+    let restart = ["--fault", "restart:3@600"];
+    let run = spawn_run(&[&args[..], &kill[..], &restart[..]].concat(), &out);
     let run_id = run_id_of(&out);
     let spoofer = rogue("spoof-owner", &[&run_id, "3", out.to_str().unwrap()]);
     let m = finished(run, &out);
@@ -130,28 +151,44 @@ fn a_rogue_spoofing_the_restarted_agents_pid_is_never_admitted() {
         "iceoryx2 does not list the spoofed pid, so the test proves nothing: {v}"
     );
     let faults = m["faults"].as_array().unwrap();
-    // Drone 3 is either flown by the restarted agent or stays lost; the rogue's commands
-    // (5 m/s, over the limit, so any applied one would be counted as clamped) never are.
+    // The spoofer holds drone 3's slots: the restarted agent never attaches, the spoofer
+    // is never admitted, and drone 3 stays lost exactly as without the restart.
+    assert!(
+        !faults
+            .iter()
+            .any(|f| f["event"] == "agent_restored" && f["drone"] == 3),
+        "drone 3 was re-admitted: {faults:?}"
+    );
+    assert_eq!(m["restarts"], 0, "{faults:?}");
+    // The rogue's commands (5 m/s, over the limit, so any applied one would be counted as
+    // clamped) never are.
     assert!(
         m["rejected_by_drone"].get("3").is_none(),
         "a command of the rogue was applied to drone 3: {faults:?}"
     );
+    for k in ["digest", "ticks", "arrived", "lost_agents"] {
+        assert_eq!(m[k], twin[k], "{k}: the spoofer changed the run");
+    }
     let intruders = intruder_entries(&m);
     assert!(
         intruders.iter().any(|f| f["drone"] == 3),
         "the spoofer is not recorded: {faults:?}"
     );
-    assert!(m["intruders"].as_u64().unwrap() >= 1);
     // The spoofer holds drone 3's slots at every re-attach attempt (each tick): it is
     // logged once, not once per tick.
-    let warnings = intruder_warnings(&out);
+    logged_once_each(&out, &intruders);
+    assert_nothing_left(&out);
+}
+
+/// The world logs at most one WARN line per recorded intruder (not one per tick or scan).
+fn logged_once_each(out: &Path, intruders: &[Value]) {
+    let warnings = intruder_warnings(out);
     assert!(
         warnings.len() <= intruders.len(),
         "{} WARN lines for {} intruders: {warnings:#?}",
         warnings.len(),
         intruders.len()
     );
-    assert_nothing_left(&out);
 }
 
 /// The world log's WARN lines about intruders.
@@ -217,13 +254,7 @@ fn lurkers_on_the_runs_services_are_recorded_once_each() {
     assert_eq!(m["digest"], alone["digest"], "the lurker changed the run");
     assert_eq!(m["ticks"], alone["ticks"]);
     // One WARN line per intruder, not one per tick or per scan.
-    let warnings = intruder_warnings(&out);
-    assert!(
-        warnings.len() <= intruders.len(),
-        "{} WARN lines for {} intruders: {warnings:#?}",
-        warnings.len(),
-        intruders.len()
-    );
+    logged_once_each(&out, &intruders);
     assert_nothing_left(&out);
 }
 
@@ -309,25 +340,26 @@ fn a_spawn_failure_is_one_line_without_iceoryx2_noise() {
 }
 
 #[test]
-#[ignore = "races a restarting world or agent (the rogue must win a slot in a short window); run by .ci/run with --ignored, up to 3 attempts"]
 fn a_world_that_cannot_restart_names_its_cause_without_iceoryx2_noise() {
-    // A race against the restarting world: it runs with no other run on the machine.
-    let _alone = common::run_alone();
+    let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let s = scenario("open.toml");
     let s = s.to_str().unwrap();
     let out = tmp.path().join("squatted");
-    let mut args = vec![s, "--max-ticks", "200", "--fault", "kill-world@60"];
+    // The squatter strikes once the first world's pid is gone and has 3 s to take the
+    // dead world's control slot before the orchestrator restarts the world.
+    let fault = format!("kill-world@60+{WORLD_DOWN_S}s");
+    let mut args = vec![s, "--max-ticks", "200", "--fault", &fault];
     args.extend(BASE);
     let run = spawn_run(&args, &out);
     let run_id = run_id_of(&out);
-    let squatter = rogue("squat-control", &[&run_id]);
+    let squatter = rogue("squat-control", &[&run_id, out.to_str().unwrap()]);
     let o = wait_bounded(run, Duration::from_secs(240), "squatted run");
     let v = verdict(squatter, "squatter");
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(
         v["squatted"], true,
-        "the restarted world won the slot, so the test proves nothing: {stderr}"
+        "the squatter did not take the slot, so the test proves nothing: {v}\n{stderr}"
     );
     assert_eq!(o.status.code(), Some(3), "{stderr}");
     // The restarted world's own error (the last line of its log) reaches the user, with the

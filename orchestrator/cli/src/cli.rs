@@ -147,7 +147,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub no_frames: bool,
     /// Inject a fault (repeatable; added to the scenario's [[faults]]): kill:DRONE@TICK,
-    /// stall:DRONE@TICK+TICKS, restart:DRONE@TICK, kill-world@TICK,
+    /// stall:DRONE@TICK+TICKS, restart:DRONE@TICK, kill-world@TICK[+SECONDSs],
     /// random-kill:RATE[,restart-after:TICKS], noise:SIGMA_M[@FROM..TO], dropout:P[@FROM..TO],
     /// delay:TICKS[@FROM..TO]. See docs/faults.md.
     #[arg(long = "fault", value_name = "SPEC")]

@@ -15,7 +15,7 @@ pub use error::{FaultError, FaultFileError, FaultProblem, SupervisionError};
 
 /// The grammar, quoted in every refusal.
 pub const GRAMMAR: &str = "kill:DRONE@TICK | stall:DRONE@TICK+TICKS | restart:DRONE@TICK | \
-kill-world@TICK | random-kill:RATE[,restart-after:TICKS] | noise:SIGMA_M[@FROM..TO] | \
+kill-world@TICK[+SECONDSs] | random-kill:RATE[,restart-after:TICKS] | noise:SIGMA_M[@FROM..TO] | \
 dropout:P[@FROM..TO] | delay:TICKS[@FROM..TO]";
 
 /// One fault of the plan.
@@ -44,10 +44,15 @@ pub enum Fault {
         /// Tick.
         tick: u64,
     },
-    /// SIGKILL the world after tick `tick`; it is restarted from its last checkpoint.
+    /// SIGKILL the world after tick `tick`; it is restarted from its last checkpoint,
+    /// `down_s` seconds after its death (0: at once).
     KillWorld {
         /// Tick.
         tick: u64,
+        /// How long the world stays dead before the restart, seconds (`+2s`): the dead
+        /// world's slots are free for a known time (a fault drill, and the trust tests'
+        /// window for an attacker).
+        down_s: f64,
     },
     /// Every tick, every live agent is killed with probability `rate` (seeded by
     /// (seed, drone, tick)); with `restart_after`, a fresh agent is spawned that many ticks later.
@@ -68,7 +73,10 @@ impl std::fmt::Display for Fault {
             Fault::Kill { drone, tick } => write!(f, "kill:{drone}@{tick}"),
             Fault::Stall { drone, tick, ticks } => write!(f, "stall:{drone}@{tick}+{ticks}"),
             Fault::Restart { drone, tick } => write!(f, "restart:{drone}@{tick}"),
-            Fault::KillWorld { tick } => write!(f, "kill-world@{tick}"),
+            Fault::KillWorld { tick, down_s } if *down_s > 0.0 => {
+                write!(f, "kill-world@{tick}+{down_s}s")
+            }
+            Fault::KillWorld { tick, .. } => write!(f, "kill-world@{tick}"),
             Fault::RandomKill {
                 rate,
                 restart_after,
@@ -112,6 +120,23 @@ fn drone_at(spec: &str, rest: &str) -> Result<(u32, &'static str, u64, Option<u6
     Ok((drone, "", tick, extra))
 }
 
+/// The longest a killed world may stay dead (`kill-world@TICK+SECONDSs`): well within the
+/// agents' idle timeout (120 s), after which they would give the world up.
+pub const MAX_WORLD_DOWN_S: f64 = 60.0;
+
+/// `SECONDSs` of `kill-world@TICK+SECONDSs`: a number of seconds in (0, 60], suffix `s`.
+fn world_down_s(spec: &str, text: &str) -> Result<f64, FaultError> {
+    let down = text.trim();
+    let seconds = down
+        .strip_suffix('s')
+        .and_then(|n| n.trim().parse::<f64>().ok())
+        .filter(|s| s.is_finite() && *s > 0.0 && *s <= MAX_WORLD_DOWN_S);
+    seconds.ok_or_else(|| {
+        let text = down.to_string();
+        bad(spec, FaultProblem::BadWorldDowntime { text })
+    })
+}
+
 impl Fault {
     /// Parses one spec; `drones` bounds the drone ids.
     pub fn parse(spec: &str, drones: usize) -> Result<Fault, FaultError> {
@@ -124,8 +149,13 @@ impl Fault {
             }
         };
         if let Some(rest) = s.strip_prefix("kill-world@") {
+            let (tick, down_s) = match rest.split_once('+') {
+                Some((tick, down)) => (tick, world_down_s(spec, down)?),
+                None => (rest, 0.0),
+            };
             return Ok(Fault::KillWorld {
-                tick: num(spec, "TICK", rest)?,
+                tick: num(spec, "TICK", tick)?,
+                down_s,
             });
         }
         if let Some(rest) = s.strip_prefix("random-kill:") {
@@ -371,7 +401,21 @@ mod tests {
         );
         assert_eq!(
             Fault::parse("kill-world@60", 4),
-            Ok(Fault::KillWorld { tick: 60 })
+            Ok(Fault::KillWorld {
+                tick: 60,
+                down_s: 0.0
+            })
+        );
+        assert_eq!(
+            Fault::parse("kill-world@60+2.5s", 4),
+            Ok(Fault::KillWorld {
+                tick: 60,
+                down_s: 2.5
+            })
+        );
+        assert_eq!(
+            Fault::parse("kill-world@60+2.5s", 4).unwrap().to_string(),
+            "kill-world@60+2.5s"
         );
         assert_eq!(
             Fault::parse("random-kill:0.01,restart-after:20", 4),
@@ -410,6 +454,10 @@ mod tests {
             "dropout:1.5",
             "delay:2@9..3",
             "kill-world@x",
+            "kill-world@60+2",
+            "kill-world@60+0s",
+            "kill-world@60+61s",
+            "kill-world@60+xs",
             "",
         ] {
             let e = Fault::parse(s, 4).expect_err(s);

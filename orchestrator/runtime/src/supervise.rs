@@ -73,6 +73,8 @@ pub struct Supervisor<'a> {
     /// Longest wall time from a world's death to the restarted world's first new tick.
     pub longest_restart_s: f64,
     restarting: bool,
+    /// A killed world with a downtime (`kill-world@T+Ds`) is restarted only after this.
+    world_down_until: Option<Instant>,
     gate: crate::gate::ReportGate,
 }
 
@@ -116,6 +118,7 @@ impl<'a> Supervisor<'a> {
             longest_gap_tick: 0,
             longest_restart_s: 0.0,
             restarting: false,
+            world_down_until: None,
             gate,
             exe,
             dir,
@@ -255,7 +258,7 @@ impl<'a> Supervisor<'a> {
     /// events and whether the world was killed.
     fn inject(&mut self, t: u64) -> Result<(Vec<Event>, bool), RunError> {
         let mut events = Vec::new();
-        let mut kill_world = false;
+        let mut kill_world = None;
         let seed = self.scenario.seed;
         for k in 0..self.faults.len() {
             if self.done[k] {
@@ -292,9 +295,9 @@ impl<'a> Supervisor<'a> {
                         &mut events,
                     )?;
                 }
-                Fault::KillWorld { tick } if tick <= t => {
+                Fault::KillWorld { tick, down_s } if tick <= t => {
                     self.done[k] = true;
-                    kill_world = true;
+                    kill_world = Some(down_s);
                 }
                 Fault::RandomKill {
                     rate,
@@ -340,17 +343,23 @@ impl<'a> Supervisor<'a> {
                 self.restart_agent(drone as usize, "random-kill restart-after", &mut events)?;
             }
         }
-        if kill_world {
+        if let Some(down_s) = kill_world {
             let pid = self.world.pid();
             self.world.kill();
             let _ = self.world.child.wait();
+            self.world_down_until =
+                (down_s > 0.0).then(|| Instant::now() + Duration::from_secs_f64(down_s));
+            let down = match self.world_down_until {
+                Some(_) => format!(", restarted after {down_s} s"),
+                None => String::new(),
+            };
             events.push(Self::fault_event(
                 "kill_world",
                 NO_DRONE,
-                format!("SIGKILL world process {pid}"),
+                format!("SIGKILL world process {pid}{down}"),
             ));
         }
-        Ok((events, kill_world))
+        Ok((events, kill_world.is_some()))
     }
 
     /// A paced world waits before tick `tick`: inject the faults due after tick `tick - 1`
@@ -553,6 +562,13 @@ impl<'a> Supervisor<'a> {
                     }
                 }
                 let _ = more;
+                // A planned downtime: the reports that come meanwhile still pass the gate
+                // (anything sent in the dead world's name is recorded and dropped).
+                if self.world_down_until.is_some_and(|t| Instant::now() < t) {
+                    std::thread::sleep(Duration::from_millis(1));
+                    continue;
+                }
+                self.world_down_until = None;
                 self.restart_world()?;
                 self.restarting = true;
                 continue;

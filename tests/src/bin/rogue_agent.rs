@@ -16,13 +16,15 @@ fn main() {
     let all: Vec<String> = std::env::args().skip(1).collect();
     let arg = |k: usize| all.get(k).cloned().unwrap_or_default();
     match std::env::var("SWARM_FIXTURE").as_deref() {
-        Ok("forge-report") => return attacks::forge_report(&arg(0)),
+        Ok("forge-report") => return attacks::forge_report(&arg(0), std::path::Path::new(&arg(1))),
         Ok("spoof-owner") => {
             let drone = arg(1).parse().unwrap_or(3);
             return attacks::spoof_owner(&arg(0), drone, std::path::Path::new(&arg(2)));
         }
         Ok("lurk") => return attacks::lurk(&arg(0)),
-        Ok("squat-control") => return attacks::squat_control(&arg(0)),
+        Ok("squat-control") => {
+            return attacks::squat_control(&arg(0), std::path::Path::new(&arg(1)))
+        }
         _ => {}
     }
     let mut args = std::env::args().skip(1);

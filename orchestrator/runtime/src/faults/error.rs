@@ -76,6 +76,15 @@ pub enum FaultProblem {
     /// `stall:1@3` or `stall:1@3+0`.
     #[error("stall needs DRONE@TICK+TICKS with TICKS >= 1")]
     StallNeedsTicks,
+    /// `kill-world@60+2` (no unit), `+0s`, `+90s`.
+    #[error(
+        "the world's downtime {text:?} must be seconds in (0, {max}] with the unit, e.g. kill-world@60+2s",
+        max = super::MAX_WORLD_DOWN_S
+    )]
+    BadWorldDowntime {
+        /// As written after the `+`.
+        text: String,
+    },
     /// `kill:1@3+2`.
     #[error("{name} takes DRONE@TICK (no +TICKS)")]
     NoTicksAllowed {

@@ -1,13 +1,17 @@
-//! The rogue's trust attacks (`SWARM_FIXTURE`):
+//! The rogue's trust attacks (`SWARM_FIXTURE`). Each waits for its window by construction:
+//! it reads the pids of the run's first processes from `RUN_DIR/run.json` and strikes once
+//! the one it needs is dead (reaped by the orchestrator), while the plan keeps the slots free
+//! (a world downtime `kill-world@T+Ds`, the ticks between an agent's kill and its restart).
 //!
-//! - `forge-report RUN_ID`: waits until the world's node dies, cleans the dead node, takes a
-//!   `world/report` publisher slot and publishes READY and DONE (it cannot know the token).
-//! - `spoof-owner RUN_ID DRONE RUN_DIR`: waits until drone DRONE's agent dies, takes its
+//! - `forge-report RUN_ID RUN_DIR`: once the first world is dead, cleans its node, takes a
+//!   `world/report` publisher slot and publishes LISTENING, READY and DONE (it cannot know
+//!   the token).
+//! - `spoof-owner RUN_ID DRONE RUN_DIR`: once drone DRONE's first agent is dead, takes its
 //!   slots, then finds the agent the orchestrator restarts for it and rewrites its own node
 //!   details file to that pid; says HELLO and flies with a guessed token.
 //! - `lurk RUN_ID`: subscribes to the map, notifies `world/wake` from its own node and creates
 //!   a service under the run's prefix, then holds them a while.
-//! - `squat-control RUN_ID`: waits until the world's node dies, cleans the dead node and takes
+//! - `squat-control RUN_ID RUN_DIR`: once the first world is dead, cleans its node and takes
 //!   the single `world/control` subscriber slot, so the restarted world cannot start.
 //!
 //! Each prints one JSON line of what it managed.
@@ -30,6 +34,52 @@ fn node(run_id: &str, name: &str) -> Node<ipc::Service> {
         .expect("a node can always be created")
 }
 
+/// The one polling loop of every attack: `attempt` every `poll` until it gives a value or
+/// [`GIVE_UP`] passes (`Err` with the last reason).
+fn until<T>(poll: Duration, mut attempt: impl FnMut() -> Result<T, String>) -> Result<T, String> {
+    let deadline = Instant::now() + GIVE_UP;
+    loop {
+        match attempt() {
+            Ok(v) => return Ok(v),
+            Err(why) if Instant::now() > deadline => return Err(why),
+            Err(_) => std::thread::sleep(poll),
+        }
+    }
+}
+
+/// An iceoryx2 result as the attack's reason (`what: error`).
+fn tried<T, E: std::fmt::Debug>(what: &str, r: Result<T, E>) -> Result<T, String> {
+    r.map_err(|e| format!("{what}: {e:?}"))
+}
+
+/// The run's `run.json` (the pids of its first world and agents).
+fn run_info(run_dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(run_dir.join("run.json")).unwrap_or_default();
+    serde_json::from_str(&text).unwrap_or_default()
+}
+
+/// True when process `pid` is gone (or a zombie): the orchestrator killed it.
+fn dead(pid: u64) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .map(|stat| {
+            stat.rsplit_once(") ")
+                .is_some_and(|(_, s)| s.starts_with('Z'))
+        })
+        .unwrap_or(true)
+}
+
+/// Waits until process `pid` (0: unknown) is dead; the reason otherwise.
+fn wait_dead(pid: u64, what: &str) -> Result<(), String> {
+    if pid == 0 {
+        return Err(format!("no pid of the {what} in run.json"));
+    }
+    until(Duration::from_micros(200), || {
+        dead(pid)
+            .then_some(())
+            .ok_or(format!("the {what} never died"))
+    })
+}
+
 /// Ids of the live nodes named `name`.
 fn alive_named(config: &Config, name: &str) -> Vec<u128> {
     let mut ids = Vec::new();
@@ -48,34 +98,27 @@ fn alive_named(config: &Config, name: &str) -> Vec<u128> {
     ids
 }
 
-pub fn forge_report(run_id: &str) {
+pub fn forge_report(run_id: &str, run_dir: &Path) {
     let node = node(run_id, "rogue-forger");
-    let config = node.config().clone();
-    let deadline = Instant::now() + GIVE_UP;
-    let mut world = Vec::new();
-    while world.is_empty() && Instant::now() < deadline {
-        world = alive_named(&config, "world");
-        std::thread::sleep(Duration::from_millis(1));
-    }
-    // The world is killed: its node is no longer alive.
-    while alive_named(&config, "world") == world && Instant::now() < deadline {
-        std::thread::sleep(Duration::from_micros(200));
+    let world = run_info(run_dir)["world_pid"].as_u64().unwrap_or(0);
+    if let Err(why) = wait_dead(world, "world") {
+        println!("{{\"publisher\": {why:?}, \"forged_reports\": 0, \"while_down\": 0}}");
+        return;
     }
     let _ = node.try_cleanup_dead_nodes();
     let name = protocol::report().expect("name");
-    let publisher = node
-        .service_builder(&name)
-        .publish_subscribe::<[u8]>()
-        .user_header::<TickReport>()
-        .open()
-        .map_err(|e| format!("{e:?}"))
-        .and_then(|svc| {
-            svc.publisher_builder()
-                .initial_max_slice_len(4096)
-                .create()
-                .map_err(|e| format!("{e:?}"))
-        });
-    let mut sent = 0u32;
+    let publisher = tried(
+        "report open",
+        node.service_builder(&name)
+            .publish_subscribe::<[u8]>()
+            .user_header::<TickReport>()
+            .open(),
+    )
+    .and_then(|svc| {
+        let publisher = svc.publisher_builder().initial_max_slice_len(4096).create();
+        tried("report publisher", publisher)
+    });
+    let (mut sent, mut while_down) = (0u32, 0u32);
     if let Ok(p) = &publisher {
         let mut send = |kind: u32, body: &ReportBody| {
             let bytes = codec::encode("report", body).expect("encode");
@@ -90,8 +133,11 @@ pub fn forge_report(run_id: &str) {
                 }
             }
         };
-        // Over and over while the real world restarts, then hold the slot a little longer.
+        // Over and over while the world is down and restarts, then hold the slot a little.
         for _ in 0..20 {
+            if alive_named(node.config(), "world").is_empty() {
+                while_down += 1;
+            }
             send(protocol::REPORT_LISTENING, &ReportBody::Listening);
             send(protocol::REPORT_READY, &ReportBody::Ready);
             send(protocol::REPORT_DONE, &ReportBody::Done(String::new()));
@@ -99,7 +145,7 @@ pub fn forge_report(run_id: &str) {
         }
     }
     println!(
-        "{{\"publisher\": {:?}, \"forged_reports\": {sent}}}",
+        "{{\"publisher\": {:?}, \"forged_reports\": {sent}, \"while_down\": {while_down}}}",
         publisher.as_ref().map(|_| "ok").unwrap_or_else(|e| e)
     );
 }
@@ -126,7 +172,13 @@ fn new_children(parent: u32, known: &[u32]) -> Vec<u32> {
     out
 }
 
-/// Rewrites every node details file of ours under `root` to claim process `pid`.
+/// iceoryx2's suffix of a node details file (its default config, which the run's keeps).
+const DETAILS_SUFFIX: &str = ".details";
+
+/// Rewrites every node details file of ours under `root` to claim process `pid`. Only
+/// details files are opened: closing any descriptor of our own `.node_monitor` file would
+/// drop its fcntl lock, so our node would look dead, be cleaned with its ports, and the
+/// rightful agent would take the slots (the attack would defeat itself).
 fn spoof_details(root: &Path, marker: &str, own: u32, pid: u32) -> u32 {
     let mut done = 0;
     let mut stack = vec![root.to_path_buf()];
@@ -135,6 +187,9 @@ fn spoof_details(root: &Path, marker: &str, own: u32, pid: u32) -> u32 {
             let path = entry.path();
             if path.is_dir() {
                 stack.push(path);
+                continue;
+            }
+            if !path.to_string_lossy().ends_with(DETAILS_SUFFIX) {
                 continue;
             }
             let Ok(text) = std::fs::read_to_string(&path) else {
@@ -195,89 +250,41 @@ pub fn spoof_owner(run_id: &str, drone: u32, run_dir: &Path) {
     let cmd_name = protocol::cmd(drone).expect("name");
     let wake_name = protocol::wake().expect("name");
     let map_name = protocol::map().expect("name");
-    // The attack is on a restart: let the drone's own agent start first (its services admit
-    // two nodes, the world's and the agent's, so we cannot even open them meanwhile).
-    let agent_name = format!("agent-{drone}");
-    while alive_named(node.config(), &agent_name).is_empty() && Instant::now() < deadline {
-        std::thread::sleep(Duration::from_millis(1));
-    }
-    // Take every slot of the drone as soon as its agent's dead node is cleaned.
-    let mut whys: Vec<String> = Vec::new();
-    let ports = loop {
-        let _ = node.try_cleanup_dead_nodes();
-        let attempt = (|| {
-            let sense_svc = node
-                .service_builder(&sense_name)
-                .publish_subscribe::<SenseFrame>()
-                .open()
-                .map_err(|e| format!("sense open: {e:?}"))?;
-            let sense = sense_svc
-                .subscriber_builder()
-                .create()
-                .map_err(|e| format!("sense sub: {e:?}"))?;
-            let ev = node
-                .service_builder(&sense_name)
-                .event()
-                .open()
-                .map_err(|e| format!("event open: {e:?}"))?;
-            let listener = ev
-                .listener_builder()
-                .create()
-                .map_err(|e| format!("listener: {e:?}"))?;
-            let cmd_svc = node
-                .service_builder(&cmd_name)
-                .publish_subscribe::<Command>()
-                .open()
-                .map_err(|e| format!("cmd open: {e:?}"))?;
-            let cmd = cmd_svc
-                .publisher_builder()
-                .create()
-                .map_err(|e| format!("cmd pub: {e:?}"))?;
-            let wake = node
-                .service_builder(&wake_name)
-                .event()
-                .open()
-                .map_err(|e| format!("wake open: {e:?}"))?;
-            let notifier = wake
-                .notifier_builder()
-                .default_event_id(EventId::new(drone as usize))
-                .create()
-                .map_err(|e| format!("notifier: {e:?}"))?;
-            let map = node
-                .service_builder(&map_name)
-                .publish_subscribe::<[u8]>()
-                .open()
-                .map_err(|e| format!("map open: {e:?}"))?;
-            let map_sub = map
-                .subscriber_builder()
-                .create()
-                .map_err(|e| format!("map sub: {e:?}"))?;
-            Ok::<_, String>((sense, listener, cmd, notifier, map_sub))
-        })();
-        match attempt {
-            Ok(p) => break p,
-            Err(e) if Instant::now() > deadline => {
-                println!(
-                    "{{\"took_slots\": false, \"why\": {e:?}, \"before\": {:?}}}",
-                    whys.join(" | ")
-                );
-                return;
-            }
-            Err(e) => {
-                let head = e.split(':').next().unwrap_or("").to_string();
-                if !whys.contains(&head) {
-                    whys.push(head);
-                }
-            }
+    // The attack is on a restart: strike once the drone's first agent is dead (while it
+    // lives, its services admit only it and the world, so we cannot even open them).
+    let info = run_info(run_dir);
+    let first = info["agent_pids"][drone as usize].as_u64().unwrap_or(0);
+    // Then take every slot of the drone as soon as the dead agent's node is cleaned.
+    let ports = wait_dead(first, "agent").and_then(|()| {
+        until(Duration::from_millis(1), || {
+            let _ = node.try_cleanup_dead_nodes();
+            let b = || node.service_builder(&sense_name);
+            let sense = tried("sense open", b().publish_subscribe::<SenseFrame>().open())?;
+            let sense = tried("sense sub", sense.subscriber_builder().create())?;
+            let event = tried("event open", b().event().open())?;
+            let listener = tried("listener", event.listener_builder().create())?;
+            let cmd = node.service_builder(&cmd_name);
+            let cmd = tried("cmd open", cmd.publish_subscribe::<Command>().open())?;
+            let cmd = tried("cmd pub", cmd.publisher_builder().create())?;
+            let wake = tried("wake open", node.service_builder(&wake_name).event().open())?;
+            let id = EventId::new(drone as usize);
+            let notifier = wake.notifier_builder().default_event_id(id).create();
+            let notifier = tried("notifier", notifier)?;
+            let map = node.service_builder(&map_name);
+            let map = tried("map open", map.publish_subscribe::<[u8]>().open())?;
+            let map_sub = tried("map sub", map.subscriber_builder().create())?;
+            Ok((sense, listener, cmd, notifier, map_sub))
+        })
+    });
+    let ports = match ports {
+        Ok(p) => p,
+        Err(why) => {
+            println!("{{\"took_slots\": false, \"why\": {why:?}}}");
+            return;
         }
-        std::thread::sleep(Duration::from_millis(1));
     };
     let (sense, _listener, cmd, notifier, _map) = ports;
     // The orchestrator's children at our take-over; the restarted agent is the next one.
-    let info: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(run_dir.join("run.json")).unwrap_or_default(),
-    )
-    .unwrap_or_default();
     let orchestrator = info["orchestrator_pid"].as_u64().unwrap_or(0) as u32;
     let known = new_children(orchestrator, &[]);
     let mut spoofed_pid = 0;
@@ -324,20 +331,13 @@ pub fn spoof_owner(run_id: &str, drone: u32, run_dir: &Path) {
 
 pub fn lurk(run_id: &str) {
     let node = node(run_id, "rogue-lurker");
-    let deadline = Instant::now() + GIVE_UP;
     let map_name = protocol::map().expect("name");
     let wake_name = protocol::wake().expect("name");
-    let map = loop {
-        if let Ok(svc) = node
-            .service_builder(&map_name)
-            .publish_subscribe::<[u8]>()
-            .open()
-        {
-            break svc;
-        }
-        assert!(Instant::now() < deadline, "no map service");
-        std::thread::sleep(Duration::from_millis(5));
-    };
+    let map = until(Duration::from_millis(5), || {
+        let map = node.service_builder(&map_name);
+        tried("map open", map.publish_subscribe::<[u8]>().open())
+    })
+    .expect("the map service");
     let sub = map.subscriber_builder().create();
     let wake = node.service_builder(&wake_name).event().open();
     let notifier = wake
@@ -367,46 +367,28 @@ pub fn lurk(run_id: &str) {
     );
 }
 
-pub fn squat_control(run_id: &str) {
+pub fn squat_control(run_id: &str, run_dir: &Path) {
     let node = node(run_id, "rogue-squatter");
-    let config = node.config().clone();
-    let deadline = Instant::now() + GIVE_UP;
-    let mut world = Vec::new();
-    while world.is_empty() && Instant::now() < deadline {
-        world = alive_named(&config, "world");
-        std::thread::sleep(Duration::from_millis(1));
-    }
-    while alive_named(&config, "world") == world && Instant::now() < deadline {
-        std::thread::sleep(Duration::from_micros(200));
-    }
+    let info = run_info(run_dir);
+    let orchestrator = info["orchestrator_pid"].as_u64().unwrap_or(0);
     let name = protocol::control().expect("name");
-    let mut polls = 0u64;
-    let squatted = loop {
-        let _ = node.try_cleanup_dead_nodes();
-        let sub = node
-            .service_builder(&name)
-            .publish_subscribe::<protocol::Control>()
-            .open()
-            .ok()
-            .and_then(|svc| svc.subscriber_builder().create().ok());
-        if let Some(sub) = sub {
-            break Some(sub);
-        }
-        polls += 1;
-        // The restarted world won the slot: the run goes on and ends without us.
-        if Instant::now() > deadline
-            || (polls.is_multiple_of(50) && alive_named(&config, "orchestrator").is_empty())
-        {
-            break None;
-        }
-        std::thread::sleep(Duration::from_micros(200));
-    };
+    let squatted = wait_dead(info["world_pid"].as_u64().unwrap_or(0), "world").and_then(|()| {
+        until(Duration::from_micros(200), || {
+            let _ = node.try_cleanup_dead_nodes();
+            let svc = node.service_builder(&name);
+            let svc = tried(
+                "control open",
+                svc.publish_subscribe::<protocol::Control>().open(),
+            )?;
+            tried("control sub", svc.subscriber_builder().create())
+        })
+    });
     // Hold the slot while the orchestrator lives (it gives up on the restarted world).
-    while squatted.is_some()
-        && !alive_named(&config, "orchestrator").is_empty()
-        && Instant::now() < deadline
-    {
-        std::thread::sleep(Duration::from_millis(10));
+    if squatted.is_ok() {
+        let _ = until(Duration::from_millis(10), || {
+            dead(orchestrator).then_some(()).ok_or(String::new())
+        });
     }
-    println!("{{\"squatted\": {}}}", squatted.is_some());
+    let why = squatted.as_ref().err().cloned().unwrap_or_default();
+    println!("{{\"squatted\": {}, \"why\": {why:?}}}", squatted.is_ok());
 }
