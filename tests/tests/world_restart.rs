@@ -23,12 +23,22 @@ fn run(dir: &Path, name: &str, faults: &[String], land: bool) -> (Value, Vec<Tic
         let text = std::fs::read_to_string(&sc).unwrap();
         std::fs::write(&sc, format!("{text}on_agent_loss = \"land\"\n")).unwrap();
     }
-    let out = dir.join(name);
+    run_scenario(&sc, &dir.join(name), AGENTS, faults)
+}
+
+/// Runs `swarm run SCENARIO --agents AGENTS` with `faults` into `out`, bounded; metrics and
+/// the recorded ticks.
+fn run_scenario(
+    sc: &Path,
+    out: &Path,
+    agents: &str,
+    faults: &[String],
+) -> (Value, Vec<TickRecord>) {
     let mut cmd = swarm();
     cmd.arg("run")
-        .arg(&sc)
-        .args(["--agents", AGENTS, "--quiet", "--no-report", "--out"])
-        .arg(&out)
+        .arg(sc)
+        .args(["--agents", agents, "--quiet", "--no-report", "--out"])
+        .arg(out)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
     for f in faults {
@@ -39,10 +49,10 @@ fn run(dir: &Path, name: &str, faults: &[String], land: bool) -> (Value, Vec<Tic
         output.status.success(),
         "swarm run {faults:?} failed: {}\n{}",
         String::from_utf8_lossy(&output.stderr),
-        logs_of(&out)
+        logs_of(out)
     );
     let rec = swarm_runtime::record::read_recording(&out.join("recording.mcap")).unwrap();
-    assert_nothing_left(&out);
+    assert_nothing_left(out);
     (read_json(&out.join("metrics.json")), rec.ticks)
 }
 
@@ -79,11 +89,22 @@ fn transparent_with(name: &str, faults: &[&str], world_kills: &[u64], land: bool
     let base: Vec<String> = faults.iter().map(|s| s.to_string()).collect();
     let mut killed = base.clone();
     killed.extend(world_kills.iter().map(|w| format!("kill-world@{w}")));
-    let (m0, t0) = run(tmp.path(), "base", &base, land);
-    let (m1, t1) = run(tmp.path(), "killed", &killed, land);
+    let without = run(tmp.path(), "base", &base, land);
+    let with = run(tmp.path(), "killed", &killed, land);
+    same_flight(name, &without, &with, world_kills.len());
+}
+
+/// The run with `world_restarts` world kills (`with`) flew as the run without them: the
+/// same ticks, positions, statuses and events (the restart's own aside), digest, losses,
+/// arrivals and restarts.
+fn same_flight(
+    name: &str,
+    (m0, t0): &(Value, Vec<TickRecord>),
+    (m1, t1): &(Value, Vec<TickRecord>),
+    world_restarts: usize,
+) {
     assert_eq!(
-        m1["world_restarts"],
-        world_kills.len(),
+        m1["world_restarts"], world_restarts,
         "{name}: world restarted"
     );
     assert!(
@@ -91,7 +112,7 @@ fn transparent_with(name: &str, faults: &[&str], world_kills: &[u64], land: bool
         "{name}: the faults hit"
     );
     assert_eq!(t0.len(), t1.len(), "{name}: same ticks");
-    for (a, b) in t0.iter().zip(&t1) {
+    for (a, b) in t0.iter().zip(t1) {
         assert_eq!(a.tick, b.tick, "{name}: tick order");
         for (i, (da, db)) in a.drones.iter().zip(&b.drones).enumerate() {
             assert_eq!(
@@ -144,4 +165,54 @@ fn world_restart_after_an_agent_restart_is_transparent() {
     // the world kill is reproducible (a re-admission's tick depends on timing): the restart
     // (killing the live agent), the landing and the idle new agent span the world restart.
     transparent_with("restart", &["restart:4@55", "kill:1@30"], &[62], true);
+}
+
+/// Every combination of the issue: `on_agent_loss` in {hover, drift, land} × the agent's
+/// fault in {kill, kill + restart, stall + continue}, each flown with and without a
+/// `kill-world` between the agent's fault (after tick 30) and its restart or continue (after
+/// tick 60). Cheap: the fault tests' four drones (`tests/data/faults.toml`, checkpoints
+/// every 25 ticks, so the world resumes from tick 25 caught up to 45), one run pair per case.
+mod every_combination {
+    use super::*;
+
+    /// The world dies between the agent's fault and its restart (or continue).
+    const WORLD_KILL: &str = "kill-world@45";
+
+    /// `restored`: drones re-admitted (a landed drone never is).
+    fn case(loss: &str, faults: &[&str], restored: u64) {
+        let _shared = common::run_shared();
+        let tmp = tempfile::tempdir().unwrap();
+        let extra = format!("on_agent_loss = \"{loss}\"\n");
+        let sc = write_scenario(tmp.path(), "faults.toml", FAULTS_SCENARIO, &extra);
+        let base: Vec<String> = faults.iter().map(|f| f.to_string()).collect();
+        let killed = [&base[..], &[WORLD_KILL.to_string()]].concat();
+        let without = run_scenario(&sc, &tmp.path().join("without"), "4", &base);
+        let with = run_scenario(&sc, &tmp.path().join("with"), "4", &killed);
+        let name = format!("{loss} {faults:?}");
+        same_flight(&name, &without, &with, 1);
+        assert_eq!(without.0["restarts"], restored, "{name}: re-admitted");
+    }
+
+    macro_rules! cases {
+        ($($name:ident: $loss:literal, $faults:expr, $restored:literal;)*) => {
+            $(
+                #[test]
+                fn $name() {
+                    case($loss, $faults, $restored);
+                }
+            )*
+        };
+    }
+
+    cases! {
+        hover_kill: "hover", &["kill:1@30"], 0;
+        hover_kill_restart: "hover", &["kill:1@30", "restart:1@60"], 1;
+        hover_stall: "hover", &["stall:1@30+30"], 1;
+        drift_kill: "drift", &["kill:1@30"], 0;
+        drift_kill_restart: "drift", &["kill:1@30", "restart:1@60"], 1;
+        drift_stall: "drift", &["stall:1@30+30"], 1;
+        land_kill: "land", &["kill:1@30"], 0;
+        land_kill_restart: "land", &["kill:1@30", "restart:1@60"], 0;
+        land_stall: "land", &["stall:1@30+30"], 0;
+    }
 }
