@@ -218,13 +218,22 @@ pub fn run_alone() -> std::sync::RwLockWriteGuard<'static, ()> {
     RUNS.write().unwrap_or_else(|e| e.into_inner())
 }
 
-/// The run id of the run writing into `out`, once its `run.json` exists.
+/// The run id of the run writing into `out`, once its `run.json` is complete (it is written
+/// after every process started, not atomically: a loaded machine can show it half-written).
 pub fn run_id_of(out: &Path) -> String {
-    wait_for_file(&out.join("run.json"), Duration::from_secs(60));
-    // run.json is written in one go after every process started.
-    std::thread::sleep(Duration::from_millis(50));
-    read_json(&out.join("run.json"))["run_id"]
-        .as_str()
-        .unwrap()
-        .to_string()
+    let path = out.join("run.json");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        let text = std::fs::read_to_string(&path).unwrap_or_default();
+        let info: Option<serde_json::Value> = serde_json::from_str(&text).ok();
+        if let Some(id) = info.as_ref().and_then(|v| v["run_id"].as_str()) {
+            return id.to_string();
+        }
+        assert!(
+            Instant::now() < deadline,
+            "{} was not complete within 60 s: {text:?}",
+            path.display()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
 }
