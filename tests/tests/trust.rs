@@ -127,6 +127,12 @@ fn a_rogue_spoofing_the_restarted_agents_pid_is_never_admitted() {
     // the spoofer, which strikes once the first agent's pid is gone, takes the slots in
     // that window, before the restarted agent exists.
     let sc = long_wall_scenario(tmp.path(), 700);
+    // A loss timeout of 5 s, not 0.5: on a loaded machine a live agent can be slower than
+    // 0.5 s once and be declared lost in one run of the pair (the kill is seen at once).
+    let text = std::fs::read_to_string(&sc).unwrap();
+    let text = text.replace("loss_timeout_s = 0.5", "loss_timeout_s = 5.0");
+    assert!(text.contains("loss_timeout_s = 5.0"));
+    std::fs::write(&sc, text).unwrap();
     let sc = sc.to_str().unwrap();
     let args = [sc, "--agents", "4", "--policy", "fixed-compute"];
     let args = [&args[..], &["--fixed-compute-us", "5000"]].concat();

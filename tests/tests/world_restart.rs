@@ -111,7 +111,13 @@ fn same_flight(
         m0["lost_agents"].as_u64() > Some(0),
         "{name}: the faults hit"
     );
-    assert_eq!(t0.len(), t1.len(), "{name}: same ticks");
+    assert_eq!(
+        t0.len(),
+        t1.len(),
+        "{name}: same ticks; faults without the world kill: {}\nwith: {}",
+        m0["faults"],
+        m1["faults"]
+    );
     for (a, b) in t0.iter().zip(t1) {
         assert_eq!(a.tick, b.tick, "{name}: tick order");
         for (i, (da, db)) in a.drones.iter().zip(&b.drones).enumerate() {
@@ -171,7 +177,8 @@ fn world_restart_after_an_agent_restart_is_transparent() {
 /// fault in {kill, kill + restart, stall + continue}, each flown with and without a
 /// `kill-world` between the agent's fault (after tick 30) and its restart or continue (after
 /// tick 60). Cheap: the fault tests' four drones (`tests/data/faults.toml`, checkpoints
-/// every 25 ticks, so the world resumes from tick 25 caught up to 45), one run pair per case.
+/// every 25 ticks, so the world resumes from tick 25 caught up to 45), one run pair per case
+/// (a stall costs the loss timeout).
 mod every_combination {
     use super::*;
 
@@ -183,7 +190,11 @@ mod every_combination {
         let _shared = common::run_shared();
         let tmp = tempfile::tempdir().unwrap();
         let extra = format!("on_agent_loss = \"{loss}\"\n");
-        let sc = write_scenario(tmp.path(), "faults.toml", FAULTS_SCENARIO, &extra);
+        // A loss timeout of 3 s, not 0.5: on a loaded machine a live agent can be slower
+        // than 0.5 s once, be declared lost and change one run of the pair.
+        let toml = FAULTS_SCENARIO.replace("loss_timeout_s = 0.5", "loss_timeout_s = 3.0");
+        assert_ne!(toml, FAULTS_SCENARIO);
+        let sc = write_scenario(tmp.path(), "faults.toml", &toml, &extra);
         let base: Vec<String> = faults.iter().map(|f| f.to_string()).collect();
         let killed = [&base[..], &[WORLD_KILL.to_string()]].concat();
         let without = run_scenario(&sc, &tmp.path().join("without"), "4", &base);

@@ -123,14 +123,7 @@ impl CommandWaiter {
             // finds those channels already drained.
             let poll_start = Instant::now();
             while missing > 0 && poll_start.elapsed() < window {
-                for i in 0..n {
-                    if expected[i]
-                        && out.commands[i].is_none()
-                        && drones[i].cmd.has_samples().unwrap_or(false)
-                    {
-                        missing -= drain(drones, i, tick, tokens, &mut out);
-                    }
-                }
+                missing -= sweep(drones, expected, tick, tokens, &mut out);
                 if missing > 0 {
                     std::thread::yield_now();
                 }
@@ -176,6 +169,9 @@ impl CommandWaiter {
             missing -= got;
             if missing > 0 && !realtime && Instant::now() >= next_check {
                 next_check = Instant::now() + LIVENESS_CHECK_AFTER;
+                // A command whose wake-up the WaitSet did not deliver (e.g. the world was
+                // not scheduled for a while) is still in its channel: look before judging.
+                missing -= sweep(drones, expected, tick, tokens, &mut out);
                 // Only an explicit Dead state counts: a node being listed while another
                 // process creates or removes files must not look dead.
                 let dead = dead_nodes(node.config());
@@ -214,6 +210,8 @@ impl CommandWaiter {
             }
             return Ok(out);
         }
+        // The same before declaring anyone silent: "no command" means none in the channel.
+        sweep(drones, expected, tick, tokens, &mut out);
         for i in 0..n {
             if expected[i] && out.commands[i].is_none() && !out.lost.iter().any(|(d, _)| *d == i) {
                 out.lost.push((
@@ -227,6 +225,28 @@ impl CommandWaiter {
         }
         Ok(out)
     }
+}
+
+/// Drains the channels of the expected drones without this tick's command (and not lost)
+/// that hold samples; returns how many of this tick's commands came.
+fn sweep(
+    drones: &[DronePorts],
+    expected: &[bool],
+    tick: u64,
+    tokens: &[Token],
+    out: &mut Collected,
+) -> usize {
+    let mut got = 0;
+    for i in 0..drones.len() {
+        if expected[i]
+            && out.commands[i].is_none()
+            && !out.lost.iter().any(|(d, _)| *d == i)
+            && drones[i].cmd.has_samples().unwrap_or(false)
+        {
+            got += drain(drones, i, tick, tokens, out);
+        }
+    }
+    got
 }
 
 /// Takes every command waiting on drone `i`'s channel; returns 1 if this tick's arrived now.
