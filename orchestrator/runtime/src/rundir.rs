@@ -137,7 +137,11 @@ impl RunDir {
     /// Writes `value` as pretty JSON to `name`.
     pub fn write_json(&self, name: &str, value: &impl Serialize) -> std::io::Result<()> {
         let text = serde_json::to_string_pretty(value).map_err(std::io::Error::other)?;
-        std::fs::write(self.file(name), text + "\n")
+        // Written aside and renamed: a reader (a test, `swarm bench`, a watcher of run.json)
+        // sees the old file or the whole new one, never a half-written one.
+        let part = self.file(&format!(".{name}.part"));
+        std::fs::write(&part, text + "\n")?;
+        std::fs::rename(&part, self.file(name))
     }
 }
 
