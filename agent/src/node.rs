@@ -4,7 +4,7 @@
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -35,14 +35,16 @@ pub struct AgentArgs {
 #[derive(Debug, thiserror::Error)]
 pub enum AgentError {
     /// Another process already holds this drone's channels.
-    #[error("drone {drone} is already flying: its {channel} channel has no free slot (refused by iceoryx2: {detail})")]
+    #[error("drone {drone} is already flying: its {channel} channel has no free slot (refused by iceoryx2: {source})")]
     AlreadyFlying {
         /// Drone id.
         drone: u32,
         /// Which channel.
         channel: &'static str,
-        /// iceoryx2's error.
-        detail: String,
+        /// iceoryx2's refusal (a `*OpenError::ExceedsMaxNumberOfNodes` or a port's
+        /// `ExceedsMaxSupported*`).
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
     },
     /// The world's channels did not appear.
     #[error("drone {drone}: the world's channels did not appear within {waited_s:.1} s (is a world running for run {run_id}?)")]
@@ -54,16 +56,9 @@ pub enum AgentError {
         /// Waited.
         waited_s: f64,
     },
-    /// An iceoryx2 operation failed.
-    #[error("drone {drone}: iceoryx2: {what} failed: {detail}")]
-    Ipc {
-        /// Drone id.
-        drone: u32,
-        /// Operation.
-        what: String,
-        /// iceoryx2's error.
-        detail: String,
-    },
+    /// An iceoryx2 operation failed (the error names the drone).
+    #[error(transparent)]
+    Ipc(#[from] swarm_world::IpcError),
     /// The map could not be decoded.
     #[error("drone {drone}: {source}")]
     Map {
@@ -135,24 +130,37 @@ struct Ports {
     wake_notifier: Notifier<ipc::Service>,
 }
 
-fn ipc(drone: u32, what: &str, e: impl std::fmt::Debug) -> AgentError {
-    AgentError::Ipc {
-        drone,
-        what: what.to_string(),
-        detail: format!("{e:?}"),
-    }
+fn ipc(
+    drone: u32,
+    op: &'static str,
+    e: impl std::error::Error + Send + Sync + 'static,
+) -> AgentError {
+    AgentError::Ipc(swarm_world::IpcError::drone(drone, op, e))
 }
 
 enum OpenFailure {
     /// Still missing at the deadline.
     Timeout,
     /// Refused: the service's node slots are taken (another agent holds this drone).
-    Refused(String),
+    Refused(Box<dyn std::error::Error + Send + Sync>),
+}
+
+/// True when iceoryx2 refused to open a service because all its node slots are taken.
+fn slots_taken(e: &(dyn std::error::Error + 'static)) -> bool {
+    use iceoryx2::service::builder::event::EventOpenError;
+    use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
+    matches!(
+        e.downcast_ref(),
+        Some(PublishSubscribeOpenError::ExceedsMaxNumberOfNodes)
+    ) || matches!(
+        e.downcast_ref(),
+        Some(EventOpenError::ExceedsMaxNumberOfNodes)
+    )
 }
 
 /// Retries `f` until it succeeds or the deadline passes (the world may still be starting);
 /// a refusal for lack of slots is final at once.
-fn retry<T, E: std::fmt::Debug>(
+fn retry<T, E: std::error::Error + Send + Sync + 'static>(
     deadline: Instant,
     mut f: impl FnMut() -> Result<T, E>,
 ) -> Result<T, OpenFailure> {
@@ -161,9 +169,8 @@ fn retry<T, E: std::fmt::Debug>(
         match f() {
             Ok(v) => return Ok(v),
             Err(e) => {
-                let detail = format!("{e:?}");
-                if detail.contains("ExceedsMax") {
-                    return Err(OpenFailure::Refused(detail));
+                if slots_taken(&e) {
+                    return Err(OpenFailure::Refused(Box::new(e)));
                 }
                 if Instant::now() >= deadline {
                     return Err(OpenFailure::Timeout);
@@ -190,18 +197,18 @@ fn open_ports(
                 run_id: args.run_id.clone(),
                 waited_s: args.attach_timeout_s,
             },
-            OpenFailure::Refused(detail) => AgentError::AlreadyFlying {
+            OpenFailure::Refused(source) => AgentError::AlreadyFlying {
                 drone: i,
                 channel,
-                detail,
+                source,
             },
         }
     };
     let taken = |channel: &'static str| {
-        move |e: &dyn std::fmt::Debug| AgentError::AlreadyFlying {
+        move |e: Box<dyn std::error::Error + Send + Sync>| AgentError::AlreadyFlying {
             drone: i,
             channel,
-            detail: format!("{e:?}"),
+            source: e,
         }
     };
     let sense_name = protocol::sense(i).map_err(|e| ipc(i, "sense name", e))?;
@@ -216,7 +223,7 @@ fn open_ports(
     let sense = sense_svc
         .subscriber_builder()
         .create()
-        .map_err(|e| taken("sense")(&e))?;
+        .map_err(|e| taken("sense")(e.into()))?;
     let sense_event = retry(deadline, || {
         node.service_builder(&sense_name).event().open()
     })
@@ -224,7 +231,7 @@ fn open_ports(
     let sense_listener = sense_event
         .listener_builder()
         .create()
-        .map_err(|e| taken("sense event")(&e))?;
+        .map_err(|e| taken("sense event")(e.into()))?;
     let cmd_svc = retry(deadline, || {
         node.service_builder(&cmd_name)
             .publish_subscribe::<Command>()
@@ -234,7 +241,7 @@ fn open_ports(
     let cmd = cmd_svc
         .publisher_builder()
         .create()
-        .map_err(|e| taken("cmd")(&e))?;
+        .map_err(|e| taken("cmd")(e.into()))?;
     // The shared wake-up: every agent notifies it, only the world listens.
     let wake_name = protocol::wake().map_err(|e| ipc(i, "wake name", e))?;
     let wake_event = retry(deadline, || node.service_builder(&wake_name).event().open())
@@ -412,11 +419,10 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
             let _ = ports.sense_listener.try_wait(|_| {});
             continue;
         }
-        if let Err(e) = ports.sense_listener.timed_wait(|_| {}, HELLO_EVERY) {
+        match ports.sense_listener.timed_wait(|_| {}, HELLO_EVERY) {
             // SIGCONT after a stall (fault injection) interrupts the wait: just go on.
-            if !format!("{e:?}").contains("Interrupt") {
-                return Err(ipc(i, "wait for frame", e));
-            }
+            Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
+            Err(e) => return Err(ipc(i, "wait for frame", e)),
         }
     }
 }

@@ -5,10 +5,13 @@
 //! Only `node` (and `clock`) touch iceoryx2, files or clocks; everything else is pure and is
 //! shared with the orchestrator's in-process mode.
 
+#[cfg(feature = "test-support")]
+pub mod alloc_count;
 pub mod clock;
 pub mod digest;
 pub mod engine;
 pub mod geometry;
+pub mod ipc_error;
 pub mod monitor;
 pub mod node;
 pub mod protocol;
@@ -17,3 +20,5 @@ pub mod scenario;
 pub mod sensing;
 pub mod session;
 pub mod sim;
+
+pub use ipc_error::IpcError;

@@ -89,13 +89,11 @@ pub enum RunError {
         source: std::io::Error,
     },
     /// iceoryx2 failed in the orchestrator.
-    #[error("iceoryx2: {what} failed: {detail}")]
-    Ipc {
-        /// What.
-        what: String,
-        /// Detail.
-        detail: String,
-    },
+    #[error(transparent)]
+    Ipc(#[from] swarm_world::IpcError),
+    /// The run's services could not be opened.
+    #[error("cannot open the run's services: {0}")]
+    Services(#[source] Box<swarm_world::node::WorldError>),
     /// The world reported a failure.
     #[error("the world failed: {0} (see {1})")]
     World(String, String),
@@ -148,11 +146,8 @@ pub(crate) fn last_line(log: &std::path::Path) -> String {
         .unwrap_or_else(|| format!("no output (see {})", log.display()))
 }
 
-pub(crate) fn ipc(what: &str, e: impl std::fmt::Debug) -> RunError {
-    RunError::Ipc {
-        what: what.to_string(),
-        detail: format!("{e:?}"),
-    }
+pub(crate) fn ipc(op: &'static str, e: impl std::error::Error + Send + Sync + 'static) -> RunError {
+    RunError::Ipc(swarm_world::IpcError::new(op, e))
 }
 
 /// Runs `scenario` per `opts`.
@@ -235,10 +230,7 @@ fn open_ports(run_id: &str) -> Result<OrchestratorPorts, RunError> {
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
         .map_err(|e| ipc("create orchestrator node", e))?;
-    let world_err = |e: swarm_world::node::WorldError| RunError::Ipc {
-        what: "open run services".into(),
-        detail: e.to_string(),
-    };
+    let world_err = |e| RunError::Services(Box::new(e));
     let control_service = control_service(&node).map_err(world_err)?;
     let control = control_service
         .publisher_builder()

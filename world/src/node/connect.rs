@@ -163,12 +163,7 @@ pub fn drain_control(run: &RunPorts, roster: &mut AgentRoster) -> Result<Vec<usi
         match run.control.receive() {
             Ok(Some(sample)) => changed.extend(roster.apply(sample.payload())),
             Ok(None) => return Ok(changed),
-            Err(e) => {
-                return Err(WorldError::Ipc {
-                    what: "receive control".into(),
-                    detail: format!("{e:?}"),
-                })
-            }
+            Err(e) => return Err(crate::IpcError::new("receive control", e).into()),
         }
     }
 }
@@ -373,9 +368,9 @@ pub fn wait_for_go(
             return Ok(changed);
         }
         if started.elapsed() > BARRIER_TIMEOUT {
-            return Err(WorldError::Ipc {
-                what: format!("wait for the orchestrator's go for tick {tick}"),
-                detail: format!("no answer in {} s", BARRIER_TIMEOUT.as_secs()),
+            return Err(WorldError::NoGo {
+                tick,
+                waited_s: BARRIER_TIMEOUT.as_secs_f64(),
             });
         }
         // The orchestrator answers within its poll period; a short sleep keeps a core free.

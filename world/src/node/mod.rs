@@ -6,21 +6,18 @@ mod intruders;
 mod ports;
 mod realtime;
 mod scan;
+mod tick;
 mod wait;
 
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
-use crate::clock::monotonic_ns;
-use crate::engine::{Engine, Stamps};
-use crate::protocol::{
-    codec, MapMsg, ReportBody, TickReport, FRAME_STOP, REPORT_CHECKPOINT, REPORT_DONE,
-    REPORT_FAILED, REPORT_READY, REPORT_TICK,
-};
+use crate::engine::Engine;
+use crate::protocol::{codec, MapMsg, ReportBody, TickReport, REPORT_FAILED, REPORT_READY};
 use crate::scenario::{self, Scenario};
 
 pub use connect::AgentRoster;
@@ -58,18 +55,21 @@ pub enum WorldError {
     #[error(transparent)]
     Scenario(#[from] scenario::ScenarioError),
     /// An iceoryx2 operation failed.
-    #[error("iceoryx2: {what} failed: {detail}")]
-    Ipc {
-        /// The operation.
-        what: String,
-        /// iceoryx2's error.
-        detail: String,
-    },
+    #[error(transparent)]
+    Ipc(#[from] crate::IpcError),
     /// Not every agent attached in time.
     #[error("agents of drones {missing:?} did not attach within {waited_s:.1} s (see their logs in the run folder's logs/)")]
     ConnectTimeout {
         /// Drones without a verified agent.
         missing: Vec<u32>,
+        /// How long the world waited.
+        waited_s: f64,
+    },
+    /// A paced world's orchestrator did not answer a barrier.
+    #[error("the orchestrator gave no go for tick {tick} within {waited_s:.0} s")]
+    NoGo {
+        /// The tick waiting at the barrier.
+        tick: u64,
         /// How long the world waited.
         waited_s: f64,
     },
@@ -90,11 +90,8 @@ pub enum WorldError {
 }
 
 impl WorldError {
-    fn ipc(what: impl Into<String>, e: impl std::fmt::Debug) -> Self {
-        WorldError::Ipc {
-            what: what.into(),
-            detail: format!("{e:?}"),
-        }
+    fn ipc(op: &'static str, e: impl std::error::Error + Send + Sync + 'static) -> Self {
+        WorldError::Ipc(crate::IpcError::new(op, e))
     }
 }
 
@@ -158,12 +155,38 @@ pub fn run(args: &WorldArgs) -> Result<(), WorldError> {
     result
 }
 
+/// The flight in phases: start (ports, map, engine, agents), the tick loop
+/// ([`tick::Flight::tick`]), the end (stop frames, DONE).
 fn fly(
     node: &Node<ipc::Service>,
     run: &RunPorts,
     scenario: Arc<Scenario>,
     args: &WorldArgs,
 ) -> Result<(), WorldError> {
+    let mut flight = start(node, run, scenario, args)?;
+    let waitset = WaitSetBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| WorldError::ipc("create waitset", e))?;
+    let _wake_guard = waitset
+        .attach_notification(&run.wake_listener)
+        .map_err(|e| WorldError::ipc("attach the wake listener", e))?;
+    while !flight.engine.is_finished() && !flight.roster.stop_requested {
+        if !flight.tick(&waitset)? {
+            break;
+        }
+    }
+    flight.end()
+}
+
+/// The start phase: drone ports, the map, the engine (fresh or from the checkpoint), the
+/// agents' admission, READY.
+fn start<'a>(
+    node: &'a Node<ipc::Service>,
+    run: &'a RunPorts,
+    scenario: Arc<Scenario>,
+    args: &'a WorldArgs,
+) -> Result<tick::Flight<'a>, WorldError> {
     let n = scenario.drones();
     let resume = args.resume.is_some();
     let started = std::time::Instant::now();
@@ -269,254 +292,15 @@ fn fly(
         ..TickReport::default()
     };
     run.send_report(ready, &codec::encode("report", &ReportBody::Ready)?)?;
-
-    let waitset = WaitSetBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|e| WorldError::ipc("create waitset", e))?;
-    let _wake_guard = waitset
-        .attach_notification(&run.wake_listener)
-        .map_err(|e| WorldError::ipc("attach the wake listener", e))?;
-    let mut waiter = wait::CommandWaiter::new(node, &drones);
-    waiter.set_yield_window_us(scenario.run.wake_yield_us);
-    let checkpoint_every = scenario.run.checkpoint_every_ticks;
-    let hold_on_miss = scenario.run.on_miss == crate::scenario::OnMiss::Hold;
-    let mut schedule = args
-        .realtime_hz
-        .filter(|hz| hz.is_finite() && *hz > 0.0)
-        .map(|hz| realtime::Schedule::new(hz, engine.tick(), n));
-    // A resumed world re-admits lost drones whose live agent the orchestrator named (a
-    // restart not yet re-admitted when the old world died), as the old world would have.
-    let mut restoring: Vec<bool> = (0..n)
-        .map(|i| {
-            resume
-                && engine.state().status[i] == crate::protocol::DRONE_LOST
-                && roster.expected_pid[i] != 0
-        })
-        .collect();
-    let (mut stamps, mut expected) = (vec![Stamps::default(); n], Vec::with_capacity(n));
-    let mut restore_until: Vec<Option<Instant>> = vec![None; n];
-    let restore_wait = loss_timeout.max(Duration::from_secs(5));
-    let mut map_subscribers = run.map_service.dynamic_config().number_of_subscribers();
-    let mut scanner = scan::Scanner::new(run, &drones);
-    let mut first_tick = true;
-    while !engine.is_finished() && !roster.stop_requested {
-        for i in connect::drain_control(run, &mut roster)? {
-            // A new pid for a drone whose agent was lost: a restarted (or continued) agent.
-            if engine.state().status[i] == crate::protocol::DRONE_LOST {
-                restoring[i] = true;
-            }
-        }
-        reattach(
-            node,
-            run,
-            &drones,
-            &mut roster,
-            &mut restoring,
-            &mut engine,
-            &mut waiter,
-        );
-        scanner.maybe_scan(node, run, &drones, &mut roster);
-        for e in roster.intruders.take_events() {
-            engine.push_event(e);
-        }
-        // A restarted agent subscribes the map late: history reaches it at the next update.
-        let subs = run.map_service.dynamic_config().number_of_subscribers();
-        if subs != map_subscribers {
-            map_subscribers = subs;
-            let _ = run.map.update_connections();
-        }
-        let tick = engine.tick();
-        if checkpoint_every > 0 && tick % checkpoint_every == 0 && !(resume && first_tick) {
-            let header = TickReport {
-                tick,
-                kind: REPORT_CHECKPOINT,
-                ..TickReport::default()
-            };
-            let body = ReportBody::Checkpoint(engine.to_checkpoint()?);
-            run.send_report(header, &codec::encode("report", &body)?)?;
-        }
-        first_tick = false;
-        if args.paced {
-            let header = TickReport {
-                tick,
-                kind: crate::protocol::REPORT_BARRIER,
-                ..TickReport::default()
-            };
-            run.send_report(header, &codec::encode("report", &ReportBody::Barrier)?)?;
-            for i in connect::wait_for_go(run, &mut roster, tick)? {
-                if engine.state().status[i] == crate::protocol::DRONE_LOST {
-                    restoring[i] = true;
-                }
-            }
-            if roster.stop_requested {
-                break;
-            }
-            // Paced runs are deterministic: a drone being restored (a restarted or continued
-            // agent) is waited for here, so it is re-admitted at this tick whatever the
-            // machine's timing, once per restoration and for a bounded time.
-            let now = Instant::now();
-            for i in 0..n {
-                restore_until[i] = match (restoring[i], restore_until[i]) {
-                    (true, None) => Some(now + restore_wait),
-                    (true, until) => until,
-                    (false, _) => None,
-                };
-            }
-            while (0..n)
-                .any(|i| restoring[i] && restore_until[i].is_some_and(|t| Instant::now() < t))
-            {
-                reattach(
-                    node,
-                    run,
-                    &drones,
-                    &mut roster,
-                    &mut restoring,
-                    &mut engine,
-                    &mut waiter,
-                );
-                std::thread::sleep(Duration::from_millis(1));
-            }
-        }
-        if let Some(s) = &schedule {
-            s.sleep_until_start(tick);
-        }
-        engine.build_frames();
-        for (i, why) in lose_after_frames.drain(..) {
-            engine.mark_lost(i, why);
-        }
-        // Per-tick lists refilled in place (allocated once, before the loop).
-        stamps.fill(Stamps::default());
-        let first_send_ns = monotonic_ns();
-        for (i, ports) in drones.iter().enumerate() {
-            if !engine.expects_command(i) {
-                continue;
-            }
-            let frame = engine.frame_mut(i);
-            frame.world_send_ns = monotonic_ns();
-            stamps[i].world_send_ns = frame.world_send_ns;
-            // Written once, straight into the shared-memory sample the agent will read.
-            let sample = ports
-                .sense
-                .loan_uninit()
-                .map_err(|e| WorldError::ipc(format!("loan frame for drone {i}"), e))?;
-            sample
-                .write_payload(*engine.frame(i))
-                .send()
-                .map_err(|e| WorldError::ipc(format!("send frame to drone {i}"), e))?;
-            let _ = ports.sense_notifier.notify();
-        }
-        expected.clear();
-        expected.extend((0..n).map(|i| engine.expects_command(i)));
-        let deadline = schedule.as_ref().map(|s| s.deadline(tick));
-        let mut outcome = waiter.collect(
-            &waitset,
-            &run.wake_listener,
-            node,
-            &drones,
-            tick,
-            &expected,
-            &roster.flying_token,
-            loss_timeout,
-            deadline,
-        )?;
-        for (d, key, detail) in std::mem::take(&mut outcome.forged) {
-            roster.intruders.record(key, d, detail);
-        }
-        let last_in_ns = monotonic_ns();
-        if let Some(s) = &mut schedule {
-            // Any command, even a late one, shows the agent alive: only silence is loss.
-            for (i, c) in outcome.commands.iter().enumerate() {
-                if c.is_some() {
-                    s.answered(i);
-                }
-            }
-            for (d, _) in &outcome.rejections {
-                s.answered(*d as usize);
-            }
-            for &i in &outcome.missed {
-                engine.push_event(crate::protocol::Event::DeadlineMiss { drone: i as u32 });
-                if s.silent_for(i) >= loss_timeout {
-                    outcome.lost.push((
-                        i,
-                        format!(
-                            "no command within the loss timeout of {:.2} s",
-                            loss_timeout.as_secs_f64()
-                        ),
-                    ));
-                } else if !hold_on_miss {
-                    outcome.commands[i] = Some(crate::protocol::Command::zero(i as u32, tick));
-                }
-            }
-        }
-        for (i, reason) in &outcome.lost {
-            engine.mark_lost(*i, reason);
-            roster.verified[*i] = false;
-            // A replacement announced before the old agent was found dead (a restart of a
-            // live agent): admit it as soon as it attaches.
-            if roster.expected_pid[*i] != roster.flying_pid[*i] {
-                restoring[*i] = true;
-            }
-        }
-        for (i, c) in outcome.commands.iter().enumerate() {
-            if let Some(c) = c {
-                stamps[i].agent_receive_ns = c.agent_receive_ns;
-                stamps[i].agent_done_ns = c.agent_done_ns;
-                stamps[i].world_receive_ns = outcome.received_ns[i];
-            }
-        }
-        let step_start = monotonic_ns();
-        let (record, report) = engine.apply(&outcome.commands, &stamps, &outcome.rejections, 0);
-        let world_step_ns = monotonic_ns() - step_start;
-        let record = crate::protocol::TickRecord {
-            world_step_ns,
-            makespan_ns: last_in_ns.saturating_sub(first_send_ns),
-            ..record
-        };
-        let header = TickReport {
-            tick,
-            kind: REPORT_TICK,
-            live: report.live,
-            arrived: engine.state().arrived,
-            lost: engine.state().lost,
-            collisions_drone_drone: report.collisions_drone_drone,
-            collisions_drone_obstacle: report.collisions_drone_obstacle,
-            min_separation_m: report.min_separation_m,
-            min_obstacle_clearance_m: report.min_obstacle_clearance_m,
-            makespan_ns: last_in_ns.saturating_sub(first_send_ns),
-            // Stamped by send_report.
-            token: [0; 2],
-        };
-        run.send_report(header, &codec::encode("report", &ReportBody::Tick(record))?)?;
-    }
-    // Tell every agent still attached that the run is over, so they exit on their own.
-    for (i, ports) in drones.iter().enumerate() {
-        // Reach agents attached since the last connection update too (a late restart).
-        let _ = ports.sense.update_connections();
-        let mut frame = *engine.frame(i);
-        frame.tick = engine.tick();
-        frame.flags |= FRAME_STOP;
-        let _ = ports.sense.send_copy(frame);
-        let _ = ports.sense_notifier.notify();
-    }
-    let done = TickReport {
-        tick: engine.tick(),
-        kind: REPORT_DONE,
-        arrived: engine.state().arrived,
-        lost: engine.state().lost,
-        ..TickReport::default()
-    };
-    run.send_report(
-        done,
-        &codec::encode("report", &ReportBody::Done(String::new()))?,
-    )?;
-    // Keep the report service alive until the orchestrator has read everything and says so.
-    let deadline = std::time::Instant::now() + Duration::from_secs(10);
-    while !roster.stop_requested && std::time::Instant::now() < deadline {
-        connect::drain_control(run, &mut roster)?;
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    Ok(())
+    Ok(tick::Flight::new(
+        node,
+        run,
+        args,
+        drones,
+        engine,
+        roster,
+        lose_after_frames,
+    ))
 }
 
 /// Re-admits lost drones whose new agent (pid from the orchestrator) is attached and owns

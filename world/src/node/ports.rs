@@ -20,9 +20,9 @@ macro_rules! create_or_open {
     ($builder:expr, $resume:expr) => {{
         let b = $builder;
         if $resume {
-            b.open_or_create().map_err(|e| format!("{e:?}"))
+            b.open_or_create().map_err(CreateOrOpen::Open)
         } else {
-            b.create().map_err(|e| format!("{e:?}"))
+            b.create().map_err(CreateOrOpen::Create)
         }
     }};
 }
@@ -48,11 +48,25 @@ pub struct DronePorts {
 /// Commands buffered per drone: enough to see (and count) a burst of stale commands.
 pub const CMD_BUFFER: usize = 8;
 
-fn ipc_err(what: impl Into<String>, e: impl std::fmt::Debug) -> WorldError {
-    WorldError::Ipc {
-        what: what.into(),
-        detail: format!("{e:?}"),
-    }
+fn ipc_err(op: &'static str, e: impl std::error::Error + Send + Sync + 'static) -> WorldError {
+    WorldError::Ipc(crate::IpcError::new(op, e))
+}
+
+fn drone_err(
+    drone: u32,
+    op: &'static str,
+    e: impl std::error::Error + Send + Sync + 'static,
+) -> WorldError {
+    WorldError::Ipc(crate::IpcError::drone(drone, op, e))
+}
+
+/// The error of [`create_or_open!`]: iceoryx2's create or open error, kept as it is.
+#[derive(Debug, thiserror::Error)]
+enum CreateOrOpen<C: std::error::Error, O: std::error::Error> {
+    #[error(transparent)]
+    Create(C),
+    #[error(transparent)]
+    Open(O),
 }
 
 impl DronePorts {
@@ -60,8 +74,9 @@ impl DronePorts {
     /// (`resume`) opens them instead where they still exist: the agents held on to them
     /// while the old world died (its dead node is cleaned when the service is opened).
     pub fn create(node: &Node<ipc::Service>, i: u32, resume: bool) -> Result<Self, WorldError> {
-        let sense_name = protocol::sense(i).map_err(|e| ipc_err("sense name", e))?;
-        let cmd_name = protocol::cmd(i).map_err(|e| ipc_err("cmd name", e))?;
+        let sense_name =
+            protocol::sense(i).map_err(|e| drone_err(i, "name the sense service", e))?;
+        let cmd_name = protocol::cmd(i).map_err(|e| drone_err(i, "name the cmd service", e))?;
         let sense_service = create_or_open!(
             node.service_builder(&sense_name)
                 .publish_subscribe::<SenseFrame>()
@@ -73,7 +88,7 @@ impl DronePorts {
                 .enable_safe_overflow(true),
             resume
         )
-        .map_err(|e| ipc_err(format!("create drone {i} sense"), e))?;
+        .map_err(|e| drone_err(i, "create the sense service", e))?;
         let sense_event = create_or_open!(
             node.service_builder(&sense_name)
                 .event()
@@ -82,7 +97,7 @@ impl DronePorts {
                 .max_nodes(2),
             resume
         )
-        .map_err(|e| ipc_err(format!("create drone {i} sense event"), e))?;
+        .map_err(|e| drone_err(i, "create the sense event service", e))?;
         let cmd_service = create_or_open!(
             node.service_builder(&cmd_name)
                 .publish_subscribe::<Command>()
@@ -94,19 +109,19 @@ impl DronePorts {
                 .enable_safe_overflow(true),
             resume
         )
-        .map_err(|e| ipc_err(format!("create drone {i} cmd"), e))?;
+        .map_err(|e| drone_err(i, "create the cmd service", e))?;
         let sense = sense_service
             .publisher_builder()
             .create()
-            .map_err(|e| ipc_err(format!("drone {i} sense publisher"), e))?;
+            .map_err(|e| drone_err(i, "create the sense publisher", e))?;
         let sense_notifier = sense_event
             .notifier_builder()
             .create()
-            .map_err(|e| ipc_err(format!("drone {i} sense notifier"), e))?;
+            .map_err(|e| drone_err(i, "create the sense notifier", e))?;
         let cmd = cmd_service
             .subscriber_builder()
             .create()
-            .map_err(|e| ipc_err(format!("drone {i} cmd subscriber"), e))?;
+            .map_err(|e| drone_err(i, "create the cmd subscriber", e))?;
         Ok(DronePorts {
             sense_service,
             sense_event,
