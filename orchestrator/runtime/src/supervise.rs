@@ -6,22 +6,21 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::ipc;
 use iceoryx2::sample::Sample;
 use swarm_world::protocol::{
-    codec, Control, Event, ReportBody, TickReport, CONTROL_AGENT_KILLED, CONTROL_AGENT_PID,
-    CONTROL_GO, DRONE_FLYING, NO_DRONE,
+    Control, Event, TickReport, CONTROL_AGENT_PID, CONTROL_GO, DRONE_FLYING, NO_DRONE,
 };
 use swarm_world::scenario::Scenario;
 
 use crate::faults::{kill_draw, Fault};
 use crate::run::{OrchestratorPorts, RunError};
 use crate::rundir::RunDir;
-use crate::sink::TickSink;
 use crate::spawn::{self, Spawned};
 
+mod reports;
 mod resume;
+mod world_restart;
 
 /// A restarted world gives up after this many restarts in one run.
 pub const MAX_WORLD_RESTARTS: u32 = 8;
@@ -373,226 +372,6 @@ impl<'a> Supervisor<'a> {
             ..Control::default()
         })?;
         Ok(true)
-    }
-
-    fn restart_world(&mut self) -> Result<(), RunError> {
-        let status = self
-            .world
-            .child
-            .try_wait()
-            .ok()
-            .flatten()
-            .map(|s| s.to_string())
-            .unwrap_or_else(|| "killed".into());
-        let dead_log = crate::run::world_log(self.dir, self.world_restarts);
-        let dead_log = dead_log.display().to_string();
-        let Some(resumed) = self.resume.resume(&self.scenario, &dead_log)? else {
-            return Err(RunError::WorldExited {
-                status: format!("{status}; no checkpoint to restart from"),
-                log: dead_log,
-            });
-        };
-        if self.world_restarts >= MAX_WORLD_RESTARTS {
-            return Err(RunError::WorldExited {
-                status: format!("{status}; restarted {MAX_WORLD_RESTARTS} times already"),
-                log: dead_log,
-            });
-        }
-        self.world_restarts += 1;
-        let path = self.dir.file("checkpoint.bin");
-        std::fs::write(&path, &resumed.bytes).map_err(|source| RunError::Folder {
-            path: path.clone(),
-            source,
-        })?;
-        // The dead world's ports still count until its node is cleaned up.
-        let started = Instant::now();
-        let _ = self.ports.node.try_cleanup_dead_nodes();
-        let cleanup_ms = started.elapsed().as_millis() as u64;
-        let mut args = self.world_args.clone();
-        args.push("--resume".into());
-        args.push(path.to_string_lossy().to_string());
-        let log = crate::run::world_log(self.dir, self.world_restarts);
-        let world =
-            spawn::spawn(&self.exe, &args, "world", &log).map_err(|source| RunError::Spawn {
-                role: "world".into(),
-                exe: self.exe.clone(),
-                source,
-            })?;
-        self.pids.world.push(world.pid());
-        self.world = world;
-        crate::run::wait_for_control(
-            self.ports,
-            &mut self.world,
-            &log,
-            self.connect_timeout_s,
-            &mut self.gate,
-        )?;
-        self.pending.extend(self.gate.take_events());
-        let _ = self.ports.control.update_connections();
-        for d in 0..self.agents.len() {
-            let flying = resumed.status.get(d) == Some(&DRONE_FLYING);
-            if self.stopped[d] && !flying {
-                // Lost while stopped: known to the new world, re-admitted when continued, as
-                // without the restart.
-                self.send_control(Control {
-                    kind: swarm_world::protocol::CONTROL_AGENT_STOPPED,
-                    drone: d as u32,
-                    pid: self.agents[d].pid(),
-                    agent_token: self.agents[d].token,
-                    ..Control::default()
-                })?;
-            } else if self.agent_alive(d) {
-                self.send_pid(d as u32, self.agents[d].pid())?;
-            } else {
-                // Its drone is lost in the restarted world too: do not wait for it.
-                self.send_control(Control {
-                    kind: CONTROL_AGENT_KILLED,
-                    drone: d as u32,
-                    ..Control::default()
-                })?;
-            }
-        }
-        let checkpoint_tick = resumed.tick;
-        tracing::warn!(
-            checkpoint_tick,
-            cleanup_ms,
-            spawned_ms = started.elapsed().as_millis() as u64,
-            "world restarted from its checkpoint"
-        );
-        self.pending.push(Event::WorldResumed { checkpoint_tick });
-        Ok(())
-    }
-
-    /// Reads the world's reports until the run is done, executing the fault plan.
-    pub fn pump(&mut self, sink: &mut TickSink) -> Result<(), RunError> {
-        let mut started = false;
-        let mut last_new = Instant::now();
-        loop {
-            let mut idle = true;
-            while let Some(sample) = self
-                .ports
-                .report
-                .receive()
-                .map_err(|e| crate::run::ipc("receive report", e))?
-            {
-                idle = false;
-                if !self.admit(&sample) {
-                    continue;
-                }
-                let header_tick = sample.user_header().tick;
-                let body: ReportBody = codec::decode("report", sample.payload())?;
-                drop(sample);
-                match body {
-                    ReportBody::Ready => started = true,
-                    ReportBody::Listening => {}
-                    ReportBody::Barrier => {
-                        if !self.barrier(header_tick)? {
-                            break;
-                        }
-                    }
-                    ReportBody::Checkpoint(bytes) => self.resume.checkpoint(header_tick, bytes),
-                    ReportBody::Tick(mut record) => {
-                        if self.last_tick.is_some_and(|t| record.tick <= t) {
-                            // A restarted world resumes after the last tick written, so
-                            // this cannot happen; never write a tick twice if it does.
-                            tracing::warn!(tick = record.tick, "tick reported twice, ignored");
-                            continue;
-                        }
-                        let now = Instant::now();
-                        let gap = (now - last_new).as_secs_f64();
-                        if std::mem::take(&mut self.restarting) {
-                            self.longest_restart_s = self.longest_restart_s.max(gap);
-                        } else if self.last_tick.is_some() && gap > self.longest_gap_s {
-                            self.longest_gap_s = gap;
-                            self.longest_gap_tick = record.tick;
-                        }
-                        last_new = now;
-                        record.events.append(&mut self.pending);
-                        for (status, d) in self.last_status.iter_mut().zip(&record.drones) {
-                            *status = d.status;
-                        }
-                        // Process faults are injected at the barriers (the world is paced
-                        // whenever the plan has any); records only carry their events.
-                        self.resume.record(&record);
-                        sink.tick(&record)?;
-                        self.last_tick = Some(record.tick);
-                    }
-                    ReportBody::Done(_) => return Ok(()),
-                    ReportBody::Failed(msg) => {
-                        let log = crate::run::world_log(self.dir, self.world_restarts);
-                        return Err(RunError::World(msg, log.display().to_string()));
-                    }
-                }
-            }
-            if !idle {
-                continue;
-            }
-            if let Ok(Some(_)) = self.world.child.try_wait() {
-                // Take what the dead world still left in the buffer before restarting it.
-                let mut more = false;
-                while let Ok(Some(sample)) = self.ports.report.receive() {
-                    if !self.admit(&sample) {
-                        continue;
-                    }
-                    let header_tick = sample.user_header().tick;
-                    let body: ReportBody = codec::decode("report", sample.payload())?;
-                    drop(sample);
-                    match body {
-                        ReportBody::Checkpoint(bytes) => self.resume.checkpoint(header_tick, bytes),
-                        ReportBody::Tick(mut record) => {
-                            if self.last_tick.is_some_and(|t| record.tick <= t) {
-                                continue;
-                            }
-                            record.events.append(&mut self.pending);
-                            self.resume.record(&record);
-                            sink.tick(&record)?;
-                            self.last_tick = Some(record.tick);
-                        }
-                        ReportBody::Done(_) => return Ok(()),
-                        _ => more = true,
-                    }
-                }
-                let _ = more;
-                self.restart_world()?;
-                self.restarting = true;
-                continue;
-            }
-            if !started {
-                // An agent that exits before the run starts: its drone is lost (the world
-                // stops waiting for it); when every agent exits (a bad build), the run ends
-                // at once instead of after the world's connect timeout.
-                let mut exited = 0;
-                let mut first_exit = None;
-                for d in 0..self.agents.len() {
-                    if let Ok(Some(status)) = self.agents[d].child.try_wait() {
-                        exited += 1;
-                        first_exit.get_or_insert((d, status.to_string()));
-                        if !self.gone_told[d] {
-                            self.gone_told[d] = true;
-                            self.send_control(Control {
-                                kind: CONTROL_AGENT_KILLED,
-                                drone: d as u32,
-                                ..Control::default()
-                            })?;
-                        }
-                    }
-                }
-                if exited == self.agents.len() {
-                    if let Some((d, status)) = first_exit {
-                        let name = self.agents[d].name.clone();
-                        return Err(RunError::AgentExited {
-                            last_line: crate::run::last_line(
-                                &self.dir.file(&format!("logs/{name}.log")),
-                            ),
-                            role: name,
-                            status,
-                        });
-                    }
-                }
-            }
-            // A paced world is waiting on us at every tick: answer fast.
-            std::thread::sleep(Duration::from_micros(if self.paced { 20 } else { 500 }));
-        }
     }
 
     /// Continues stopped agents (so they can exit) and ends every process.
