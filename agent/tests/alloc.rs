@@ -10,11 +10,11 @@
 //! every tick (there is no cached plan to keep warm) and allocates its candidate list,
 //! refinement rows and closed-loop points (`agent/src/planner`); that is not covered yet.
 //!
-//! A counting global allocator counts on the current thread only (a thread-local
-//! counter), so the test harness's other threads do not count.
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
+//! The counting global allocator (`swarm_world::alloc_count`) counts on the current thread
+//! only, so the test harness's other threads do not count.
 use std::sync::Arc;
+
+use swarm_world::alloc_count::{allocations, Counting};
 
 use swarm_agent::answered::Answered;
 use swarm_agent::node::command_for;
@@ -23,47 +23,8 @@ use swarm_world::engine::Engine;
 use swarm_world::protocol::{Command, MAX_NEIGHBOURS};
 use swarm_world::scenario::builtin_default;
 
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-fn count() {
-    // try_with: the counter may already be gone while the thread exits.
-    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-}
-
-// SAFETY: forwards every call to the system allocator unchanged; only counts.
-#[allow(unsafe_code)]
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        // SAFETY: the caller's contract is passed on to the system allocator as is.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        count();
-        // SAFETY: the caller's contract is passed on to the system allocator as is.
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        // SAFETY: the caller's contract is passed on to the system allocator as is.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: the caller's contract is passed on to the system allocator as is.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
 static GLOBAL: Counting = Counting;
-
-fn allocations() -> u64 {
-    ALLOCATIONS.with(Cell::get)
-}
 
 /// Allocations of the frame → command path over `measured` ticks after `warm_up` ticks, and
 /// the number of commands computed in that window.

@@ -2,13 +2,13 @@
 //! in-process path's engine half) allocate nothing once their buffers have grown, with
 //! obstacles, neighbours, the safety monitor, the sense grid (> 64 drones) and sensor faults.
 //!
-//! A counting global allocator counts on the current thread only (a thread-local counter),
-//! so the test harness's other threads do not count. Ticks with events (arrivals, contacts,
+//! The counting global allocator (`swarm_world::alloc_count`) counts on the current thread
+//! only, so the test harness's other threads do not count. Ticks with events (arrivals, contacts,
 //! rejections) may allocate: events carry strings and are rare; the window measured here
 //! has none.
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::sync::Arc;
+
+use swarm_world::alloc_count::{allocations, Counting};
 
 use nalgebra::Vector3;
 use swarm_world::engine::Engine;
@@ -16,47 +16,8 @@ use swarm_world::protocol::Command;
 use swarm_world::scenario::{self, Scenario};
 use swarm_world::sensing::SensorFault;
 
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-fn count() {
-    // try_with: the counter may already be gone while the thread exits.
-    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-}
-
-// SAFETY: forwards every call to the system allocator unchanged; only counts.
-#[allow(unsafe_code)]
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        // SAFETY: the caller's contract is passed on to the system allocator as is.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        count();
-        // SAFETY: the caller's contract is passed on to the system allocator as is.
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        // SAFETY: the caller's contract is passed on to the system allocator as is.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: the caller's contract is passed on to the system allocator as is.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
 static GLOBAL: Counting = Counting;
-
-fn allocations() -> u64 {
-    ALLOCATIONS.with(Cell::get)
-}
 
 /// Every drone flies slowly along +x, short of the trees within the window (no contact, no
 /// arrival, no event). Even drones report one shared bend (a point in the clear before the

@@ -168,14 +168,7 @@ fn collect_recording(path: &Path, expected_ticks: u64, dt_s: f64) -> Result<RecD
         dt_s,
         ..RecData::default()
     };
-    for s in [
-        "transport_out",
-        "compute",
-        "transport_back",
-        "round_trip",
-        "world_step",
-        "tick",
-    ] {
+    for s in plots::LATENCY_STAGES {
         d.latency.insert(s, histogram());
     }
     let mut traj_stride = 1u64;

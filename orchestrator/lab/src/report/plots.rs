@@ -20,6 +20,30 @@ const OBSTACLE_FILL: RGBColor = RGBColor(150, 156, 168);
 const GOAL: RGBColor = RGBColor(46, 160, 67);
 const DANGER: RGBColor = RGBColor(214, 39, 40);
 const ARENA: RGBColor = RGBColor(120, 124, 132);
+const CONTACT: RGBColor = RGBColor(160, 30, 30);
+
+/// One chart as an SVG string: the white page, the margin and label areas the report's
+/// charts share (`y_label_px` wide for the y labels), axes `x` × `y`; the block draws into
+/// `chart` (a macro, not a function: the chart borrows the string it writes into).
+macro_rules! chart_svg {
+    ($size:expr, $y_label_px:expr, $x:expr, $y:expr, |$chart:ident| $body:block) => {{
+        let mut svg = String::new();
+        {
+            let root = SVGBackend::with_string(&mut svg, $size).into_drawing_area();
+            root.fill(&WHITE).map_err(err)?;
+            let mut chart = ChartBuilder::on(&root)
+                .margin(14)
+                .x_label_area_size(46)
+                .y_label_area_size($y_label_px)
+                .build_cartesian_2d($x, $y)
+                .map_err(err)?;
+            let $chart = &mut chart;
+            $body
+            root.present().map_err(err)?;
+        }
+        Ok(finish(svg))
+    }};
+}
 
 /// A tidy number for an axis label.
 pub(super) fn tick_label(v: f64) -> String {
@@ -319,19 +343,10 @@ pub(super) fn separation(series: &[TickPoint], r_min_m: Option<f64>, width: u32)
         (vmax.max(r) * 1.08).max(0.1)
     };
     let height = 330;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (width, height)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        let mut chart = ChartBuilder::on(&root)
-            .margin(14)
-            .x_label_area_size(46)
-            .y_label_area_size(58)
-            .build_cartesian_2d(0.0..t1, 0.0..ymax)
-            .map_err(err)?;
+    chart_svg!((width, height), 58, 0.0..t1, 0.0..ymax, |chart| {
         let fmt = |v: &f64| tick_label(*v);
         style_mesh(
-            &mut chart,
+            chart,
             "simulated time (s)",
             if clip {
                 "distance (m, clipped at 8 r_min)"
@@ -389,10 +404,8 @@ pub(super) fn separation(series: &[TickPoint], r_min_m: Option<f64>, width: u32)
                 }))
                 .map_err(err)?;
         }
-        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
-        root.present().map_err(err)?;
-    }
-    Ok(finish(svg))
+        draw_legend(chart, SeriesLabelPosition::UpperRight)?;
+    })
 }
 
 /// Drones arrived and lost over time.
@@ -402,16 +415,7 @@ pub(super) fn arrivals(series: &[TickPoint], drones: usize, width: u32) -> Plot 
     }
     let t1 = series.last().map_or(1.0, |p| p.t_s).max(1e-3);
     let n = drones.max(1) as f64;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (width, 330)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        let mut chart = ChartBuilder::on(&root)
-            .margin(14)
-            .x_label_area_size(46)
-            .y_label_area_size(58)
-            .build_cartesian_2d(0.0..t1, 0.0..n * 1.05)
-            .map_err(err)?;
+    chart_svg!((width, 330), 58, 0.0..t1, 0.0..n * 1.05, |chart| {
         let fx = |v: &f64| tick_label(*v);
         let fy = |v: &f64| {
             if (v - v.round()).abs() < 1e-9 {
@@ -420,7 +424,7 @@ pub(super) fn arrivals(series: &[TickPoint], drones: usize, width: u32) -> Plot 
                 String::new()
             }
         };
-        style_mesh(&mut chart, "simulated time (s)", "drones", &fx, &fy)?;
+        style_mesh(chart, "simulated time (s)", "drones", &fx, &fy)?;
         let step = |f: &dyn Fn(&TickPoint) -> usize| -> Vec<(f64, f64)> {
             let mut v = vec![(0.0, 0.0)];
             let mut last = 0.0;
@@ -452,10 +456,8 @@ pub(super) fn arrivals(series: &[TickPoint], drones: usize, width: u32) -> Plot 
                 ARENA.stroke_width(1),
             ))
             .map_err(err)?;
-        draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
-        root.present().map_err(err)?;
-    }
-    Ok(finish(svg))
+        draw_legend(chart, SeriesLabelPosition::LowerRight)?;
+    })
 }
 
 /// Colour of a latency stage.
@@ -471,22 +473,29 @@ pub(super) fn stage_color(stage: &str) -> RGBColor {
     }
 }
 
+/// The latency stages the report shows, in their order (the pipeline's, then the world's).
+pub(super) const LATENCY_STAGES: [&str; 6] = [
+    "transport_out",
+    "compute",
+    "transport_back",
+    "round_trip",
+    "world_step",
+    "tick",
+];
+
 /// Latency distributions per stage: share of samples per log-spaced bin (µs).
 pub(super) fn latency(stages: &BTreeMap<&'static str, Histogram<u64>>, width: u32) -> Plot {
-    const ORDER: [&str; 6] = [
-        "transport_out",
-        "compute",
-        "transport_back",
-        "round_trip",
-        "world_step",
-        "tick",
-    ];
     let mut present: Vec<(&str, &Histogram<u64>)> = stages
         .iter()
         .filter(|(_, h)| !h.is_empty())
         .map(|(k, h)| (*k, h))
         .collect();
-    present.sort_by_key(|(k, _)| ORDER.iter().position(|o| o == k).unwrap_or(ORDER.len()));
+    present.sort_by_key(|(k, _)| {
+        LATENCY_STAGES
+            .iter()
+            .position(|o| o == k)
+            .unwrap_or(LATENCY_STAGES.len())
+    });
     if present.is_empty() {
         return Err("not profiled".into());
     }
@@ -528,19 +537,8 @@ pub(super) fn latency(stages: &BTreeMap<&'static str, Histogram<u64>>, width: u3
         pts.push((edge(nbins), 0.0));
         curves.push((*stage, pts));
     }
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (width, 330)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        let mut chart = ChartBuilder::on(&root)
-            .margin(14)
-            .x_label_area_size(46)
-            .y_label_area_size(58)
-            .build_cartesian_2d(
-                (edge(0)..edge(nbins)).log_scale(),
-                0.0..(ymax * 1.1).max(1.0),
-            )
-            .map_err(err)?;
+    let x = (edge(0)..edge(nbins)).log_scale();
+    chart_svg!((width, 330), 58, x, 0.0..(ymax * 1.1).max(1.0), |chart| {
         let fx = |v: &f64| {
             if *v >= 1000.0 {
                 tick_label(*v / 1000.0) + " ms"
@@ -550,7 +548,7 @@ pub(super) fn latency(stages: &BTreeMap<&'static str, Histogram<u64>>, width: u3
         };
         let fy = |v: &f64| format!("{}%", tick_label(*v));
         style_mesh(
-            &mut chart,
+            chart,
             "latency (µs, log scale)",
             "share of samples",
             &fx,
@@ -564,10 +562,8 @@ pub(super) fn latency(stages: &BTreeMap<&'static str, Histogram<u64>>, width: u3
                 .label(stage.replace('_', " "))
                 .legend(legend_line(c));
         }
-        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
-        root.present().map_err(err)?;
-    }
-    Ok(finish(svg))
+        draw_legend(chart, SeriesLabelPosition::UpperRight)?;
+    })
 }
 
 /// Order of the timeline's lanes: orchestrator events (faults) first, then world events.
@@ -594,11 +590,12 @@ pub(super) fn event_color(kind: &str, source: &str) -> RGBColor {
     match kind {
         "arrived" => GOAL,
         "separation_loss" => DANGER,
-        "obstacle_contact" => RGBColor(160, 30, 30),
-        "agent_lost" => RGBColor(255, 127, 14),
-        "command_rejected" => RGBColor(140, 86, 75),
-        "intruder_refused" => RGBColor(148, 103, 189),
-        _ if source == "orchestrator" => RGBColor(148, 103, 189),
+        "obstacle_contact" => CONTACT,
+        // The palette's own colours (the one palette, `style::PALETTE`).
+        "agent_lost" => PALETTE[1],
+        "command_rejected" => PALETTE[4],
+        "intruder_refused" => PALETTE[3],
+        _ if source == "orchestrator" => PALETTE[3],
         _ => PALETTE[8],
     }
 }
@@ -644,62 +641,57 @@ pub(super) fn timeline(events: &[RecordedEvent], t_end_s: f64, dt_s: f64, width:
         .rev()
         .map(|(_, kind, _)| kind.replace('_', " "))
         .collect();
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (width, height)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        let mut chart = ChartBuilder::on(&root)
-            .margin(14)
-            .x_label_area_size(46)
-            .y_label_area_size(150)
-            .build_cartesian_2d(0.0..t1 * 1.01, (0..k).into_segmented())
-            .map_err(err)?;
-        let fx = |v: &f64| tick_label(*v);
-        let fy = |v: &SegmentValue<usize>| match v {
-            SegmentValue::CenterOf(i) => names.get(*i).cloned().unwrap_or_default(),
-            _ => String::new(),
-        };
-        chart
-            .configure_mesh()
-            .x_desc("simulated time (s)")
-            .x_label_formatter(&fx)
-            .y_label_formatter(&fy)
-            .y_labels(k.max(1))
-            .label_style((FONT, 13).into_font().color(&INK))
-            .axis_desc_style((FONT, 14).into_font().color(&INK))
-            .axis_style(INK.mix(0.8))
-            .bold_line_style(GRID_BOLD.mix(0.7))
-            .light_line_style(GRID.mix(0.6))
-            .x_labels(10)
-            .draw()
-            .map_err(err)?;
-        // Bars for events with a duration (stalls, bursts), then markers at every event.
-        chart
-            .draw_series(events.iter().filter_map(|e| {
-                let d = duration_ticks(e)?;
-                let lane = lane_of(e);
-                let c = event_color(&e.kind, &e.source);
-                Some(Rectangle::new(
-                    [
-                        (e.sim_time_s, SegmentValue::Exact(lane)),
-                        (
-                            e.sim_time_s + d * dt_s.max(1e-9),
-                            SegmentValue::Exact(lane + 1),
-                        ),
-                    ],
-                    c.mix(0.25).filled(),
-                ))
-            }))
-            .map_err(err)?;
-        chart
-            .draw_series(events.iter().map(|e| {
-                let c = event_color(&e.kind, &e.source);
-                let at = (e.sim_time_s, SegmentValue::CenterOf(lane_of(e)));
-                EmptyElement::at(at)
-                    + Polygon::new(vec![(0, -6), (6, 0), (0, 6), (-6, 0)], c.mix(0.85).filled())
-            }))
-            .map_err(err)?;
-        root.present().map_err(err)?;
-    }
-    Ok(finish(svg))
+    chart_svg!(
+        (width, height),
+        150,
+        0.0..t1 * 1.01,
+        (0..k).into_segmented(),
+        |chart| {
+            let fx = |v: &f64| tick_label(*v);
+            let fy = |v: &SegmentValue<usize>| match v {
+                SegmentValue::CenterOf(i) => names.get(*i).cloned().unwrap_or_default(),
+                _ => String::new(),
+            };
+            chart
+                .configure_mesh()
+                .x_desc("simulated time (s)")
+                .x_label_formatter(&fx)
+                .y_label_formatter(&fy)
+                .y_labels(k.max(1))
+                .label_style((FONT, 13).into_font().color(&INK))
+                .axis_desc_style((FONT, 14).into_font().color(&INK))
+                .axis_style(INK.mix(0.8))
+                .bold_line_style(GRID_BOLD.mix(0.7))
+                .light_line_style(GRID.mix(0.6))
+                .x_labels(10)
+                .draw()
+                .map_err(err)?;
+            // Bars for events with a duration (stalls, bursts), then markers at every event.
+            chart
+                .draw_series(events.iter().filter_map(|e| {
+                    let d = duration_ticks(e)?;
+                    let lane = lane_of(e);
+                    let c = event_color(&e.kind, &e.source);
+                    Some(Rectangle::new(
+                        [
+                            (e.sim_time_s, SegmentValue::Exact(lane)),
+                            (
+                                e.sim_time_s + d * dt_s.max(1e-9),
+                                SegmentValue::Exact(lane + 1),
+                            ),
+                        ],
+                        c.mix(0.25).filled(),
+                    ))
+                }))
+                .map_err(err)?;
+            chart
+                .draw_series(events.iter().map(|e| {
+                    let c = event_color(&e.kind, &e.source);
+                    let at = (e.sim_time_s, SegmentValue::CenterOf(lane_of(e)));
+                    EmptyElement::at(at)
+                        + Polygon::new(vec![(0, -6), (6, 0), (0, 6), (-6, 0)], c.mix(0.85).filled())
+                }))
+                .map_err(err)?;
+        }
+    )
 }
