@@ -25,18 +25,19 @@ pub struct MapPort {
     seen: AtomicUsize,
 }
 
-fn ipc_err(what: String, e: impl std::fmt::Debug) -> WorldError {
-    WorldError::Ipc {
-        what,
-        detail: format!("{e:?}"),
-    }
+fn ipc_err(
+    drone: u32,
+    op: &'static str,
+    e: impl std::error::Error + Send + Sync + 'static,
+) -> WorldError {
+    WorldError::Ipc(crate::IpcError::drone(drone, op, e))
 }
 
 impl MapPort {
     /// Creates drone `i`'s map service and the world's publisher; a resumed world opens the
     /// service where agent i kept it alive.
     pub fn create(node: &Node<ipc::Service>, i: u32, resume: bool) -> Result<Self, WorldError> {
-        let name = protocol::map(i).map_err(|e| ipc_err("map name".into(), e))?;
+        let name = protocol::map(i).map_err(|e| ipc_err(i, "map name", e))?;
         let builder = node
             .service_builder(&name)
             .publish_subscribe::<[u8]>()
@@ -46,17 +47,20 @@ impl MapPort {
             .history_size(1)
             .subscriber_max_buffer_size(1);
         let service = if resume {
-            builder.open_or_create().map_err(|e| format!("{e:?}"))
+            builder
+                .open_or_create()
+                .map_err(|e| ipc_err(i, "open or create the map service", e))?
         } else {
-            builder.create().map_err(|e| format!("{e:?}"))
-        }
-        .map_err(|e| ipc_err(format!("create drone {i} map"), e))?;
+            builder
+                .create()
+                .map_err(|e| ipc_err(i, "create the map service", e))?
+        };
         let publisher = service
             .publisher_builder()
             .initial_max_slice_len(4096)
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .create()
-            .map_err(|e| ipc_err(format!("drone {i} map publisher"), e))?;
+            .map_err(|e| ipc_err(i, "create the map publisher", e))?;
         Ok(MapPort {
             service,
             publisher,
@@ -70,11 +74,11 @@ impl MapPort {
         let sample = self
             .publisher
             .loan_slice_uninit(json.len())
-            .map_err(|e| ipc_err(format!("loan drone {} map", map.drone), e))?;
+            .map_err(|e| ipc_err(map.drone, "loan the map sample", e))?;
         sample
             .write_from_slice(&json)
             .send()
-            .map_err(|e| ipc_err(format!("send drone {} map", map.drone), e))?;
+            .map_err(|e| ipc_err(map.drone, "send the map", e))?;
         Ok(())
     }
 
