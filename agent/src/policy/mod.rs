@@ -156,3 +156,33 @@ pub fn make_policy(context: DroneContext) -> Result<Box<dyn Policy>, PolicyError
         }),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use swarm_world::scenario::builtin_default;
+
+    fn context_with(params: serde_json::Value) -> DroneContext {
+        let mut s = builtin_default();
+        let serde_json::Value::Object(params) = params else {
+            unreachable!("an object")
+        };
+        s.policy.params = params;
+        DroneContext::from_map(DroneMap::for_drone(&s, "test", 2))
+    }
+
+    #[test]
+    fn params_are_read_from_the_map() {
+        let c = context_with(serde_json::json!({"gain": 3, "ratio": 0.25, "mode": "fast"}));
+        assert_eq!(c.drone, 2);
+        assert_eq!(c.param("mode"), Some(&serde_json::json!("fast")));
+        assert_eq!(c.param_f64("gain").unwrap(), Some(3.0));
+        assert_eq!(c.param_f64("ratio").unwrap(), Some(0.25));
+        assert_eq!(c.param_f64("absent").unwrap(), None);
+        let e = c.param_f64("mode").unwrap_err().to_string();
+        assert!(
+            e.contains("policy.params.mode") && e.contains("\"fast\""),
+            "{e}"
+        );
+    }
+}
