@@ -8,6 +8,10 @@ pub mod orca;
 pub mod planner;
 pub mod policy;
 
+/// The vector types of [`Observation`] and [`Decision`], for policies written in other crates.
+pub use nalgebra;
+
 pub use policy::{
-    make_policy, Decision, DroneContext, Observation, Policy, PolicyError, SensedNeighbour,
+    make_policy, Decision, DroneContext, Observation, Policy, PolicyError, PolicyName,
+    PolicyRegistry, SensedNeighbour,
 };

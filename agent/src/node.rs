@@ -14,7 +14,9 @@ use swarm_world::clock::monotonic_ns;
 use swarm_world::geometry::ObstacleField;
 use swarm_world::protocol::{self, codec, Command, MapMsg, SenseFrame, FRAME_STOP};
 
-use crate::policy::{make_policy, DroneContext, Observation, Policy, PolicyError, SensedNeighbour};
+use crate::policy::{
+    DroneContext, Observation, Policy, PolicyError, PolicyRegistry, SensedNeighbour,
+};
 
 /// Arguments of `swarm agent`.
 #[derive(Debug, Clone)]
@@ -313,8 +315,9 @@ pub fn poll_with_yield<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend>(
 /// While no frame comes, the HELLO is repeated this often.
 const HELLO_EVERY: Duration = Duration::from_millis(100);
 
-/// Runs one agent until the world says stop (or disappears).
-pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
+/// Runs one agent until the world says stop (or disappears), flying the policy the map
+/// names from `registry` (the binary's own, so a user's binary flies the user's policies).
+pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError> {
     let i = args.drone;
     let config = protocol::run_config(&args.run_id).map_err(|e| ipc(i, "run config", e))?;
     let node_name = NodeName::new(&format!("agent-{i}")).map_err(|e| ipc(i, "node name", e))?;
@@ -342,12 +345,13 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
     let checkpoint_every = scenario.run.checkpoint_every_ticks.min(1 << 20);
     let max_ticks = scenario.max_ticks;
     let field = Arc::new(ObstacleField::new(&scenario.obstacles));
-    let mut policy = make_policy(DroneContext {
-        drone: i,
-        scenario,
-        field,
-    })
-    .map_err(|source| AgentError::Policy { drone: i, source })?;
+    let mut policy = registry
+        .build(DroneContext {
+            drone: i,
+            scenario,
+            field,
+        })
+        .map_err(|source| AgentError::Policy { drone: i, source })?;
     tracing::info!(drone = i, policy = policy.name(), "attached; flying");
     let mut scratch = Vec::with_capacity(protocol::MAX_NEIGHBOURS);
     let idle = Duration::from_secs_f64(args.idle_timeout_s);

@@ -12,7 +12,7 @@ use swarm_agent::policy::common::Limits;
 use swarm_agent::policy::orca_alpha::orca_alpha_solve;
 use swarm_agent::policy::orca_full::Tracker;
 use swarm_agent::policy::vr_orca::{vr_orca_solve, VrOutcome, VrParams};
-use swarm_agent::policy::{OrcaAlpha, Policy, VrOrca, POLICY_NAMES};
+use swarm_agent::policy::{OrcaAlpha, Policy, PolicyRegistry, VrOrca};
 use swarm_agent::{make_policy, DroneContext, Observation, SensedNeighbour};
 use swarm_world::geometry::ObstacleField;
 use swarm_world::protocol::{STATUS_INFEASIBLE, STATUS_SLACK, STATUS_SOLVER_FAILED};
@@ -56,7 +56,7 @@ fn lim() -> Limits {
 
 #[test]
 fn every_name_builds_and_reports_its_name() {
-    for &name in POLICY_NAMES {
+    for name in PolicyRegistry::builtin().names() {
         let p = make_policy(context(name, 0)).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_eq!(p.name(), name);
     }
@@ -81,7 +81,7 @@ proptest! {
         if coincide && !nbs.is_empty() {
             nbs[0].relative_position_m = Vector3::zeros();
         }
-        for &name in POLICY_NAMES {
+        for name in PolicyRegistry::builtin().names() {
             let mut a = make_policy(context(name, 0)).unwrap();
             let mut b = make_policy(context(name, 0)).unwrap();
             for tick in 0..3u64 {

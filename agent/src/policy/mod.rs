@@ -1,5 +1,5 @@
-//! The [`Policy`] trait every controller implements, and [`make_policy`], the one place that
-//! maps a policy name to an implementation.
+//! The [`Policy`] trait every controller implements; [`registry`] maps policy names to
+//! implementations.
 use std::sync::Arc;
 
 use nalgebra::Vector3;
@@ -10,24 +10,16 @@ pub mod common;
 mod fixed_compute;
 pub mod orca_alpha;
 pub mod orca_full;
+pub mod registry;
 mod straight;
 pub mod vr_orca;
 
 pub use fixed_compute::FixedCompute;
 pub use orca_alpha::OrcaAlpha;
 pub use orca_full::OrcaFull;
+pub use registry::{PolicyFactory, PolicyName, PolicyRegistry};
 pub use straight::Straight;
 pub use vr_orca::VrOrca;
-
-/// Names accepted by [`make_policy`], for help texts and errors.
-pub const POLICY_NAMES: &[&str] = &[
-    "straight",
-    "orca-alpha",
-    "vr-orca",
-    "orca-tracked",
-    "orca-zero",
-    "fixed-compute",
-];
 
 /// One sensed neighbour, as a policy sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -86,28 +78,35 @@ pub trait Policy: Send {
     fn decide(&mut self, observation: &Observation<'_>) -> Decision;
 }
 
-/// The policy could not be built.
+/// The policy could not be built, or a registry refused a name.
 #[derive(Debug, thiserror::Error)]
 pub enum PolicyError {
-    /// Unknown name.
-    #[error("unknown policy {name:?}; choose one of: {}", POLICY_NAMES.join(", "))]
+    /// The name is not in the binary's registry.
+    #[error("unknown policy {name:?}; choose one of: {known}")]
     Unknown {
         /// The name given.
         name: String,
+        /// The registry's names, sorted, comma-separated.
+        known: String,
+    },
+    /// A second policy under a registered name.
+    #[error("policy {name:?} is already registered: give the new policy another name")]
+    Duplicate {
+        /// The name given twice.
+        name: String,
+    },
+    /// A name a registry cannot hold.
+    #[error("policy name {name:?} is ill-formed ({reason}): use lowercase letters, digits and single '-' between them, starting with a letter")]
+    IllFormedName {
+        /// The name given.
+        name: String,
+        /// What is wrong with it.
+        reason: String,
     },
 }
 
-/// Builds the policy named in `context.scenario.policy.name` for one drone.
+/// Builds the policy named in the context with the built-in registry (tests and benches;
+/// binaries build through their own [`PolicyRegistry`]).
 pub fn make_policy(context: DroneContext) -> Result<Box<dyn Policy>, PolicyError> {
-    match context.scenario.policy.name.as_str() {
-        "straight" => Ok(Box::new(Straight::new(context))),
-        "orca-alpha" => Ok(Box::new(OrcaAlpha::new(context))),
-        "vr-orca" => Ok(Box::new(VrOrca::new(context))),
-        "orca-tracked" => Ok(Box::new(OrcaFull::tracked(context))),
-        "orca-zero" => Ok(Box::new(OrcaFull::zero(context))),
-        "fixed-compute" => Ok(Box::new(FixedCompute::new(context))),
-        other => Err(PolicyError::Unknown {
-            name: other.to_string(),
-        }),
-    }
+    PolicyRegistry::builtin().build(context)
 }

@@ -113,7 +113,7 @@ pub struct RunArgs {
     /// Number of drones (overrides the scenario's count).
     #[arg(long)]
     pub agents: Option<usize>,
-    /// Policy: straight, orca-alpha, vr-orca, orca-tracked, orca-zero, fixed-compute.
+    /// Policy: a name of the binary's registry (`swarm run --help` lists them).
     #[arg(long)]
     pub policy: Option<String>,
     /// Seed (overrides the scenario's).

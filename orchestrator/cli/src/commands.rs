@@ -1,6 +1,8 @@
 //! The subcommands, each a thin layer over the library.
 use std::path::Path;
+use std::sync::Arc;
 
+use swarm_agent::PolicyRegistry;
 use swarm_world::scenario::{self, Overrides, Scenario};
 
 use crate::cli::{Cli, Cmd, RunArgs};
@@ -51,10 +53,12 @@ impl CommandError {
     }
 }
 
-/// Loads the scenario a `swarm run` names (or the built-in default) with the CLI overrides.
+/// Loads the scenario a `swarm run` names (or the built-in default) with the CLI overrides;
+/// its policy must be in `registry` and accept its parameters.
 pub fn load_scenario(
     file: Option<&Path>,
     args: &RunArgs,
+    registry: &PolicyRegistry,
 ) -> Result<Scenario, scenario::ScenarioError> {
     let overrides = Overrides {
         agents: args.agents,
@@ -87,22 +91,37 @@ pub fn load_scenario(
         || "scenarios/default.toml (built-in)".to_string(),
         |f| f.display().to_string(),
     );
-    check_policy(&s, &origin, args.policy.is_some())?;
+    check_policy(&s, &origin, args.policy.is_some(), registry)?;
     Ok(s)
 }
 
-/// Refuses a policy no agent knows, listing the known ones (the scenario loader cannot: the
-/// list lives in the agent crate). `from_flag`: the name came from `--policy`.
+/// Refuses a policy the binary's `registry` does not hold, listing the ones it does (the
+/// scenario loader cannot: the registry belongs to the binary), and a policy that refuses
+/// its `[policy.params]` (every drone's policy is built once). `from_flag`: the name came
+/// from `--policy`.
 pub fn check_policy(
     s: &Scenario,
     origin: &str,
     from_flag: bool,
+    registry: &PolicyRegistry,
 ) -> Result<(), scenario::ScenarioError> {
-    let names = swarm_agent::policy::POLICY_NAMES;
-    if names.contains(&s.policy.name.as_str()) {
-        return Ok(());
+    let place = || scenario::Place {
+        origin: origin.to_string(),
+        location: None,
+    };
+    if registry.contains(&s.policy.name) {
+        return registry
+            .check(s)
+            .map_err(|e| scenario::ScenarioError::Invalid {
+                place: place(),
+                field: "policy.params".into(),
+                message: format!("policy {}: {e}", s.policy.name),
+            });
     }
-    let message = format!("unknown policy; choose one of: {}", names.join(", "));
+    let message = format!(
+        "unknown policy; choose one of: {}",
+        registry.names().join(", ")
+    );
     Err(if from_flag {
         scenario::ScenarioError::Flag {
             flag: "--policy".into(),
@@ -111,10 +130,7 @@ pub fn check_policy(
         }
     } else {
         scenario::ScenarioError::Invalid {
-            place: scenario::Place {
-                origin: origin.to_string(),
-                location: None,
-            },
+            place: place(),
             field: "policy.name".into(),
             message: format!("\"{}\": {message}", s.policy.name),
         }
@@ -134,12 +150,13 @@ fn print_out(text: impl std::fmt::Display) -> Result<(), CommandError> {
     }
 }
 
-/// Runs one subcommand.
-pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
+/// Runs one subcommand with the policies of `registry` (every role: run, the agent
+/// process, validate, sweep, bench).
+pub fn dispatch(cli: Cli, registry: &Arc<PolicyRegistry>) -> Result<(), CommandError> {
     match cli.command {
-        Cmd::Run(args) => run_command(&args),
+        Cmd::Run(args) => run_command(&args, registry),
         Cmd::Sweep(args) => {
-            let o = swarm_lab::sweep::sweep(&args).map_err(|e| {
+            let o = swarm_lab::sweep::sweep(&args, registry).map_err(|e| {
                 if e.is_input() {
                     CommandError::BadArgs(e.to_string())
                 } else {
@@ -175,7 +192,7 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
                     ..Overrides::default()
                 },
             )?;
-            check_policy(&s, &file.display().to_string(), false)?;
+            check_policy(&s, &file.display().to_string(), false, registry)?;
             print_out(format_args!(
                 "{}: ok — {} drones, {} obstacles, policy {}, dt {} s, max {} ticks",
                 file.display(),
@@ -206,13 +223,9 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
                 .collect::<Result<Vec<_>, _>>()
                 .map_err(|e| CommandError::BadArgs(e.to_string()))?;
             for p in &policies {
-                if !swarm_agent::policy::POLICY_NAMES.contains(&p.name.as_str()) {
-                    return Err(CommandError::BadArgs(format!(
-                        "unknown policy {:?}; choose one of: {}",
-                        p.name,
-                        swarm_agent::policy::POLICY_NAMES.join(", ")
-                    )));
-                }
+                registry
+                    .resolve(&p.name)
+                    .map_err(|e| CommandError::BadArgs(e.to_string()))?;
             }
             let stamp = swarm_runtime::rundir::new_run_id();
             let plan = swarm_lab::bench::BenchPlan {
@@ -224,6 +237,7 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
                 out: out.unwrap_or_else(|| {
                     std::path::PathBuf::from("runs").join(format!("bench-{stamp}"))
                 }),
+                registry: registry.clone(),
             };
             eprintln!("swarm bench: writing {}", plan.out.display());
             let rows = swarm_lab::bench::run_plan(&plan, |r| {
@@ -279,13 +293,16 @@ pub fn dispatch(cli: Cli) -> Result<(), CommandError> {
             realtime_hz,
             paced,
         })?),
-        Cmd::Agent { run, id } => Ok(swarm_agent::node::run(&swarm_agent::node::AgentArgs {
-            token: take_token("agent")?,
-            run_id: run,
-            drone: id,
-            attach_timeout_s: 30.0,
-            idle_timeout_s: 120.0,
-        })?),
+        Cmd::Agent { run, id } => Ok(swarm_agent::node::run(
+            &swarm_agent::node::AgentArgs {
+                token: take_token("agent")?,
+                run_id: run,
+                drone: id,
+                attach_timeout_s: 30.0,
+                idle_timeout_s: 120.0,
+            },
+            registry,
+        )?),
     }
 }
 
@@ -309,9 +326,9 @@ fn supervision_args(args: &RunArgs) -> swarm_runtime::faults::SupervisionArgs {
     }
 }
 
-fn run_command(args: &RunArgs) -> Result<(), CommandError> {
+fn run_command(args: &RunArgs, registry: &Arc<PolicyRegistry>) -> Result<(), CommandError> {
     // Refuses an unknown policy (in load_scenario) before any process starts.
-    let scenario = load_scenario(args.scenario.as_deref(), args)?;
+    let scenario = load_scenario(args.scenario.as_deref(), args, registry)?;
     let supervision =
         swarm_runtime::faults::supervision_from_args(&supervision_args(args), &scenario)?;
     let opts = RunOptions {
@@ -322,6 +339,7 @@ fn run_command(args: &RunArgs) -> Result<(), CommandError> {
             progress: !args.quiet && !args.json,
         },
         record_frames: !args.no_frames,
+        registry: registry.clone(),
     };
     let (policy, dt_s, r_min_m) = (
         scenario.policy.name.clone(),
@@ -364,8 +382,39 @@ mod tests {
         for policies in ["orca-alpha:5", "nope"] {
             let cli = crate::cli::Cli::try_parse_from(["swarm", "bench", "--policies", policies])
                 .expect("clap accepts any text");
-            let e = super::dispatch(cli).expect_err(policies);
+            let registry = std::sync::Arc::new(super::PolicyRegistry::builtin());
+            let e = super::dispatch(cli, &registry).expect_err(policies);
             assert_eq!(e.exit_code(), 2, "{policies}: {e}");
         }
+    }
+
+    /// What `swarm validate FILE` does in the built-in binary (`entry`): a policy only a
+    /// user's binary registers is bad input, and the error lists the built-in names.
+    #[test]
+    fn the_built_in_validate_refuses_a_user_policy_listing_its_own() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let file = dir.path().join("pf.toml");
+        let text = swarm_world::scenario::DEFAULT_TOML
+            .replace("name = \"orca-alpha\"", "name = \"potential-field\"");
+        assert!(text.contains("potential-field"));
+        std::fs::write(&file, text).expect("write");
+        let cli = crate::cli::Cli {
+            command: crate::cli::Cmd::Validate {
+                file: file.clone(),
+                agents: None,
+            },
+        };
+        let registry = std::sync::Arc::new(super::PolicyRegistry::builtin());
+        let e = super::dispatch(cli, &registry).expect_err("unknown policy");
+        let text = e.to_string();
+        assert_eq!(e.exit_code(), 2, "{text}");
+        assert!(text.contains(&file.display().to_string()), "{text}");
+        assert!(text.contains("policy.name: \"potential-field\""), "{text}");
+        assert!(
+            text.contains(
+                "choose one of: fixed-compute, orca-alpha, orca-tracked, orca-zero, straight, vr-orca"
+            ),
+            "{text}"
+        );
     }
 }

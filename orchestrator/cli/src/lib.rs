@@ -5,11 +5,27 @@
 pub mod cli;
 pub mod commands;
 
-/// The whole `swarm` command: parse, set up logging, dispatch, map the outcome to an exit
-/// code (0 ok, 2 bad input, 3 run failure). Shared by every binary that embeds the CLI.
+pub use swarm_agent::{Policy, PolicyError, PolicyRegistry};
+
+/// The whole `swarm` command with the built-in policies: [`main_with`] of
+/// [`PolicyRegistry::builtin`].
 pub fn entry() -> std::process::ExitCode {
-    use clap::Parser;
-    let cli = cli::Cli::parse();
+    main_with(PolicyRegistry::builtin())
+}
+
+/// The whole `swarm` command flying the policies of `registry`: parse, set up logging,
+/// dispatch, map the outcome to an exit code (0 ok, 2 bad input, 3 run failure). Shared by
+/// every binary that embeds the CLI; a user's binary passes the built-in registry plus its
+/// own policies. Every role gets `registry`: `run` (both modes), `validate`, `sweep`,
+/// `bench`, and the `agent` processes, which re-execute this same binary.
+pub fn main_with(registry: PolicyRegistry) -> std::process::ExitCode {
+    use clap::{CommandFactory, FromArgMatches};
+    // `--policy`'s help lists this binary's names, not the built-in ones.
+    let policy_help = format!("Policy: {}", registry.names().join(", "));
+    let matches = cli::Cli::command()
+        .mut_subcommand("run", |run| run.mut_arg("policy", |a| a.help(policy_help)))
+        .get_matches();
+    let cli = cli::Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     let child_role = matches!(cli.command, cli::Cmd::World { .. } | cli::Cmd::Agent { .. });
     let default_level = if child_role { "info" } else { "warn" };
     tracing_subscriber::fmt()
@@ -29,7 +45,7 @@ pub fn entry() -> std::process::ExitCode {
         iceoryx2::prelude::LogLevel::Fatal
     };
     iceoryx2::prelude::set_log_level_from_env_or(iox_level);
-    match commands::dispatch(cli) {
+    match commands::dispatch(cli, &std::sync::Arc::new(registry)) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             // A closed or full stderr (a world whose log cannot be written) must not turn

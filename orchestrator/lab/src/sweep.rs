@@ -32,6 +32,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 use serde::Deserialize;
+use swarm_agent::PolicyRegistry;
 use swarm_world::scenario::{self, Overrides, Scenario};
 
 use swarm_runtime::metrics::{Metrics, MetricsAccumulator, Percentiles};
@@ -200,8 +201,9 @@ fn set_dotted(doc: &mut toml::Value, key: &str, value: toml::Value) -> Result<()
     Ok(())
 }
 
-/// Reads a sweep file and expands its grid, in a fixed order.
-pub fn plan(file: &Path) -> Result<(String, Vec<Case>), SweepError> {
+/// Reads a sweep file and expands its grid, in a fixed order; its policies must be in
+/// `registry`.
+pub fn plan(file: &Path, registry: &PolicyRegistry) -> Result<(String, Vec<Case>), SweepError> {
     let path = file.display().to_string();
     let bad = |message: String| SweepError::File {
         path: path.clone(),
@@ -215,12 +217,7 @@ pub fn plan(file: &Path) -> Result<(String, Vec<Case>), SweepError> {
         ));
     }
     for p in &sweep.policies {
-        if !swarm_agent::policy::POLICY_NAMES.contains(&p.as_str()) {
-            return Err(bad(format!(
-                "unknown policy {p:?}; choose from {}",
-                swarm_agent::policy::POLICY_NAMES.join(", ")
-            )));
-        }
+        registry.resolve(p).map_err(|e| bad(e.to_string()))?;
     }
     let seeds: Vec<u64> = match &sweep.seeds {
         Seeds::Count(n) => (1..=*n).collect(),
@@ -308,11 +305,11 @@ impl Case {
 }
 
 /// Flies one case in this process and returns its metrics and wall time.
-pub fn fly_case(case: &Case) -> Result<(Metrics, f64), SweepError> {
+pub fn fly_case(case: &Case, registry: &PolicyRegistry) -> Result<(Metrics, f64), SweepError> {
     let s = Arc::new(case.scenario()?);
     let mut acc = MetricsAccumulator::new(&s);
     let started = Instant::now();
-    swarm_runtime::inprocess::fly(s, false, |r| {
+    swarm_runtime::inprocess::fly(s, registry, false, |r| {
         acc.absorb(r);
         Ok::<(), ()>(())
     })
@@ -327,7 +324,11 @@ pub fn fly_case(case: &Case) -> Result<(Metrics, f64), SweepError> {
     Ok((acc.finish(), started.elapsed().as_secs_f64()))
 }
 
-fn run_processes(case: &Case, out: &Path) -> Result<(Metrics, f64), SweepError> {
+fn run_processes(
+    case: &Case,
+    out: &Path,
+    registry: &Arc<PolicyRegistry>,
+) -> Result<(Metrics, f64), SweepError> {
     let s = case.scenario()?;
     let dir = out
         .join("runs")
@@ -340,6 +341,7 @@ fn run_processes(case: &Case, out: &Path) -> Result<(Metrics, f64), SweepError> 
             progress: false,
         },
         record_frames: false,
+        registry: registry.clone(),
     };
     let o = swarm_runtime::run::run(s, &opts).map_err(|e| SweepError::Run {
         case: case.key.clone(),
@@ -470,9 +472,9 @@ pub struct SweepOutcome {
     pub failed: usize,
 }
 
-/// Runs a sweep.
-pub fn sweep(args: &SweepArgs) -> Result<SweepOutcome, SweepError> {
-    let (name, cases) = plan(&args.file)?;
+/// Runs a sweep with the policies of `registry`.
+pub fn sweep(args: &SweepArgs, registry: &Arc<PolicyRegistry>) -> Result<SweepOutcome, SweepError> {
+    let (name, cases) = plan(&args.file, registry)?;
     crate::sweep_validate::validate(&args.file, &cases)?;
     let out = args
         .out
@@ -576,7 +578,7 @@ pub fn sweep(args: &SweepArgs) -> Result<SweepOutcome, SweepError> {
     if args.processes {
         for case in &todo {
             bar.set_message(case.key.clone());
-            finish_case(case, run_processes(case, &out));
+            finish_case(case, run_processes(case, &out, registry));
         }
     } else {
         let jobs = args.jobs.unwrap_or_else(rayon::current_num_threads).max(1);
@@ -589,7 +591,7 @@ pub fn sweep(args: &SweepArgs) -> Result<SweepOutcome, SweepError> {
             })?;
         pool.install(|| {
             todo.par_iter()
-                .for_each(|case| finish_case(case, fly_case(case)));
+                .for_each(|case| finish_case(case, fly_case(case, registry)));
         });
     }
     bar.finish_and_clear();
@@ -982,7 +984,8 @@ mod tests {
             jobs: Some(2),
             quiet: true,
         };
-        let first = sweep(&args).expect("sweep");
+        let registry = Arc::new(PolicyRegistry::builtin());
+        let first = sweep(&args, &registry).expect("sweep");
         assert_eq!((first.cases, first.ran, first.failed), (4, 4, 0));
         let (header, rows) = read_results(&out.join("results.csv")).expect("read");
         assert_eq!(rows.len(), 4);
@@ -998,7 +1001,7 @@ mod tests {
         assert!(out.join("summary.md").exists());
         assert!(out.join("ce-success.svg").exists());
         // A rerun skips every finished case and leaves the rows alone.
-        let again = sweep(&args).expect("rerun");
+        let again = sweep(&args, &registry).expect("rerun");
         assert_eq!((again.cases, again.ran), (4, 0));
         let (_, rows2) = read_results(&out.join("results.csv")).expect("read");
         assert_eq!(rows2, rows);
@@ -1006,7 +1009,7 @@ mod tests {
         let text = std::fs::read_to_string(out.join("results.csv")).expect("csv");
         let kept: Vec<&str> = text.lines().take(3).collect();
         std::fs::write(out.join("results.csv"), kept.join("\n") + "\n").expect("trim");
-        let third = sweep(&args).expect("third");
+        let third = sweep(&args, &registry).expect("third");
         assert_eq!(third.ran, 2);
         let (_, rows3) = read_results(&out.join("results.csv")).expect("read");
         assert_eq!(rows3.len(), 4);

@@ -6,25 +6,28 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 use swarm_agent::node::command_for;
-use swarm_agent::{make_policy, DroneContext, Policy, PolicyError};
+use swarm_agent::{DroneContext, Policy, PolicyError, PolicyRegistry};
 use swarm_world::engine::{Engine, Stamps};
 use swarm_world::protocol::{Command, TickRecord, MAX_NEIGHBOURS};
 use swarm_world::scenario::Scenario;
 use swarm_world::sensing::SensorFault;
 
-/// Flies `scenario` to the end, handing every tick record to `sink` in order.
+/// Flies `scenario` to the end with the policies of `registry`, handing every tick record
+/// to `sink` in order.
 pub fn fly<E>(
     scenario: Arc<Scenario>,
+    registry: &PolicyRegistry,
     record_frames: bool,
     sink: impl FnMut(&TickRecord) -> Result<(), E>,
 ) -> Result<Result<(), E>, PolicyError> {
-    fly_with(scenario, record_frames, Vec::new(), sink)
+    fly_with(scenario, registry, record_frames, Vec::new(), sink)
 }
 
 /// [`fly`] with sensor fault bursts, applied by the engine exactly as the world applies
 /// them (so a lockstep run with the same faults gives the same digest).
 pub fn fly_with<E>(
     scenario: Arc<Scenario>,
+    registry: &PolicyRegistry,
     record_frames: bool,
     sensor_faults: Vec<SensorFault>,
     mut sink: impl FnMut(&TickRecord) -> Result<(), E>,
@@ -35,7 +38,7 @@ pub fn fly_with<E>(
     let n = scenario.drones();
     let mut policies: Vec<Box<dyn Policy>> = (0..n as u32)
         .map(|drone| {
-            make_policy(DroneContext {
+            registry.build(DroneContext {
                 drone,
                 scenario: scenario.clone(),
                 field: field.clone(),

@@ -326,7 +326,8 @@ mod tests {
         };
         let s = Arc::new(load_str(text, "t.toml", &o).expect("scenario"));
         let mut acc = MetricsAccumulator::new(&s);
-        crate::inprocess::fly(s, false, |r| {
+        let registry = swarm_agent::PolicyRegistry::builtin();
+        crate::inprocess::fly(s, &registry, false, |r| {
             acc.absorb(r);
             Ok::<(), ()>(())
         })

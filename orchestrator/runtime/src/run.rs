@@ -29,6 +29,9 @@ pub struct RunOptions {
     pub sink: SinkOptions,
     /// Record each drone's sensed neighbours.
     pub record_frames: bool,
+    /// The policies the run may fly: the in-process twin builds from it; spawned agents
+    /// re-execute this binary, whose own registry must be the same.
+    pub registry: Arc<swarm_agent::PolicyRegistry>,
 }
 
 /// What a run does beyond flying: the fault plan, realtime mode, fixture agents. The
@@ -176,9 +179,13 @@ pub fn run_with(
         dir.write_json("run.json", &info)
             .map_err(folder_err(dir.path.clone()))?;
         let sensor = sup.faults.iter().filter_map(|f| f.sensor()).collect();
-        crate::inprocess::fly_with(scenario.clone(), opts.record_frames, sensor, |r| {
-            sink.tick(r)
-        })??;
+        crate::inprocess::fly_with(
+            scenario.clone(),
+            &opts.registry,
+            opts.record_frames,
+            sensor,
+            |r| sink.tick(r),
+        )??;
         info
     } else {
         multi_process(&scenario, &dir, opts, sup, &mut sink)?

@@ -88,6 +88,8 @@ pub struct BenchPlan {
     pub realtime_hz: Option<f64>,
     /// Output folder.
     pub out: PathBuf,
+    /// The policies the binary knows (the names above must be in it).
+    pub registry: Arc<swarm_agent::PolicyRegistry>,
 }
 
 /// One row of the result table.
@@ -218,6 +220,7 @@ fn fly(
             progress: false,
         },
         record_frames: false,
+        registry: plan.registry.clone(),
     };
     run::run_with(s, &opts, &sup).map_err(|source| BenchError::Run {
         policy: p.label(),

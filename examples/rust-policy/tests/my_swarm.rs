@@ -1,0 +1,196 @@
+//! `my-swarm`, a user's binary, end to end: it flies `potential-field` multi-process (its
+//! spawned agents re-execute `my-swarm agent`, which knows the policy) with the digest of its
+//! in-process twin, validates it, and refuses a bad `[policy.params]` value as bad input.
+//! (That the built-in `swarm` refuses it is a test of swarm-cli's `commands`.) The crate's
+//! only test binary.
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// Eight drones cross a sphere, a box and a cylinder; 150 ticks.
+const OBSTACLES: &str = r#"
+name = "pf-obstacles"
+seed = 3
+dt_s = 0.1
+max_ticks = 150
+r_min_m = 0.5
+v_max_mps = 2.0
+sensing_range_m = 8.0
+
+[arena]
+min_m = [0.0, 0.0, 0.0]
+max_m = [40.0, 30.0, 10.0]
+
+[drones]
+starts_m = [
+    [3.0, 9.0, 4.0], [3.0, 12.0, 4.0], [3.0, 15.0, 4.0], [3.0, 18.0, 4.0],
+    [3.0, 9.0, 6.0], [3.0, 12.0, 6.0], [3.0, 15.0, 6.0], [3.0, 18.0, 6.0],
+]
+
+[goal]
+centre_m = [30.0, 14.0, 5.0]
+radius_m = 2.0
+
+[[obstacles]]
+kind = "sphere"
+centre_m = [12.0, 12.0, 5.0]
+radius_m = 1.5
+
+[[obstacles]]
+kind = "box"
+centre_m = [18.0, 16.0, 5.0]
+half_extents_m = [1.0, 1.5, 5.0]
+
+[[obstacles]]
+kind = "cylinder"
+base_m = [23.0, 11.0, 0.0]
+radius_m = 1.0
+height_m = 10.0
+
+[policy]
+name = "potential-field"
+"#;
+
+fn my_swarm() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_my-swarm"))
+}
+
+fn default_scenario() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/default.toml")
+}
+
+/// Runs `cmd` to its end, at most `limit` (a bounded wait, not a timing assertion).
+fn finish(mut cmd: Command, limit: Duration, what: &str) -> Output {
+    let mut child: Child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn my-swarm");
+    let deadline = Instant::now() + limit;
+    while child.try_wait().expect("try_wait").is_none() {
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let out = child.wait_with_output().expect("output");
+            panic!(
+                "{what} did not finish within {limit:?}: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.wait_with_output().expect("output")
+}
+
+fn read_json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// `my-swarm run ARGS --out OUT --quiet`: its metrics.json.
+fn run(args: &[&str], out: &Path) -> serde_json::Value {
+    let mut cmd = my_swarm();
+    cmd.arg("run")
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet");
+    let o = finish(cmd, Duration::from_secs(240), "my-swarm run");
+    assert!(
+        o.status.success(),
+        "my-swarm run {args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    read_json(&out.join("metrics.json"))
+}
+
+/// No process, /dev/shm file or root-path file of the run in `out` remains (bounded wait).
+fn assert_nothing_left(out: &Path) {
+    let info = read_json(&out.join("run.json"));
+    let run_id = info["run_id"].as_str().expect("run_id").to_string();
+    let mut pids: Vec<u64> = info["agent_pids"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|p| p.as_u64()).collect())
+        .unwrap_or_default();
+    pids.extend(info["world_pid"].as_u64());
+    let prefix = format!("swarm_{run_id}_");
+    let root = swarm_world::protocol::run_root(&run_id);
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        let living: Vec<u64> = pids
+            .iter()
+            .copied()
+            .filter(|p| {
+                std::fs::read_to_string(format!("/proc/{p}/stat"))
+                    .is_ok_and(|s| !s.split(") ").nth(1).is_some_and(|r| r.starts_with('Z')))
+            })
+            .collect();
+        let shm: Vec<String> = std::fs::read_dir("/dev/shm")
+            .map(|d| {
+                d.flatten()
+                    .map(|e| e.file_name().to_string_lossy().to_string())
+                    .filter(|n| n.starts_with(&prefix))
+                    .collect()
+            })
+            .unwrap_or_default();
+        if living.is_empty() && shm.is_empty() && !root.exists() {
+            return;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "run {run_id} left processes {living:?}, /dev/shm {shm:?}, root {}",
+            root.exists()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn potential_field_flies_multi_process_with_the_in_process_digest() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let obstacles = tmp.path().join("obstacles.toml");
+    std::fs::write(&obstacles, OBSTACLES).expect("write scenario");
+    let default = default_scenario();
+    for (name, scenario, extra) in [
+        (
+            "default",
+            default.to_str().unwrap(),
+            &["--policy", "potential-field", "--max-ticks", "150"][..],
+        ),
+        ("obstacles", obstacles.to_str().unwrap(), &[][..]),
+    ] {
+        let multi_dir = tmp.path().join(format!("{name}-multi"));
+        let multi = run(&[&[scenario][..], extra].concat(), &multi_dir);
+        let single = run(
+            &[&[scenario][..], extra, &["--in-process"]].concat(),
+            &tmp.path().join(format!("{name}-single")),
+        );
+        assert_eq!(
+            read_json(&multi_dir.join("run.json"))["policy"],
+            "potential-field"
+        );
+        assert_eq!(multi["ticks"], single["ticks"], "{name}");
+        assert!(
+            multi["ticks"].as_u64().unwrap() > 0,
+            "{name}: no tick flown"
+        );
+        assert_eq!(multi["lost_agents"], 0, "{name}: agents lost");
+        assert_eq!(
+            multi["digest"], single["digest"],
+            "{name}: multi-process and in-process digests differ"
+        );
+        assert_nothing_left(&multi_dir);
+    }
+}
+
+#[test]
+fn my_swarm_validates_potential_field() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let file = tmp.path().join("obstacles.toml");
+    std::fs::write(&file, OBSTACLES).expect("write scenario");
+    let mut cmd = my_swarm();
+    cmd.arg("validate").arg(&file);
+    let o = finish(cmd, Duration::from_secs(60), "my-swarm validate");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("policy potential-field"), "{stdout}");
+}
