@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::sync::Arc;
 
-use swarm_world::geometry::ObstacleField;
+use swarm_world::protocol::DroneMap;
 use swarm_world::scenario::Scenario;
 
 use super::{
@@ -187,14 +187,9 @@ impl PolicyRegistry {
     /// `[policy.params]` (an agent that failed to build it would only end the run).
     pub fn check(&self, scenario: &Scenario) -> Result<(), PolicyError> {
         self.resolve(&scenario.policy.name)?;
-        let field = Arc::new(ObstacleField::new(&scenario.obstacles));
-        let scenario = Arc::new(scenario.clone());
         for drone in 0..scenario.drones() as u32 {
-            self.build(DroneContext {
-                drone,
-                scenario: scenario.clone(),
-                field: field.clone(),
-            })?;
+            let map = DroneMap::for_drone(scenario, "check", drone);
+            self.build(DroneContext::from_map(map))?;
         }
         Ok(())
     }
@@ -202,7 +197,7 @@ impl PolicyRegistry {
 
 /// The policy a drone's context asks for (the scenario's `[policy] name`).
 fn requested_name(context: &DroneContext) -> &str {
-    &context.scenario.policy.name
+    &context.map.policy.name
 }
 
 #[cfg(test)]

@@ -9,7 +9,8 @@
 //!   zero at the radius,
 //!
 //! then clamps the sum to `v_max`. `repulsion_gain` (m/s) comes from the scenario's
-//! `[policy.params]` (default [`DEFAULT_REPULSION_GAIN_MPS`]).
+//! `[policy.params]` (default [`DEFAULT_REPULSION_GAIN_MPS`]; a wrong type or a negative
+//! value is refused, naming the key).
 //!
 //! Pure and deterministic: it reads only the observation and its context, keeps no clock and
 //! draws no random number, and sums the neighbours in the observation's order (nearest
@@ -46,8 +47,17 @@ impl PotentialField {
     /// The controller of the drone of `context`; refuses a `repulsion_gain` that is not a
     /// finite number ≥ 0 (the error names the key).
     pub fn new(context: DroneContext) -> Result<PotentialField, PolicyError> {
-        let s = context.scenario.clone();
-        let repulsion_gain_mps = DEFAULT_REPULSION_GAIN_MPS;
+        let repulsion_gain_mps = context
+            .param_f64("repulsion_gain")?
+            .unwrap_or(DEFAULT_REPULSION_GAIN_MPS);
+        if !(repulsion_gain_mps.is_finite() && repulsion_gain_mps >= 0.0) {
+            return Err(PolicyError::Param {
+                key: "repulsion_gain".into(),
+                expected: "a finite number >= 0",
+                found: repulsion_gain_mps.to_string(),
+            });
+        }
+        let s = context.map.clone();
         Ok(PotentialField {
             drone: context.drone,
             goal_m: Vector3::from(s.goal.centre_m),

@@ -194,3 +194,54 @@ fn my_swarm_validates_potential_field() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(stdout.contains("policy potential-field"), "{stdout}");
 }
+
+#[test]
+fn repulsion_gain_reaches_both_modes_and_a_wrong_type_is_bad_input() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let with_gain = |name: &str, value: &str| {
+        let p = tmp.path().join(name);
+        let text = OBSTACLES.replace("max_ticks = 150", "max_ticks = 60");
+        std::fs::write(
+            &p,
+            format!("{text}\n[policy.params]\nrepulsion_gain = {value}\n"),
+        )
+        .expect("write scenario");
+        p
+    };
+    let strong = with_gain("strong.toml", "6.0");
+    let strong = strong.to_str().unwrap();
+    let multi = run(&[strong], &tmp.path().join("strong-multi"));
+    let single = run(&[strong, "--in-process"], &tmp.path().join("strong-single"));
+    assert_eq!(multi["digest"], single["digest"], "repulsion_gain = 6.0");
+    let default = tmp.path().join("default.toml");
+    std::fs::write(
+        &default,
+        OBSTACLES.replace("max_ticks = 150", "max_ticks = 60"),
+    )
+    .expect("write scenario");
+    let plain = run(
+        &[default.to_str().unwrap(), "--in-process"],
+        &tmp.path().join("plain"),
+    );
+    assert_ne!(
+        plain["digest"], single["digest"],
+        "the gain changes the flight"
+    );
+
+    let bad = with_gain("bad.toml", "\"strong\"");
+    for sub in ["run", "validate"] {
+        let mut cmd = my_swarm();
+        cmd.arg(sub).arg(&bad);
+        if sub == "run" {
+            cmd.arg("--out")
+                .arg(tmp.path().join("bad-run"))
+                .arg("--quiet");
+        }
+        let o = finish(cmd, Duration::from_secs(60), "my-swarm with a bad param");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{sub}: {err}");
+        assert!(err.contains("repulsion_gain"), "{sub}: {err}");
+        assert!(err.contains("bad.toml"), "{sub}: {err}");
+    }
+    assert!(!tmp.path().join("bad-run").join("run.json").exists());
+}
