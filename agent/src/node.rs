@@ -12,7 +12,9 @@ use nalgebra::Vector3;
 use swarm_world::clock::monotonic_ns;
 use swarm_world::protocol::{self, Command, DroneMap, MapError, SenseFrame, FRAME_STOP};
 
-use crate::policy::{make_policy, DroneContext, Observation, Policy, PolicyError, SensedNeighbour};
+use crate::policy::{
+    DroneContext, Observation, Policy, PolicyError, PolicyRegistry, SensedNeighbour,
+};
 
 /// Arguments of `swarm agent`.
 #[derive(Debug, Clone)]
@@ -341,8 +343,9 @@ pub fn poll_with_yield<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend>(
 /// While no frame comes, the HELLO is repeated this often.
 const HELLO_EVERY: Duration = Duration::from_millis(100);
 
-/// Runs one agent until the world says stop (or disappears).
-pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
+/// Runs one agent until the world says stop (or disappears), flying the policy the map
+/// names from `registry` (the binary's own, so a user's binary flies the user's policies).
+pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError> {
     let i = args.drone;
     let config = protocol::run_config(&args.run_id).map_err(|e| ipc(i, "run config", e))?;
     let node_name = NodeName::new(&format!("agent-{i}")).map_err(|e| ipc(i, "node name", e))?;
@@ -368,7 +371,8 @@ pub fn run(args: &AgentArgs) -> Result<(), AgentError> {
     let wake_yield_us = map.wake_yield_us;
     let checkpoint_every = map.checkpoint_every_ticks.min(1 << 20);
     let max_ticks = map.max_ticks;
-    let mut policy = make_policy(DroneContext::from_map(map))
+    let mut policy = registry
+        .build(DroneContext::from_map(map))
         .map_err(|source| AgentError::Policy { drone: i, source })?;
     tracing::info!(drone = i, policy = policy.name(), "attached; flying");
     let mut scratch = Vec::with_capacity(protocol::MAX_NEIGHBOURS);

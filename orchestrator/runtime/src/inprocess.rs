@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 use swarm_agent::node::command_for;
-use swarm_agent::{make_policy, DroneContext, Policy, PolicyError};
+use swarm_agent::{DroneContext, Policy, PolicyError, PolicyRegistry};
 use swarm_world::engine::{Engine, Stamps};
 use swarm_world::protocol::{Command, DroneMap, TickRecord, MAX_NEIGHBOURS};
 use swarm_world::scenario::Scenario;
@@ -36,19 +36,22 @@ pub fn contexts(scenario: &Scenario) -> Result<Vec<DroneContext>, PolicyError> {
 /// The run id the in-process twin writes into its maps (it has no iceoryx2 run).
 pub const IN_PROCESS_RUN_ID: &str = "in-process";
 
-/// Flies `scenario` to the end, handing every tick record to `sink` in order.
+/// Flies `scenario` to the end with the policies of `registry`, handing every tick record
+/// to `sink` in order.
 pub fn fly<E>(
     scenario: Arc<Scenario>,
+    registry: &PolicyRegistry,
     record_frames: bool,
     sink: impl FnMut(&TickRecord) -> Result<(), E>,
 ) -> Result<Result<(), E>, PolicyError> {
-    fly_with(scenario, record_frames, Vec::new(), sink)
+    fly_with(scenario, registry, record_frames, Vec::new(), sink)
 }
 
 /// [`fly`] with sensor fault bursts, applied by the engine exactly as the world applies
 /// them (so a lockstep run with the same faults gives the same digest).
 pub fn fly_with<E>(
     scenario: Arc<Scenario>,
+    registry: &PolicyRegistry,
     record_frames: bool,
     sensor_faults: Vec<SensorFault>,
     mut sink: impl FnMut(&TickRecord) -> Result<(), E>,
@@ -58,7 +61,7 @@ pub fn fly_with<E>(
     let n = scenario.drones();
     let mut policies: Vec<Box<dyn Policy>> = contexts(&scenario)?
         .into_iter()
-        .map(make_policy)
+        .map(|context| registry.build(context))
         .collect::<Result<_, _>>()?;
     while !engine.is_finished() {
         engine.build_frames();
