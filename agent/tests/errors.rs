@@ -31,7 +31,7 @@ fn a_taken_channel_is_already_flying_with_iceoryx2s_error_as_source() {
         idle_timeout_s: 1.0,
         token: [1, 2],
     };
-    let result = run(&args);
+    let result = run(&args, &swarm_agent::PolicyRegistry::builtin());
     drop(service);
     drop(node);
     let _ = std::fs::remove_dir_all(protocol::run_root(&run_id));
