@@ -218,3 +218,92 @@ fn a_python_policy_that_raises_loses_only_its_drone() {
     );
     assert_nothing_left(&out);
 }
+
+#[test]
+#[ignore = "needs SWARM_PYTHON"]
+fn a_policy_name_only_the_python_agents_know_flies_when_every_drone_is_theirs() {
+    let _shared = common::run_shared();
+    let py = python();
+    let tmp = tempfile::tempdir().unwrap();
+    let s = default_scenario();
+    let ticks = ["--max-ticks", "60"];
+    let builtin = run_swarm(
+        &[
+            s.as_str(),
+            "--policy",
+            "straight",
+            "--in-process",
+            ticks[0],
+            ticks[1],
+        ],
+        &tmp.path().join("rust"),
+    );
+    // The name and its parameters are the user agents' business: passed on in the map.
+    let cmd = agent_cmd(&py, "examples/straight.py");
+    let out = tmp.path().join("python");
+    let m = run_swarm(
+        &[
+            s.as_str(),
+            "--policy",
+            "my-own",
+            "--agent-cmd",
+            &cmd,
+            ticks[0],
+            ticks[1],
+        ],
+        &out,
+    );
+    assert_eq!(m["lost_agents"], 0, "{}", logs_of(&out));
+    assert_eq!(digest(&m), digest(&builtin));
+    assert_nothing_left(&out);
+    // With built-in agents in the swarm, the name must be one this binary knows.
+    let half = format!("0-7={cmd}");
+    let o = swarm()
+        .args([
+            "run",
+            s.as_str(),
+            "--policy",
+            "my-own",
+            "--agent-cmd",
+            &half,
+        ])
+        .args(["--max-ticks", "5", "--quiet", "--out"])
+        .arg(tmp.path().join("mixed"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("my-own") && stderr.contains("unknown policy"),
+        "{stderr}"
+    );
+}
+
+#[test]
+#[ignore = "needs SWARM_PYTHON"]
+fn the_python_potential_field_flies_every_shipped_scenario() {
+    let _shared = common::run_shared();
+    let py = python();
+    let tmp = tempfile::tempdir().unwrap();
+    let cmd = agent_cmd(&py, "examples/potential_field.py");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+    let mut names: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    names.sort();
+    assert!(names.len() >= 7, "the shipped scenarios: {names:?}");
+    for file in names {
+        let stem = file.file_stem().unwrap().to_string_lossy().to_string();
+        let out = tmp.path().join(&stem);
+        let f = file.to_str().unwrap();
+        let m = run_swarm(&[f, "--agent-cmd", &cmd, "--max-ticks", "60"], &out);
+        assert_eq!(m["lost_agents"], 0, "{stem}: {}", logs_of(&out));
+        assert!(m["ticks"].as_u64().unwrap() >= 1, "{stem}: {m}");
+        assert_eq!(m["rejected_commands"], 0, "{stem}: {m}");
+        assert_nothing_left(&out);
+    }
+}

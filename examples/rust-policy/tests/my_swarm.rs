@@ -245,3 +245,35 @@ fn repulsion_gain_reaches_both_modes_and_a_wrong_type_is_bad_input() {
     }
     assert!(!tmp.path().join("bad-run").join("run.json").exists());
 }
+
+#[test]
+fn potential_field_flies_every_shipped_scenario_in_both_modes() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .expect("scenarios/")
+        .map(|e| e.expect("entry").path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 7, "the shipped scenarios: {files:?}");
+    for file in files {
+        let stem = file.file_stem().unwrap().to_string_lossy().to_string();
+        let args = [
+            file.to_str().unwrap(),
+            "--policy",
+            "potential-field",
+            "--max-ticks",
+            "60",
+        ];
+        let multi_dir = tmp.path().join(format!("{stem}-multi"));
+        let multi = run(&args, &multi_dir);
+        let single = run(
+            &[&args[..], &["--in-process"]].concat(),
+            &tmp.path().join(format!("{stem}-single")),
+        );
+        assert_eq!(multi["lost_agents"], 0, "{stem}: agents lost");
+        assert_eq!(multi["digest"], single["digest"], "{stem}: modes differ");
+        assert_nothing_left(&multi_dir);
+    }
+}

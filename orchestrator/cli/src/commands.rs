@@ -91,7 +91,15 @@ pub fn load_scenario(
         || "scenarios/default.toml (built-in)".to_string(),
         |f| f.display().to_string(),
     );
-    check_policy(&s, &origin, args.policy.is_some(), registry)?;
+    // A swarm flown only by user agents may name a policy this binary does not know: the
+    // name and its parameters reach those agents' maps unchanged. (A bad agent spec is
+    // reported later, with its own error.)
+    let all_user_agents = !args.in_process
+        && swarm_runtime::faults::agent_plan(file, &args.agent_cmd, s.drones())
+            .is_ok_and(|plan| plan.all_commands(s.drones()));
+    if !all_user_agents {
+        check_policy(&s, &origin, args.policy.is_some(), registry)?;
+    }
     Ok(s)
 }
 

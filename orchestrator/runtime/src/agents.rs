@@ -54,6 +54,12 @@ impl AgentPlan {
         self.launchers.get(&d).unwrap_or(&AgentLauncher::Builtin)
     }
 
+    /// True when every one of the `drones` runs a user command: the policy name and its
+    /// `[policy.params]` are then only the user agents' business (passed on in the map).
+    pub fn all_commands(&self, drones: usize) -> bool {
+        (0..drones as u32).all(|d| matches!(self.launcher(d), AgentLauncher::Command(_)))
+    }
+
     /// True when some drone runs a user command (it cannot fly in-process).
     pub fn has_commands(&self) -> bool {
         self.launchers

@@ -156,7 +156,7 @@ pub fn spawn_with(
 }
 
 /// Raises this process's soft `RLIMIT_NOFILE` to the hard limit (children inherit it): the
-/// world holds about 16 descriptors per agent.
+/// world holds about 21 descriptors per agent.
 pub fn raise_fd_limit() -> u64 {
     // About 21 descriptors per agent in the world: 1024 agents need more than the usual
     // hard limit of 20 000, so a privileged orchestrator raises the hard limit too.
