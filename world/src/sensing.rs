@@ -11,6 +11,9 @@ use crate::protocol::{Neighbour, SenseFrame, MAX_NEIGHBOURS};
 use crate::scenario::Scenario;
 use crate::sim::SimState;
 
+mod spec;
+pub use spec::{SensorFaultError, SensorFaultProblem, SENSOR_FAULT_GRAMMAR};
+
 /// How the sensor distorts what it sees. Only `Perfect` exists today; noise, dropout and
 /// delay will be variants whose draws are keyed by (scenario seed, drone, tick), applied in
 /// [`SensorModel::observe`] after range selection.
@@ -225,81 +228,7 @@ pub struct SensorFault {
     pub to_tick: u64,
 }
 
-/// The grammar of the sensor faults, for error messages.
-pub const SENSOR_FAULT_GRAMMAR: &str =
-    "noise:SIGMA_M[@FROM..TO] | dropout:P[@FROM..TO] | delay:TICKS[@FROM..TO]";
-
 impl SensorFault {
-    /// Parses `noise:0.05@100..200`, `dropout:0.3`, `delay:5@0..50` (the tick range is
-    /// optional: without it the fault lasts the whole run). `Ok(None)` if `spec` is not a
-    /// sensor fault at all.
-    pub fn parse(spec: &str) -> Result<Option<SensorFault>, String> {
-        let Some((name, rest)) = spec.split_once(':') else {
-            return Ok(None);
-        };
-        if !matches!(name, "noise" | "dropout" | "delay") {
-            return Ok(None);
-        }
-        let (value, range) = match rest.split_once('@') {
-            Some((v, r)) => (v, Some(r)),
-            None => (rest, None),
-        };
-        let (from_tick, to_tick) = match range {
-            None => (0, u64::MAX),
-            Some(r) => {
-                let (a, b) = r
-                    .split_once("..")
-                    .ok_or_else(|| format!("{spec:?}: the tick range must be FROM..TO"))?;
-                let a: u64 = a
-                    .parse()
-                    .map_err(|_| format!("{spec:?}: FROM {a:?} is not a tick number"))?;
-                let b: u64 = b
-                    .parse()
-                    .map_err(|_| format!("{spec:?}: TO {b:?} is not a tick number"))?;
-                if b <= a {
-                    return Err(format!("{spec:?}: the tick range {a}..{b} is empty"));
-                }
-                (a, b)
-            }
-        };
-        let kind = match name {
-            "noise" => {
-                let s: f64 = value
-                    .parse()
-                    .map_err(|_| format!("{spec:?}: SIGMA_M {value:?} is not a number"))?;
-                if !(s.is_finite() && s >= 0.0) {
-                    return Err(format!("{spec:?}: SIGMA_M must be finite and >= 0"));
-                }
-                SensorFaultKind::Noise(s)
-            }
-            "dropout" => {
-                let p: f64 = value
-                    .parse()
-                    .map_err(|_| format!("{spec:?}: P {value:?} is not a number"))?;
-                if !(0.0..=1.0).contains(&p) {
-                    return Err(format!("{spec:?}: P must be within 0..=1"));
-                }
-                SensorFaultKind::Dropout(p)
-            }
-            _ => {
-                let d: u64 = value
-                    .parse()
-                    .map_err(|_| format!("{spec:?}: TICKS {value:?} is not a whole number"))?;
-                if d > MAX_SENSOR_DELAY_TICKS {
-                    return Err(format!(
-                        "{spec:?}: TICKS must be at most {MAX_SENSOR_DELAY_TICKS}"
-                    ));
-                }
-                SensorFaultKind::Delay(d)
-            }
-        };
-        Ok(Some(SensorFault {
-            kind,
-            from_tick,
-            to_tick,
-        }))
-    }
-
     /// True while the fault applies at `tick`.
     pub fn active(&self, tick: u64) -> bool {
         (self.from_tick..self.to_tick).contains(&tick)

@@ -88,7 +88,16 @@ pub enum WorldError {
     },
     /// A sensor fault spec is malformed.
     #[error("bad sensor fault: {0}")]
-    SensorFault(String),
+    SensorFault(#[from] crate::sensing::SensorFaultError),
+    /// A `--sensor-fault` that is no sensor fault at all.
+    #[error(
+        "bad sensor fault: {spec:?} is not one of {}",
+        crate::sensing::SENSOR_FAULT_GRAMMAR
+    )]
+    NotASensorFault {
+        /// The spec as given.
+        spec: String,
+    },
 }
 
 impl WorldError {
@@ -219,12 +228,7 @@ fn start<'a>(
         for spec in &args.sensor_faults {
             match crate::sensing::SensorFault::parse(spec) {
                 Ok(Some(f)) => faults.push(f),
-                Ok(None) => {
-                    return Err(WorldError::SensorFault(format!(
-                        "{spec:?} is not one of {}",
-                        crate::sensing::SENSOR_FAULT_GRAMMAR
-                    )))
-                }
+                Ok(None) => return Err(WorldError::NotASensorFault { spec: spec.clone() }),
                 Err(e) => return Err(WorldError::SensorFault(e)),
             }
         }
