@@ -188,7 +188,7 @@ impl Fault {
         match SensorFault::parse(s) {
             Ok(Some(f)) => return Ok(Fault::Sensor(f)),
             Ok(None) => {}
-            Err(why) => return Err(bad(spec, FaultProblem::Sensor { why })),
+            Err(why) => return Err(bad(spec, FaultProblem::Sensor { why: Box::new(why) })),
         }
         let (name, rest) = s
             .split_once(':')

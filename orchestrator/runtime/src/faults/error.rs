@@ -62,7 +62,7 @@ pub enum FaultProblem {
     #[error("{why} ({SENSOR_FAULT_GRAMMAR})")]
     Sensor {
         /// The world's reason.
-        why: swarm_world::sensing::SensorFaultError,
+        why: Box<swarm_world::sensing::SensorFaultError>,
     },
     /// No `NAME:` at all.
     #[error("unknown fault")]
