@@ -132,22 +132,13 @@ fn wire_tables_match_the_layout() {
 fn constants_match() {
     let doc = doc();
     let rows = table_after(&doc, "### Constants");
-    let code: Vec<(&str, u64)> = vec![
-        ("FRAME_STOP", u64::from(FRAME_STOP)),
-        ("FRAME_ARRIVED", u64::from(FRAME_ARRIVED)),
-        ("STATUS_STRAIGHT", u64::from(STATUS_STRAIGHT)),
-        ("STATUS_BEND", u64::from(STATUS_BEND)),
-        ("STATUS_NO_PATH", u64::from(STATUS_NO_PATH)),
-        ("STATUS_INFEASIBLE", u64::from(STATUS_INFEASIBLE)),
-        ("STATUS_SLACK", u64::from(STATUS_SLACK)),
-        ("STATUS_SOLVER_FAILED", u64::from(STATUS_SOLVER_FAILED)),
-        ("HELLO_TICK", HELLO_TICK),
-        ("MAX_NEIGHBOURS", MAX_NEIGHBOURS as u64),
-    ];
-    let documented: Vec<(&str, u64)> = rows
+    // The one list of constants is the one `swarm protocol --layout` prints.
+    let code = protocol::layout::protocol_layout().constants;
+    let documented: std::collections::BTreeMap<&str, u64> = rows
         .iter()
         .map(|r| (bare(&r[0]), r[1].parse().unwrap()))
         .collect();
+    assert_eq!(documented.len(), rows.len(), "a constant is listed twice");
     assert_eq!(documented, code);
 }
 
