@@ -104,6 +104,53 @@ pub enum Cmd {
         /// Wait for the orchestrator's go before every tick (process faults land exactly).
         #[arg(long)]
         paced: bool,
+        /// Drones whose agents attach from another host through a link (comma-separated ids).
+        #[arg(long, value_delimiter = ',')]
+        remote_drones: Vec<u32>,
+    },
+    /// One half of remote drones' links over Zenoh (`--listen`: the world's half, spawned by
+    /// `swarm run --remote-drones`; `--connect`: the agents' half without agents). Only the
+    /// named drones' own channels cross. See docs/remote.md.
+    #[cfg(feature = "zenoh")]
+    Link {
+        /// Run id.
+        #[arg(long)]
+        run: String,
+        /// The drones whose channels cross (`3`, `8-15`).
+        #[arg(long)]
+        drones: String,
+        /// Listen on this endpoint (`tcp/HOST:PORT`): the world's host.
+        #[arg(long, conflicts_with = "connect", required_unless_present = "connect")]
+        listen: Option<String>,
+        /// Connect to these endpoints (`tcp/HOST:PORT`, comma-separated): the agents' host.
+        #[arg(long, value_delimiter = ',')]
+        connect: Vec<String>,
+        /// Longest sleep between two looks at this host's side, microseconds.
+        #[arg(long, default_value_t = 200)]
+        poll_us: u64,
+    },
+    /// On the agents' host: start the remote drones' agents and link them to the world's host
+    /// (the command `swarm run --remote-drones` prints). See docs/remote.md.
+    #[cfg(feature = "zenoh")]
+    Agents {
+        /// Run id (as printed).
+        #[arg(long)]
+        run: String,
+        /// The remote drones (as printed: `8-15`).
+        #[arg(long)]
+        range: String,
+        /// The world's host and first link port, `HOST:PORT` (as printed).
+        #[arg(long)]
+        link: String,
+        /// The token file the run wrote (`remote-tokens.txt` in its run folder), copied here.
+        #[arg(long)]
+        tokens: PathBuf,
+        /// Folder for the agents' logs (default `swarm-agents-<run id>`).
+        #[arg(long)]
+        log_dir: Option<PathBuf>,
+        /// Longest sleep between two looks at this host's side, microseconds.
+        #[arg(long, default_value_t = 200)]
+        poll_us: u64,
     },
     /// One drone's agent process (spawned by `swarm run`).
     Agent {
@@ -114,6 +161,17 @@ pub enum Cmd {
         #[arg(long)]
         id: u32,
     },
+}
+
+impl Cmd {
+    /// A process `swarm run` spawns (it logs at info into its log file).
+    pub fn is_child_role(&self) -> bool {
+        #[cfg(feature = "zenoh")]
+        if matches!(self, Cmd::Link { .. }) {
+            return true;
+        }
+        matches!(self, Cmd::World { .. } | Cmd::Agent { .. })
+    }
 }
 
 /// Arguments of `swarm run`.
@@ -176,6 +234,22 @@ pub struct RunArgs {
     /// names. See docs/scenario-format.md.
     #[arg(long = "agent-cmd", value_name = "[RANGE=]CMD")]
     pub agent_cmd: Vec<String>,
+    /// Fly the drones in RANGE (`8-15`) with agents on another host: this host runs one link
+    /// per drone (listening on `--link-listen`, one port per drone), writes their tokens to
+    /// `remote-tokens.txt` in the run folder and prints the command to run there. See
+    /// docs/remote.md.
+    #[cfg(feature = "zenoh")]
+    #[arg(long, value_name = "RANGE")]
+    pub remote_drones: Option<String>,
+    /// Where the remote drones' links listen: `HOST:PORT`, an address of this host the other
+    /// host reaches (the k-th remote drone uses PORT+k).
+    #[cfg(feature = "zenoh")]
+    #[arg(long, default_value = "127.0.0.1:17450", requires = "remote_drones")]
+    pub link_listen: String,
+    /// How long the run waits for the remote agents to attach, seconds.
+    #[cfg(feature = "zenoh")]
+    #[arg(long, default_value_t = swarm_runtime::remote::DEFAULT_WAIT_S)]
+    pub remote_wait_s: f64,
     /// Tests only: run PATH as drone DRONE's agent (`PATH agent --run ID --id DRONE`).
     #[arg(long = "agent-exe", value_name = "DRONE=PATH", hide = true)]
     pub agent_exe: Vec<String>,

@@ -303,6 +303,7 @@ pub fn dispatch(cli: Cli, registry: &Arc<PolicyRegistry>) -> Result<(), CommandE
             sensor_faults,
             realtime_hz,
             paced,
+            remote_drones,
         } => Ok(swarm_world::node::run(&swarm_world::node::WorldArgs {
             token: take_token("world")?,
             run_id: run,
@@ -313,7 +314,25 @@ pub fn dispatch(cli: Cli, registry: &Arc<PolicyRegistry>) -> Result<(), CommandE
             sensor_faults,
             realtime_hz,
             paced,
+            remote_drones,
         })?),
+        #[cfg(feature = "zenoh")]
+        Cmd::Link {
+            run,
+            drones,
+            listen,
+            connect,
+            poll_us,
+        } => crate::remote::link(run, &drones, listen, connect, poll_us),
+        #[cfg(feature = "zenoh")]
+        Cmd::Agents {
+            run,
+            range,
+            link,
+            tokens,
+            log_dir,
+            poll_us,
+        } => crate::remote::agents(run, &range, link, tokens, log_dir, poll_us),
         Cmd::Agent { run, id } => Ok(swarm_agent::node::run(
             &swarm_agent::node::AgentArgs {
                 token: take_token("agent")?,
@@ -351,8 +370,11 @@ fn supervision_args(args: &RunArgs) -> swarm_runtime::faults::SupervisionArgs {
 fn run_command(args: &RunArgs, registry: &Arc<PolicyRegistry>) -> Result<(), CommandError> {
     // Refuses an unknown policy (in load_scenario) before any process starts.
     let scenario = load_scenario(args.scenario.as_deref(), args, registry)?;
-    let supervision =
+    #[allow(unused_mut)] // mutated only with the `zenoh` feature
+    let mut supervision =
         swarm_runtime::faults::supervision_from_args(&supervision_args(args), &scenario)?;
+    #[cfg(feature = "zenoh")]
+    crate::remote::apply(args, &scenario, &mut supervision)?;
     let opts = RunOptions {
         out: args.out.clone(),
         in_process: args.in_process,

@@ -4,6 +4,10 @@
 
 pub mod cli;
 pub mod commands;
+#[cfg(feature = "zenoh")]
+mod link;
+#[cfg(feature = "zenoh")]
+mod remote;
 
 pub use swarm_agent::{Policy, PolicyError, PolicyRegistry};
 
@@ -26,7 +30,7 @@ pub fn main_with(registry: PolicyRegistry) -> std::process::ExitCode {
         .mut_subcommand("run", |run| run.mut_arg("policy", |a| a.help(policy_help)))
         .get_matches();
     let cli = cli::Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
-    let child_role = matches!(cli.command, cli::Cmd::World { .. } | cli::Cmd::Agent { .. });
+    let child_role = cli.command.is_child_role();
     let default_level = if child_role { "info" } else { "warn" };
     tracing_subscriber::fmt()
         .with_env_filter(

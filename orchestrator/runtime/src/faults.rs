@@ -390,6 +390,7 @@ pub fn supervision_from_args(
         faults,
         realtime_hz,
         agents,
+        remote: None,
     })
 }
 

@@ -12,6 +12,7 @@ pub mod metrics;
 pub mod monitor_metrics;
 pub mod progress;
 pub mod record;
+pub mod remote;
 pub mod run;
 pub mod rundir;
 pub mod sink;

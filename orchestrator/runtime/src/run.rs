@@ -45,6 +45,8 @@ pub struct Supervision {
     pub realtime_hz: Option<f64>,
     /// Who runs each drone's agent (default: the built-in `swarm agent` for every drone).
     pub agents: crate::agents::AgentPlan,
+    /// Drones whose agents attach from another host (their launchers are local links).
+    pub remote: Option<crate::remote::RemotePlan>,
 }
 
 /// A finished run.
@@ -302,7 +304,7 @@ fn fly_processes(
         })
     };
     let n = scenario.drones();
-    let connect_timeout_s = 30.0 + 0.05 * n as f64;
+    let connect_timeout_s = 30.0 + 0.05 * n as f64 + sup.remote.as_ref().map_or(0.0, |r| r.wait_s);
     let mut world_args = vec![
         "world".to_string(),
         "--run".into(),
@@ -323,6 +325,11 @@ fn fly_processes(
     }
     if sup.faults.iter().any(crate::faults::Fault::is_process) {
         world_args.push("--paced".into());
+    }
+    if let Some(remote) = &sup.remote {
+        world_args.push("--remote-drones".into());
+        let ids: Vec<String> = remote.drones.iter().map(u32::to_string).collect();
+        world_args.push(ids.join(","));
     }
     if let Some(hz) = sup.realtime_hz {
         world_args.push("--realtime-hz".into());
@@ -360,6 +367,9 @@ fn fly_processes(
             .send_copy(control)
             .map_err(|e| ipc("send agent pid", e))?;
         agents.push(agent);
+    }
+    if let Some(remote) = &sup.remote {
+        announce_remote(remote, dir, &agents, connect_timeout_s)?;
     }
     let info = run_info(
         dir,
@@ -410,6 +420,35 @@ fn fly_processes(
     drop(supervisor);
     drop(ports);
     outcome.map(|()| (info, problems))
+}
+
+/// Writes the remote drones' tokens (their local links' session tokens, which the remote
+/// agents must say HELLO with) into the run folder and tells the user what to run on the
+/// other host.
+fn announce_remote(
+    remote: &crate::remote::RemotePlan,
+    dir: &RunDir,
+    agents: &[Spawned],
+    wait_s: f64,
+) -> Result<(), RunError> {
+    let tokens: Vec<_> = remote
+        .drones
+        .iter()
+        .map(|&d| (d, agents[d as usize].token))
+        .collect();
+    let path = dir.file(crate::remote::TOKENS_FILE);
+    crate::remote::write_tokens(&path, &tokens).map_err(|e| RunError::Folder {
+        path: path.clone(),
+        source: std::io::Error::other(e.to_string()),
+    })?;
+    // stderr: a `--json` summary on stdout stays parseable.
+    eprintln!(
+        "swarm: drones {} wait for their agents on another host (within {wait_s:.0} s): copy {} there and run\n  {}",
+        remote.range_text(),
+        path.display(),
+        remote.agents_command(&dir.run_id)
+    );
+    Ok(())
 }
 
 /// Waits until the (new) world reports, with its session token, that it holds the single

@@ -109,6 +109,22 @@ pub fn spawn_with(
     name: &str,
     log: &Path,
 ) -> std::io::Result<Spawned> {
+    let token = swarm_world::session::new_token();
+    spawn_with_token(exe, args, env, own_group, name, log, token)
+}
+
+/// [`spawn_with`] handing the child `token` instead of a fresh one: a remote drone's agent
+/// (`swarm agents`) gets the token its drone's link got on the world's host.
+#[allow(clippy::too_many_arguments)]
+pub fn spawn_with_token(
+    exe: &Path,
+    args: &[String],
+    env: &[(String, String)],
+    own_group: bool,
+    name: &str,
+    log: &Path,
+    token: swarm_world::session::Token,
+) -> std::io::Result<Spawned> {
     let out = File::create(log)?;
     let err = out.try_clone()?;
     // SAFETY: getpid is async-signal-safe and runs before fork in the parent.
@@ -140,7 +156,6 @@ pub fn spawn_with(
         });
     }
     let mut child = command.spawn()?;
-    let token = swarm_world::session::new_token();
     if let Some(mut stdin) = child.stdin.take() {
         use std::io::Write;
         // 33 bytes fit in the pipe buffer: this never blocks. A child that died already

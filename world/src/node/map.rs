@@ -36,13 +36,18 @@ fn ipc_err(
 impl MapPort {
     /// Creates drone `i`'s map service and the world's publisher; a resumed world opens the
     /// service where agent i kept it alive.
-    pub fn create(node: &Node<ipc::Service>, i: u32, resume: bool) -> Result<Self, WorldError> {
+    pub fn create(
+        node: &Node<ipc::Service>,
+        i: u32,
+        resume: bool,
+        slots: usize,
+    ) -> Result<Self, WorldError> {
         let name = protocol::map(i).map_err(|e| ipc_err(i, "map name", e))?;
         let builder = node
             .service_builder(&name)
             .publish_subscribe::<[u8]>()
-            .max_publishers(1)
-            .max_subscribers(1)
+            .max_publishers(slots)
+            .max_subscribers(slots)
             .max_nodes(2)
             .history_size(1)
             .subscriber_max_buffer_size(1);

@@ -7,6 +7,7 @@ mod lineage;
 mod map;
 mod ports;
 mod realtime;
+mod remote;
 mod scan;
 mod tick;
 mod wait;
@@ -48,6 +49,8 @@ pub struct WorldArgs {
     /// This incarnation's session token (from stdin): every report carries it, and only
     /// control messages carrying it are obeyed.
     pub token: crate::session::Token,
+    /// Drones whose agents attach from another host through a link (`node/remote.rs`).
+    pub remote_drones: Vec<u32>,
 }
 
 /// Why the world could not run.
@@ -202,7 +205,7 @@ fn start<'a>(
     let resume = args.resume.is_some();
     let started = std::time::Instant::now();
     let drones = (0..n as u32)
-        .map(|i| DronePorts::create(node, i, resume))
+        .map(|i| DronePorts::create(node, i, resume, remote::port_slots(&args.remote_drones, i)))
         .collect::<Result<Vec<_>, _>>()?;
     tracing::info!(
         ms = started.elapsed().as_millis() as u64,

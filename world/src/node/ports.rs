@@ -77,15 +77,23 @@ impl DronePorts {
     /// Creates drone `i`'s four services (sense, its event, cmd, map) and attaches the world's side. A resumed world
     /// (`resume`) opens them instead where they still exist: the agents held on to them
     /// while the old world died (its dead node is cleaned when the service is opened).
-    pub fn create(node: &Node<ipc::Service>, i: u32, resume: bool) -> Result<Self, WorldError> {
+    ///
+    /// `slots`: ports of each kind the agent side may hold: 1, or more for a
+    /// remote drone's link (`node/remote.rs`); the node limit stays 2 either way.
+    pub fn create(
+        node: &Node<ipc::Service>,
+        i: u32,
+        resume: bool,
+        slots: usize,
+    ) -> Result<Self, WorldError> {
         let sense_name =
             protocol::sense(i).map_err(|e| drone_err(i, "name the sense service", e))?;
         let cmd_name = protocol::cmd(i).map_err(|e| drone_err(i, "name the cmd service", e))?;
         let sense_service = create_or_open!(
             node.service_builder(&sense_name)
                 .publish_subscribe::<SenseFrame>()
-                .max_publishers(1)
-                .max_subscribers(1)
+                .max_publishers(slots)
+                .max_subscribers(slots)
                 .max_nodes(2)
                 .subscriber_max_buffer_size(2)
                 .history_size(0)
@@ -96,8 +104,8 @@ impl DronePorts {
         let sense_event = create_or_open!(
             node.service_builder(&sense_name)
                 .event()
-                .max_notifiers(1)
-                .max_listeners(1)
+                .max_notifiers(slots)
+                .max_listeners(slots)
                 .max_nodes(2),
             resume
         )
@@ -105,8 +113,8 @@ impl DronePorts {
         let cmd_service = create_or_open!(
             node.service_builder(&cmd_name)
                 .publish_subscribe::<Command>()
-                .max_publishers(1)
-                .max_subscribers(1)
+                .max_publishers(slots)
+                .max_subscribers(slots)
                 .max_nodes(2)
                 .subscriber_max_buffer_size(CMD_BUFFER)
                 .history_size(0)
@@ -133,7 +141,7 @@ impl DronePorts {
             sense,
             sense_notifier,
             cmd,
-            map: MapPort::create(node, i, resume)?,
+            map: MapPort::create(node, i, resume, slots)?,
         })
     }
 

@@ -1,0 +1,35 @@
+//! Drones whose agents attach from another host through iceoryx2's link (`swarm run
+//! --remote-drones`, docs/remote.md). On this host, such a drone's agent side is the local
+//! half of its link: one node (the `swarm link` process the orchestrator spawned for the
+//! drone, whose pid and token the ownership check expects like any agent's). The link opens
+//! a publisher AND a subscriber (a notifier AND a listener) on every service it bridges,
+//! and its local half adds a cmd subscriber to wake the world, so the per-port limits of a
+//! remote drone's services leave room for them. The node limit stays at two, the world's
+//! and one other: only the link's node can attach, and the ownership check still requires
+//! all of the drone's agent-side ports on that one node and a HELLO with the drone's token
+//! (which only the remote agent knows) before the drone is admitted.
+
+/// Ports of each kind a drone's service admits: one besides the world's own for a local
+/// agent; for a remote drone, the link's pair plus the local half's own cmd subscriber.
+pub fn port_slots(remote_drones: &[u32], drone: u32) -> usize {
+    if remote_drones.contains(&drone) {
+        REMOTE_PORT_SLOTS
+    } else {
+        1
+    }
+}
+
+/// See [`port_slots`]: the world's port, the link's two, the local half's one.
+pub const REMOTE_PORT_SLOTS: usize = 3;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_remote_drones_get_the_link_slots() {
+        assert_eq!(port_slots(&[2, 3], 2), REMOTE_PORT_SLOTS);
+        assert_eq!(port_slots(&[2, 3], 1), 1);
+        assert_eq!(port_slots(&[], 0), 1);
+    }
+}
