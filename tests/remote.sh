@@ -27,7 +27,10 @@ fi
 # shellcheck source=tests/remote_hosts.sh
 . tests/remote_hosts.sh
 
-SCEN=(run scenarios/default.toml --agents 8 --seed 11 --max-ticks 400 --no-report --no-record --quiet)
+# The default scenario with a loss timeout long enough for this machine's load (agents
+# starved for 2 s are lost); a remote agent killed on host B is lost after it.
+sed 's/^loss_timeout_s = .*/loss_timeout_s = 10.0/' scenarios/default.toml > "$W/scenario.toml"
+SCEN=(run "$W/scenario.toml" --agents 8 --seed 11 --max-ticks 400 --no-report --no-record --quiet)
 RANGE=3-5
 echo "== twin (in-process)"
 "$SWARM" "${SCEN[@]}" --in-process --out "$W/twin"

@@ -22,6 +22,12 @@ pub fn port_slots(remote_drones: &[u32], drone: u32) -> usize {
 /// See [`port_slots`]: the world's port, the link's two, the local half's one.
 pub const REMOTE_PORT_SLOTS: usize = 3;
 
+/// True when drone `d`'s services were made with the link's slots (a remote drone).
+pub fn link_slots(d: &super::ports::DronePorts) -> bool {
+    use iceoryx2::prelude::PortFactory;
+    d.map.service.static_config().max_publishers() > 1
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -333,8 +333,19 @@ fn ports(run: &RunPorts, drones: &[DronePorts]) -> Vec<Port> {
             add(at, &format!("drone/{i}/map subscriber"), p.node_id);
             CallbackProgression::Continue
         });
+        // A remote drone's link holds a map publisher too (node/remote.rs): there, it is
+        // the drone's place; elsewhere the map publisher is the world's alone.
+        let map_publisher_at = if super::remote::link_slots(d) {
+            at
+        } else {
+            Place::World
+        };
         map.list_publishers(|p| {
-            add(Place::World, &format!("drone/{i}/map publisher"), p.node_id);
+            add(
+                map_publisher_at,
+                &format!("drone/{i}/map publisher"),
+                p.node_id,
+            );
             CallbackProgression::Continue
         });
     }

@@ -13,6 +13,7 @@ use swarm_runtime::spawn::{self, Spawned};
 use swarm_world::protocol;
 
 use crate::link::filter;
+use crate::link::map_keeper::MapKeeper;
 use crate::link::runner::{ipc, LinkError, SwarmLink};
 use crate::link::zconfig::Endpoints;
 
@@ -92,8 +93,10 @@ fn fly(
     );
     let mut exits: Vec<Option<String>> = vec![None; agents.len()];
     let mut all_done_at: Option<Instant> = None;
+    let mut maps = MapKeeper::new(&args.drones);
     loop {
         link.step();
+        maps.step(link.node());
         // The agents' wake-ups are for the world, which is not here: drop them.
         let _ = wake_listener.try_wait(|_| {});
         for (k, (_, a)) in agents.iter_mut().enumerate() {
@@ -163,6 +166,7 @@ fn open_side(args: &AgentsArgs, endpoints: &[String]) -> Result<Wake, LinkError>
 pub fn link_only(args: &AgentsArgs, endpoints: &[String]) -> Result<(), LinkError> {
     swarm_runtime::cleanup::claim(&args.run_id).map_err(|e| LinkError::Input(e.to_string()))?;
     let (mut link, _wake, listener) = open_side(args, endpoints)?;
+    let mut maps = MapKeeper::new(&args.drones);
     eprintln!(
         "swarm: linking drones {} to {}",
         remote::range_text(&args.drones),
@@ -170,6 +174,7 @@ pub fn link_only(args: &AgentsArgs, endpoints: &[String]) -> Result<(), LinkErro
     );
     loop {
         link.step();
+        maps.step(link.node());
         let _ = listener.try_wait(|_| {});
         link.wait();
     }

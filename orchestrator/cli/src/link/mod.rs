@@ -10,6 +10,7 @@
 
 pub mod agents_side;
 pub mod filter;
+mod map_keeper;
 mod runner;
 pub mod world_side;
 mod zconfig;
