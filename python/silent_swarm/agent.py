@@ -11,6 +11,7 @@ receive the map, then answer the newest frame of every wake-up until a FRAME_STO
 import argparse
 import ctypes
 import os
+import struct
 import sys
 import time
 from typing import Any, Callable, Optional
@@ -222,38 +223,73 @@ def _receive_map(node: Any, run_id: str, drone: int, deadline: float, attach_tim
 class _Answered:
     """The commands already sent, by tick (agent/src/answered.rs): a world restarted from a
     checkpoint gets the same answers for the ticks it sends again, so the policy sees every
-    tick once. Slot `tick % capacity`; capacity `window + 1`, at most `max_ticks`."""
+    tick once. Slot `tick % capacity`; capacity `window + 1`, at most `max_ticks`. A command
+    is kept as its checked fields `(velocity, bend, status, alpha, slack)`."""
 
     def __init__(self, window: int, max_ticks: int):
         self.capacity = min(window + 1, max(max_ticks, 1))
         self.slots: list = [None] * min(self.capacity, 4096)
 
-    def get(self, tick: int) -> Optional[wire.Command]:
+    def get(self, tick: int) -> Optional[tuple]:
         k = tick % self.capacity
         c = self.slots[k] if k < len(self.slots) else None
-        return c if c is not None and c.tick == tick else None
+        return c[1] if c is not None and c[0] == tick else None
 
-    def insert(self, command: wire.Command) -> None:
-        k = command.tick % self.capacity
+    def insert(self, tick: int, fields: tuple) -> None:
+        k = tick % self.capacity
         if k >= len(self.slots):
             self.slots.extend([None] * (k + 1 - len(self.slots)))
-        self.slots[k] = command
+        self.slots[k] = (tick, fields)
 
 
-def _observation(sample: Any, drone: int, drone_map: DroneMap) -> Observation:
-    ptr = sample.payload_ptr
-    frame = wire.SenseFrame.from_address(ptr)
-    k = min(frame.neighbour_count, wire.MAX_NEIGHBOURS)
-    raw = (ctypes.c_char * (k * wire.NEIGHBOUR_DTYPE.itemsize)).from_address(ptr + wire.NEIGHBOURS_OFFSET)
+class _CommandSender:
+    """Writes a command straight into a loaned sample with one `struct.pack_into` and sends it.
+
+    `Publisher.send_copy` of the wheel re-checks the payload type's size and alignment on
+    every call and copies from a ctypes object: about 6 000 interpreter instructions more per
+    tick. The checks hold once the service opened (iceoryx2 compared type name, size and
+    alignment then), so they are not repeated. Falls back to `send_copy` if the wheel lacks
+    the private `__assume_init` (another iceoryx2 version than the pinned one).
+    """
+
+    def __init__(self, publisher: Any, drone: int, token: tuple):
+        self.publisher, self.drone, self.token = publisher, drone, token
+        self.buffer_type = ctypes.c_char * wire.COMMAND_PACK.size
+        self.fast = True
+
+    def send(self, tick: int, fields: tuple, receive_ns: int) -> None:
+        (vx, vy, vz), (bx, by, bz), status, alpha, slack = fields
+        values = (tick, vx, vy, vz, bx, by, bz, self.drone, status, receive_ns, _now_ns(), alpha, slack) + self.token
+        if self.fast:
+            sample = self.publisher.loan_uninit()
+            wire.COMMAND_PACK.pack_into(self.buffer_type.from_address(sample.payload_ptr), 0, *values)
+            assume_init = getattr(sample, "__assume_init", None)
+            if assume_init is not None:
+                assume_init().send()
+                return
+            self.fast = False
+        self.publisher.send_copy(wire.Command.from_buffer_copy(wire.COMMAND_PACK.pack(*values)))
+
+
+def _header(ptr: int) -> tuple:
+    return wire.FRAME_HEADER.unpack(ctypes.string_at(ptr, wire.FRAME_HEADER.size))
+
+
+def _observation(ptr: int, header: tuple, drone: int, drone_map: DroneMap) -> Observation:
+    """The frame at `ptr` decoded: two copies out of shared memory (header, the k neighbours
+    in use), then numpy arrays the policy owns. About 5 µs, a third of the ctypes field reads."""
+    tick, sim_time_s, _send_ns, px, py, pz, _drone, count, dropped, flags = header
+    k = min(count, wire.MAX_NEIGHBOURS)
+    raw = ctypes.string_at(ptr + wire.NEIGHBOURS_OFFSET, k * wire.NEIGHBOUR_DTYPE.itemsize)
     nbrs = np.frombuffer(raw, dtype=wire.NEIGHBOUR_DTYPE, count=k)
     return Observation(
-        tick=frame.tick,
-        sim_time_s=frame.sim_time_s,
-        own_position_m=np.array(frame.own_position_m, dtype=np.float64),
+        tick=tick,
+        sim_time_s=sim_time_s,
+        own_position_m=np.array((px, py, pz), dtype=np.float64),
         neighbour_ids=nbrs["id"].copy(),
-        neighbour_relative_m=nbrs["relative_position_m"].copy().reshape(k, 3),
-        neighbours_dropped=frame.neighbours_dropped,
-        arrived=bool(frame.flags & wire.FRAME_ARRIVED),
+        neighbour_relative_m=nbrs["relative_position_m"].reshape(k, 3).copy(),
+        neighbours_dropped=dropped,
+        arrived=bool(flags & wire.FRAME_ARRIVED),
         drone=drone,
         map=drone_map,
     )
@@ -320,6 +356,8 @@ def fly(
     checkpoint_every = min(drone_map.checkpoint_every_ticks, 1 << 20)
     answered = _Answered(2 * checkpoint_every + 16, drone_map.max_ticks)
     yield_s = drone_map.wake_yield_us / 1e6
+    goal_m = drone_map.goal.centre_m
+    sender = _CommandSender(ports.cmd, i, token)
     wait = iox2.Duration.from_millis(int(HELLO_EVERY_S * 1000))
     last_frame = time.monotonic()
     while True:
@@ -334,37 +372,26 @@ def fly(
             latest, receive_ns = s, _now_ns()
         if latest is not None:
             last_frame = time.monotonic()
-            frame = wire.SenseFrame.from_address(latest.payload_ptr)
-            if frame.flags & wire.FRAME_STOP:
+            ptr = latest.payload_ptr
+            header = _header(ptr)
+            tick, flags = header[0], header[9]
+            if flags & wire.FRAME_STOP:
                 latest.delete()
                 del map_subscriber
                 return
-            tick = frame.tick
-            cmd = answered.get(tick)
-            if cmd is None:
-                obs = _observation(latest, i, drone_map)
+            fields = answered.get(tick)
+            if fields is None:
+                obs = _observation(ptr, header, i, drone_map)
                 latest.delete()
                 try:
                     decision = policy(obs)
                 except Exception as e:
                     raise PolicyFailed(f"drone {i}: the policy raised at tick {tick}: {type(e).__name__}: {e}") from e
-                cmd = wire.Command()
-                cmd.tick, cmd.drone = tick, i
-                (
-                    cmd.velocity_mps[:],
-                    cmd.bend_m[:],
-                    cmd.status,
-                    cmd.alpha_mps,
-                    cmd.slack,
-                ) = to_wire_fields(decision, i, tick, drone_map.goal.centre_m)
-                answered.insert(cmd)
+                fields = to_wire_fields(decision, i, tick, goal_m)
+                answered.insert(tick, fields)
             else:
                 latest.delete()
-            out = wire.Command.from_buffer_copy(cmd)
-            out.token[0], out.token[1] = token
-            out.agent_receive_ns = receive_ns
-            out.agent_done_ns = _now_ns()
-            ports.cmd.send_copy(out)
+            sender.send(tick, fields, receive_ns)
             try:
                 ports.wake.notify()
             except Exception:

@@ -54,6 +54,12 @@ class PolicyFailed(Exception):
 
 
 def _vec3(value: Any, what: str, drone: int, tick: int) -> tuple:
+    # Fast path (most answers): a tuple or list of three Python floats. `v - v == 0.0` is
+    # False exactly for NaN and ±inf, so this is the same check as math.isfinite, cheaper.
+    if type(value) in (tuple, list) and len(value) == 3:
+        x, y, z = value
+        if type(x) is float and type(y) is float and type(z) is float and x - x == 0.0 and y - y == 0.0 and z - z == 0.0:
+            return (x, y, z)
     # Plain Python floats and math.isfinite: a few µs cheaper per tick than numpy here.
     if isinstance(value, np.ndarray):
         if value.shape != (3,):
@@ -74,6 +80,8 @@ def _vec3(value: Any, what: str, drone: int, tick: int) -> tuple:
 
 
 def _finite(value: Any, what: str, drone: int, tick: int) -> float:
+    if type(value) is float and value - value == 0.0:
+        return value
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
         raise PolicyFailed(f"drone {drone}: tick {tick}: {what} must be a number, got {value!r}")
     v = float(value)

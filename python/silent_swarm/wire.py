@@ -6,6 +6,7 @@ them with `swarm protocol --layout`, which takes them from the Rust compiler.
 """
 
 import ctypes
+import struct
 
 import numpy as np
 
@@ -101,6 +102,15 @@ NEIGHBOUR_DTYPE = np.dtype(
 
 #: Byte offset of `SenseFrame.neighbours`.
 NEIGHBOURS_OFFSET = SenseFrame.neighbours.offset
+
+#: The frame header (everything before the neighbour array) as one `struct` unpack: tick,
+#: sim_time_s, world_send_ns, own_position_m (3), drone, neighbour_count, neighbours_dropped,
+#: flags. One C call instead of a ctypes read per field (the agent loop's per-tick cost).
+FRAME_HEADER = struct.Struct("<QdQ3dIIII")
+
+#: `Command` as one `struct` pack: tick, velocity_mps (3), bend_m (3), drone, status,
+#: agent_receive_ns, agent_done_ns, alpha_mps, slack, token (2).
+COMMAND_PACK = struct.Struct("<Q3d3dIIQQdd2Q")
 
 #: The mirrors checked against the Rust layout, by Rust name.
 WIRE_TYPES = {"Neighbour": Neighbour, "SenseFrame": SenseFrame, "Command": Command}

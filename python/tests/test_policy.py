@@ -54,14 +54,10 @@ def test_answered_keeps_the_window_and_forgets_older_ticks():
     # The same contract as agent/src/answered.rs.
     a = _Answered(10, 1000)
     for t in range(100):
-        c = wire.Command()
-        c.tick = t
-        a.insert(c)
-    assert all(a.get(t).tick == t for t in range(89, 100))
+        a.insert(t, ("fields", t))
+    assert all(a.get(t) == ("fields", t) for t in range(89, 100))
     assert a.get(88) is None and a.get(100) is None
     short = _Answered(1 << 21, 5)
     for t in range(5):
-        c = wire.Command()
-        c.tick = t
-        short.insert(c)
+        short.insert(t, ("fields", t))
     assert all(short.get(t) is not None for t in range(5))
