@@ -7,4 +7,3 @@ pub mod flatten;
 pub mod replay;
 pub mod report;
 pub mod sweep;
-pub mod sweep_validate;

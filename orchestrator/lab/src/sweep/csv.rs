@@ -1,0 +1,121 @@
+//! results.csv: the identifying columns, then every scalar of `metrics.json` as a dotted
+//! column; a minimal CSV writer and reader (quoted fields, doubled quotes).
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use swarm_runtime::metrics::{Metrics, Percentiles};
+use swarm_runtime::monitor_metrics::IntentionStats;
+
+use super::grid::Case;
+use super::{io, SweepError};
+
+pub(super) const ID_COLUMNS: [&str; 9] = [
+    "case", "family", "param", "value", "policy", "agents", "seed", "mode", "wall_s",
+];
+
+/// Every scalar of `v` as a dotted column (arrays and empty objects left out; null → empty).
+fn flatten(prefix: &str, v: &serde_json::Value, out: &mut BTreeMap<String, String>) {
+    let mut leaves = Vec::new();
+    crate::flatten::leaves(prefix, v, &mut leaves);
+    for (k, leaf) in leaves {
+        let text = match leaf {
+            serde_json::Value::Object(_) | serde_json::Value::Array(_) => continue,
+            serde_json::Value::Null => String::new(),
+            serde_json::Value::String(s) => s.clone(),
+            other => other.to_string(),
+        };
+        out.insert(k, text);
+    }
+}
+
+/// The metric columns of results.csv: every scalar of `metrics.json` (arrays and per-drone
+/// maps left out; latency of the compute, world step and tick stages).
+pub fn metric_columns() -> Vec<String> {
+    let mut m = Metrics::default();
+    for s in ["compute", "world_step", "tick"] {
+        m.latency_us.insert(s.into(), Percentiles::default());
+    }
+    m.monitor.intention = Some(IntentionStats::default());
+    let mut flat = BTreeMap::new();
+    flatten("", &serde_json::to_value(&m).unwrap_or_default(), &mut flat);
+    flat.into_keys()
+        .filter(|k| {
+            !k.starts_with("rejected_by_drone") && !k.starts_with("deadline_misses_by_drone")
+        })
+        .collect()
+}
+
+pub(super) fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+pub(super) fn parse_csv_line(line: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    let mut quoted = false;
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match (c, quoted) {
+            ('"', true) if chars.peek() == Some(&'"') => {
+                cur.push('"');
+                chars.next();
+            }
+            ('"', _) => quoted = !quoted,
+            (',', false) => out.push(std::mem::take(&mut cur)),
+            (c, _) => cur.push(c),
+        }
+    }
+    out.push(cur);
+    out
+}
+
+/// One parsed row of results.csv.
+pub type Row = BTreeMap<String, String>;
+
+/// Reads results.csv (empty when absent).
+pub fn read_results(path: &Path) -> Result<(Vec<String>, Vec<Row>), SweepError> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok((Vec::new(), Vec::new())),
+        Err(e) => return Err(io(path)(e)),
+    };
+    let mut lines = text.lines();
+    let header = lines.next().map(parse_csv_line).unwrap_or_default();
+    let rows = lines
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| header.iter().cloned().zip(parse_csv_line(l)).collect())
+        .collect();
+    Ok((header, rows))
+}
+
+pub(super) fn row_for(
+    case: &Case,
+    mode: &str,
+    wall_s: f64,
+    m: &Metrics,
+    columns: &[String],
+) -> Vec<String> {
+    let mut flat = BTreeMap::new();
+    flatten("", &serde_json::to_value(m).unwrap_or_default(), &mut flat);
+    let mut row = vec![
+        case.key.clone(),
+        case.family.clone(),
+        case.param.clone(),
+        case.value.clone(),
+        case.policy.clone(),
+        m.drones.to_string(),
+        case.seed.to_string(),
+        mode.to_string(),
+        format!("{wall_s:.3}"),
+    ];
+    row.extend(
+        columns
+            .iter()
+            .map(|c| flat.get(c).cloned().unwrap_or_default()),
+    );
+    row
+}
