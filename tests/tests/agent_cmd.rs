@@ -335,3 +335,135 @@ fn bad_agent_commands_are_refused_with_exit_2_before_any_process() {
     );
     assert!(!out.join("run.json").exists());
 }
+
+/// The `digest` column of a sweep's results.csv, by case key.
+fn sweep_digests(out: &Path) -> std::collections::BTreeMap<String, String> {
+    let csv = std::fs::read_to_string(out.join("results.csv")).expect("results.csv");
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let col = header
+        .iter()
+        .position(|h| *h == "digest")
+        .expect("digest column");
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[0].to_string(), f[col].to_string())
+        })
+        .collect()
+}
+
+/// `swarm sweep FILE --out OUT --quiet [--processes]`, bounded; its stderr on failure.
+fn sweep_ok(file: &Path, out: &Path, processes: bool) {
+    let mut cmd = swarm();
+    cmd.arg("sweep")
+        .arg(file)
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet");
+    if processes {
+        cmd.arg("--processes");
+    }
+    let child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn swarm sweep");
+    let o = wait_bounded(child, Duration::from_secs(300), "swarm sweep");
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "swarm sweep {}: {}",
+        file.display(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+#[test]
+fn a_sweep_flies_the_scenarios_user_agents_and_gets_the_built_in_results() {
+    let _shared = common::run_shared();
+    let tmp = tempfile::tempdir().unwrap();
+    let marked =
+        format!("\n[[agents]]\ndrones = \"0-1\"\ncmd = \"echo from-sweep-agent; {EXEC_AGENT}\"\n");
+    let with_agents = write_scenario(tmp.path(), "with.toml", FAULTS_SCENARIO, &marked);
+    let built_in = write_scenario(tmp.path(), "plain.toml", FAULTS_SCENARIO, "");
+    let sweep_file = |name: &str, scenario: &Path| {
+        let p = tmp.path().join(name);
+        std::fs::write(
+            &p,
+            format!(
+                "name = \"agents\"\npolicies = [\"orca-alpha\", \"straight\"]\nseeds = 2\nmax_ticks = 60\n\
+                 [[families]]\nname = \"open\"\nscenario = {:?}\n",
+                scenario.display().to_string()
+            ),
+        )
+        .unwrap();
+        p
+    };
+    let user = sweep_file("sweep-user.toml", &with_agents);
+    // Without --processes the user agents cannot fly: refused with the fix.
+    let (code, err) = {
+        let child = swarm()
+            .arg("sweep")
+            .arg(&user)
+            .arg("--out")
+            .arg(tmp.path().join("refused"))
+            .arg("--quiet")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("spawn swarm sweep");
+        let o = wait_bounded(child, Duration::from_secs(60), "swarm sweep");
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stderr).to_string(),
+        )
+    };
+    assert_eq!(code, Some(2), "refused as bad input: {err}");
+    assert!(err.contains("--processes"), "names the fix: {err}");
+
+    let user_out = tmp.path().join("user-out");
+    sweep_ok(&user, &user_out, true);
+    let plain_out = tmp.path().join("plain-out");
+    sweep_ok(
+        &sweep_file("sweep-plain.toml", &built_in),
+        &plain_out,
+        false,
+    );
+    let (user_digests, plain_digests) = (sweep_digests(&user_out), sweep_digests(&plain_out));
+    assert_eq!(
+        user_digests.len(),
+        4,
+        "2 policies × 2 seeds: {user_digests:?}"
+    );
+    assert_eq!(
+        user_digests, plain_digests,
+        "every case flown by the user agents has the in-process digest"
+    );
+    // The user command really flew drones 0-1 of every case, and only those.
+    let runs: Vec<PathBuf> = std::fs::read_dir(user_out.join("runs"))
+        .expect("runs/")
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(runs.len(), 4, "one run folder per case: {runs:?}");
+    for run in &runs {
+        let log = |d: u32| {
+            std::fs::read_to_string(run.join(format!("logs/agent-{d}.log"))).unwrap_or_default()
+        };
+        assert!(
+            log(0).contains("from-sweep-agent"),
+            "{}: drone 0",
+            run.display()
+        );
+        assert!(
+            log(1).contains("from-sweep-agent"),
+            "{}: drone 1",
+            run.display()
+        );
+        assert!(
+            !log(2).contains("from-sweep-agent"),
+            "{}: drone 2",
+            run.display()
+        );
+    }
+}
