@@ -107,3 +107,13 @@ def test_the_command_pack_is_the_ctypes_command():
     c = wire.Command.from_buffer_copy(packed)
     assert (c.tick, list(c.velocity_mps), list(c.bend_m), c.drone, c.status) == (9, [1.0, 2.0, 3.0], [4.0, 5.0, 6.0], 7, 2)
     assert (c.agent_receive_ns, c.agent_done_ns, c.alpha_mps, c.slack, list(c.token)) == (11, 12, 1.5, 0.25, [0xAB, 0xCD])
+
+
+def test_the_tick_path_benchmark_runs():
+    import pathlib
+    import subprocess
+    import sys
+
+    script = pathlib.Path(__file__).parent.parent / "benchmarks" / "tick_path.py"
+    done = subprocess.run([sys.executable, str(script), "--count", "3"], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
