@@ -59,6 +59,7 @@ fn planner_config() -> PlannerConfig {
             min_m: [-60.0, -60.0, 0.0],
             max_m: [60.0, 60.0, 15.0],
         },
+        max_bends: 1,
     }
 }
 

@@ -21,6 +21,7 @@ fn config(arena: Arena, dynamics: Dynamics, margin: f64) -> PlannerConfig {
         seed: 42,
         drone: 3,
         arena,
+        max_bends: 1,
     }
 }
 

@@ -82,6 +82,8 @@ class MapPolicy:
     fixed_compute_us: int
     #: The scenario's `[policy.params]` table, unchanged (ints stay ints).
     params: Dict[str, Any] = field(default_factory=dict)
+    #: Most bends a planned path may have (absent in the map = 1).
+    max_bends: int = 1
 
 
 @dataclass(frozen=True)
@@ -238,6 +240,7 @@ def decode_map(data: Union[bytes, str], drone: Optional[int] = None) -> DroneMap
             planner_samples=p.uint("planner_samples"),
             fixed_compute_us=p.uint("fixed_compute_us"),
             params=params,
+            max_bends=p.uint("max_bends") if "max_bends" in p.obj else 1,
         ),
         seed=r.uint("seed"),
         max_ticks=r.uint("max_ticks"),

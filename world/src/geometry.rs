@@ -387,6 +387,29 @@ impl ObstacleField {
         })
     }
 
+    /// The closest approach of segment a→b to obstacle `k` alone (the per-obstacle rows of
+    /// the k-bend planner's refinement). None for an unknown `k` or non-finite endpoints.
+    pub fn segment_clearance_to(
+        &self,
+        k: usize,
+        a: &Vector3<f64>,
+        b: &Vector3<f64>,
+    ) -> Option<SegmentClearance> {
+        let e = self.entries.get(k)?;
+        if !finite(a) || !finite(b) {
+            return None;
+        }
+        let (t, d) = e.segment_min(a, b, f64::NEG_INFINITY);
+        let p = a + (b - a) * t;
+        let q = if d == 0.0 { p } else { e.project(&p).1 };
+        Some(SegmentClearance {
+            obstacle: k,
+            distance_m: d,
+            point_on_segment_m: p,
+            point_on_obstacle_m: q,
+        })
+    }
+
     /// True when segment a→b keeps at least `clearance_m` from every obstacle surface.
     /// Culls by AABB and bounding sphere, stops at the first violation. Non-finite endpoints
     /// are never clear.

@@ -26,113 +26,30 @@
 use std::sync::Arc;
 
 use nalgebra::Vector3;
-use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use swarm_world::geometry::{segment_point_distance_m, ObstacleField};
-use swarm_world::protocol::DroneMap;
-use swarm_world::scenario::{Arena, Dynamics};
+use swarm_world::scenario::Arena;
 
 mod closed_loop;
+mod graph;
+mod multi;
 mod refine;
+mod refine_k;
+mod sampling;
+mod types;
 pub use closed_loop::{seek_velocity, step_dynamics, Prediction, PredictionBound};
 use refine::{refine, Ctx, Eval};
+pub use sampling::plan_rng;
+use sampling::Spheroid;
+use types::bend_array;
+pub use types::{Plan, PlanStatus, PlanWork, PlannerConfig, MAX_BENDS};
 
 /// Re-planning rounds with a widened clearance after a failed closed-loop check.
 pub const MAX_ROUNDS: usize = 4;
 /// Candidates refined per cold plan.
 const REFINE_CANDIDATES: usize = 3;
 /// Shell growth factor of the feasibility search.
-const SHELL_GROWTH: f64 = 1.3;
-
-/// Planner parameters (from the drone's map; see [`PlannerConfig::from_map`]).
-#[derive(Debug, Clone, PartialEq)]
-pub struct PlannerConfig {
-    /// Safety distance to obstacle surfaces, metres.
-    pub r_min_m: f64,
-    /// Extra clearance for tracking error, metres.
-    pub tracking_margin_m: f64,
-    /// Informed samples per shell on a cold plan.
-    pub samples: u32,
-    /// Informed samples per warm plan (besides the previous bend).
-    pub warm_samples: u32,
-    /// SQP iterations per candidate (cold).
-    pub max_sqp_iterations: u32,
-    /// Cruise speed of the predicted closed loop (α0), m/s.
-    pub speed_mps: f64,
-    /// Prediction step (the scenario's dt), seconds.
-    pub dt_s: f64,
-    /// The drone's dynamics model.
-    pub dynamics: Dynamics,
-    /// Scenario seed.
-    pub seed: u64,
-    /// This drone.
-    pub drone: u32,
-    /// Flyable box.
-    pub arena: Arena,
-}
-
-impl PlannerConfig {
-    /// The configuration of the drone `map` is for.
-    pub fn from_map(map: &DroneMap) -> Self {
-        PlannerConfig {
-            r_min_m: map.r_min_m,
-            tracking_margin_m: map.policy.tracking_margin_m,
-            samples: map.policy.planner_samples.max(1),
-            warm_samples: 4,
-            max_sqp_iterations: 60,
-            speed_mps: map.preferred_speed_mps,
-            dt_s: map.dt_s,
-            dynamics: Dynamics::from(map.dynamics),
-            seed: map.seed,
-            drone: map.drone,
-            arena: Arena::from(&map.arena),
-        }
-    }
-}
-
-/// What the planner found.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum PlanStatus {
-    /// The goal is visible with clearance: `S = G`.
-    Straight,
-    /// A bend `S ≠ G`.
-    Bend,
-    /// No verified one-bend path exists (within the search); the bend is the start (hover).
-    NoPath,
-}
-
-/// Work done by one call (for benchmarks and reports).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct PlanWork {
-    /// Informed samples drawn.
-    pub samples: u32,
-    /// Segment clearance queries (each over the whole field).
-    pub clearance_queries: u32,
-    /// SQP iterations.
-    pub sqp_iterations: u32,
-    /// Closed-loop prediction steps simulated.
-    pub closed_loop_steps: u32,
-    /// Clearance rounds (1 unless the closed-loop check widened the clearance).
-    pub rounds: u32,
-    /// True when the warm path (previous bend) did not suffice and a cold search ran.
-    pub cold: bool,
-}
-
-/// A plan.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Plan {
-    /// The bend S (the goal when straight, the start when no path).
-    pub bend_m: Vector3<f64>,
-    /// `‖S − D‖ + ‖G − S‖` (0 when no path).
-    pub length_m: f64,
-    /// Outcome.
-    pub status: PlanStatus,
-    /// Certified lower bound of the predicted trajectory's obstacle clearance, metres
-    /// (`+inf` without obstacles; 0 when no path).
-    pub predicted_clearance_m: f64,
-    /// Work counters.
-    pub work: PlanWork,
-}
+pub(super) const SHELL_GROWTH: f64 = 1.3;
 
 /// Arena clearance of `p` and its gradient (the inward normal of the nearest face).
 fn arena_clearance(arena: &Arena, p: &Vector3<f64>) -> (f64, Vector3<f64>) {
@@ -163,51 +80,10 @@ pub struct Planner {
     previous: Option<Vector3<f64>>,
     /// Where the drone was when `previous` was last confirmed.
     previous_start: Option<Vector3<f64>>,
-}
-
-/// The prolate spheroid `{S : ‖S − D‖ + ‖S − G‖ ≤ c}`: centre, rotation, radii.
-struct Spheroid {
-    centre: Vector3<f64>,
-    axes: [Vector3<f64>; 3],
-}
-
-impl Spheroid {
-    fn new(d: &Vector3<f64>, g: &Vector3<f64>, c: f64) -> Self {
-        let dg = g - d;
-        let f = dg.norm();
-        let e1 = if f > 0.0 { dg / f } else { Vector3::x() };
-        let e2 = crate::orca::antisymmetric_perpendicular(&e1);
-        let e3 = e1.cross(&e2);
-        let minor = (c * c - f * f).max(0.0).sqrt() / 2.0;
-        Spheroid {
-            centre: (d + g) / 2.0,
-            axes: [e1 * (c / 2.0), e2 * minor, e3 * minor],
-        }
-    }
-
-    fn sample(&self, rng: &mut ChaCha8Rng) -> Vector3<f64> {
-        let x = loop {
-            let x = Vector3::new(
-                rng.random_range(-1.0..=1.0),
-                rng.random_range(-1.0..=1.0),
-                rng.random_range(-1.0..=1.0),
-            );
-            if x.norm_squared() <= 1.0 {
-                break x;
-            }
-        };
-        self.centre + self.axes[0] * x.x + self.axes[1] * x.y + self.axes[2] * x.z
-    }
-}
-
-/// The RNG of (seed, drone, tick): one independent ChaCha8 stream per call.
-pub fn plan_rng(seed: u64, drone: u32, tick: u64) -> ChaCha8Rng {
-    let mut key = [0u8; 32];
-    key[..8].copy_from_slice(&seed.to_le_bytes());
-    key[8..12].copy_from_slice(&drone.to_le_bytes());
-    key[12..20].copy_from_slice(&tick.to_le_bytes());
-    key[20..32].copy_from_slice(b"one-bend-pln");
-    ChaCha8Rng::from_seed(key)
+    /// The previous k-bend path's bends (`max_bends > 1` only; see `multi`).
+    multi: Option<Vec<Vector3<f64>>>,
+    /// Where the drone was when `multi` was last confirmed.
+    multi_start: Option<Vector3<f64>>,
 }
 
 impl Planner {
@@ -218,6 +94,8 @@ impl Planner {
             field,
             previous: None,
             previous_start: None,
+            multi: None,
+            multi_start: None,
         }
     }
 
@@ -235,6 +113,8 @@ impl Planner {
     pub fn reset(&mut self) {
         self.previous = None;
         self.previous_start = None;
+        self.multi = None;
+        self.multi_start = None;
     }
 
     /// Plans from `start` (moving at `start_velocity`, for the dynamics model) to `goal` at
@@ -246,6 +126,9 @@ impl Planner {
         start_velocity: &Vector3<f64>,
         goal: &Vector3<f64>,
     ) -> Plan {
+        if self.config.max_bends > 1 {
+            return self.plan_multi(tick, start, start_velocity, goal);
+        }
         self.plan_impl(tick, start, start_velocity, goal, false)
     }
 
@@ -265,6 +148,8 @@ impl Planner {
             status: PlanStatus::NoPath,
             predicted_clearance_m: 0.0,
             work,
+            bends_m: bend_array(&[]),
+            bend_count: 0,
         };
         if !start.iter().chain(goal.iter()).all(|x| x.is_finite()) {
             self.previous = None;
@@ -349,6 +234,12 @@ impl Planner {
                     },
                     predicted_clearance_m: bound,
                     work,
+                    bends_m: bend_array(if straight {
+                        &[]
+                    } else {
+                        std::slice::from_ref(&bend)
+                    }),
+                    bend_count: usize::from(!straight),
                 };
             }
             let arena_gap = (ctx.c_arena - pred.arena_clearance_m).max(0.0);
@@ -498,3 +389,5 @@ fn leg_distances(
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_kbend;

@@ -43,6 +43,7 @@ fn config(arena: Arena, dynamics: Dynamics) -> PlannerConfig {
         seed: 9,
         drone: 1,
         arena,
+        max_bends: 1,
     }
 }
 

@@ -86,10 +86,17 @@ pub struct MapPolicy {
     pub tracking_margin_m: f64,
     /// Informed samples per planning call.
     pub planner_samples: u32,
+    /// Most bends a planned path may have (absent in a map = 1).
+    #[serde(default = "one_bend")]
+    pub max_bends: u32,
     /// Busy compute time of the `fixed-compute` policy, microseconds.
     pub fixed_compute_us: u32,
     /// The scenario's `[policy.params]` table, unchanged (free-form keys).
     pub params: serde_json::Map<String, serde_json::Value>,
+}
+
+fn one_bend() -> u32 {
+    1
 }
 
 /// Everything static drone `drone` may know (see the module docs).
@@ -294,6 +301,7 @@ mod tests {
                 time_horizon_s: 2.0,
                 tracking_margin_m: 0.05,
                 planner_samples: u32::MAX,
+                max_bends: 3,
                 fixed_compute_us: 0,
                 params,
             },

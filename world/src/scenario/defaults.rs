@@ -25,6 +25,10 @@ pub const TIME_HORIZON_S: f64 = 3.0;
 pub const TRACKING_MARGIN_M: f64 = 0.1;
 /// `policy.planner_samples`.
 pub const PLANNER_SAMPLES: u32 = 200;
+/// `policy.max_bends`.
+pub const MAX_BENDS: u32 = 1;
+/// The largest `policy.max_bends` accepted (the refinement's cost grows with it).
+pub const MAX_BENDS_LIMIT: u32 = 4;
 /// `policy.fixed_compute_us`, microseconds.
 pub const FIXED_COMPUTE_US: u32 = 0;
 /// `run.loss_timeout_s`, seconds.

@@ -122,6 +122,7 @@ pub(crate) struct RawPolicy {
     pub time_horizon_s: Option<Spanned<f64>>,
     pub tracking_margin_m: Option<Spanned<f64>>,
     pub planner_samples: Option<Spanned<i64>>,
+    pub max_bends: Option<Spanned<i64>>,
     pub fixed_compute_us: Option<Spanned<i64>>,
     /// `[policy.params]`: the user's keys, passed to the policies unchanged.
     pub params: Option<toml::Table>,

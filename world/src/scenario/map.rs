@@ -35,6 +35,7 @@ impl DroneMap {
                 time_horizon_s: s.policy.time_horizon_s,
                 tracking_margin_m: s.policy.tracking_margin_m,
                 planner_samples: s.policy.planner_samples,
+                max_bends: s.policy.max_bends,
                 fixed_compute_us: s.policy.fixed_compute_us,
                 params: s.policy.params.clone(),
             },

@@ -111,6 +111,7 @@ fn fallback() -> Scenario {
             time_horizon_s: defaults::TIME_HORIZON_S,
             tracking_margin_m: defaults::TRACKING_MARGIN_M,
             planner_samples: defaults::PLANNER_SAMPLES,
+            max_bends: defaults::MAX_BENDS,
             fixed_compute_us: defaults::FIXED_COMPUTE_US,
             params: Default::default(),
         },

@@ -65,6 +65,7 @@ pub(super) fn policy(
             time_horizon_s: None,
             tracking_margin_m: None,
             planner_samples: None,
+            max_bends: None,
             fixed_compute_us: None,
             params: None,
         },
@@ -98,6 +99,7 @@ pub(super) fn policy(
             raw.planner_samples,
             d::PLANNER_SAMPLES,
         )?,
+        max_bends: u32_key(ctx, "policy.max_bends", raw.max_bends, d::MAX_BENDS)?,
         fixed_compute_us: u32_key(
             ctx,
             "policy.fixed_compute_us",

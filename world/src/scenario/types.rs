@@ -107,12 +107,20 @@ pub struct PolicyParams {
     pub tracking_margin_m: f64,
     /// Informed samples per planning call.
     pub planner_samples: u32,
+    /// Most bends a planned path may have (1 = the paper's one-bend paths; more only where
+    /// no one-bend path exists).
+    #[serde(default = "one_bend")]
+    pub max_bends: u32,
     /// Busy compute time of the `fixed-compute` policy, microseconds.
     pub fixed_compute_us: u32,
     /// `[policy.params]`: free-form keys for the policy, handed to every agent's map
     /// unchanged (TOML integers as JSON integers, floats as floats; no datetimes).
     #[serde(default, with = "params_encoding")]
     pub params: PolicyParamTable,
+}
+
+fn one_bend() -> u32 {
+    super::defaults::MAX_BENDS
 }
 
 /// The `[policy.params]` table as JSON values (keys sorted).

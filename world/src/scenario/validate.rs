@@ -200,6 +200,17 @@ pub(crate) fn check_params(s: &Scenario) -> Result<(), Problem> {
             ),
         ));
     }
+    let cap = super::defaults::MAX_BENDS_LIMIT;
+    if !(1..=cap).contains(&p.max_bends) {
+        return Err(problem(
+            At::Key("policy.max_bends"),
+            "policy.max_bends",
+            format!(
+                "{} bends is outside 1 ..= {cap}: use 1 (one-bend paths, the default) up to {cap}",
+                p.max_bends
+            ),
+        ));
+    }
     positive("policy.time_horizon_s", p.time_horizon_s, "seconds")?;
     non_negative("policy.tracking_margin_m", p.tracking_margin_m, "metres")?;
     positive("run.loss_timeout_s", s.run.loss_timeout_s, "seconds")?;

@@ -116,6 +116,7 @@ pub fn to_toml(sc: &Scenario) -> String {
     let _ = writeln!(o, "time_horizon_s = {}", f(p.time_horizon_s));
     let _ = writeln!(o, "tracking_margin_m = {}", f(p.tracking_margin_m));
     let _ = writeln!(o, "planner_samples = {}", p.planner_samples);
+    let _ = writeln!(o, "max_bends = {}", p.max_bends);
     let _ = writeln!(o, "fixed_compute_us = {}", p.fixed_compute_us);
     if !p.params.is_empty() {
         let _ = writeln!(o, "params = {}", table(&p.params));

@@ -53,6 +53,7 @@ pub fn synthetic_scenario(n: usize) -> Scenario {
             time_horizon_s: 2.0,
             tracking_margin_m: 0.1,
             planner_samples: 64,
+            max_bends: 1,
             fixed_compute_us: 0,
             params: Default::default(),
         },
