@@ -6,6 +6,7 @@ mod agent_cmd;
 mod bench;
 mod faults;
 mod isolation;
+mod kbend;
 mod profiling;
 mod python;
 mod realtime;
