@@ -18,7 +18,10 @@ fn zigzag_flies_with_two_bends_and_reports_no_path_with_one() {
     assert_eq!(two["no_path_commands"].as_u64(), Some(0), "{two}");
 
     let text = std::fs::read_to_string(&path).unwrap();
-    assert!(text.contains("\nmax_bends = 2\n"), "zigzag.toml sets max_bends = 2");
+    assert!(
+        text.contains("\nmax_bends = 2\n"),
+        "zigzag.toml sets max_bends = 2"
+    );
     let one = tmp.path().join("zigzag-one-bend.toml");
     std::fs::write(&one, text.replace("\nmax_bends = 2\n", "\nmax_bends = 1\n")).unwrap();
     let ticks = 15u64;

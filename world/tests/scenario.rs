@@ -388,11 +388,12 @@ fn the_documented_example_loads() {
 fn every_key_round_trips() {
     let text = BASE.replace("name = \"t\"", "name = \"quote \\\" and ünïcode\"\nseed = 42\nmax_ticks = 9\nsensing_range_m = 7.25\npreferred_speed_mps = 1.5")
         + "\n[dynamics]\nmodel = \"first_order_lag\"\ntime_constant_s = 0.2\naccel_limit_mps2 = 3.5\n\
-           [policy]\nname = \"vr-orca\"\ntime_horizon_s = 2.0\ntracking_margin_m = 0.0\nplanner_samples = 7\nfixed_compute_us = 250\n\
+           [policy]\nname = \"vr-orca\"\ntime_horizon_s = 2.0\ntracking_margin_m = 0.0\nplanner_samples = 7\nmax_bends = 3\nfixed_compute_us = 250\n\
            [run]\nloss_timeout_s = 0.5\non_agent_loss = \"drift\"\non_miss = \"zero\"\ncheckpoint_every_ticks = 0\n\
            [[obstacles]]\nkind = \"sphere\"\ncentre_m = [9.0, 15.0, 5.0]\nradius_m = 0.1\n";
     let s = load_str(&text, "x.toml", &none()).unwrap();
     assert_eq!(s.name, "quote \" and ünïcode");
+    assert_eq!(s.policy.max_bends, 3);
     let back = load_str(&to_toml(&s), "y.toml", &none()).unwrap();
     assert_eq!(back, s);
     let mut lag_no_limit = s.clone();

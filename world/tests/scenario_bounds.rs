@@ -68,6 +68,18 @@ fn huge_fixed_compute_is_refused() {
 }
 
 #[test]
+fn max_bends_outside_one_to_four_is_refused() {
+    for v in ["0", "5", "-1"] {
+        let msg = err(&format!("{BASE}\n[policy]\nmax_bends = {v}"));
+        assert!(msg.contains("policy.max_bends"), "{v}: {msg}");
+    }
+    for v in ["0", "5"] {
+        let msg = err(&format!("{BASE}\n[policy]\nmax_bends = {v}"));
+        assert!(msg.contains("outside 1 ..= 4"), "{v}: {msg}");
+    }
+}
+
+#[test]
 fn wall_gap_larger_than_the_arena_is_refused() {
     let wall = "\n[wall]\nx_m = 20.0\ngap_size_m = [30.0, 4.0]\n";
     let msg = err(&format!("{BASE}{wall}"));

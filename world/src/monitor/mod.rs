@@ -17,6 +17,8 @@ use nalgebra::Vector3;
 use crate::geometry::{segment_point_distance_m, ObstacleField};
 use crate::scenario::Obstacle;
 
+pub mod kbend;
+
 /// One pair that violates the conditions at a tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Violation {
