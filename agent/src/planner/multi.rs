@@ -71,6 +71,8 @@ impl Planner {
         let m = self.margins(start, goal);
         let need = m.nominal.min(m.floor);
         let mut work = PlanWork::default();
+        // The one-bend planner ran (and failed) in the hand-over below: not again.
+        let mut one_bend_tried = false;
         if let Some(prev) = self.multi.take() {
             work.clearance_queries += 1;
             if self.field.segment_is_clear(start, goal, need) {
@@ -93,11 +95,13 @@ impl Planner {
                 self.previous = Some(rest[rest.len() - 1]);
                 self.previous_start = None;
                 let p = self.plan_impl(tick, start, start_velocity, goal, false);
-                if p.status != PlanStatus::NoPath || rest.len() == 1 {
+                work = add(work, p.work);
+                if p.status != PlanStatus::NoPath {
                     let mut p = p;
-                    p.work = add(work, p.work);
+                    p.work = work;
                     return p;
                 }
+                one_bend_tried = true;
             }
             let mut ctx = self.ctx(start, goal, need, m);
             ctx.work = work;
@@ -121,12 +125,14 @@ impl Planner {
                 work = ctx.work;
             }
         }
-        let p = self.plan_impl(tick, start, start_velocity, goal, false);
-        work = add(work, p.work);
-        if p.status != PlanStatus::NoPath {
-            let mut p = p;
-            p.work = work;
-            return p;
+        if !one_bend_tried {
+            let p = self.plan_impl(tick, start, start_velocity, goal, false);
+            work = add(work, p.work);
+            if p.status != PlanStatus::NoPath {
+                let mut p = p;
+                p.work = work;
+                return p;
+            }
         }
         work.cold = true;
         self.cold_multi(tick, start, &v0, goal, m, work)
