@@ -17,14 +17,17 @@ use std::collections::{BTreeMap, BTreeSet, VecDeque};
 
 use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};
+use swarm_world::monitor::LossClass;
 use swarm_world::protocol::{Event, TickRecord, DRONE_FLYING};
 use swarm_world::scenario::Scenario;
+
+use crate::loss_metrics::{ClearanceConditions, LossAccumulator, LossClasses, LossDepth};
 
 /// The window before a separation loss searched for a condition violation, seconds.
 pub const LOSS_WINDOW_S: f64 = 2.0;
 
 /// One separation loss and the monitor state of its pair.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LossRecord {
     /// Tick of the loss.
     pub tick: u64,
@@ -43,6 +46,46 @@ pub struct LossRecord {
     /// Smallest distance between the pair's first legs over the window's ticks before the
     /// loss tick, metres (None when the window holds no earlier tick with both legs).
     pub min_legs_distance_m: Option<f64>,
+    /// The loss's class, from the legs at the window's first tick with both legs
+    /// (`swarm_world::monitor::classify_loss`).
+    #[serde(default = "no_legs")]
+    pub class: LossClass,
+    /// Tick whose legs were classified (None: no legs, class `no_legs`).
+    #[serde(default)]
+    pub onset_tick: Option<u64>,
+    /// Ticks of the episode with the pair below `r_min`.
+    #[serde(default)]
+    pub episode_ticks: u64,
+    /// Smallest distance of the episode, metres.
+    #[serde(default)]
+    pub episode_min_distance_m: f64,
+    /// The pair violated the conditions checked at the clearance within the window.
+    #[serde(default)]
+    pub clearance_violation: bool,
+}
+
+fn no_legs() -> LossClass {
+    LossClass::NoLegs
+}
+
+impl Default for LossRecord {
+    fn default() -> Self {
+        LossRecord {
+            tick: 0,
+            a: 0,
+            b: 0,
+            distance_m: 0.0,
+            violated_at_loss: false,
+            last_violation_tick: None,
+            conditions_held: false,
+            min_legs_distance_m: None,
+            class: LossClass::NoLegs,
+            onset_tick: None,
+            episode_ticks: 0,
+            episode_min_distance_m: 0.0,
+            clearance_violation: false,
+        }
+    }
 }
 
 /// How far the paper's assumption about the others' velocities was from what they flew.
@@ -90,6 +133,15 @@ pub struct MonitorMetrics {
     /// Mean flown length of arrived drones over their planned one-bend length at their first
     /// command (`‖S − D₀‖ + ‖G − S‖`).
     pub planned_length_ratio: Option<f64>,
+    /// Separation losses per class of their legs at onset (sum: `collisions_drone_drone`).
+    #[serde(default)]
+    pub loss_classes: LossClasses,
+    /// Depth of the loss episodes.
+    #[serde(default)]
+    pub loss_depth: LossDepth,
+    /// The conditions with "sees" at `r_min + tracking_margin`.
+    #[serde(default)]
+    pub clearance_conditions: ClearanceConditions,
 }
 
 type Legs = Vec<Option<([f64; 3], [f64; 3])>>;
@@ -112,6 +164,7 @@ pub struct MonitorAccumulator {
     speed_sum: f64,
     speed_max: f64,
     speed_samples: u64,
+    losses: LossAccumulator,
 }
 
 fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
@@ -157,6 +210,7 @@ impl MonitorAccumulator {
             speed_sum: 0.0,
             speed_max: 0.0,
             speed_samples: 0,
+            losses: LossAccumulator::new(scenario, window),
         }
     }
 
@@ -177,6 +231,7 @@ impl MonitorAccumulator {
                 }
             }
         }
+        self.losses.absorb_tick(r, &legs);
         let mut this_tick = 0u64;
         for e in &r.events {
             if let Event::ConditionViolation { a, b, .. } = e {
@@ -207,6 +262,20 @@ impl MonitorAccumulator {
                         ))
                     })
                     .reduce(f64::min);
+                let onset = self
+                    .recent
+                    .iter()
+                    .filter(|(t, _)| t + self.window >= r.tick)
+                    .map(|(t, legs)| (*t, legs))
+                    .chain(std::iter::once((r.tick, &legs)))
+                    .find_map(|(t, legs)| {
+                        let la = legs.get(key.0 as usize).copied().flatten()?;
+                        let lb = legs.get(key.1 as usize).copied().flatten()?;
+                        Some((t, (la, lb)))
+                    });
+                let note = self
+                    .losses
+                    .loss(r.tick, key.0, key.1, *distance_m, onset.map(|o| o.1));
                 let m = &mut self.m;
                 if held {
                     m.separation_losses_without_violation += 1;
@@ -222,6 +291,11 @@ impl MonitorAccumulator {
                     last_violation_tick: last,
                     conditions_held: held,
                     min_legs_distance_m: min_legs,
+                    class: note.class,
+                    onset_tick: onset.map(|o| o.0),
+                    episode_ticks: 0,
+                    episode_min_distance_m: *distance_m,
+                    clearance_violation: note.clearance_violation,
                 });
             }
         }
@@ -284,6 +358,15 @@ impl MonitorAccumulator {
     /// The metrics so far; `flown_m` and `arrived` are per drone (from the main accumulator).
     pub fn finish(&self, flown_m: &[f64], arrived: &[bool]) -> MonitorMetrics {
         let mut m = self.m.clone();
+        m.loss_classes = self.losses.classes();
+        m.clearance_conditions = self.losses.clearance();
+        let (depth, per_episode) = self.losses.depth();
+        m.loss_depth = depth;
+        // One episode per loss event, in the same order as the records.
+        for (rec, (ticks, min_m)) in m.loss_records.iter_mut().zip(per_episode) {
+            rec.episode_ticks = ticks;
+            rec.episode_min_distance_m = min_m;
+        }
         if let Some(s) = &mut m.intention {
             if s.samples > 0 {
                 s.angle_mean_deg = self.angle_sum / s.samples as f64;
@@ -311,63 +394,5 @@ impl MonitorAccumulator {
 }
 
 #[cfg(test)]
-mod tests {
-    use std::sync::Arc;
-
-    use swarm_world::scenario::{load_str, Overrides};
-
-    use crate::metrics::{Metrics, MetricsAccumulator};
-
-    fn fly(text: &str, policy: &str, max_ticks: u64) -> Metrics {
-        let o = Overrides {
-            policy: Some(policy.into()),
-            max_ticks: Some(max_ticks),
-            ..Overrides::default()
-        };
-        let s = Arc::new(load_str(text, "t.toml", &o).expect("scenario"));
-        let mut acc = MetricsAccumulator::new(&s);
-        let registry = swarm_agent::PolicyRegistry::builtin();
-        crate::inprocess::fly(s, &registry, false, |r| {
-            acc.absorb(r);
-            Ok::<(), ()>(())
-        })
-        .expect("policy")
-        .expect("sink");
-        acc.finish()
-    }
-
-    #[test]
-    fn counterexample_losses_come_with_violations() {
-        let text = include_str!("../../../scenarios/counterexample.toml");
-        let m = fly(text, "straight", 120);
-        let w = &m.monitor;
-        assert!(w.condition_violations > 0, "{w:?}");
-        assert!(m.collisions_drone_drone >= 1);
-        assert_eq!(
-            w.separation_losses_with_violation + w.separation_losses_without_violation,
-            m.collisions_drone_drone
-        );
-        assert!(w.separation_losses_with_violation >= 1, "{w:?}");
-        let l = &w.loss_records[0];
-        assert!(!l.conditions_held && l.last_violation_tick.is_some());
-        assert_eq!(w.monitor_window_ticks, 20);
-        // The straight policy flies exactly what the paper assumes of it when S = G.
-        let i = w.intention.expect("intention");
-        assert!(i.samples > 0 && i.angle_max_deg < 1e-3, "{i:?}");
-    }
-
-    #[test]
-    fn free_space_losses_hold_the_conditions() {
-        // No obstacles: every segment is visible, so no loss can come with a violation.
-        let text = include_str!("../../../scenarios/open.toml");
-        let m = fly(text, "straight", 120);
-        assert_eq!(m.monitor.condition_violations, 0);
-        assert_eq!(m.monitor.separation_losses_with_violation, 0);
-        assert_eq!(
-            m.monitor.separation_losses_without_violation,
-            m.collisions_drone_drone
-        );
-        assert!(m.collisions_drone_drone > 0);
-        assert!(m.monitor.loss_records.iter().all(|l| l.conditions_held));
-    }
-}
+#[path = "monitor_metrics_tests.rs"]
+mod tests;

@@ -27,10 +27,21 @@ pub fn text(o: &RunOutcome, policy: &str, mode: &str, r_min_m: f64, dt_s: f64) -
             if by_drone.is_empty() { "none".to_string() } else { by_drone.join(", ") },
         )
     };
+    let losses = if m.collisions_drone_drone == 0 {
+        String::new()
+    } else {
+        let d = &m.monitor.loss_depth;
+        format!(
+            "{} (classes: docs/results.md); {} pair-ticks below r_min, {} episodes below 0.7 r_min\n",
+            m.monitor.loss_classes.sentence(),
+            d.pair_ticks,
+            d.below_0_7_r_min,
+        )
+    };
     format!(
         "{drones} drones, policy {policy}, {mode}: {ticks} ticks ({sim:.1} s simulated) in {wall:.2} s wall\n\
          arrived {arrived}/{drones}, separation losses drone-drone {dd}, drone-obstacle {dobs}, arena contacts {darena}, lost agents {lost}\n\
-         min separation {sep} (r_min {r_min_m:.2} m), min obstacle clearance {clear}, rejected commands {rej}\n\
+         {losses}min separation {sep} (r_min {r_min_m:.2} m), min obstacle clearance {clear}, rejected commands {rej}\n\
          {faults}digest {digest}\n\
          run folder {dir}",
         drones = m.drones,

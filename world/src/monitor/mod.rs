@@ -15,7 +15,18 @@
 use nalgebra::Vector3;
 
 use crate::geometry::{segment_point_distance_m, ObstacleField};
+
+mod episodes;
+mod segments;
+mod taxonomy;
+
 use crate::scenario::Obstacle;
+pub use episodes::{Episode, EpisodeTracker, LOSS_HYSTERESIS_M};
+pub use segments::{
+    segment_segment_closest, segment_segment_distance, segment_segment_distance_arrays,
+    SegmentClosest,
+};
+pub use taxonomy::{classify_loss, classify_loss_arrays, LossClass, SAME_BEND_M};
 
 /// One pair that violates the conditions at a tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,73 +61,6 @@ pub struct Leg {
     pub from_m: Vector3<f64>,
     /// S: the bend the drone reported, metres.
     pub bend_m: Vector3<f64>,
-}
-
-/// Closest distance between segments p1→q1 and p2→q2 (Ericson, Real-Time Collision
-/// Detection §5.1.9), robust to degenerate (point) segments.
-pub fn segment_segment_distance(
-    p1: &Vector3<f64>,
-    q1: &Vector3<f64>,
-    p2: &Vector3<f64>,
-    q2: &Vector3<f64>,
-) -> f64 {
-    const EPS: f64 = 1e-18;
-    let d1 = q1 - p1;
-    let d2 = q2 - p2;
-    let r = p1 - p2;
-    let a = d1.norm_squared();
-    let e = d2.norm_squared();
-    let f = d2.dot(&r);
-    let (s, t);
-    if a <= EPS && e <= EPS {
-        return r.norm();
-    }
-    if a <= EPS {
-        s = 0.0;
-        t = (f / e).clamp(0.0, 1.0);
-    } else {
-        let c = d1.dot(&r);
-        if e <= EPS {
-            t = 0.0;
-            s = (-c / a).clamp(0.0, 1.0);
-        } else {
-            let b = d1.dot(&d2);
-            let denom = a * e - b * b;
-            let mut s0 = if denom > EPS * a * e {
-                ((b * f - c * e) / denom).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let mut t0 = (b * s0 + f) / e;
-            if t0 < 0.0 {
-                t0 = 0.0;
-                s0 = (-c / a).clamp(0.0, 1.0);
-            } else if t0 > 1.0 {
-                t0 = 1.0;
-                s0 = ((b - c) / a).clamp(0.0, 1.0);
-            }
-            s = s0;
-            t = t0;
-        }
-    }
-    let c1 = p1 + d1 * s;
-    let c2 = p2 + d2 * t;
-    let d = (c1 - c2).norm();
-    if d.is_finite() {
-        d
-    } else {
-        f64::INFINITY
-    }
-}
-
-/// [`segment_segment_distance`] on plain arrays (for crates without nalgebra).
-pub fn segment_segment_distance_arrays(
-    p1: [f64; 3],
-    q1: [f64; 3],
-    p2: [f64; 3],
-    q2: [f64; 3],
-) -> f64 {
-    segment_segment_distance(&p1.into(), &q1.into(), &p2.into(), &q2.into())
 }
 
 /// True when segment a→b misses the box [lo − r, hi + r] (slab test): then it keeps more
@@ -247,6 +191,19 @@ pub fn check_with<'s>(
     legs: impl IntoIterator<Item = Leg>,
     scratch: &'s mut MonitorScratch,
 ) -> &'s MonitorTick {
+    check_seeing_at(field, r_min_m, r_min_m, legs, scratch)
+}
+
+/// [`check_with`] with "sees" judged at `sees_m` instead of `r_min` (legs still meet within
+/// `r_min`): at `r_min + tracking_margin`, the clearance the planner keeps, a pair can
+/// violate although it holds the conditions at `r_min`.
+pub fn check_seeing_at<'s>(
+    field: &ObstacleField,
+    r_min_m: f64,
+    sees_m: f64,
+    legs: impl IntoIterator<Item = Leg>,
+    scratch: &'s mut MonitorScratch,
+) -> &'s MonitorTick {
     let MonitorScratch {
         legs: finite,
         boxes,
@@ -278,7 +235,7 @@ pub fn check_with<'s>(
     sees_own.clear();
     sees_own.resize(legs.len(), None);
     let mut sees_own_bend = |k: usize| -> bool {
-        *sees_own[k].get_or_insert_with(|| sees(field, &legs[k].from_m, &legs[k].bend_m, r_min_m))
+        *sees_own[k].get_or_insert_with(|| sees(field, &legs[k].from_m, &legs[k].bend_m, sees_m))
     };
     let shared_bend_is_close = r_min_m > 1e-9;
     // In drone order, so the reported distance does not depend on the sweep's order.
@@ -327,7 +284,7 @@ pub fn check_with<'s>(
         match cache.binary_search_by(|(k, _)| k.cmp(&key)) {
             Ok(p) => cache[p].1,
             Err(p) => {
-                let seen = sees(field, &legs[from].from_m, to, r_min_m);
+                let seen = sees(field, &legs[from].from_m, to, sees_m);
                 cache.insert(p, (key, seen));
                 seen
             }

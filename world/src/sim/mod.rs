@@ -166,13 +166,16 @@ pub fn step_with(
     airborne.extend((0..n).filter(|&i| state.in_airspace[i]));
     let r_min = scenario.r_min_m;
     let next = &state.positions_m;
-    let (pairs, min_sep) = separation::drone_pairs_with(prev, next, airborne, r_min, sweep);
+    // Pairs within the hysteresis band stay in contact; only a pair below r_min that was not
+    // in contact is a new loss (an episode ends above r_min + hysteresis).
+    let hold_m = r_min + crate::monitor::LOSS_HYSTERESIS_M;
+    let (mut pairs, min_sep) = separation::drone_pairs_with(prev, next, airborne, hold_m, sweep);
     let (contacts, min_clear) = separation::obstacle_contacts(prev, next, airborne, field, r_min);
 
     let mut events = Vec::new();
     let mut new_pairs = 0;
     for &(a, b, d) in &pairs {
-        if state.drone_contacts.binary_search(&(a, b)).is_err() {
+        if d < r_min && state.drone_contacts.binary_search(&(a, b)).is_err() {
             new_pairs += 1;
             events.push(Event::SeparationLoss {
                 a,
@@ -210,6 +213,7 @@ pub fn step_with(
     state.arena_contacts.extend(held_at.iter().map(|&(d, _)| d));
     state.arena_contact_count += new_arena as u64;
     // Refilled in place: contacts that last many ticks cost no allocation per tick.
+    pairs.retain(|&(a, b, d)| d < r_min || state.drone_contacts.binary_search(&(a, b)).is_ok());
     state.drone_contacts.clear();
     state
         .drone_contacts
