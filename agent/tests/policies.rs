@@ -95,7 +95,8 @@ proptest! {
     }
 
     /// ORCA-α's closed form equals clarabel's QP optimum (feasible) or its min-max
-    /// violation (infeasible) on random neighbourhoods.
+    /// violation (infeasible) on random neighbourhoods, where clarabel is handed rows built
+    /// in this test from the equations (`common::paper_orca`), not the implementation's.
     #[test]
     fn orca_alpha_matches_clarabel(rel in prop::collection::vec(v3(), 1..15), bend in v3()) {
         let own = Vector3::new(0.0, 0.0, 0.0);
@@ -103,9 +104,16 @@ proptest! {
         let goal = Vector3::new(40.0, 0.0, 0.0);
         let nbs: Vec<SensedNeighbour> = rel.iter().enumerate()
             .map(|(i, r)| SensedNeighbour { id: i as u32 + 1, relative_position_m: *r }).collect();
+        let l = lim();
+        let pairs = common::paper_orca::alpha_rows(
+            &own, &bend, &goal, &rel, l.r_min_m, l.alpha0_mps, l.tau_s, l.dt_s,
+        );
+        // Exactly head-on on a cone leg (n undefined): measure zero, skipped.
+        prop_assume!(pairs.is_some());
+        let pairs = pairs.unwrap_or_default();
         let mut rows: Vec<AlphaRow> = Vec::new();
-        let (_r, sol) = orca_alpha_solve(0, &own, &bend, &goal, &nbs, &[], &lim(), &mut rows);
-        let pairs: Vec<(f64, f64)> = rows.iter().map(|r| (r.a, r.b)).collect();
+        let (_r, sol) = orca_alpha_solve(0, &own, &bend, &goal, &nbs, &[], &l, &mut rows);
+        prop_assert_eq!(rows.len(), pairs.len());
         let delta = common::clarabel_alpha_min_max(&pairs, 2.0).unwrap();
         if delta < -1e-6 {
             prop_assert!(sol.feasible);
@@ -114,7 +122,7 @@ proptest! {
             prop_assert!((sol.alpha - exact).abs() <= 1e-4, "{} vs {}", sol.alpha, exact);
         } else if delta > 1e-6 {
             prop_assert!(!sol.feasible);
-            prop_assert!((sol.max_violation - delta).abs() <= 1e-7);
+            prop_assert!((sol.max_violation - delta).abs() <= 1e-6, "{} vs {}", sol.max_violation, delta);
         }
     }
 }
@@ -249,7 +257,8 @@ fn joint_qp_with_full_u_keeps_the_pair_out_of_the_vo_and_half_u_does_not() {
 #[test]
 fn identical_inputs_give_identical_joint_problems() {
     // Drone 0 and drone 1 sense the same neighbourhood and share a bend: their problems
-    // (members sorted by id) are the same, so their α agree bit for bit.
+    // (members sorted by id) have the same pair rows and differ only in the obstacle
+    // half-spaces of `own`. Non-binding obstacle rows leave the α bit for bit the same.
     let members = [
         (0u32, Vector3::new(0.0, 0.0, 5.0)),
         (1u32, Vector3::new(2.0, 1.0, 5.0)),
@@ -257,10 +266,85 @@ fn identical_inputs_give_identical_joint_problems() {
     ];
     let bend = Vector3::new(8.0, 0.0, 5.0);
     let goal = Vector3::new(20.0, 0.0, 5.0);
-    let a = vr_orca_solve(&members, 0, &bend, &goal, &[], &lim(), &VrParams::default());
-    let b = vr_orca_solve(&members, 1, &bend, &goal, &[], &lim(), &VrParams::default());
+    let p = VrParams::default();
+    let free = vr_orca_solve(&members, 0, &bend, &goal, &[], &lim(), &p);
+    let a = vr_orca_solve(&members, 0, &bend, &goal, &[], &lim(), &p);
+    let b = vr_orca_solve(&members, 1, &bend, &goal, &[], &lim(), &p);
     assert_eq!(a.alphas, b.alphas);
     assert_eq!(a.pairs, 3);
+    // A binding obstacle in front of drone 0 (m = −x: α_0 r_0·m ≥ −0.1 ⇒ α_0 ≤ ~0.1) changes
+    // drone 0's problem and only when `own` is drone 0.
+    let wall = [(Vector3::new(-1.0, 0.0, 0.0), -0.1)];
+    let a = vr_orca_solve(&members, 0, &bend, &goal, &wall, &lim(), &p);
+    let b = vr_orca_solve(&members, 1, &bend, &goal, &wall, &lim(), &p);
+    let r0 = a.directions[0];
+    assert!(
+        a.alphas[0] * r0.dot(&wall[0].0) >= wall[0].1 - 1e-6,
+        "{:?}",
+        a.alphas
+    );
+    assert!(
+        a.alphas[0] < free.alphas[0] - 0.5,
+        "{:?} vs {:?}",
+        a.alphas,
+        free.alphas
+    );
+    let r1 = b.directions[1];
+    assert!(
+        b.alphas[1] * r1.dot(&wall[0].0) >= wall[0].1 - 1e-6,
+        "{:?}",
+        b.alphas
+    );
+    // A far obstacle (rhs −100) binds nobody: the same α as without, to the interior-point
+    // solver's accuracy (an extra row moves its central path by ~1e-4, algorithms.md §5).
+    let far = [(Vector3::new(-1.0, 0.0, 0.0), -100.0)];
+    let c = vr_orca_solve(&members, 0, &bend, &goal, &far, &lim(), &p);
+    for (x, y) in c.alphas.iter().zip(&free.alphas) {
+        assert!((x - y).abs() < 1e-3, "{:?} vs {:?}", c.alphas, free.alphas);
+    }
+}
+
+#[test]
+fn neighbour_order_does_not_change_a_decision() {
+    // The policies sort what they sense: any order of the same neighbours, with an
+    // obstacle in range, gives bit-identical decisions.
+    let own = Vector3::new(-2.5, 0.3, 5.0);
+    let nbs = [
+        SensedNeighbour {
+            id: 3,
+            relative_position_m: Vector3::new(1.0, 0.8, 0.1),
+        },
+        SensedNeighbour {
+            id: 1,
+            relative_position_m: Vector3::new(1.4, -0.6, 0.0),
+        },
+        SensedNeighbour {
+            id: 2,
+            relative_position_m: Vector3::new(0.7, 0.1, -0.4),
+        },
+    ];
+    let orders: [[usize; 3]; 3] = [[0, 1, 2], [2, 0, 1], [1, 2, 0]];
+    for name in ["vr-orca", "orca-alpha"] {
+        let mut decisions = Vec::new();
+        for order in orders {
+            let mut p = make_policy(context(name, 0)).unwrap();
+            let sensed: Vec<SensedNeighbour> = order.iter().map(|&k| nbs[k]).collect();
+            decisions.push(p.decide(&Observation {
+                tick: 0,
+                sim_time_s: 0.0,
+                own_position_m: own,
+                neighbours: &sensed,
+            }));
+        }
+        assert!(
+            decisions.windows(2).all(|w| w[0] == w[1]),
+            "{name}: {decisions:?}"
+        );
+        assert!(
+            decisions[0].velocity_mps.norm() > 0.0,
+            "{name}: {decisions:?}"
+        );
+    }
 }
 
 #[test]

@@ -2,6 +2,8 @@
 #![allow(dead_code)]
 use std::path::PathBuf;
 
+pub mod paper_orca;
+
 /// `agent/tests/data/rvo2-3d/<name>`: RVO2-3D's reference vectors, committed with their
 /// provenance (`README.md` there). Panics with a clear message when it is missing: these
 /// tests must fail, not skip.

@@ -42,6 +42,7 @@ pub fn text(o: &RunOutcome, policy: &str, mode: &str, r_min_m: f64, dt_s: f64) -
         "{drones} drones, policy {policy}, {mode}: {ticks} ticks ({sim:.1} s simulated) in {wall:.2} s wall\n\
          arrived {arrived}/{drones}, separation losses drone-drone {dd}, drone-obstacle {dobs}, arena contacts {darena}, lost agents {lost}\n\
          {losses}min separation {sep} (r_min {r_min_m:.2} m), min obstacle clearance {clear}, rejected commands {rej}\n\
+         avoidance: infeasible commands {infeasible}, commands with slack {slack}\n\
          {faults}digest {digest}\n\
          run folder {dir}",
         drones = m.drones,
@@ -54,6 +55,8 @@ pub fn text(o: &RunOutcome, policy: &str, mode: &str, r_min_m: f64, dt_s: f64) -
         darena = m.collisions_drone_arena,
         lost = m.lost_agents,
         rej = m.rejected_commands,
+        infeasible = m.infeasible_commands,
+        slack = m.slack_commands,
         digest = m.digest,
         dir = o.dir.path.display(),
     )
