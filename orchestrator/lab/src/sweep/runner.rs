@@ -126,7 +126,7 @@ pub fn sweep(args: &SweepArgs, registry: &Arc<PolicyRegistry>) -> Result<SweepOu
     if losses_new {
         writeln!(
             lfile,
-            "case,tick,a,b,distance_m,violated_at_loss,last_violation_tick,conditions_held,min_legs_distance_m"
+            "case,tick,a,b,distance_m,violated_at_loss,last_violation_tick,conditions_held,min_legs_distance_m,class,onset_tick,episode_ticks,episode_min_distance_m,clearance_violation"
         )
         .map_err(io(&losses))?;
     }
@@ -156,7 +156,7 @@ pub fn sweep(args: &SweepArgs, registry: &Arc<PolicyRegistry>) -> Result<SweepOu
                 for l in &m.monitor.loss_records {
                     let _ = writeln!(
                         g.1,
-                        "{},{},{},{},{},{},{},{},{}",
+                        "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                         csv_field(&case.key),
                         l.tick,
                         l.a,
@@ -167,7 +167,12 @@ pub fn sweep(args: &SweepArgs, registry: &Arc<PolicyRegistry>) -> Result<SweepOu
                             .map_or(String::new(), |t| t.to_string()),
                         l.conditions_held,
                         l.min_legs_distance_m
-                            .map_or(String::new(), |d| d.to_string())
+                            .map_or(String::new(), |d| d.to_string()),
+                        l.class.name(),
+                        l.onset_tick.map_or(String::new(), |t| t.to_string()),
+                        l.episode_ticks,
+                        l.episode_min_distance_m,
+                        l.clearance_violation,
                     );
                 }
                 let _ = g.1.flush();

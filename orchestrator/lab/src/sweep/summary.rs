@@ -58,6 +58,10 @@ pub struct Group {
     pub speed_err: Option<f64>,
     /// Mean infeasible commands per run.
     pub infeasible: f64,
+    /// Mean commands with slack (VR-ORCA) per run.
+    pub slack: f64,
+    /// Total losses per class: crossing, shared bend, near legs, apart (+ no legs).
+    pub classes: [f64; 4],
 }
 
 /// Aggregates rows.
@@ -87,6 +91,14 @@ pub fn group(rows: &[&Row]) -> Group {
         ),
         speed_err: mean(&col("intention.speed_error_mean_mps")),
         infeasible: mean(&col("infeasible_commands")).unwrap_or(0.0),
+        slack: mean(&col("slack_commands")).unwrap_or(0.0),
+        classes: [
+            col("loss_classes.crossing").iter().sum(),
+            col("loss_classes.shared_bend").iter().sum(),
+            col("loss_classes.near_legs").iter().sum(),
+            col("loss_classes.apart").iter().sum::<f64>()
+                + col("loss_classes.no_legs").iter().sum::<f64>(),
+        ],
     }
 }
 
@@ -97,7 +109,7 @@ fn f(v: Option<f64>, d: usize) -> String {
 /// The markdown tables of a sweep (one per family).
 pub fn summary_markdown(name: &str, cases: &[Case], rows: &[Row]) -> String {
     let mut o = format!("# Sweep `{name}`\n\n");
-    o.push_str("Success = every drone arrived with no drone–drone or drone–obstacle loss. Collisions = drone–drone separation losses per run (mean ± sd). Min sep = smallest centre distance (min over runs / mean). Path/straight and path/planned = flown length over the straight start–goal line and over the planned one-bend length at the first command (arrived drones). Compute = median compute per drone per tick (µs, mean over runs). Viol = condition-violation pair-ticks per run; losses w/ / w/o = separation losses with / without a violation of the pair in the 2 s before; angle = mean / p95 angle between the paper's assumed and the flown velocity of neighbours (°).\n\n");
+    o.push_str("Success = every drone arrived with no drone–drone or drone–obstacle loss. Collisions = drone–drone separation losses per run (mean ± sd). Min sep = smallest centre distance (min over runs / mean). Path/straight and path/planned = flown length over the straight start–goal line and over the planned one-bend length at the first command (arrived drones). Compute = median compute per drone per tick (µs, mean over runs). Viol = condition-violation pair-ticks per run; losses w/ / w/o = separation losses with / without a violation of the pair in the 2 s before; cross / shared / near / apart = the losses by class of the pair's first legs at the window's start (docs/results.md; apart includes the rare no-legs); angle = mean / p95 angle between the paper's assumed and the flown velocity of neighbours (°). Infeasible / slack = commands per run whose avoidance problem was infeasible (fallback) / needed slack (VR-ORCA).\n\n");
     let mut families: Vec<&str> = Vec::new();
     for c in cases {
         if !families.contains(&c.family.as_str()) {
@@ -109,10 +121,10 @@ pub fn summary_markdown(name: &str, cases: &[Case], rows: &[Row]) -> String {
         let param = fam_cases.first().map_or("", |c| c.param.as_str());
         o.push_str(&format!("## {fam}\n\n"));
         o.push_str(&format!(
-            "| {} | policy | runs | success | arrived | collisions | obst. | min sep (m) | makespan (s) | path/straight | path/planned | compute (µs) | viol | losses w/ / w/o | angle (°) | infeasible |\n",
+            "| {} | policy | runs | success | arrived | collisions | obst. | min sep (m) | makespan (s) | path/straight | path/planned | compute (µs) | viol | losses w/ / w/o | cross / shared / near / apart | angle (°) | infeasible | slack |\n",
             if param.is_empty() { "value" } else { param }
         ));
-        o.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+        o.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
         let mut keys: Vec<(String, String)> = Vec::new();
         for c in &fam_cases {
             let k = (c.value.clone(), c.policy.clone());
@@ -134,7 +146,7 @@ pub fn summary_markdown(name: &str, cases: &[Case], rows: &[Row]) -> String {
             }
             let g = group(&rs);
             o.push_str(&format!(
-                "| {} | {} | {} | {:.0}% | {:.0}% | {:.2} ± {:.2} | {:.2} | {} / {} | {} | {} | {} | {} | {:.1} | {:.0} / {:.0} | {} / {} | {:.1} |\n",
+                "| {} | {} | {} | {:.0}% | {:.0}% | {:.2} ± {:.2} | {:.2} | {} / {} | {} | {} | {} | {} | {:.1} | {:.0} / {:.0} | {:.0} / {:.0} / {:.0} / {:.0} | {} / {} | {:.1} | {:.1} |\n",
                 if value.is_empty() { "–" } else { &value },
                 policy,
                 g.runs,
@@ -152,9 +164,14 @@ pub fn summary_markdown(name: &str, cases: &[Case], rows: &[Row]) -> String {
                 g.violations,
                 g.losses_with,
                 g.losses_without,
+                g.classes[0],
+                g.classes[1],
+                g.classes[2],
+                g.classes[3],
                 f(g.angle.0, 1),
                 f(g.angle.1, 1),
                 g.infeasible,
+                g.slack,
             ));
         }
         o.push('\n');

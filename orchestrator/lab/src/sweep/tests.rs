@@ -76,7 +76,22 @@ fn tiny_sweep_writes_rows_and_resumes() {
     for r in &rows {
         assert_eq!(r["ticks"], "30");
         assert_eq!(r["drones"], "2");
+        // The loss classes are columns and sum to the drone–drone losses.
+        let n = |k: &str| {
+            r[k].parse::<u64>()
+                .unwrap_or_else(|_| panic!("{k}: {:?}", r[k]))
+        };
+        let classes: u64 = ["crossing", "shared_bend", "near_legs", "apart", "no_legs"]
+            .iter()
+            .map(|c| n(&format!("loss_classes.{c}")))
+            .sum();
+        assert_eq!(classes, n("collisions_drone_drone"));
     }
+    let losses = std::fs::read_to_string(out.join("losses.csv")).expect("losses.csv");
+    assert!(
+        losses.lines().next().is_some_and(|h| h.contains(",class,")),
+        "{losses}"
+    );
     assert!(out.join("summary.md").exists());
     assert!(out.join("ce-success.svg").exists());
     // A rerun skips every finished case and leaves the rows alone.
