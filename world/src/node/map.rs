@@ -1,7 +1,9 @@
 //! Each drone's own map on `drone/<i>/map`: the JSON of [`DroneMap::for_drone`], published
 //! once before tick 0 (and again by a restarted world) with history 1, so an agent that
 //! subscribes later still gets it. Like drone i's other channels the service has one slot
-//! besides the world's: agent i's subscriber, which the agent keeps for the whole run.
+//! besides the world's: agent i's subscriber, which the agent keeps for the whole run. The
+//! world leaves the service once agent i answered a frame (the map and its publisher cost
+//! six descriptors per drone) and recreates it to re-admit a lost drone ([`MapPort::reopen`]).
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use iceoryx2::identifiers::UniqueNodeId;
@@ -68,6 +70,27 @@ impl MapPort {
         })
     }
 
+    /// Drone `map.drone`'s map again, to re-admit the drone: the world left the service
+    /// once the first agent had its map (a continued agent still holds it, a dead one's is
+    /// gone after cleanup). Refused (`Err`, for the intruder record) when a stranger's
+    /// publisher is on it or the service admits more than one: its history could reach the
+    /// new agent before ours.
+    pub fn reopen(node: &Node<ipc::Service>, map: &DroneMap) -> Result<Self, String> {
+        let i = map.drone;
+        let port = Self::create(node, i, true).map_err(|e| {
+            format!("drone {i}'s map could not be recreated for its new agent: {e}")
+        })?;
+        let publishers = port.service.dynamic_config().number_of_publishers();
+        let max = port.service.static_config().max_publishers();
+        if publishers != 1 || max != 1 {
+            return Err(format!(
+                "drone {i}'s map service has {publishers} publishers (at most {max}) where only the world's may be"
+            ));
+        }
+        port.publish(map).map_err(|e| e.to_string())?;
+        Ok(port)
+    }
+
     /// Publishes `map` (kept as the service's history).
     pub fn publish(&self, map: &DroneMap) -> Result<(), WorldError> {
         let json = map.to_json();
@@ -114,15 +137,16 @@ pub fn publish_all(
     run_id: &str,
 ) -> Result<(), WorldError> {
     for (i, d) in drones.iter().enumerate() {
-        d.map
-            .publish(&DroneMap::for_drone(scenario, run_id, i as u32))?;
+        if let Some(map) = &d.map {
+            map.publish(&DroneMap::for_drone(scenario, run_id, i as u32))?;
+        }
     }
     Ok(())
 }
 
 /// [`MapPort::refresh`] for every drone.
 pub fn refresh_all(drones: &[DronePorts]) {
-    for d in drones {
-        d.map.refresh();
+    for map in drones.iter().filter_map(|d| d.map.as_ref()) {
+        map.refresh();
     }
 }

@@ -38,6 +38,13 @@ pub(super) struct Flight<'a> {
     first_tick: bool,
     loss_timeout: Duration,
     hold_on_miss: bool,
+    /// The descriptor count was logged once every map was left (a test reads it).
+    descriptors_logged: bool,
+}
+
+/// The world's open descriptors (`/proc/self/fd`; 0 where there is no procfs).
+fn open_descriptors() -> usize {
+    std::fs::read_dir("/proc/self/fd").map_or(0, |d| d.count())
 }
 
 impl<'a> Flight<'a> {
@@ -83,6 +90,7 @@ impl<'a> Flight<'a> {
             first_tick: true,
             loss_timeout,
             hold_on_miss: scenario.run.on_miss == crate::scenario::OnMiss::Hold,
+            descriptors_logged: false,
             node,
             run,
             args,
@@ -132,7 +140,8 @@ impl<'a> Flight<'a> {
         reattach(
             self.node,
             self.run,
-            &self.drones,
+            &mut self.drones,
+            &self.args.run_id,
             &mut self.roster,
             &mut self.restoring,
             &mut self.engine,
@@ -305,7 +314,21 @@ impl<'a> Flight<'a> {
                 self.stamps[i].agent_receive_ns = c.agent_receive_ns;
                 self.stamps[i].agent_done_ns = c.agent_done_ns;
                 self.stamps[i].world_receive_ns = outcome.received_ns[i];
+                // An admitted agent answers frames only after it read its map: the world
+                // leaves the map service (six descriptors per drone; docs/performance.md).
+                // A realtime miss's stand-in command proves nothing.
+                if self.roster.verified[i] && !outcome.missed.contains(&i) {
+                    self.drones[i].map = None;
+                }
             }
+        }
+        if !self.descriptors_logged && self.drones.iter().all(|d| d.map.is_none()) {
+            self.descriptors_logged = true;
+            tracing::info!(
+                fds = open_descriptors(),
+                drones = self.drones.len(),
+                "descriptors while flying (every map left)"
+            );
         }
         let step_start = monotonic_ns();
         let (record, report) =
