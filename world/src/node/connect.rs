@@ -295,8 +295,7 @@ pub fn wait_for_agents(
                 required[i]
                     && drones[i]
                         .map
-                        .as_ref()
-                        .is_some_and(|m| m.subscribed_by(&drones[i].agent_node_ids(node.id())))
+                        .subscribed_by(&drones[i].agent_node_ids(node.id()))
             })
             .count();
         let gone: Vec<usize> = (0..drones.len()).filter(|&i| roster.gone[i]).collect();

@@ -1,9 +1,14 @@
 //! Each drone's own map on `drone/<i>/map`: the JSON of [`DroneMap::for_drone`], published
 //! once before tick 0 (and again by a restarted world) with history 1, so an agent that
 //! subscribes later still gets it. Like drone i's other channels the service has one slot
-//! besides the world's: agent i's subscriber, which the agent keeps for the whole run. The
-//! world leaves the service once agent i answered a frame (the map and its publisher cost
-//! six descriptors per drone) and recreates it to re-admit a lost drone ([`MapPort::reopen`]).
+//! besides the world's: agent i's subscriber, which the agent keeps for the whole run.
+//!
+//! The world drops its publisher once agent i answered a frame (which proves it read the
+//! map): the publisher costs four descriptors per drone (its port tag, its two data
+//! segments, the connection). It keeps the service, so its node slot stays taken and no
+//! stranger can join; it creates the publisher again as soon as the drone is lost, while
+//! the lost agent's (maybe dead) node still holds the other slot, so a re-admitted agent
+//! gets its map from the world and from nobody else.
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use iceoryx2::identifiers::UniqueNodeId;
@@ -22,7 +27,8 @@ use super::WorldError;
 pub struct MapPort {
     /// The service (its subscriber list tells whether agent i asked for its map).
     pub service: publish_subscribe::PortFactory<ipc::Service, [u8], ()>,
-    publisher: Publisher<ipc::Service, [u8], ()>,
+    /// `None` while agent i flies with its map ([`MapPort::leave`]).
+    publisher: Option<Publisher<ipc::Service, [u8], ()>>,
     /// Subscribers seen at the last connection update (see [`MapPort::refresh`]).
     seen: AtomicUsize,
 }
@@ -57,45 +63,54 @@ impl MapPort {
                 .create()
                 .map_err(|e| ipc_err(i, "create the map service", e))?
         };
-        let publisher = service
-            .publisher_builder()
-            .initial_max_slice_len(4096)
-            .allocation_strategy(AllocationStrategy::PowerOfTwo)
-            .create()
-            .map_err(|e| ipc_err(i, "create the map publisher", e))?;
+        let publisher = Self::publisher(&service, i)?;
         Ok(MapPort {
             service,
-            publisher,
+            publisher: Some(publisher),
             seen: AtomicUsize::new(0),
         })
     }
 
-    /// Drone `map.drone`'s map again, to re-admit the drone: the world left the service
-    /// once the first agent had its map (a continued agent still holds it, a dead one's is
-    /// gone after cleanup). Refused (`Err`, for the intruder record) when a stranger's
-    /// publisher is on it or the service admits more than one: its history could reach the
-    /// new agent before ours.
-    pub fn reopen(node: &Node<ipc::Service>, map: &DroneMap) -> Result<Self, String> {
-        let i = map.drone;
-        let port = Self::create(node, i, true).map_err(|e| {
-            format!("drone {i}'s map could not be recreated for its new agent: {e}")
-        })?;
-        let publishers = port.service.dynamic_config().number_of_publishers();
-        let max = port.service.static_config().max_publishers();
-        if publishers != 1 || max != 1 {
-            return Err(format!(
-                "drone {i}'s map service has {publishers} publishers (at most {max}) where only the world's may be"
-            ));
-        }
-        port.publish(map).map_err(|e| e.to_string())?;
-        Ok(port)
+    fn publisher(
+        service: &publish_subscribe::PortFactory<ipc::Service, [u8], ()>,
+        i: u32,
+    ) -> Result<Publisher<ipc::Service, [u8], ()>, WorldError> {
+        service
+            .publisher_builder()
+            .initial_max_slice_len(4096)
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .create()
+            .map_err(|e| ipc_err(i, "create the map publisher", e))
     }
 
-    /// Publishes `map` (kept as the service's history).
+    /// Drops the publisher: agent i has its map (see the module doc).
+    pub fn leave(&mut self) {
+        self.publisher = None;
+    }
+
+    /// True while the world has no publisher on the map.
+    pub fn has_left(&self) -> bool {
+        self.publisher.is_none()
+    }
+
+    /// Creates the publisher again and publishes `map` (drone `map.drone` was lost: its
+    /// next agent needs the map). Nothing to do while the publisher exists.
+    pub fn rejoin(&mut self, map: &DroneMap) -> Result<(), WorldError> {
+        if self.publisher.is_none() {
+            self.publisher = Some(Self::publisher(&self.service, map.drone)?);
+            self.seen.store(0, Ordering::Relaxed);
+            self.publish(map)?;
+        }
+        Ok(())
+    }
+
+    /// Publishes `map` (kept as the service's history; nothing while the world left).
     pub fn publish(&self, map: &DroneMap) -> Result<(), WorldError> {
+        let Some(publisher) = &self.publisher else {
+            return Ok(());
+        };
         let json = map.to_json();
-        let sample = self
-            .publisher
+        let sample = publisher
             .loan_slice_uninit(json.len())
             .map_err(|e| ipc_err(map.drone, "loan the map sample", e))?;
         sample
@@ -108,15 +123,20 @@ impl MapPort {
     /// History reaches a new subscriber only at the publisher's next connection update:
     /// updates when the subscriber count changed since the last one (cheap otherwise).
     pub fn refresh(&self) {
+        let Some(publisher) = &self.publisher else {
+            return;
+        };
         let subs = self.service.dynamic_config().number_of_subscribers();
         if self.seen.swap(subs, Ordering::Relaxed) != subs {
-            let _ = self.publisher.update_connections();
+            let _ = publisher.update_connections();
         }
     }
 
     /// Connects the publisher to new subscribers now (a re-admitted agent's).
     pub fn update(&self) {
-        let _ = self.publisher.update_connections();
+        if let Some(publisher) = &self.publisher {
+            let _ = publisher.update_connections();
+        }
     }
 
     /// True when one of `agent` (the node ids of an agent's ports) subscribes this map.
@@ -137,16 +157,15 @@ pub fn publish_all(
     run_id: &str,
 ) -> Result<(), WorldError> {
     for (i, d) in drones.iter().enumerate() {
-        if let Some(map) = &d.map {
-            map.publish(&DroneMap::for_drone(scenario, run_id, i as u32))?;
-        }
+        d.map
+            .publish(&DroneMap::for_drone(scenario, run_id, i as u32))?;
     }
     Ok(())
 }
 
 /// [`MapPort::refresh`] for every drone.
 pub fn refresh_all(drones: &[DronePorts]) {
-    for map in drones.iter().filter_map(|d| d.map.as_ref()) {
-        map.refresh();
+    for d in drones {
+        d.map.refresh();
     }
 }

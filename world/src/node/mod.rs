@@ -297,12 +297,10 @@ fn start<'a>(
 
 /// Re-admits lost drones whose new agent (pid from the orchestrator) is attached and owns
 /// its ports: the drone flies under commands again from this tick.
-#[allow(clippy::too_many_arguments)]
 fn reattach(
     node: &Node<ipc::Service>,
     run: &RunPorts,
-    drones: &mut [DronePorts],
-    run_id: &str,
+    drones: &[DronePorts],
     roster: &mut AgentRoster,
     restoring: &mut [bool],
     engine: &mut Engine,
@@ -334,33 +332,18 @@ fn reattach(
             restoring[i] = false;
             continue;
         }
-        // The world left drone i's map once its first agent had it: the new agent needs it.
-        if drones[i].map.is_none() {
-            let map = crate::protocol::DroneMap::for_drone(engine.scenario(), run_id, i as u32);
-            match map::MapPort::reopen(node, &map) {
-                Ok(port) => drones[i].map = Some(port),
-                Err(detail) => {
-                    let key = format!("drone/{i}/map");
-                    roster.intruders.record(key, i as u32, detail);
-                    continue;
-                }
-            }
-        }
         match connect::try_reattach(node, run, &drones[i], i, roster) {
             // The new agent waits for the map before it answers frames: re-admit it only
             // once it subscribed the map (history reaches it at the update below).
             Ok(true)
                 if !drones[i]
                     .map
-                    .as_ref()
-                    .is_some_and(|m| m.subscribed_by(&drones[i].agent_node_ids(node.id()))) => {}
+                    .subscribed_by(&drones[i].agent_node_ids(node.id())) => {}
             Ok(true) => {
                 restoring[i] = false;
                 waiter.refresh(node, drones, i);
                 let _ = drones[i].sense.update_connections();
-                if let Some(m) = &drones[i].map {
-                    m.update();
-                }
+                drones[i].map.update();
                 while let Ok(Some(_)) = drones[i].cmd.receive() {}
                 engine.mark_restored(i, roster.expected_pid[i]);
                 roster.admit(i);

@@ -45,10 +45,8 @@ pub struct DronePorts {
     pub sense_notifier: Notifier<ipc::Service>,
     /// Commands in.
     pub cmd: Subscriber<ipc::Service, Command, ()>,
-    /// `drone/<i>/map`: this drone's own map, held only until agent i answered a frame
-    /// (which proves it read the map): the map service and its publisher cost the world
-    /// six descriptors per drone. Recreated to re-admit a lost drone ([`super::reattach`]).
-    pub map: Option<MapPort>,
+    /// `drone/<i>/map`: this drone's own map.
+    pub map: MapPort,
 }
 
 /// Commands buffered per drone: enough to see (and count) a burst of stale commands.
@@ -135,7 +133,7 @@ impl DronePorts {
             sense,
             sense_notifier,
             cmd,
-            map: Some(MapPort::create(node, i, resume)?),
+            map: MapPort::create(node, i, resume)?,
         })
     }
 

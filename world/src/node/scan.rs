@@ -77,9 +77,7 @@ impl Scanner {
             own.insert(*d.sense_service.service_hash());
             own.insert(*d.sense_event.service_hash());
             own.insert(*d.cmd_service.service_hash());
-            if let Some(map) = &d.map {
-                own.insert(*map.service.service_hash());
-            }
+            own.insert(*d.map.service.service_hash());
         }
         // The single control publisher slot is the one whose authenticated messages admitted
         // the agents, and the single report subscriber reads our reports: the orchestrator's.
@@ -330,21 +328,15 @@ fn ports(run: &RunPorts, drones: &[DronePorts]) -> Vec<Port> {
             add(at, &format!("drone/{i}/cmd subscriber"), p.node_id);
             CallbackProgression::Continue
         });
-        // Once agent i has its map the world leaves the map service; a newcomer could then
-        // take the world's slots there, but only to publish to a subscriber that no longer
-        // reads (the world recreates the map to re-admit the drone and refuses a stranger's
-        // publisher then: `MapPort::reopen`).
-        if let Some(map) = &d.map {
-            let map = map.service.dynamic_config();
-            map.list_subscribers(|p| {
-                add(at, &format!("drone/{i}/map subscriber"), p.node_id);
-                CallbackProgression::Continue
-            });
-            map.list_publishers(|p| {
-                add(Place::World, &format!("drone/{i}/map publisher"), p.node_id);
-                CallbackProgression::Continue
-            });
-        }
+        let map = d.map.service.dynamic_config();
+        map.list_subscribers(|p| {
+            add(at, &format!("drone/{i}/map subscriber"), p.node_id);
+            CallbackProgression::Continue
+        });
+        map.list_publishers(|p| {
+            add(Place::World, &format!("drone/{i}/map publisher"), p.node_id);
+            CallbackProgression::Continue
+        });
     }
     let wake = run.wake_service.dynamic_config();
     wake.list_notifiers(|p| {

@@ -140,8 +140,7 @@ impl<'a> Flight<'a> {
         reattach(
             self.node,
             self.run,
-            &mut self.drones,
-            &self.args.run_id,
+            &self.drones,
             &mut self.roster,
             &mut self.restoring,
             &mut self.engine,
@@ -302,6 +301,16 @@ impl<'a> Flight<'a> {
     ) -> Result<(), WorldError> {
         for (i, reason) in &outcome.lost {
             self.engine.mark_lost(*i, reason);
+            // The next agent needs the map: publish it while the lost agent's node still
+            // holds the service's other slot (world/src/node/map.rs).
+            let map = crate::protocol::DroneMap::for_drone(
+                self.engine.scenario(),
+                &self.args.run_id,
+                *i as u32,
+            );
+            if let Err(e) = self.drones[*i].map.rejoin(&map) {
+                tracing::warn!(drone = i, "cannot publish the map again: {e}");
+            }
             self.roster.verified[*i] = false;
             // A replacement announced before the old agent was found dead (a restart of a
             // live agent): admit it as soon as it attaches.
@@ -315,14 +324,14 @@ impl<'a> Flight<'a> {
                 self.stamps[i].agent_done_ns = c.agent_done_ns;
                 self.stamps[i].world_receive_ns = outcome.received_ns[i];
                 // An admitted agent answers frames only after it read its map: the world
-                // leaves the map service (six descriptors per drone; docs/performance.md).
+                // drops its map publisher (four descriptors per drone; world/src/node/map.rs).
                 // A realtime miss's stand-in command proves nothing.
                 if self.roster.verified[i] && !outcome.missed.contains(&i) {
-                    self.drones[i].map = None;
+                    self.drones[i].map.leave();
                 }
             }
         }
-        if !self.descriptors_logged && self.drones.iter().all(|d| d.map.is_none()) {
+        if !self.descriptors_logged && self.drones.iter().all(|d| d.map.has_left()) {
             self.descriptors_logged = true;
             tracing::info!(
                 fds = open_descriptors(),
