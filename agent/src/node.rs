@@ -125,6 +125,7 @@ type MapSubscriber = Subscriber<ipc::Service, [u8], ()>;
 
 struct Ports {
     sense: Subscriber<ipc::Service, SenseFrame, ()>,
+    /// On `world/tick`, shared by every agent (notified by the world alone).
     sense_listener: Listener<ipc::Service>,
     cmd: Publisher<ipc::Service, Command, ()>,
     wake_notifier: Notifier<ipc::Service>,
@@ -224,14 +225,14 @@ fn open_ports(
         .subscriber_builder()
         .create()
         .map_err(|e| taken("sense")(e.into()))?;
-    let sense_event = retry(deadline, || {
-        node.service_builder(&sense_name).event().open()
-    })
-    .map_err(fail("sense event"))?;
-    let sense_listener = sense_event
+    // The world's one wake-up per tick for every agent: agents only listen on it.
+    let tick_name = protocol::tick().map_err(|e| ipc(i, "tick name", e))?;
+    let tick_event = retry(deadline, || node.service_builder(&tick_name).event().open())
+        .map_err(fail("tick event"))?;
+    let sense_listener = tick_event
         .listener_builder()
         .create()
-        .map_err(|e| taken("sense event")(e.into()))?;
+        .map_err(|e| ipc(i, "tick listener", e))?;
     let cmd_svc = retry(deadline, || {
         node.service_builder(&cmd_name)
             .publish_subscribe::<Command>()

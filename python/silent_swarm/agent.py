@@ -2,7 +2,7 @@
 with a Python policy in place of the Rust one.
 
 Order of a run: make the process non-dumpable, read the session token (first stdin line),
-open drone i's sense subscriber, sense listener, cmd publisher and a `world/wake` notifier
+open drone i's sense subscriber, a `world/tick` listener, cmd publisher and a `world/wake` notifier
 (event id = i) on one node, send the HELLO (repeated every 100 ms while no frame comes),
 receive the map, then answer the newest frame of every wake-up until a FRAME_STOP frame
 (exit 0) or no frame for `idle_timeout_s` (the world is gone).
@@ -55,6 +55,11 @@ def map_service(drone: int) -> str:
 
 def wake_service() -> str:
     return f"{PROTOCOL_PREFIX}/world/wake"
+
+
+def tick_service() -> str:
+    """The world's one wake-up per tick for every agent (agents only listen on it)."""
+    return f"{PROTOCOL_PREFIX}/world/tick"
 
 
 def run_root(run_id: str) -> str:
@@ -166,13 +171,17 @@ class _Ports:
         sense_name = iox2.ServiceName.new(sense_service(drone))
         cmd_name = iox2.ServiceName.new(cmd_service(drone))
         wake_name = iox2.ServiceName.new(wake_service())
+        tick_name = iox2.ServiceName.new(tick_service())
         # Same order as the built-in agent: claim the drone's own channels first.
         sense_svc = opened(
             "sense", lambda: node.service_builder(sense_name).publish_subscribe(wire.SenseFrame).open()
         )
         self.sense = port("sense", lambda: sense_svc.subscriber_builder().create())
-        sense_event = opened("sense event", lambda: node.service_builder(sense_name).event().open())
-        self.listener = port("sense event", lambda: sense_event.listener_builder().create())
+        tick_event = opened("tick event", lambda: node.service_builder(tick_name).event().open())
+        try:
+            self.listener = tick_event.listener_builder().create()
+        except Exception as e:
+            raise SwarmError(f"drone {drone}: iceoryx2: tick listener failed: {e}") from None
         cmd_svc = opened("cmd", lambda: node.service_builder(cmd_name).publish_subscribe(wire.Command).open())
         self.cmd = port("cmd", lambda: cmd_svc.publisher_builder().create())
         wake_event = opened("wake event", lambda: node.service_builder(wake_name).event().open())

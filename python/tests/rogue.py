@@ -47,7 +47,8 @@ attempt(
     "sense subscriber",
     lambda: node.service_builder(sense).publish_subscribe(wire.SenseFrame).open().subscriber_builder().create(),
 )
-attempt("sense listener", lambda: node.service_builder(sense).event().open().listener_builder().create())
+# No per-drone wake-up to try: frames wake every agent through `world/tick`, on which anyone
+# may listen (it carries no data) and only the world may notify.
 attempt(
     "cmd publisher",
     lambda: node.service_builder(cmd).publish_subscribe(wire.Command).open().publisher_builder().create(),

@@ -70,7 +70,8 @@ class FakeWorld:
             .create()
         )
         self.sense = svc.publisher_builder().create()
-        ev = self.node.service_builder(sense).event().max_listeners(1).max_notifiers(1).max_nodes(2).create()
+        tick = iox2.ServiceName.new(agent.tick_service())
+        ev = self.node.service_builder(tick).event().max_listeners(4).max_notifiers(1).create()
         self.sense_notifier = ev.notifier_builder().create()
         cmd = iox2.ServiceName.new(agent.cmd_service(DRONE))
         svc = (

@@ -4,6 +4,7 @@ mod common;
 
 mod agent_cmd;
 mod bench;
+mod descriptors;
 mod faults;
 mod isolation;
 mod profiling;

@@ -156,10 +156,11 @@ pub fn spawn_with(
 }
 
 /// Raises this process's soft `RLIMIT_NOFILE` to the hard limit (children inherit it): the
-/// world holds about 21 descriptors per agent.
+/// world holds about 18 descriptors per agent while agents attach, 14 while flying.
 pub fn raise_fd_limit() -> u64 {
-    // About 21 descriptors per agent in the world: 1024 agents need more than the usual
-    // hard limit of 20 000, so a privileged orchestrator raises the hard limit too.
+    // About 18 descriptors per agent in the world at startup: 1024 agents stay under the
+    // usual hard limit of 20 000 with little slack, so a privileged orchestrator raises the
+    // hard limit too.
     const WANTED: libc::rlim_t = 65_536;
     let mut lim = libc::rlimit {
         rlim_cur: 0,

@@ -80,9 +80,11 @@ fn main() {
         .subscriber_builder()
         .create()
         .expect("sense");
+    // The world's one wake-up per tick for every agent.
+    let tick_name = protocol::tick().expect("name");
     let mut sense_ev = None;
     retry(&mut || {
-        sense_ev = node.service_builder(&sense_name).event().open().ok();
+        sense_ev = node.service_builder(&tick_name).event().open().ok();
         sense_ev.is_some()
     });
     let listener = sense_ev

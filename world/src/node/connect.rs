@@ -253,11 +253,9 @@ pub fn wait_for_agents(
             .collect();
         let wanted = required.iter().filter(|&&r| r).count();
         super::map::refresh_all(drones);
-        let wake_nodes = run.wake_notifier_nodes();
+        let shared = run.shared_port_nodes();
         let pending: Vec<usize> = (0..drones.len())
-            .filter(|&i| {
-                required[i] && !roster.verified[i] && drones[i].agent_attached(&wake_nodes)
-            })
+            .filter(|&i| required[i] && !roster.verified[i] && drones[i].agent_attached(&shared))
             .collect();
         if !pending.is_empty() {
             let pids = live_node_pids(node.config());
@@ -321,7 +319,7 @@ pub fn wait_for_agents(
 }
 
 /// Checks whether lost drone `i`'s new agent (pid and token told by the orchestrator) is
-/// attached, said HELLO with its token and owns all four agent-side ports. `Ok(true)` once
+/// attached, said HELLO with its token and owns its agent-side ports. `Ok(true)` once
 /// it does; `Err` for an intruder.
 pub fn try_reattach(
     node: &Node<ipc::Service>,
@@ -330,7 +328,7 @@ pub fn try_reattach(
     i: usize,
     roster: &mut AgentRoster,
 ) -> Result<bool, String> {
-    if roster.expected_pid[i] == 0 || !ports.agent_attached(&run.wake_notifier_nodes()) {
+    if roster.expected_pid[i] == 0 || !ports.agent_attached(&run.shared_port_nodes()) {
         return Ok(false);
     }
     read_hellos(ports, i, roster)?;

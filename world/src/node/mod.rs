@@ -253,7 +253,11 @@ fn start<'a>(
     for e in events {
         engine.push_event(e);
     }
-    tracing::info!(ms = started.elapsed().as_millis() as u64, "agents attached");
+    tracing::info!(
+        ms = started.elapsed().as_millis() as u64,
+        fds = tick::open_descriptors(),
+        "agents attached"
+    );
     // A resumed world declares a drone whose agent is gone lost where the dead world would
     // have: in the first tick, after its frames (see `lose_after_frames`).
     let mut lose_after_frames = Vec::new();

@@ -30,19 +30,16 @@ macro_rules! create_or_open {
 }
 
 /// Everything the world holds for one drone. Each service admits exactly one port besides
-/// the world's own (`max_* = 1`, `max_nodes = 2`): the slot of drone i's agent. The agent's
-/// wake-up for the world goes through the shared [`RunPorts::wake_listener`].
+/// the world's own (`max_* = 1`, `max_nodes = 2`): the slot of drone i's agent. The
+/// wake-ups go through the run-wide [`RunPorts::tick_notifier`] (world → agents) and
+/// [`RunPorts::wake_listener`] (agents → world).
 pub struct DronePorts {
     /// `drone/<i>/sense` pub-sub.
     pub sense_service: publish_subscribe::PortFactory<ipc::Service, SenseFrame, ()>,
-    /// `drone/<i>/sense` event.
-    pub sense_event: event::PortFactory<ipc::Service>,
     /// `drone/<i>/cmd` pub-sub.
     pub cmd_service: publish_subscribe::PortFactory<ipc::Service, Command, ()>,
     /// Frames out.
     pub sense: Publisher<ipc::Service, SenseFrame, ()>,
-    /// Wake-up out.
-    pub sense_notifier: Notifier<ipc::Service>,
     /// Commands in.
     pub cmd: Subscriber<ipc::Service, Command, ()>,
     /// `drone/<i>/map`: this drone's own map.
@@ -74,7 +71,7 @@ enum CreateOrOpen<C: std::error::Error, O: std::error::Error> {
 }
 
 impl DronePorts {
-    /// Creates drone `i`'s four services (sense, its event, cmd, map) and attaches the world's side. A resumed world
+    /// Creates drone `i`'s three services (sense, cmd, map) and attaches the world's side. A resumed world
     /// (`resume`) opens them instead where they still exist: the agents held on to them
     /// while the old world died (its dead node is cleaned when the service is opened).
     pub fn create(node: &Node<ipc::Service>, i: u32, resume: bool) -> Result<Self, WorldError> {
@@ -93,15 +90,6 @@ impl DronePorts {
             resume
         )
         .map_err(|e| drone_err(i, "create the sense service", e))?;
-        let sense_event = create_or_open!(
-            node.service_builder(&sense_name)
-                .event()
-                .max_notifiers(1)
-                .max_listeners(1)
-                .max_nodes(2),
-            resume
-        )
-        .map_err(|e| drone_err(i, "create the sense event service", e))?;
         let cmd_service = create_or_open!(
             node.service_builder(&cmd_name)
                 .publish_subscribe::<Command>()
@@ -118,41 +106,35 @@ impl DronePorts {
             .publisher_builder()
             .create()
             .map_err(|e| drone_err(i, "create the sense publisher", e))?;
-        let sense_notifier = sense_event
-            .notifier_builder()
-            .create()
-            .map_err(|e| drone_err(i, "create the sense notifier", e))?;
         let cmd = cmd_service
             .subscriber_builder()
             .create()
             .map_err(|e| drone_err(i, "create the cmd subscriber", e))?;
         Ok(DronePorts {
             sense_service,
-            sense_event,
             cmd_service,
             sense,
-            sense_notifier,
             cmd,
             map: MapPort::create(node, i, resume)?,
         })
     }
 
-    /// True when the agent's ports are attached: one subscriber, one listener and one
-    /// publisher besides the world's, and a notifier of the shared wake-up service on the
-    /// publisher's node (`wake_nodes`, from [`RunPorts::wake_notifier_nodes`]).
-    pub fn agent_attached(&self, wake_nodes: &BTreeSet<UniqueNodeId>) -> bool {
+    /// True when the agent's ports are attached: one subscriber and one publisher besides
+    /// the world's, and on the publisher's node a notifier of `world/wake` and a listener of
+    /// `world/tick` (`shared`, from [`RunPorts::shared_port_nodes`]).
+    pub fn agent_attached(&self, shared: &SharedPortNodes) -> bool {
         if self.sense_service.dynamic_config().number_of_subscribers() != 1
-            || self.sense_event.dynamic_config().number_of_listeners() != 1
             || self.cmd_service.dynamic_config().number_of_publishers() != 1
         {
             return false;
         }
-        let mut woken = false;
+        let mut attached = false;
         self.cmd_service.dynamic_config().list_publishers(|d| {
-            woken |= wake_nodes.contains(&d.node_id);
+            attached |= shared.wake_notifiers.contains(&d.node_id)
+                && shared.tick_listeners.contains(&d.node_id);
             CallbackProgression::Continue
         });
-        woken
+        attached
     }
 
     /// The node of the cmd channel's one publisher (the drone's agent, or whoever holds
@@ -166,17 +148,13 @@ impl DronePorts {
         node
     }
 
-    /// Node ids of the agent-side ports (subscriber, listener, publisher).
+    /// Node ids of the agent-side ports of drone i's own channels (subscriber, publisher).
     pub fn agent_node_ids(
         &self,
         world: &iceoryx2::identifiers::UniqueNodeId,
     ) -> Vec<iceoryx2::identifiers::UniqueNodeId> {
-        let mut ids = Vec::with_capacity(3);
+        let mut ids = Vec::with_capacity(2);
         self.sense_service.dynamic_config().list_subscribers(|d| {
-            ids.push(d.node_id);
-            CallbackProgression::Continue
-        });
-        self.sense_event.dynamic_config().list_listeners(|d| {
             ids.push(d.node_id);
             CallbackProgression::Continue
         });
@@ -189,6 +167,15 @@ impl DronePorts {
     }
 }
 
+/// Nodes holding a port on the run-wide wake-up services (see [`DronePorts::agent_attached`]).
+#[derive(Debug, Default)]
+pub struct SharedPortNodes {
+    /// Nodes with a `world/wake` notifier.
+    pub wake_notifiers: BTreeSet<UniqueNodeId>,
+    /// Nodes with a `world/tick` listener.
+    pub tick_listeners: BTreeSet<UniqueNodeId>,
+}
+
 /// The world's run-wide ports.
 pub struct RunPorts {
     /// `world/report` publisher (TickReport header + bincode body).
@@ -199,6 +186,10 @@ pub struct RunPorts {
     pub wake_service: event::PortFactory<ipc::Service>,
     /// The world's listener on `world/wake` (the only one the service admits).
     pub wake_listener: Listener<ipc::Service>,
+    /// `world/tick`: the one wake-up the world notifies per tick, every agent listens.
+    pub tick_service: event::PortFactory<ipc::Service>,
+    /// The world's notifier on `world/tick` (the only one the service admits).
+    pub tick_notifier: Notifier<ipc::Service>,
     /// This world incarnation's session token, stamped on every report.
     pub token: crate::session::Token,
     _report_service: publish_subscribe::PortFactory<ipc::Service, [u8], TickReport>,
@@ -262,7 +253,7 @@ fn report_slice_estimate(drones: usize, record_frames: bool) -> usize {
 
 impl RunPorts {
     /// Creates the run-wide services: control first (the orchestrator may already publish),
-    /// then the wake-up and the report.
+    /// then the two wake-ups and the report.
     pub fn create(
         node: &Node<ipc::Service>,
         drones: usize,
@@ -291,6 +282,20 @@ impl RunPorts {
             .listener_builder()
             .create()
             .map_err(|e| ipc_err("wake listener", e))?;
+        let tick_svc = create_or_open!(
+            node.service_builder(&protocol::tick().map_err(|e| ipc_err("tick name", e))?)
+                .event()
+                .max_notifiers(1)
+                // One per agent, plus slack for restarted agents (as for `world/wake`).
+                .max_listeners(drones.max(1) + WAKE_SPARE_PORTS)
+                .max_nodes(drones + WAKE_SPARE_PORTS + 2),
+            resume
+        )
+        .map_err(|e| ipc_err("create tick", e))?;
+        let tick_notifier = tick_svc
+            .notifier_builder()
+            .create()
+            .map_err(|e| ipc_err("tick notifier", e))?;
         let report_svc = report_service(node)?;
         let report = report_svc
             .publisher_builder()
@@ -304,6 +309,8 @@ impl RunPorts {
             control,
             wake_service: wake_svc,
             wake_listener,
+            tick_service: tick_svc,
+            tick_notifier,
             token,
             _report_service: report_svc,
             _control_service: control_svc,
@@ -322,14 +329,24 @@ impl RunPorts {
         &self._control_service
     }
 
-    /// Nodes holding a notifier of `world/wake`.
-    pub fn wake_notifier_nodes(&self) -> BTreeSet<UniqueNodeId> {
-        let mut nodes = BTreeSet::new();
+    /// Nodes holding a notifier of `world/wake` or a listener of `world/tick`.
+    pub fn shared_port_nodes(&self) -> SharedPortNodes {
+        let mut nodes = SharedPortNodes::default();
         self.wake_service.dynamic_config().list_notifiers(|d| {
-            nodes.insert(d.node_id);
+            nodes.wake_notifiers.insert(d.node_id);
+            CallbackProgression::Continue
+        });
+        self.tick_service.dynamic_config().list_listeners(|d| {
+            nodes.tick_listeners.insert(d.node_id);
             CallbackProgression::Continue
         });
         nodes
+    }
+
+    /// Wakes every agent: the frames of this tick are out (or the stop frames).
+    pub fn notify_tick(&self) {
+        // A failure here is a listener gone (a dead agent): the others were notified.
+        let _ = self.tick_notifier.notify();
     }
 
     /// Publishes one report: the fixed header and a body of bytes.

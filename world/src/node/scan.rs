@@ -31,11 +31,11 @@ pub const SCAN_PERIOD: Duration = Duration::from_secs(1);
 enum Place {
     /// One of drone i's services (sense, cmd, map): only its agent may be there.
     Drone(usize),
-    /// `world/wake`: any drone's agent may be there.
+    /// `world/wake` notifiers and `world/tick` listeners: any drone's agent may be there.
     Shared,
     /// `world/report` or `world/control`: only the orchestrator may be there.
     Orchestrator,
-    /// The map publishers and the wake listener: the world's alone.
+    /// The map publishers, the wake listener and the tick notifier: the world's alone.
     World,
 }
 
@@ -71,11 +71,11 @@ impl Scanner {
     pub fn new(run: &RunPorts, drones: &[DronePorts]) -> Self {
         let mut own = BTreeSet::new();
         own.insert(*run.wake_service.service_hash());
+        own.insert(*run.tick_service.service_hash());
         own.insert(*run.report_factory().service_hash());
         own.insert(*run.control_factory().service_hash());
         for d in drones {
             own.insert(*d.sense_service.service_hash());
-            own.insert(*d.sense_event.service_hash());
             own.insert(*d.cmd_service.service_hash());
             own.insert(*d.map.service.service_hash());
         }
@@ -310,15 +310,6 @@ fn ports(run: &RunPorts, drones: &[DronePorts]) -> Vec<Port> {
             add(at, &format!("drone/{i}/sense subscriber"), p.node_id);
             CallbackProgression::Continue
         });
-        let event = d.sense_event.dynamic_config();
-        event.list_notifiers(|p| {
-            add(at, &format!("drone/{i}/sense notifier"), p.node_id);
-            CallbackProgression::Continue
-        });
-        event.list_listeners(|p| {
-            add(at, &format!("drone/{i}/sense listener"), p.node_id);
-            CallbackProgression::Continue
-        });
         let cmd = d.cmd_service.dynamic_config();
         cmd.list_publishers(|p| {
             add(at, &format!("drone/{i}/cmd publisher"), p.node_id);
@@ -345,6 +336,15 @@ fn ports(run: &RunPorts, drones: &[DronePorts]) -> Vec<Port> {
     });
     wake.list_listeners(|p| {
         add(Place::World, "world/wake listener", p.node_id);
+        CallbackProgression::Continue
+    });
+    let tick = run.tick_service.dynamic_config();
+    tick.list_listeners(|p| {
+        add(Place::Shared, "world/tick listener", p.node_id);
+        CallbackProgression::Continue
+    });
+    tick.list_notifiers(|p| {
+        add(Place::World, "world/tick notifier", p.node_id);
         CallbackProgression::Continue
     });
     let report = run.report_factory().dynamic_config();

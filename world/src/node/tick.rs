@@ -43,7 +43,7 @@ pub(super) struct Flight<'a> {
 }
 
 /// The world's open descriptors (`/proc/self/fd`; 0 where there is no procfs).
-fn open_descriptors() -> usize {
+pub(super) fn open_descriptors() -> usize {
     std::fs::read_dir("/proc/self/fd").map_or(0, |d| d.count())
 }
 
@@ -229,8 +229,9 @@ impl<'a> Flight<'a> {
                 .write_payload(*self.engine.frame(i))
                 .send()
                 .map_err(|e| crate::IpcError::drone(i as u32, "send frame", e))?;
-            let _ = ports.sense_notifier.notify();
         }
+        // One wake-up for every agent once all frames are out (`world/tick`).
+        self.run.notify_tick();
         Ok(first_send_ns)
     }
 
@@ -377,8 +378,8 @@ impl<'a> Flight<'a> {
             frame.tick = self.engine.tick();
             frame.flags |= FRAME_STOP;
             let _ = ports.sense.send_copy(frame);
-            let _ = ports.sense_notifier.notify();
         }
+        self.run.notify_tick();
         let done = TickReport {
             tick: self.engine.tick(),
             kind: REPORT_DONE,

@@ -25,7 +25,7 @@ fn name(s: String) -> Result<ServiceName, ServiceNameError> {
     ServiceName::new(&s).map_err(|_| ServiceNameError::BadName { name: s })
 }
 
-/// `drone/<i>/sense`: world → agent i. Pub-sub and event share the name.
+/// `drone/<i>/sense`: world → agent i, pub-sub (the wake-up goes through [`tick`]).
 pub fn sense(drone: u32) -> Result<ServiceName, ServiceNameError> {
     name(format!("swarm/v{PROTOCOL_VERSION}/drone/{drone}/sense"))
 }
@@ -40,6 +40,14 @@ pub fn cmd(drone: u32) -> Result<ServiceName, ServiceNameError> {
 /// a bit set in shared memory, so wake-ups of many agents coalesce into one and none is lost.
 pub fn wake() -> Result<ServiceName, ServiceNameError> {
     name(format!("swarm/v{PROTOCOL_VERSION}/world/wake"))
+}
+
+/// `world/tick`: world → every agent, one event service with the world's notifier as its
+/// only one and a listener per agent: notified once per tick after every frame is out (and
+/// after the stop frames). One service instead of an event service per drone saves the world
+/// three descriptors per agent; an agent can only listen on it, never notify.
+pub fn tick() -> Result<ServiceName, ServiceNameError> {
+    name(format!("swarm/v{PROTOCOL_VERSION}/world/tick"))
 }
 
 /// `drone/<i>/map`: world → agent i, drone i's own [`super::DroneMap`] as JSON bytes

@@ -250,6 +250,7 @@ pub fn spoof_owner(run_id: &str, drone: u32, run_dir: &Path) {
     let sense_name = protocol::sense(drone).expect("name");
     let cmd_name = protocol::cmd(drone).expect("name");
     let wake_name = protocol::wake().expect("name");
+    let tick_name = protocol::tick().expect("name");
     let map_name = protocol::map(drone).expect("name");
     // The attack is on a restart: strike once the drone's first agent is dead (while it
     // lives, its services admit only it and the world, so we cannot even open them).
@@ -262,7 +263,8 @@ pub fn spoof_owner(run_id: &str, drone: u32, run_dir: &Path) {
             let b = || node.service_builder(&sense_name);
             let sense = tried("sense open", b().publish_subscribe::<SenseFrame>().open())?;
             let sense = tried("sense sub", sense.subscriber_builder().create())?;
-            let event = tried("event open", b().event().open())?;
+            let tick = node.service_builder(&tick_name);
+            let event = tried("tick open", tick.event().open())?;
             let listener = tried("listener", event.listener_builder().create())?;
             let cmd = node.service_builder(&cmd_name);
             let cmd = tried("cmd open", cmd.publish_subscribe::<Command>().open())?;
