@@ -47,8 +47,6 @@ attempt(
     "sense subscriber",
     lambda: node.service_builder(sense).publish_subscribe(wire.SenseFrame).open().subscriber_builder().create(),
 )
-# No per-drone wake-up to try: frames wake every agent through `world/tick`, on which anyone
-# may listen (it carries no data) and only the world may notify.
 attempt(
     "cmd publisher",
     lambda: node.service_builder(cmd).publish_subscribe(wire.Command).open().publisher_builder().create(),
@@ -62,4 +60,8 @@ attempt(
     .create(),
 )
 attempt("wake listener", lambda: node.service_builder(wake).event().open().listener_builder().create())
+# Frames wake every agent through `world/tick`: anyone may listen (it carries no data), only
+# the world may notify (a notifier here would be a channel to every agent).
+tick = iox2.ServiceName.new(agent.tick_service())
+attempt("tick notifier", lambda: node.service_builder(tick).event().open().notifier_builder().create())
 sys.exit(1 if granted else 0)

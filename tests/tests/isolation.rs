@@ -109,6 +109,18 @@ fn duplicate_agent_and_rogue_are_refused_and_the_run_is_unaffected() {
         verdict["wake_refused"], true,
         "rogue listened to the agents' shared wake-up: {verdict}"
     );
+    // The world's one wake-up of every agent has one notifier, the world's.
+    assert_eq!(
+        verdict["tick_notify_refused"], true,
+        "rogue could notify every agent: {verdict}"
+    );
+    assert!(
+        verdict["tick"]
+            .as_str()
+            .unwrap_or("")
+            .contains("ExceedsMaxSupportedNotifiers"),
+        "world/tick must exist and refuse for lack of notifier slots: {verdict}"
+    );
     assert!(
         verdict["forged_wakeups"].as_u64().unwrap_or(0) > 0,
         "the rogue could not even forge wake-ups, so the test proves nothing: {verdict}"

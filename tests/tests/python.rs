@@ -165,10 +165,10 @@ fn a_python_rogue_on_another_drones_channels_is_refused() {
     for what in [
         "agent: refused: RuntimeError: drone 3 is already flying",
         "sense subscriber: refused",
-        "sense listener: refused",
         "cmd publisher: refused",
         "map subscriber: refused",
         "wake listener: refused",
+        "tick notifier: refused",
     ] {
         assert!(report.contains(what), "{what:?} expected in:\n{report}");
     }

@@ -128,11 +128,20 @@ fn main() {
             }
         }
     }
+    // `world/tick` wakes every agent: only the world may notify it (anyone may listen).
+    let tick_name = protocol::tick().expect("valid name");
+    let tick = match node.service_builder(&tick_name).event().open() {
+        Err(e) => Err(format!("open refused: {e:?}")),
+        Ok(svc) => match svc.notifier_builder().create() {
+            Err(e) => Err(format!("notifier refused: {e:?}")),
+            Ok(n) => Ok(format!("NOTIFYING: {:?}", n.notify())),
+        },
+    };
     let text = |r: &Result<String, String>| match r {
         Ok(s) | Err(s) => s.replace('"', "'"),
     };
     println!(
-        "{{\"sense\": \"{}\", \"cmd\": \"{}\", \"map\": \"{}\", \"map_publish\": \"{}\", \"wake\": \"{}\", \"sense_refused\": {}, \"cmd_refused\": {}, \"map_refused\": {}, \"map_publish_refused\": {}, \"wake_refused\": {}, \"forged_wakeups\": {}}}",
+        "{{\"sense\": \"{}\", \"cmd\": \"{}\", \"map\": \"{}\", \"map_publish\": \"{}\", \"wake\": \"{}\", \"sense_refused\": {}, \"cmd_refused\": {}, \"map_refused\": {}, \"map_publish_refused\": {}, \"wake_refused\": {}, \"forged_wakeups\": {}, \"tick\": \"{}\", \"tick_notify_refused\": {}}}",
         text(&sense),
         text(&cmd),
         text(&map),
@@ -143,6 +152,8 @@ fn main() {
         map.is_err(),
         map_publish.is_err(),
         wake.is_err(),
-        forged
+        forged,
+        text(&tick),
+        tick.is_err()
     );
 }
