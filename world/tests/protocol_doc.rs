@@ -151,6 +151,7 @@ fn service_names_and_config_match() {
         (protocol::cmd(7).unwrap(), "drone/<I>/cmd"),
         (protocol::map(7).unwrap(), "drone/<I>/map"),
         (protocol::wake().unwrap(), "world/wake"),
+        (protocol::tick().unwrap(), "world/tick"),
     ] {
         let documented = format!("swarm/v{PROTOCOL_VERSION}/{pattern}").replace("<I>", "7");
         assert_eq!(name.as_str(), documented);

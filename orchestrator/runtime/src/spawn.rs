@@ -156,9 +156,9 @@ pub fn spawn_with(
 }
 
 /// Raises this process's soft `RLIMIT_NOFILE` to the hard limit (children inherit it): the
-/// world holds about 18 descriptors per agent while agents attach, 14 while flying.
+/// world holds about 15 descriptors per agent while agents attach, 14 while flying.
 pub fn raise_fd_limit() -> u64 {
-    // About 18 descriptors per agent in the world at startup: 1024 agents stay under the
+    // About 15 descriptors per agent in the world at startup: 1024 agents stay under the
     // usual hard limit of 20 000 with little slack, so a privileged orchestrator raises the
     // hard limit too.
     const WANTED: libc::rlim_t = 65_536;
