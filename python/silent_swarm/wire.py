@@ -10,7 +10,7 @@ import struct
 
 import numpy as np
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 MAX_NEIGHBOURS = 255
 
 #: `Command.tick` of a HELLO (the agent announces itself and its token).

@@ -262,7 +262,7 @@ fn lurkers_on_the_runs_services_are_recorded_once_each() {
             .count()
     };
     assert_eq!(count("world/wake notifier"), 1, "{intruders:?}");
-    assert_eq!(count("swarm/v1/lurker"), 1, "{intruders:?}");
+    assert_eq!(count("swarm/v2/lurker"), 1, "{intruders:?}");
     assert!(m["intruders"].as_u64().unwrap() >= 2, "{}", m["intruders"]);
     assert_eq!(m["digest"], alone["digest"], "the lurker changed the run");
     assert_eq!(m["ticks"], alone["ticks"]);
