@@ -18,8 +18,9 @@ pub enum Cmd {
     /// Fly a scenario (the built-in default when none is given) and write a run folder.
     Run(RunArgs),
     /// Run a grid of scenarios × policies × seeds (in-process in parallel by default) into
-    /// results.csv, summary.md and SVG plots; a rerun skips the finished cases.
-    Sweep(swarm_lab::sweep::SweepArgs),
+    /// results.csv, summary.md and SVG plots; a rerun skips the finished cases. `--shard K/N`
+    /// flies one slice; `swarm sweep merge OUT DIR...` joins the slices.
+    Sweep(swarm_lab::sweep::SweepCli),
     /// Check a scenario file and print what it resolves to.
     Validate {
         /// Scenario file.

@@ -7,6 +7,19 @@ pub mod commands;
 
 pub use swarm_agent::{Policy, PolicyError, PolicyRegistry};
 
+/// The code version stamped by build.rs (git commit and dirty flag at build time).
+pub fn code_version() -> swarm_runtime::provenance::CodeVersion {
+    swarm_runtime::provenance::CodeVersion {
+        version: env!("CARGO_PKG_VERSION").to_string(),
+        commit: env!("SWARM_GIT_COMMIT").to_string(),
+        dirty: match env!("SWARM_GIT_DIRTY") {
+            "true" => Some(true),
+            "false" => Some(false),
+            _ => None,
+        },
+    }
+}
+
 /// The whole `swarm` command with the built-in policies: [`main_with`] of
 /// [`PolicyRegistry::builtin`].
 pub fn entry() -> std::process::ExitCode {
@@ -20,6 +33,7 @@ pub fn entry() -> std::process::ExitCode {
 /// `bench`, and the `agent` processes, which re-execute this same binary.
 pub fn main_with(registry: PolicyRegistry) -> std::process::ExitCode {
     use clap::{CommandFactory, FromArgMatches};
+    swarm_runtime::provenance::install_code(code_version());
     // `--policy`'s help lists this binary's names, not the built-in ones.
     let policy_help = format!("Policy: {}", registry.names().join(", "));
     let matches = cli::Cli::command()

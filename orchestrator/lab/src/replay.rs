@@ -131,7 +131,9 @@ pub fn replay(run_dir: &Path) -> Result<ReplayOutcome, ReplayError> {
         acc.absorb(&t);
         Ok(())
     })?;
-    let recomputed = acc.finish();
+    let mut recomputed = acc.finish();
+    // Provenance names the process that wrote the file (its command line), not the flight.
+    recomputed.provenance.clone_from(&recorded.provenance);
     let digest = digest.hex();
 
     let mut differences = Vec::new();

@@ -11,6 +11,7 @@ pub mod inprocess;
 pub mod metrics;
 pub mod monitor_metrics;
 pub mod progress;
+pub mod provenance;
 pub mod record;
 pub mod run;
 pub mod rundir;

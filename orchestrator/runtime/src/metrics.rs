@@ -119,6 +119,9 @@ pub struct Metrics {
     /// Safety monitor and intention consistency (top-level keys of `metrics.json`).
     #[serde(flatten)]
     pub monitor: crate::monitor_metrics::MonitorMetrics,
+    /// Which code, command, scenario (hash), policy and seed produced this run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub provenance: Option<crate::provenance::Provenance>,
 }
 
 /// One entry of [`Metrics::faults`].
@@ -176,6 +179,7 @@ impl MetricsAccumulator {
         MetricsAccumulator {
             m: Metrics {
                 drones: n,
+                provenance: Some(crate::provenance::Provenance::of(scenario)),
                 ..Metrics::default()
             },
             digest: RunDigest::new(),

@@ -5,9 +5,14 @@ use std::path::Path;
 
 use swarm_runtime::metrics::{Metrics, Percentiles};
 use swarm_runtime::monitor_metrics::IntentionStats;
+use swarm_runtime::provenance::Provenance;
 
 use super::grid::Case;
 use super::{io, SweepError};
+
+/// The header of losses.csv.
+pub(super) const LOSSES_HEADER: &str =
+    "case,tick,a,b,distance_m,violated_at_loss,last_violation_tick,conditions_held,min_legs_distance_m";
 
 pub(super) const ID_COLUMNS: [&str; 9] = [
     "case", "family", "param", "value", "policy", "agents", "seed", "mode", "wall_s",
@@ -36,6 +41,14 @@ pub fn metric_columns() -> Vec<String> {
         m.latency_us.insert(s.into(), Percentiles::default());
     }
     m.monitor.intention = Some(IntentionStats::default());
+    m.provenance = Some(Provenance {
+        code: swarm_runtime::provenance::code(),
+        command: String::new(),
+        scenario: String::new(),
+        scenario_sha256: String::new(),
+        policy: String::new(),
+        seed: 0,
+    });
     let mut flat = BTreeMap::new();
     flatten("", &serde_json::to_value(&m).unwrap_or_default(), &mut flat);
     flat.into_keys()

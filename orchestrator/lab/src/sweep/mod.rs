@@ -25,17 +25,23 @@
 //! values = [1.0, 2.5, 4.0]
 //! ```
 //!
+//! `--shard K/N` flies one slice of the grid into its own folder and `swarm sweep merge OUT
+//! DIR...` joins the folders (see [`shard`] and [`merge`]); every folder has a `sweep.json`.
+//!
 //! One concern per file: [`grid`] (the sweep file and its case keys), [`csv`] (results.csv),
-//! [`runner`] (flying the cases), [`summary`] (the tables) and [`plots`] (the figures);
-//! [`validate`] checks every case before any flies.
+//! [`runner`] (flying the cases), [`shard`] (slices and the manifest), [`merge`],
+//! [`summary`] (the tables) and [`plots`] (the figures); [`validate`] checks every case
+//! before any flies.
 use std::path::{Path, PathBuf};
 
 use swarm_world::scenario;
 
 mod csv;
 mod grid;
+mod merge;
 mod plots;
 mod runner;
+mod shard;
 mod summary;
 #[cfg(test)]
 mod tests;
@@ -43,16 +49,40 @@ pub mod validate;
 
 pub use csv::{metric_columns, read_results, Row};
 pub use grid::{plan, Case, DottedKeyError, FamilySpec};
+pub use merge::{merge, MergeOutcome};
 pub use plots::plot_svg;
 pub use runner::{fly_case, sweep, SweepOutcome};
+pub use shard::{CaseLabel, Manifest, ShardSpec};
 pub use summary::{group, success, summary_markdown, Group};
 
-/// Arguments of `swarm sweep`.
-#[derive(Debug, clap::Args, Clone)]
+/// What `swarm sweep` flies.
+#[derive(Debug, Clone)]
 pub struct SweepArgs {
     /// The sweep file.
     pub file: PathBuf,
-    /// Output folder (default: `sweeps/out/<name>`).
+    /// Output folder (default: `sweeps/out/<name>`, `…/<name>/shard-K-of-N` for a shard).
+    pub out: Option<PathBuf>,
+    /// Run each case multi-process (world + one process per drone), one case at a time.
+    pub processes: bool,
+    /// Parallel in-process cases (default: the number of cores).
+    pub jobs: Option<usize>,
+    /// Print nothing but errors.
+    pub quiet: bool,
+    /// Only this slice of the grid.
+    pub shard: Option<ShardSpec>,
+}
+
+/// The command line of `swarm sweep`: a sweep file, or `merge`.
+#[derive(Debug, clap::Args, Clone)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct SweepCli {
+    /// Merge shard folders instead of flying.
+    #[command(subcommand)]
+    pub action: Option<SweepAction>,
+    /// The sweep file.
+    pub file: Option<PathBuf>,
+    /// Output folder (default: `sweeps/out/<name>`, `sweeps/out/<name>/shard-K-of-N` with
+    /// --shard).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Run each case multi-process (world + one process per drone), one case at a time.
@@ -64,6 +94,43 @@ pub struct SweepArgs {
     /// Print nothing but errors.
     #[arg(long)]
     pub quiet: bool,
+    /// Fly only the K-th of N balanced slices of the grid (1 <= K <= N), e.g. `--shard 2/4`;
+    /// join the folders with `swarm sweep merge`.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<ShardSpec>,
+}
+
+/// `swarm sweep merge`.
+#[derive(Debug, clap::Subcommand, Clone)]
+pub enum SweepAction {
+    /// Merge the folders of `swarm sweep --shard` runs of one sweep file into OUT
+    /// (results.csv, losses.csv, summary.md, plots); missing and duplicate cases are reported.
+    Merge {
+        /// Output folder.
+        out: PathBuf,
+        /// Shard folders.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+    },
+}
+
+impl SweepCli {
+    /// The sweep to fly (None for `merge`); an error when no sweep file is given.
+    pub fn args(&self) -> Result<SweepArgs, SweepError> {
+        let file = self.file.clone().ok_or_else(|| SweepError::File {
+            path: "swarm sweep".into(),
+            message: "needs a sweep file (`swarm sweep FILE`) or `swarm sweep merge OUT DIR...`"
+                .into(),
+        })?;
+        Ok(SweepArgs {
+            file,
+            out: self.out.clone(),
+            processes: self.processes,
+            jobs: self.jobs,
+            quiet: self.quiet,
+            shard: self.shard,
+        })
+    }
 }
 
 /// A sweep failure.

@@ -2,9 +2,41 @@
 use std::path::Path;
 
 use super::csv::Row;
-use super::grid::Case;
+use super::shard::CaseLabel;
+use super::shard::Manifest;
 use super::summary::{group, summary_markdown, Group};
 use super::{io, SweepError};
+
+/// The provenance section of summary.md: code, sweep hash, shard, command, and every
+/// distinct code version found in the rows (a resumed folder may mix them).
+fn provenance_markdown(m: &Manifest, rows: &[Row]) -> String {
+    let mut codes: Vec<String> = Vec::new();
+    for r in rows {
+        let c = format!(
+            "{} ({}, dirty {})",
+            r.get("provenance.code.version").map_or("?", String::as_str),
+            r.get("provenance.code.commit").map_or("?", String::as_str),
+            r.get("provenance.code.dirty")
+                .filter(|d| !d.is_empty())
+                .map_or("unknown", String::as_str),
+        );
+        if !codes.contains(&c) {
+            codes.push(c);
+        }
+    }
+    format!(
+        "## Provenance\n\n* sweep `{}`, shard {}, {} of {} cases in this folder\n* sweep hash (sweep file and every resolved scenario, SHA-256): `{}`\n* code: {} (commit `{}`)\n* code of the rows: {}\n* command: `{}`\n* per run: `provenance.*` columns of results.csv (scenario, scenario hash, policy, seed)\n",
+        m.name,
+        m.shard,
+        rows.len(),
+        m.grid.len(),
+        m.sweep_sha256,
+        m.code.label(),
+        m.code.commit,
+        if codes.is_empty() { "–".to_string() } else { codes.join("; ") },
+        m.command,
+    )
+}
 
 type Metric = (&'static str, &'static str, fn(&Group) -> Option<f64>);
 
@@ -91,13 +123,15 @@ pub fn plot_svg(
     Ok(svg)
 }
 
+/// Writes summary.md (with the provenance of `manifest`) and the figures.
 pub(super) fn write_summary(
     out: &Path,
-    name: &str,
-    cases: &[Case],
+    manifest: &Manifest,
+    cases: &[CaseLabel],
     rows: &[Row],
 ) -> Result<(), SweepError> {
-    let md = summary_markdown(name, cases, rows);
+    let mut md = summary_markdown(&manifest.name, cases, rows);
+    md.push_str(&provenance_markdown(manifest, rows));
     let p = out.join("summary.md");
     std::fs::write(&p, md).map_err(io(&p))?;
     let mut families: Vec<&str> = Vec::new();
@@ -107,7 +141,7 @@ pub(super) fn write_summary(
         }
     }
     for fam in families {
-        let fc: Vec<&Case> = cases.iter().filter(|c| c.family == fam).collect();
+        let fc: Vec<&CaseLabel> = cases.iter().filter(|c| c.family == fam).collect();
         let mut values: Vec<String> = Vec::new();
         let mut policies: Vec<String> = Vec::new();
         for c in &fc {

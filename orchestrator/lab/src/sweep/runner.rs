@@ -10,9 +10,10 @@ use rayon::prelude::*;
 use swarm_agent::PolicyRegistry;
 use swarm_runtime::metrics::{Metrics, MetricsAccumulator};
 
-use super::csv::{csv_field, metric_columns, read_results, row_for, ID_COLUMNS};
+use super::csv::{csv_field, metric_columns, read_results, row_for, ID_COLUMNS, LOSSES_HEADER};
 use super::grid::{plan, Case};
 use super::plots::write_summary;
+use super::shard::{Manifest, ShardSpec};
 use super::{io, SweepArgs, SweepError};
 
 /// Flies one case in this process and returns its metrics and wall time.
@@ -78,16 +79,49 @@ pub struct SweepOutcome {
     pub failed: usize,
 }
 
-/// Runs a sweep with the policies of `registry`.
+/// Runs a sweep (or the shard `args.shard` of it) with the policies of `registry`.
 pub fn sweep(args: &SweepArgs, registry: &Arc<PolicyRegistry>) -> Result<SweepOutcome, SweepError> {
-    let (name, cases) = plan(&args.file, registry)?;
-    super::validate::validate(&args.file, &cases)?;
-    super::validate::check_agents(&cases, args.processes)?;
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("sweeps/out").join(&name));
+    let (name, grid) = plan(&args.file, registry)?;
+    super::validate::validate(&args.file, &grid)?;
+    super::validate::check_agents(&grid, args.processes)?;
+    let shard = args.shard.unwrap_or(ShardSpec::ALL);
+    let out = args.out.clone().unwrap_or_else(|| {
+        let base = PathBuf::from("sweeps/out").join(&name);
+        if shard == ShardSpec::ALL {
+            base
+        } else {
+            base.join(shard.folder())
+        }
+    });
     std::fs::create_dir_all(&out).map_err(io(&out))?;
+    let file_text = std::fs::read_to_string(&args.file).map_err(io(&args.file))?;
+    let manifest = Manifest::new(&name, &file_text, &grid, shard);
+    match Manifest::read(&out)? {
+        Some(old) if !old.same_run(&manifest) => {
+            return Err(SweepError::File {
+                path: out.join("sweep.json").display().to_string(),
+                message: format!(
+                    "this folder holds {} shard {} flown by {} (sweep hash {}…); this is {} shard {} by {} (hash {}…): choose another --out",
+                    old.name,
+                    old.shard,
+                    old.code.label(),
+                    &old.sweep_sha256[..12.min(old.sweep_sha256.len())],
+                    manifest.name,
+                    manifest.shard,
+                    manifest.code.label(),
+                    &manifest.sweep_sha256[..12],
+                ),
+            })
+        }
+        Some(_) => {}
+        None => manifest.write(&out)?,
+    }
+    let cases: Vec<&Case> = grid
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| shard.holds(*i))
+        .map(|(_, c)| c)
+        .collect();
     let results = out.join("results.csv");
     let losses = out.join("losses.csv");
     let columns = metric_columns();
@@ -107,7 +141,11 @@ pub fn sweep(args: &SweepArgs, registry: &Arc<PolicyRegistry>) -> Result<SweepOu
         .iter()
         .filter_map(|r| r.get("case").cloned())
         .collect();
-    let todo: Vec<&Case> = cases.iter().filter(|c| !done.contains(&c.key)).collect();
+    let todo: Vec<&Case> = cases
+        .iter()
+        .copied()
+        .filter(|c| !done.contains(&c.key))
+        .collect();
     let mut file = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
@@ -124,16 +162,22 @@ pub fn sweep(args: &SweepArgs, registry: &Arc<PolicyRegistry>) -> Result<SweepOu
         .open(&losses)
         .map_err(io(&losses))?;
     if losses_new {
-        writeln!(
-            lfile,
-            "case,tick,a,b,distance_m,violated_at_loss,last_violation_tick,conditions_held,min_legs_distance_m"
-        )
-        .map_err(io(&losses))?;
+        writeln!(lfile, "{LOSSES_HEADER}").map_err(io(&losses))?;
     }
     let bar = indicatif::ProgressBar::new(todo.len() as u64);
-    if args.quiet || !std::io::stderr().is_terminal() {
+    // A log (not a terminal) gets one plain line per case instead of a bar.
+    let plain = !args.quiet && !std::io::stderr().is_terminal();
+    if args.quiet || plain {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
+    let finished = Mutex::new(0usize);
+    let log_case = |key: &str, what: &str| {
+        if plain {
+            let mut n = finished.lock().unwrap_or_else(|p| p.into_inner());
+            *n += 1;
+            eprintln!("swarm sweep {name} [{}/{}] {what} {key}", *n, todo.len());
+        }
+    };
     bar.set_style(
         indicatif::ProgressStyle::with_template(
             "{bar:40} {pos}/{len} cases  {elapsed} (eta {eta})  {msg}",
@@ -174,9 +218,12 @@ pub fn sweep(args: &SweepArgs, registry: &Arc<PolicyRegistry>) -> Result<SweepOu
                 // Written last: a case is done only once its row is in results.csv.
                 let _ = writeln!(g.0, "{}", line.join(","));
                 let _ = g.0.flush();
+                drop(g);
+                log_case(&case.key, &format!("done ({wall:.2} s)"));
             }
             Err(e) => {
                 bar.suspend(|| eprintln!("swarm sweep: {e}"));
+                log_case(&case.key, "FAILED");
                 *failed.lock().unwrap_or_else(|p| p.into_inner()) += 1;
             }
         }
@@ -203,7 +250,8 @@ pub fn sweep(args: &SweepArgs, registry: &Arc<PolicyRegistry>) -> Result<SweepOu
     }
     bar.finish_and_clear();
     let (_, rows) = read_results(&results)?;
-    write_summary(&out, &name, &cases, &rows)?;
+    let labels: Vec<_> = grid.iter().map(Case::label).collect();
+    write_summary(&out, &manifest, &labels, &rows)?;
     Ok(SweepOutcome {
         out,
         cases: cases.len(),

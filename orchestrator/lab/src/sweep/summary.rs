@@ -1,6 +1,6 @@
 //! summary.md: the runs of each (family, value, policy) aggregated into one table row.
 use super::csv::Row;
-use super::grid::Case;
+use super::shard::CaseLabel;
 
 fn num(r: &Row, k: &str) -> Option<f64> {
     r.get(k).and_then(|v| v.parse::<f64>().ok())
@@ -95,7 +95,7 @@ fn f(v: Option<f64>, d: usize) -> String {
 }
 
 /// The markdown tables of a sweep (one per family).
-pub fn summary_markdown(name: &str, cases: &[Case], rows: &[Row]) -> String {
+pub fn summary_markdown(name: &str, cases: &[CaseLabel], rows: &[Row]) -> String {
     let mut o = format!("# Sweep `{name}`\n\n");
     o.push_str("Success = every drone arrived with no drone–drone or drone–obstacle loss. Collisions = drone–drone separation losses per run (mean ± sd). Min sep = smallest centre distance (min over runs / mean). Path/straight and path/planned = flown length over the straight start–goal line and over the planned one-bend length at the first command (arrived drones). Compute = median compute per drone per tick (µs, mean over runs). Viol = condition-violation pair-ticks per run; losses w/ / w/o = separation losses with / without a violation of the pair in the 2 s before; angle = mean / p95 angle between the paper's assumed and the flown velocity of neighbours (°).\n\n");
     let mut families: Vec<&str> = Vec::new();
@@ -105,7 +105,7 @@ pub fn summary_markdown(name: &str, cases: &[Case], rows: &[Row]) -> String {
         }
     }
     for fam in families {
-        let fam_cases: Vec<&Case> = cases.iter().filter(|c| c.family == fam).collect();
+        let fam_cases: Vec<&CaseLabel> = cases.iter().filter(|c| c.family == fam).collect();
         let param = fam_cases.first().map_or("", |c| c.param.as_str());
         o.push_str(&format!("## {fam}\n\n"));
         o.push_str(&format!(

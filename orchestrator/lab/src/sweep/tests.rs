@@ -1,5 +1,5 @@
 use std::collections::BTreeSet;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use swarm_agent::PolicyRegistry;
@@ -62,6 +62,7 @@ fn tiny_sweep_writes_rows_and_resumes() {
         processes: false,
         jobs: Some(2),
         quiet: true,
+        shard: None,
     };
     let registry = Arc::new(PolicyRegistry::builtin());
     let first = sweep(&args, &registry).expect("sweep");
@@ -92,4 +93,130 @@ fn tiny_sweep_writes_rows_and_resumes() {
     assert_eq!(third.ran, 2);
     let (_, rows3) = read_results(&out.join("results.csv")).expect("read");
     assert_eq!(rows3.len(), 4);
+}
+
+/// Columns that measure this machine (wall time, latency) or name the command line: they
+/// differ between any two flights of the same case.
+fn volatile(column: &str) -> bool {
+    column == "wall_s" || column.starts_with("latency_us.") || column == "provenance.command"
+}
+
+fn keyed(rows: &[Row]) -> std::collections::BTreeMap<String, Row> {
+    rows.iter()
+        .map(|r| {
+            let mut r = r.clone();
+            r.retain(|k, _| !volatile(k));
+            (r["case"].clone(), r)
+        })
+        .collect()
+}
+
+#[test]
+fn three_shards_merged_equal_the_unsharded_sweep_in_any_order() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let scenario = root.join("scenarios/counterexample.toml");
+    let sweep_text = |ticks: u32| {
+        format!(
+            "name = \"sharded\"\npolicies = [\"straight\", \"orca-alpha\"]\nseeds = [1, 2, 3, 4]\nmax_ticks = {ticks}\n\
+             [[families]]\nname = \"ce\"\nscenario = {:?}\nparam = \"counterexample.jitter_m\"\nvalues = [0.1]\n",
+            scenario.display().to_string()
+        )
+    };
+    let file = dir.path().join("sharded.toml");
+    std::fs::write(&file, sweep_text(30)).expect("write");
+    let registry = Arc::new(PolicyRegistry::builtin());
+    let run = |out: &Path, shard: Option<ShardSpec>| {
+        let args = SweepArgs {
+            file: file.clone(),
+            out: Some(out.to_path_buf()),
+            processes: false,
+            jobs: Some(2),
+            quiet: true,
+            shard,
+        };
+        sweep(&args, &registry).expect("sweep")
+    };
+    let all = dir.path().join("all");
+    assert_eq!(run(&all, None).cases, 8);
+    let shards: Vec<PathBuf> = (1..=3)
+        .map(|k| {
+            let d = dir.path().join(format!("s{k}"));
+            let o = run(&d, Some(ShardSpec { k, n: 3 }));
+            assert_eq!(o.cases, if k < 3 { 3 } else { 2 }, "balanced slices");
+            d
+        })
+        .collect();
+    let (_, unsharded) = read_results(&all.join("results.csv")).expect("read");
+    let want = keyed(&unsharded);
+    assert_eq!(want.len(), 8);
+    let mut texts = Vec::new();
+    for (n, order) in [[0, 1, 2], [2, 0, 1], [1, 2, 0]].iter().enumerate() {
+        let out = dir.path().join(format!("merged{n}"));
+        let dirs: Vec<PathBuf> = order.iter().map(|&i| shards[i].clone()).collect();
+        let o = merge(&out, &dirs).expect("merge");
+        assert_eq!((o.cases, o.rows), (8, 8));
+        assert!(o.missing.is_empty() && o.duplicates.is_empty(), "{o:?}");
+        let (_, merged) = read_results(&out.join("results.csv")).expect("read");
+        let got = keyed(&merged);
+        assert_eq!(got, want, "merged rows equal the unsharded ones");
+        assert!(
+            got.values().all(|r| r["digest"].len() == 64),
+            "digests compared"
+        );
+        // Rows in grid order: the file is the same whatever the order of the folders.
+        texts.push(std::fs::read_to_string(out.join("results.csv")).expect("csv"));
+        let losses = std::fs::read_to_string(out.join("losses.csv")).expect("losses");
+        let want_losses = std::fs::read_to_string(all.join("losses.csv")).expect("losses");
+        let sorted = |t: &str| {
+            let mut l: Vec<String> = t.lines().map(String::from).collect();
+            l.sort();
+            l
+        };
+        assert_eq!(sorted(&losses), sorted(&want_losses));
+        assert!(out.join("summary.md").exists() && out.join("ce-success.svg").exists());
+        let md = std::fs::read_to_string(out.join("summary.md")).expect("md");
+        assert!(
+            md.contains("## Provenance") && md.contains("shard 1/1"),
+            "{md}"
+        );
+    }
+    assert!(texts.windows(2).all(|w| w[0] == w[1]));
+
+    // Missing and duplicate cases are reported.
+    let partial = merge(&dir.path().join("partial"), &shards[..2]).expect("partial");
+    let (_, s3) = read_results(&shards[2].join("results.csv")).expect("read");
+    let mut missing: Vec<&str> = s3.iter().map(|r| r["case"].as_str()).collect();
+    missing.sort();
+    let mut got_missing: Vec<&str> = partial.missing.iter().map(String::as_str).collect();
+    got_missing.sort();
+    assert_eq!(got_missing, missing);
+    let dup = merge(&dir.path().join("dup"), &[all.clone(), shards[0].clone()]).expect("dup");
+    assert_eq!((dup.rows, dup.duplicates.len()), (8, 3));
+
+    // Shards of another sweep file or another code version are refused.
+    std::fs::write(&file, sweep_text(31)).expect("edit");
+    let other = dir.path().join("other");
+    run(&other, Some(ShardSpec { k: 1, n: 3 }));
+    let e = merge(&dir.path().join("x"), &[shards[1].clone(), other]).expect_err("other sweep");
+    assert!(
+        e.is_input() && e.to_string().contains("different sweep files"),
+        "{e}"
+    );
+    let mut m = Manifest::read(&shards[2]).expect("read").expect("manifest");
+    m.code.commit = "0000000000000000000000000000000000000000".into();
+    m.write(&shards[2]).expect("write");
+    let e = merge(&dir.path().join("y"), &shards).expect_err("other code");
+    assert!(e.to_string().contains("different code versions"), "{e}");
+    // Resuming a folder with another shard is refused too.
+    let args = SweepArgs {
+        file: file.clone(),
+        out: Some(shards[0].clone()),
+        processes: false,
+        jobs: Some(1),
+        quiet: true,
+        shard: Some(ShardSpec { k: 2, n: 3 }),
+    };
+    let e = sweep(&args, &registry).expect_err("another shard's folder");
+    assert!(e.to_string().contains("choose another --out"), "{e}");
 }

@@ -1,0 +1,145 @@
+//! Which code and which input produced an output: the code version (crate version, git
+//! commit and dirty flag, read when the `swarm` binary was built) and, per run, the exact
+//! command line, the scenario's name and the hash of its resolved text, the policy and seed.
+//!
+//! The code version is stamped by the binary's build script (orchestrator/cli/build.rs) and
+//! installed once at start-up ([`install_code`]): only the leaf crate rebuilds when the tree
+//! changes. A library used without the binary (unit tests) reports `unknown`.
+use std::sync::OnceLock;
+
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+/// The code that produced an output.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CodeVersion {
+    /// The workspace crates' version.
+    pub version: String,
+    /// Git commit of the build (`unknown` outside a git checkout, e.g. from a tarball).
+    pub commit: String,
+    /// Whether the tree had uncommitted changes at build time (`None`: unknown).
+    pub dirty: Option<bool>,
+}
+
+impl CodeVersion {
+    /// `0.1.0 (abc123…, dirty)`: one line for tables and logs.
+    pub fn label(&self) -> String {
+        let short: String = self.commit.chars().take(12).collect();
+        let state = match self.dirty {
+            Some(true) => ", dirty",
+            Some(false) => "",
+            None => ", dirty unknown",
+        };
+        format!("{} ({short}{state})", self.version)
+    }
+}
+
+static CODE: OnceLock<CodeVersion> = OnceLock::new();
+
+/// Installs the binary's code version (first call wins; later calls are ignored).
+pub fn install_code(code: CodeVersion) {
+    let _ = CODE.set(code);
+}
+
+/// The installed code version, or this crate's version with an unknown commit.
+pub fn code() -> CodeVersion {
+    CODE.get().cloned().unwrap_or_else(|| CodeVersion {
+        version: env!("CARGO_PKG_VERSION").to_string(),
+        commit: "unknown".into(),
+        dirty: None,
+    })
+}
+
+/// The exact command line of this process, each argument quoted when it needs to be.
+pub fn command_line() -> String {
+    std::env::args()
+        .map(|a| {
+            if !a.is_empty()
+                && a.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "-_./=:,+@%".contains(c))
+            {
+                a
+            } else {
+                format!("'{}'", a.replace('\'', r"'\''"))
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// SHA-256 (hex) of a text: the hash of a resolved scenario or of a sweep file.
+pub fn sha256_hex(text: &str) -> String {
+    Sha256::digest(text.as_bytes())
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// Provenance of one run: written as the `provenance` field of its metrics.json.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Provenance {
+    /// The code.
+    pub code: CodeVersion,
+    /// The command line that started the run (for a sweep case: the sweep's).
+    pub command: String,
+    /// Scenario name.
+    pub scenario: String,
+    /// SHA-256 of the resolved scenario (every default and override applied), hex.
+    pub scenario_sha256: String,
+    /// Policy.
+    pub policy: String,
+    /// Seed.
+    pub seed: u64,
+}
+
+impl Provenance {
+    /// The provenance of flying `s` from this process.
+    pub fn of(s: &swarm_world::scenario::Scenario) -> Provenance {
+        Provenance {
+            code: code(),
+            command: command_line(),
+            scenario: s.name.clone(),
+            scenario_sha256: scenario_hash(s),
+            policy: s.policy.name.clone(),
+            seed: s.seed,
+        }
+    }
+}
+
+/// SHA-256 of the resolved scenario's canonical JSON (field order fixed by the type).
+pub fn scenario_hash(s: &swarm_world::scenario::Scenario) -> String {
+    sha256_hex(&serde_json::to_string(s).unwrap_or_default())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hashes_labels_and_quoting() {
+        assert_eq!(
+            sha256_hex(""),
+            "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855"
+        );
+        let c = CodeVersion {
+            version: "0.1.0".into(),
+            commit: "0123456789abcdef".into(),
+            dirty: Some(true),
+        };
+        assert_eq!(c.label(), "0.1.0 (0123456789ab, dirty)");
+        assert!(!command_line().is_empty());
+        let s = swarm_world::scenario::load_str(
+            swarm_world::scenario::DEFAULT_TOML,
+            "default",
+            &Default::default(),
+        )
+        .expect("default scenario");
+        let p = Provenance::of(&s);
+        assert_eq!(p.scenario_sha256.len(), 64);
+        assert_eq!(p.scenario_sha256, scenario_hash(&s));
+        assert_eq!(
+            (p.seed, p.policy.as_str()),
+            (s.seed, s.policy.name.as_str())
+        );
+    }
+}
