@@ -1,11 +1,12 @@
 //! The run's progress line (indicatif): tick, ticks/s, arrived, lost and ETA.
 //!
 //! Shown on stderr only when it is wanted (`enabled`: not `--quiet`/`--json`) and stdout is a
-//! terminal; otherwise every call is a no-op on a hidden bar, so the run loop can call it
-//! unconditionally.
+//! terminal. When stderr is not a terminal (a batch job's log) a wanted progress is instead
+//! one plain line per tenth of the run, without colour codes. Otherwise every call is a no-op
+//! on a hidden bar, so the run loop can call it unconditionally.
 use std::io::IsTerminal;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressState, ProgressStyle};
 
@@ -17,6 +18,47 @@ pub struct Progress {
     drones: usize,
     /// `arrived << 32 | lost` of the last message, to rebuild it only when it changes.
     last: AtomicU64,
+    /// Plain log lines instead of the bar (stderr is not a terminal).
+    plain: Option<PlainLines>,
+}
+
+/// One line per `step_ticks` to stderr.
+#[derive(Debug)]
+struct PlainLines {
+    total_ticks: u64,
+    step_ticks: u64,
+    next_tick: AtomicU64,
+    started: Instant,
+}
+
+impl PlainLines {
+    fn new(total_ticks: u64) -> PlainLines {
+        let step_ticks = (total_ticks / 10).max(1);
+        PlainLines {
+            total_ticks,
+            step_ticks,
+            next_tick: AtomicU64::new(step_ticks),
+            started: Instant::now(),
+        }
+    }
+
+    /// The line after `done` ticks, when a step boundary was crossed.
+    fn line(&self, done: u64, message: &str) -> Option<String> {
+        let next = self.next_tick.load(Ordering::Relaxed);
+        if done < next {
+            return None;
+        }
+        self.next_tick.store(
+            done - done % self.step_ticks + self.step_ticks,
+            Ordering::Relaxed,
+        );
+        let elapsed_s = self.started.elapsed().as_secs_f64();
+        Some(format!(
+            "swarm run: tick {done}/{}  {:.0} ticks/s  {message}",
+            self.total_ticks,
+            done as f64 / elapsed_s.max(1e-9)
+        ))
+    }
 }
 
 const TEMPLATE: &str =
@@ -26,6 +68,11 @@ impl Progress {
     /// A progress line for `total_ticks` ticks of `drones` drones; hidden when `enabled` is
     /// false or stdout is not a terminal.
     pub fn new(total_ticks: u64, drones: usize, enabled: bool) -> Progress {
+        if enabled && !std::io::stderr().is_terminal() {
+            let mut p = Self::with_visibility(total_ticks, drones, false);
+            p.plain = Some(PlainLines::new(total_ticks));
+            return p;
+        }
         Self::for_output(
             total_ticks,
             drones,
@@ -64,6 +111,7 @@ impl Progress {
             visible,
             drones,
             last: AtomicU64::new(u64::MAX),
+            plain: None,
         };
         p.update(0, 0, 0);
         p
@@ -82,6 +130,12 @@ impl Progress {
     /// After tick `tick` (0-based: `tick + 1` ticks done), with `arrived` drones arrived and
     /// `lost` agents lost so far.
     pub fn update(&self, tick: u64, arrived: usize, lost: usize) {
+        if let Some(plain) = &self.plain {
+            if let Some(line) = plain.line(tick.saturating_add(1), &self.message(arrived, lost)) {
+                eprintln!("{line}");
+            }
+            return;
+        }
         if !self.visible {
             return;
         }
@@ -125,6 +179,26 @@ mod tests {
             p.update(t, (t / 25) as usize, 0);
         }
         p.finish();
+    }
+
+    #[test]
+    fn plain_lines_come_once_per_tenth_without_colour() {
+        let p = PlainLines::new(100);
+        let lines: Vec<String> = (1..=100)
+            .filter_map(|done| p.line(done, "arrived 1/2  lost 0"))
+            .collect();
+        assert_eq!(lines.len(), 10, "{lines:?}");
+        assert!(
+            lines[0].starts_with("swarm run: tick 10/100 "),
+            "{}",
+            lines[0]
+        );
+        assert!(lines.iter().all(|l| !l.contains('\u{1b}')));
+        // A jump over several steps gives one line, then the next boundary.
+        let q = PlainLines::new(100);
+        assert!(q.line(35, "m").is_some());
+        assert!(q.line(39, "m").is_none());
+        assert!(q.line(40, "m").is_some());
     }
 
     #[test]
