@@ -26,7 +26,14 @@ fn bench(args: &[&str], out: &std::path::Path) -> Vec<serde_json::Value> {
     );
     let table = std::fs::read_to_string(out.join("bench.md")).unwrap();
     let rows = read_json(&out.join("bench.json"));
-    let rows = rows.as_array().expect("bench.json is a list").clone();
+    assert!(
+        rows["provenance"]["code"]["commit"].is_string(),
+        "bench.json names the code: {rows}"
+    );
+    let rows = rows["rows"]
+        .as_array()
+        .expect("bench.json has a list of rows")
+        .clone();
     // Header, separator, one line per case.
     assert_eq!(table.lines().count(), 2 + rows.len(), "{table}");
     assert!(table.lines().next().unwrap().contains("overhead ratio"));

@@ -180,6 +180,18 @@ pub struct RunArgs {
     /// Tests only: run PATH as drone DRONE's agent (`PATH agent --run ID --id DRONE`).
     #[arg(long = "agent-exe", value_name = "DRONE=PATH", hide = true)]
     pub agent_exe: Vec<String>,
+    /// Re-fly the case KEY (`family|value|policy|agents|seed`: the `case` column of
+    /// results.csv) of the sweep folder given by --sweep, with its recording and report.
+    #[arg(
+        long,
+        value_name = "KEY",
+        requires = "sweep",
+        conflicts_with_all = ["scenario", "agents", "policy", "seed", "max_ticks", "fixed_compute_us"]
+    )]
+    pub case: Option<String>,
+    /// The sweep output folder (its sweep.json names the sweep file) of --case.
+    #[arg(long, value_name = "DIR", requires = "case")]
+    pub sweep: Option<PathBuf>,
 }
 
 /// How `swarm run` paces its ticks (`--mode`); clap refuses any other word, listing these.

@@ -392,9 +392,24 @@ fn supervision_args(args: &RunArgs) -> swarm_runtime::faults::SupervisionArgs {
 
 fn run_command(args: &RunArgs, registry: &Arc<PolicyRegistry>) -> Result<(), CommandError> {
     // Refuses an unknown policy (in load_scenario) before any process starts.
-    let scenario = load_scenario(args.scenario.as_deref(), args, registry)?;
-    let supervision =
+    let case = match (&args.case, &args.sweep) {
+        (Some(key), Some(dir)) => {
+            Some(swarm_lab::sweep::case_in_folder(dir, key, registry).map_err(sweep_error)?)
+        }
+        _ => None,
+    };
+    let scenario = match &case {
+        Some(c) => c.scenario().map_err(sweep_error)?,
+        None => load_scenario(args.scenario.as_deref(), args, registry)?,
+    };
+    let mut supervision =
         swarm_runtime::faults::supervision_from_args(&supervision_args(args), &scenario)?;
+    if let Some(c) = &case {
+        // The case's [[agents]] fly it as in the sweep, unless --agent-cmd says otherwise.
+        if args.agent_cmd.is_empty() {
+            supervision.agents = c.agent_plan().map_err(sweep_error)?;
+        }
+    }
     let opts = RunOptions {
         out: args.out.clone(),
         in_process: args.in_process,

@@ -337,7 +337,15 @@ pub fn run_plan(
                 std::fs::write(&md, table(&rows))
                     .map_err(|source| BenchError::Io { path: md, source })?;
                 let js = plan.out.join("bench.json");
-                let text = serde_json::to_string_pretty(&rows).unwrap_or_default();
+                // Rows stay a list; the code and command that produced them sit beside it.
+                let text = serde_json::to_string_pretty(&serde_json::json!({
+                    "provenance": {
+                        "code": swarm_runtime::provenance::code(),
+                        "command": swarm_runtime::provenance::command_line(),
+                    },
+                    "rows": rows,
+                }))
+                .unwrap_or_default();
                 std::fs::write(&js, text).map_err(|source| BenchError::Io { path: js, source })?;
             }
         }

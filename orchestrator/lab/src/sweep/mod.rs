@@ -51,7 +51,7 @@ pub use csv::{metric_columns, read_results, Row};
 pub use grid::{plan, Case, DottedKeyError, FamilySpec};
 pub use merge::{merge, MergeOutcome};
 pub use plots::plot_svg;
-pub use runner::{fly_case, sweep, SweepOutcome};
+pub use runner::{case_in_folder, fly_case, sweep, SweepOutcome};
 pub use shard::{CaseLabel, Manifest, ShardSpec};
 pub use summary::{group, success, summary_markdown, Group};
 

@@ -95,7 +95,7 @@ pub fn sweep(args: &SweepArgs, registry: &Arc<PolicyRegistry>) -> Result<SweepOu
     });
     std::fs::create_dir_all(&out).map_err(io(&out))?;
     let file_text = std::fs::read_to_string(&args.file).map_err(io(&args.file))?;
-    let manifest = Manifest::new(&name, &file_text, &grid, shard);
+    let manifest = Manifest::new(&name, &args.file, &file_text, &grid, shard);
     match Manifest::read(&out)? {
         Some(old) if !old.same_run(&manifest) => {
             return Err(SweepError::File {
@@ -257,5 +257,43 @@ pub fn sweep(args: &SweepArgs, registry: &Arc<PolicyRegistry>) -> Result<SweepOu
         cases: cases.len(),
         ran: todo.len(),
         failed: failed.into_inner().unwrap_or_else(|p| p.into_inner()),
+    })
+}
+
+/// The case `key` of the sweep that wrote the folder `dir` (its `sweep.json` names the sweep
+/// file), checked to be the same sweep: the file and its scenarios unchanged since.
+pub fn case_in_folder(
+    dir: &Path,
+    key: &str,
+    registry: &PolicyRegistry,
+) -> Result<Case, SweepError> {
+    let manifest = Manifest::read(dir)?.ok_or_else(|| SweepError::File {
+        path: dir.display().to_string(),
+        message: "no sweep.json: not the output folder of `swarm sweep`".into(),
+    })?;
+    let file = PathBuf::from(&manifest.file);
+    let (name, grid) = plan(&file, registry)?;
+    let text = std::fs::read_to_string(&file).map_err(io(&file))?;
+    let now = Manifest::new(&name, &file, &text, &grid, manifest.shard);
+    if now.sweep_sha256 != manifest.sweep_sha256 {
+        return Err(SweepError::File {
+            path: file.display().to_string(),
+            message: format!(
+                "changed since {} was flown (the sweep file or a scenario it names): the case would not be the same",
+                dir.display()
+            ),
+        });
+    }
+    let found = grid.iter().find(|c| c.key == key).cloned();
+    found.ok_or_else(|| {
+        let some: Vec<&str> = grid.iter().take(5).map(|c| c.key.as_str()).collect();
+        SweepError::File {
+            path: dir.join("sweep.json").display().to_string(),
+            message: format!(
+                "no case `{key}` in sweep `{name}` ({} cases; keys are family|value|policy|agents|seed, e.g. {}): see the `case` column of results.csv",
+                grid.len(),
+                some.join(", ")
+            ),
+        }
     })
 }

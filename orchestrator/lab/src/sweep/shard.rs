@@ -98,13 +98,22 @@ pub struct Manifest {
     pub shard: ShardSpec,
     /// The command line that created the folder.
     pub command: String,
+    /// The sweep file, absolute (for `swarm run --case KEY --sweep DIR`).
+    #[serde(default)]
+    pub file: String,
     /// The whole grid, in order (every shard lists all of it, so a merge knows what is missing).
     pub grid: Vec<CaseLabel>,
 }
 
 impl Manifest {
     /// The manifest of `shard` of the sweep `name` read from `file_text` with `cases`.
-    pub fn new(name: &str, file_text: &str, cases: &[Case], shard: ShardSpec) -> Manifest {
+    pub fn new(
+        name: &str,
+        file: &Path,
+        file_text: &str,
+        cases: &[Case],
+        shard: ShardSpec,
+    ) -> Manifest {
         let mut all = String::from(file_text);
         for c in cases {
             all.push('\0');
@@ -118,6 +127,10 @@ impl Manifest {
             code: provenance::code(),
             shard,
             command: provenance::command_line(),
+            file: std::fs::canonicalize(file)
+                .unwrap_or_else(|_| file.to_path_buf())
+                .display()
+                .to_string(),
             grid: cases.iter().map(Case::label).collect(),
         }
     }
