@@ -42,6 +42,7 @@ mod merge;
 mod plots;
 mod runner;
 mod shard;
+mod stats;
 mod summary;
 #[cfg(test)]
 mod tests;
@@ -50,9 +51,10 @@ pub mod validate;
 pub use csv::{metric_columns, read_results, Row};
 pub use grid::{plan, Case, DottedKeyError, FamilySpec};
 pub use merge::{merge, MergeOutcome};
-pub use plots::plot_svg;
+pub use plots::{axis_label, plot_svg, Point};
 pub use runner::{case_in_folder, fly_case, sweep, SweepOutcome};
 pub use shard::{CaseLabel, Manifest, ShardSpec};
+pub use stats::{wilson, Estimate};
 pub use summary::{group, success, summary_markdown, Group};
 
 /// What `swarm sweep` flies.

@@ -4,6 +4,7 @@ use std::path::Path;
 use super::csv::Row;
 use super::shard::CaseLabel;
 use super::shard::Manifest;
+use super::stats::Estimate;
 use super::summary::{group, summary_markdown, Group};
 use super::{io, SweepError};
 
@@ -38,34 +39,79 @@ fn provenance_markdown(m: &Manifest, rows: &[Row]) -> String {
     )
 }
 
-type Metric = (&'static str, &'static str, fn(&Group) -> Option<f64>);
+/// A point with its 95 % interval: (x, y, y low, y high).
+pub type Point = (f64, f64, f64, f64);
 
+type Metric = (
+    &'static str,
+    &'static str,
+    fn(&Group) -> Option<(f64, f64, f64)>,
+);
+
+fn with_ci(e: &Option<Estimate>) -> Option<(f64, f64, f64)> {
+    e.map(|e| {
+        let (lo, hi) = e.bounds();
+        (e.mean, lo, hi)
+    })
+}
+
+/// Each figure: file slug, y axis label with its unit, the value and its interval.
 const PLOTS: [Metric; 7] = [
-    ("success", "success rate", |g| Some(g.success)),
-    ("collisions", "drone–drone losses per run", |g| {
-        Some(g.collisions.0)
+    (
+        "success",
+        "success rate (share of runs, Wilson 95 %)",
+        |g| g.success_ci.map(|(lo, hi)| (g.success, lo, hi)),
+    ),
+    ("collisions", "drone–drone losses per run (count)", |g| {
+        with_ci(&g.collisions)
     }),
-    ("min-separation", "min separation (m)", |g| g.min_sep.0),
-    ("makespan", "makespan (s)", |g| g.makespan),
-    ("path-ratio", "path / straight line", |g| g.path_ratio),
-    ("planned-ratio", "path / planned one-bend", |g| {
-        g.planned_ratio
+    ("min-separation", "minimum separation per run (m)", |g| {
+        with_ci(&g.min_sep)
+    }),
+    ("makespan", "makespan (s)", |g| with_ci(&g.makespan)),
+    ("path-ratio", "path / straight line (ratio)", |g| {
+        with_ci(&g.path_ratio)
+    }),
+    ("planned-ratio", "path / planned one-bend (ratio)", |g| {
+        with_ci(&g.planned_ratio)
     }),
     ("compute", "compute per drone per tick (µs)", |g| {
-        g.compute_us
+        with_ci(&g.compute_us)
     }),
 ];
 
-/// One SVG: `metric` against the family's parameter (its index when not numeric), a line
-/// per policy.
+/// An axis label for a dotted scenario key: words instead of `.`/`_`, the unit of the
+/// project's naming convention (`_m`, `_mps`, `_s`, `_deg`, `_hz`, `_us`) in brackets.
+pub fn axis_label(key: &str) -> String {
+    const UNITS: [(&str, &str); 6] = [
+        ("_mps", "m/s"),
+        ("_deg", "°"),
+        ("_hz", "Hz"),
+        ("_us", "µs"),
+        ("_m", "m"),
+        ("_s", "s"),
+    ];
+    let (stem, unit) = UNITS
+        .iter()
+        .find_map(|(suffix, unit)| key.strip_suffix(suffix).map(|s| (s, Some(*unit))))
+        .unwrap_or((key, None));
+    let words = stem.replace(['.', '_'], " ");
+    match unit {
+        Some(u) => format!("{words} ({u})"),
+        None => words,
+    }
+}
+
+/// One SVG: a metric against the family's parameter (its index when not numeric), a line
+/// per policy with 95 % interval bars, the legend beside the plot (never over the data).
 pub fn plot_svg(
     title: &str,
     xlabel: &str,
-    series: &[(String, Vec<(f64, f64)>)],
+    series: &[(String, Vec<Point>)],
 ) -> Result<String, String> {
-    use crate::report::style::{legend_line, PALETTE};
+    use crate::report::style::PALETTE;
     use plotters::prelude::*;
-    let pts: Vec<(f64, f64)> = series.iter().flat_map(|(_, p)| p.iter().copied()).collect();
+    let pts: Vec<Point> = series.iter().flat_map(|(_, p)| p.iter().copied()).collect();
     if pts.is_empty() {
         return Err("no data".into());
     }
@@ -73,26 +119,35 @@ pub fn plot_svg(
         (a.0.min(p.0), a.1.max(p.0))
     });
     let (mut y0, mut y1) = pts.iter().fold((0.0f64, f64::NEG_INFINITY), |a, p| {
-        (a.0.min(p.1), a.1.max(p.1))
+        (a.0.min(p.2.min(p.1)), a.1.max(p.3.max(p.1)))
     });
-    if x1 - x0 < 1e-9 {
-        x0 -= 0.5;
-        x1 += 0.5;
+    if !(y0.is_finite() && y1.is_finite()) {
+        return Err("no finite data".into());
     }
+    // Room for the interval caps at the ends.
+    let pad = if x1 - x0 < 1e-9 {
+        0.5
+    } else {
+        0.04 * (x1 - x0)
+    };
+    x0 -= pad;
+    x1 += pad;
     if y1 - y0 < 1e-9 {
         y1 = y0 + 1.0;
     }
     y1 += 0.08 * (y1 - y0);
     y0 = y0.min(0.0);
+    let cap = 0.012 * (x1 - x0);
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, (640, 400)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut svg, (820, 420)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 18))
+        let (plot, legend) = root.split_horizontally(640);
+        let mut chart = ChartBuilder::on(&plot)
+            .caption(title, ("sans-serif", 17))
             .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
+            .x_label_area_size(44)
+            .y_label_area_size(64)
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(|e| e.to_string())?;
         chart
@@ -101,23 +156,51 @@ pub fn plot_svg(
             .y_desc(title)
             .draw()
             .map_err(|e| e.to_string())?;
-        for (k, (name, p)) in series.iter().enumerate() {
+        for (k, (_, p)) in series.iter().enumerate() {
             let c = PALETTE[k % PALETTE.len()];
             chart
-                .draw_series(LineSeries::new(p.iter().copied(), c.stroke_width(2)))
-                .map_err(|e| e.to_string())?
-                .label(name.as_str())
-                .legend(legend_line(c));
+                .draw_series(LineSeries::new(
+                    p.iter().map(|q| (q.0, q.1)),
+                    c.stroke_width(2),
+                ))
+                .map_err(|e| e.to_string())?;
+            for &(x, _, lo, hi) in p {
+                if hi > lo {
+                    let bar = [
+                        vec![(x, lo), (x, hi)],
+                        vec![(x - cap, lo), (x + cap, lo)],
+                        vec![(x - cap, hi), (x + cap, hi)],
+                    ];
+                    chart
+                        .draw_series(
+                            bar.into_iter()
+                                .map(|l| PathElement::new(l, c.stroke_width(1))),
+                        )
+                        .map_err(|e| e.to_string())?;
+                }
+            }
             chart
-                .draw_series(p.iter().map(|&q| Circle::new(q, 3, c.filled())))
+                .draw_series(p.iter().map(|q| Circle::new((q.0, q.1), 3, c.filled())))
                 .map_err(|e| e.to_string())?;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
+        // The legend: its own panel right of the plot.
+        let text = ("sans-serif", 14).into_font();
+        legend
+            .draw(&Text::new("policy (95 % CI bars)", (8, 40), text.clone()))
             .map_err(|e| e.to_string())?;
+        for (k, (name, _)) in series.iter().enumerate() {
+            let c = PALETTE[k % PALETTE.len()];
+            let y = 66 + 22 * k as i32;
+            legend
+                .draw(&PathElement::new(vec![(8, y), (32, y)], c.stroke_width(2)))
+                .map_err(|e| e.to_string())?;
+            legend
+                .draw(&Circle::new((20, y), 3, c.filled()))
+                .map_err(|e| e.to_string())?;
+            legend
+                .draw(&Text::new(name.clone(), (40, y - 7), text.clone()))
+                .map_err(|e| e.to_string())?;
+        }
         root.present().map_err(|e| e.to_string())?;
     }
     Ok(svg)
@@ -163,15 +246,15 @@ pub(super) fn write_summary(
         let xlabel = match fc.first() {
             Some(c) if !c.param.is_empty() => {
                 if numeric {
-                    c.param.clone()
+                    axis_label(&c.param)
                 } else {
-                    format!("{} (index: {})", c.param, values.join(", "))
+                    format!("{} (index: {})", axis_label(&c.param), values.join(", "))
                 }
             }
             _ => "case".into(),
         };
         for (slug, title, get) in PLOTS {
-            let series: Vec<(String, Vec<(f64, f64)>)> = policies
+            let series: Vec<(String, Vec<Point>)> = policies
                 .iter()
                 .map(|p| {
                     let pts = values
@@ -187,7 +270,7 @@ pub(super) fn write_summary(
                                 })
                                 .collect();
                             (!rs.is_empty())
-                                .then(|| get(&group(&rs)).map(|y| (x(i, v), y)))
+                                .then(|| get(&group(&rs)).map(|(y, lo, hi)| (x(i, v), y, lo, hi)))
                                 .flatten()
                         })
                         .collect();

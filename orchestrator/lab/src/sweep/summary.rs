@@ -1,19 +1,11 @@
-//! summary.md: the runs of each (family, value, policy) aggregated into one table row.
+//! summary.md: the runs of each (family, value, policy) aggregated into one table row, with
+//! 95 % intervals (Wilson for the success rate, t for means) and the number of runs.
 use super::csv::Row;
 use super::shard::CaseLabel;
+use super::stats::{wilson, Estimate};
 
 fn num(r: &Row, k: &str) -> Option<f64> {
     r.get(k).and_then(|v| v.parse::<f64>().ok())
-}
-
-fn mean(v: &[f64]) -> Option<f64> {
-    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
-}
-
-fn sd(v: &[f64]) -> Option<f64> {
-    let m = mean(v)?;
-    (v.len() > 1)
-        .then(|| (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt())
 }
 
 /// A run succeeded: every drone arrived and no drone–drone or drone–obstacle loss.
@@ -30,63 +22,70 @@ pub struct Group {
     pub runs: usize,
     /// Share of successful runs.
     pub success: f64,
-    /// Mean share of drones arrived.
-    pub arrived: f64,
-    /// Mean drone–drone losses per run (and sd).
-    pub collisions: (f64, f64),
-    /// Mean drone–obstacle contacts per run.
-    pub obstacle: f64,
-    /// Smallest minimum separation over the runs, and the mean.
-    pub min_sep: (Option<f64>, Option<f64>),
-    /// Mean makespan of runs with an arrival.
-    pub makespan: Option<f64>,
-    /// Mean path ratio to the straight line.
-    pub path_ratio: Option<f64>,
-    /// Mean path ratio to the planned one-bend length.
-    pub planned_ratio: Option<f64>,
-    /// Mean compute per drone per tick (median of each run), µs.
-    pub compute_us: Option<f64>,
-    /// Mean condition-violation pair-ticks per run.
-    pub violations: f64,
-    /// Total losses with / without a violation in the window.
+    /// Wilson 95 % interval of the success rate.
+    pub success_ci: Option<(f64, f64)>,
+    /// Share of drones arrived (mean over runs).
+    pub arrived: Option<Estimate>,
+    /// Drone–drone losses per run.
+    pub collisions: Option<Estimate>,
+    /// Drone–obstacle contacts per run.
+    pub obstacle: Option<Estimate>,
+    /// Smallest minimum separation over the runs, m.
+    pub min_sep_min: Option<f64>,
+    /// Minimum separation per run, m.
+    pub min_sep: Option<Estimate>,
+    /// Makespan of runs with an arrival, s.
+    pub makespan: Option<Estimate>,
+    /// Path ratio to the straight line.
+    pub path_ratio: Option<Estimate>,
+    /// Path ratio to the planned one-bend length.
+    pub planned_ratio: Option<Estimate>,
+    /// Compute per drone per tick (median of each run), µs.
+    pub compute_us: Option<Estimate>,
+    /// Condition-violation pair-ticks per run.
+    pub violations: Option<Estimate>,
+    /// Total losses with a violation in the window.
     pub losses_with: f64,
     /// Total losses without.
     pub losses_without: f64,
     /// Mean intention angle error, degrees; mean p95.
     pub angle: (Option<f64>, Option<f64>),
-    /// Mean intention speed error, m/s.
-    pub speed_err: Option<f64>,
-    /// Mean infeasible commands per run.
-    pub infeasible: f64,
+    /// Intention speed error, m/s.
+    pub speed_err: Option<Estimate>,
+    /// Infeasible commands per run.
+    pub infeasible: Option<Estimate>,
 }
 
 /// Aggregates rows.
 pub fn group(rows: &[&Row]) -> Group {
     let col = |k: &str| -> Vec<f64> { rows.iter().filter_map(|r| num(r, k)).collect() };
+    let est = |k: &str| Estimate::of(&col(k));
     let share =
         |r: &Row| num(r, "arrived").unwrap_or(0.0) / num(r, "drones").unwrap_or(1.0).max(1.0);
-    let coll = col("collisions_drone_drone");
+    let successes = rows.iter().filter(|r| success(r)).count();
     let seps = col("min_separation_m");
     Group {
         runs: rows.len(),
-        success: rows.iter().filter(|r| success(r)).count() as f64 / rows.len().max(1) as f64,
-        arrived: mean(&rows.iter().map(|r| share(r)).collect::<Vec<_>>()).unwrap_or(0.0),
-        collisions: (mean(&coll).unwrap_or(0.0), sd(&coll).unwrap_or(0.0)),
-        obstacle: mean(&col("collisions_drone_obstacle")).unwrap_or(0.0),
-        min_sep: (seps.iter().copied().reduce(f64::min), mean(&seps)),
-        makespan: mean(&col("makespan_s")),
-        path_ratio: mean(&col("path_length_ratio")),
-        planned_ratio: mean(&col("planned_length_ratio")),
-        compute_us: mean(&col("latency_us.compute.p50")),
-        violations: mean(&col("condition_violations")).unwrap_or(0.0),
+        success: successes as f64 / rows.len().max(1) as f64,
+        success_ci: wilson(successes, rows.len()),
+        arrived: Estimate::of(&rows.iter().map(|r| share(r)).collect::<Vec<_>>()),
+        collisions: est("collisions_drone_drone"),
+        obstacle: est("collisions_drone_obstacle"),
+        min_sep_min: seps.iter().copied().reduce(f64::min),
+        min_sep: Estimate::of(&seps),
+        makespan: est("makespan_s"),
+        path_ratio: est("path_length_ratio"),
+        planned_ratio: est("planned_length_ratio"),
+        compute_us: est("latency_us.compute.p50"),
+        violations: est("condition_violations"),
         losses_with: col("separation_losses_with_violation").iter().sum(),
         losses_without: col("separation_losses_without_violation").iter().sum(),
         angle: (
-            mean(&col("intention.angle_mean_deg")),
-            mean(&col("intention.angle_p95_deg")),
+            Estimate::of(&col("intention.angle_mean_deg")).map(|e| e.mean),
+            Estimate::of(&col("intention.angle_p95_deg")).map(|e| e.mean),
         ),
-        speed_err: mean(&col("intention.speed_error_mean_mps")),
-        infeasible: mean(&col("infeasible_commands")).unwrap_or(0.0),
+        speed_err: est("intention.speed_error_mean_mps"),
+        infeasible: est("infeasible_commands"),
     }
 }
 
@@ -94,10 +93,22 @@ fn f(v: Option<f64>, d: usize) -> String {
     v.map_or("–".into(), |x| format!("{x:.d$}"))
 }
 
+fn e(v: &Option<Estimate>, d: usize) -> String {
+    v.as_ref().map_or("–".into(), |x| x.text(d))
+}
+
+/// `80 % [49–94]`: a rate in percent with its Wilson interval.
+fn rate(p: f64, ci: Option<(f64, f64)>) -> String {
+    match ci {
+        Some((lo, hi)) => format!("{:.0} % [{:.0}–{:.0}]", 100.0 * p, 100.0 * lo, 100.0 * hi),
+        None => "–".into(),
+    }
+}
+
 /// The markdown tables of a sweep (one per family).
 pub fn summary_markdown(name: &str, cases: &[CaseLabel], rows: &[Row]) -> String {
     let mut o = format!("# Sweep `{name}`\n\n");
-    o.push_str("Success = every drone arrived with no drone–drone or drone–obstacle loss. Collisions = drone–drone separation losses per run (mean ± sd). Min sep = smallest centre distance (min over runs / mean). Path/straight and path/planned = flown length over the straight start–goal line and over the planned one-bend length at the first command (arrived drones). Compute = median compute per drone per tick (µs, mean over runs). Viol = condition-violation pair-ticks per run; losses w/ / w/o = separation losses with / without a violation of the pair in the 2 s before; angle = mean / p95 angle between the paper's assumed and the flown velocity of neighbours (°).\n\n");
+    o.push_str("n = runs (seeds) in the row. Success = every drone arrived with no drone–drone or drone–obstacle loss, in % of runs with its Wilson 95 % interval in brackets. Every `a ± b` is a mean over the runs with the half-width of its 95 % Student t interval (no ± with one run). Arrived = share of drones arrived. Collisions = drone–drone separation losses per run. Min sep = smallest centre distance (min over runs / mean ± interval). Path/straight and path/planned = flown length over the straight start–goal line and over the planned one-bend length at the first command (arrived drones). Compute = median compute per drone per tick (µs). Viol = condition-violation pair-ticks per run; losses w/ / w/o = separation losses with / without a violation of the pair in the 2 s before (totals); angle = mean / p95 angle between the paper's assumed and the flown velocity of neighbours (°).\n\n");
     let mut families: Vec<&str> = Vec::new();
     for c in cases {
         if !families.contains(&c.family.as_str()) {
@@ -109,7 +120,7 @@ pub fn summary_markdown(name: &str, cases: &[CaseLabel], rows: &[Row]) -> String
         let param = fam_cases.first().map_or("", |c| c.param.as_str());
         o.push_str(&format!("## {fam}\n\n"));
         o.push_str(&format!(
-            "| {} | policy | runs | success | arrived | collisions | obst. | min sep (m) | makespan (s) | path/straight | path/planned | compute (µs) | viol | losses w/ / w/o | angle (°) | infeasible |\n",
+            "| {} | policy | n | success | arrived (%) | collisions | obst. | min sep (m) | makespan (s) | path/straight | path/planned | compute (µs) | viol | losses w/ / w/o | angle (°) | infeasible |\n",
             if param.is_empty() { "value" } else { param }
         ));
         o.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
@@ -133,28 +144,32 @@ pub fn summary_markdown(name: &str, cases: &[CaseLabel], rows: &[Row]) -> String
                 continue;
             }
             let g = group(&rs);
+            let arrived_pct = g.arrived.map(|a| Estimate {
+                mean: 100.0 * a.mean,
+                half: a.half.map(|h| 100.0 * h),
+                n: a.n,
+            });
             o.push_str(&format!(
-                "| {} | {} | {} | {:.0}% | {:.0}% | {:.2} ± {:.2} | {:.2} | {} / {} | {} | {} | {} | {} | {:.1} | {:.0} / {:.0} | {} / {} | {:.1} |\n",
+                "| {} | {} | {} | {} | {} | {} | {} | {} / {} | {} | {} | {} | {} | {} | {:.0} / {:.0} | {} / {} | {} |\n",
                 if value.is_empty() { "–" } else { &value },
                 policy,
                 g.runs,
-                100.0 * g.success,
-                100.0 * g.arrived,
-                g.collisions.0,
-                g.collisions.1,
-                g.obstacle,
-                f(g.min_sep.0, 2),
-                f(g.min_sep.1, 2),
-                f(g.makespan, 1),
-                f(g.path_ratio, 3),
-                f(g.planned_ratio, 3),
-                f(g.compute_us, 0),
-                g.violations,
+                rate(g.success, g.success_ci),
+                e(&arrived_pct, 0),
+                e(&g.collisions, 2),
+                e(&g.obstacle, 2),
+                f(g.min_sep_min, 2),
+                e(&g.min_sep, 2),
+                e(&g.makespan, 1),
+                e(&g.path_ratio, 3),
+                e(&g.planned_ratio, 3),
+                e(&g.compute_us, 0),
+                e(&g.violations, 1),
                 g.losses_with,
                 g.losses_without,
                 f(g.angle.0, 1),
                 f(g.angle.1, 1),
-                g.infeasible,
+                e(&g.infeasible, 1),
             ));
         }
         o.push('\n');

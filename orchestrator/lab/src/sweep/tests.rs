@@ -220,3 +220,44 @@ fn three_shards_merged_equal_the_unsharded_sweep_in_any_order() {
     let e = sweep(&args, &registry).expect_err("another shard's folder");
     assert!(e.to_string().contains("choose another --out"), "{e}");
 }
+
+#[test]
+fn figures_have_interval_bars_unit_labels_and_the_legend_beside_the_plot() {
+    assert_eq!(
+        axis_label("counterexample.jitter_m"),
+        "counterexample jitter (m)"
+    );
+    assert_eq!(axis_label("forest.density"), "forest density");
+    assert_eq!(axis_label("v_max_mps"), "v max (m/s)");
+    let series = vec![
+        (
+            "straight".to_string(),
+            vec![(1.0, 0.5, 0.2, 0.8), (2.0, 0.6, 0.3, 0.9)],
+        ),
+        (
+            "orca-alpha".to_string(),
+            vec![(1.0, 0.9, 0.7, 1.0), (2.0, 0.4, 0.4, 0.4)],
+        ),
+    ];
+    let svg = plot_svg("success rate (share of runs)", "x (m)", &series).expect("svg");
+    for name in ["straight", "orca-alpha"] {
+        let at = svg
+            .find(&format!("\n{name}\n</text>"))
+            .expect("legend entry");
+        let open = svg[..at].rfind("<text").expect("text element");
+        let x: f64 = svg[open..at]
+            .split("x=\"")
+            .nth(1)
+            .and_then(|r| r.split('"').next())
+            .and_then(|v| v.parse().ok())
+            .expect("x attribute");
+        assert!(
+            x >= 640.0,
+            "{name}: legend at x = {x}, inside the plot area"
+        );
+    }
+    // Three paths (bar and two caps) per point with an interval: 3 of the 4 points have one.
+    let paths = svg.matches("<polyline").count();
+    assert!(paths >= 2 + 9, "lines and interval bars: {paths}");
+    assert!(svg.contains("x (m)"));
+}
