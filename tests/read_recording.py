@@ -119,6 +119,8 @@ def main():
             problems.append(f"{topic}: schema encoding {senc!r}, expected 'jsonschema'")
         if topic == "/scene" and sname != "foxglove.SceneUpdate":
             problems.append(f"/scene: schema {sname!r}, expected 'foxglove.SceneUpdate'")
+        if topic == "/tf" and sname != "foxglove.FrameTransforms":
+            problems.append(f"/tf: schema {sname!r}, expected 'foxglove.FrameTransforms'")
     for topic, n in sorted(undecodable.items()):
         problems.append(f"{topic}: {n} messages are not JSON")
 
@@ -131,6 +133,7 @@ def main():
     expect("/timing", ticks, "one per tick")
     if scene:
         expect("/scene", ticks, "one per tick, scene on")
+        expect("/tf", ticks, "one per tick, scene on")
     elif counts.get("/scene"):
         problems.append(f"/scene: {counts['/scene']} messages although the scene is off")
     if tick_numbers and tick_numbers != list(range(tick_numbers[0], tick_numbers[0] + len(tick_numbers))):

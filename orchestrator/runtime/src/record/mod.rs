@@ -1,7 +1,8 @@
 //! `recording.mcap`: the run's recording, written incrementally while the run flies.
 //!
 //! Topics (all `json` messages with `jsonschema` schemas registered in the file; log time =
-//! simulated time in ns):
+//! the run's wall-clock start (Unix ns, metadata `start_unix_ns`) + simulated time, so a
+//! viewer shows the date of the run, not 1970, and messages stay spaced by simulated time):
 //!
 //! | topic | schema | per tick |
 //! |---|---|---|
@@ -11,6 +12,7 @@
 //! | `/world/events` | `swarm.Event` | 1 per world event; orchestrator events in between |
 //! | `/timing` | `swarm.Timing` | 1 |
 //! | `/scene` | `foxglove.SceneUpdate` | 1 (if the scene is on) |
+//! | `/tf` | `foxglove.FrameTransforms` | 1 (if the scene is on): frame `drone/<i>` per drone in `world`, so a viewer can follow one drone |
 //!
 //! The file is written in zstd chunks that close at tick boundaries, after at most
 //! [`CHUNK_TARGET_BYTES`] of messages or [`CHUNK_MAX_TICKS`] ticks, and every closed chunk is
@@ -50,6 +52,8 @@ pub const TOPIC_EVENTS: &str = "/world/events";
 pub const TOPIC_TIMING: &str = "/timing";
 /// The Foxglove 3-D scene.
 pub const TOPIC_SCENE: &str = "/scene";
+/// Per-drone frames (`foxglove.FrameTransforms`, with the scene).
+pub const TOPIC_TF: &str = "/tf";
 /// Name of the MCAP metadata record that describes the run.
 pub const METADATA_RUN: &str = "silent-swarm";
 /// Name of the MCAP metadata record that holds the resolved scenario (key `json`).
@@ -148,6 +152,7 @@ struct Channels {
     events: u16,
     timing: u16,
     scene: Option<u16>,
+    tf: Option<u16>,
     sense: Vec<u16>,
     command: Vec<u16>,
 }
@@ -169,6 +174,8 @@ pub struct Recorder {
     last_tick: Option<u64>,
     skipped: u64,
     last_log_time_ns: u64,
+    /// Wall-clock start of the run, Unix ns: the origin of every log time.
+    start_unix_ns: u64,
 }
 
 /// Simulated seconds to MCAP log time (ns); negative or non-finite times map to 0.
@@ -303,6 +310,10 @@ impl Recorder {
         );
         run.insert("scene".to_string(), options.scene.to_string());
         run.insert("frame_id".to_string(), FRAME_ID.to_string());
+        let start_unix_ns = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as u64);
+        run.insert("start_unix_ns".to_string(), start_unix_ns.to_string());
         writer
             .write_metadata(&Metadata {
                 name: METADATA_RUN.into(),
@@ -329,10 +340,16 @@ impl Recorder {
         let s_tick = add("swarm.TickRecord", schemas::tick_record())?;
         let s_event = add("swarm.Event", schemas::event())?;
         let s_timing = add("swarm.Timing", schemas::timing())?;
-        let s_scene = if options.scene {
-            Some(add("foxglove.SceneUpdate", schemas::scene_update())?)
+        let (s_scene, s_tf) = if options.scene {
+            (
+                Some(add("foxglove.SceneUpdate", schemas::scene_update())?),
+                Some(add(
+                    "foxglove.FrameTransforms",
+                    schemas::frame_transforms(),
+                )?),
+            )
         } else {
-            None
+            (None, None)
         };
         let (s_sense, s_command) = if options.per_drone_topics {
             (
@@ -355,6 +372,10 @@ impl Recorder {
             Some(s) => Some(chan(s, TOPIC_SCENE)?),
             None => None,
         };
+        let tf_ch = match s_tf {
+            Some(s) => Some(chan(s, TOPIC_TF)?),
+            None => None,
+        };
         let mut sense = Vec::new();
         let mut command = Vec::new();
         if options.per_drone_topics {
@@ -364,12 +385,18 @@ impl Recorder {
             }
         }
         writer.flush().map_err(mc)?;
-        let max_id = [tick, events, timing, scene_ch.unwrap_or(0)]
-            .into_iter()
-            .chain(sense.iter().copied())
-            .chain(command.iter().copied())
-            .max()
-            .unwrap_or(0);
+        let max_id = [
+            tick,
+            events,
+            timing,
+            scene_ch.unwrap_or(0),
+            tf_ch.unwrap_or(0),
+        ]
+        .into_iter()
+        .chain(sense.iter().copied())
+        .chain(command.iter().copied())
+        .max()
+        .unwrap_or(0);
         Ok(Recorder {
             path: path.to_owned(),
             writer,
@@ -378,6 +405,7 @@ impl Recorder {
                 events,
                 timing,
                 scene: scene_ch,
+                tf: tf_ch,
                 sense,
                 command,
             },
@@ -391,6 +419,7 @@ impl Recorder {
             last_tick: None,
             skipped: 0,
             last_log_time_ns: 0,
+            start_unix_ns,
         })
     }
 
@@ -461,7 +490,9 @@ impl Recorder {
             return Ok(());
         }
         self.last_tick = Some(record.tick);
-        let t = sim_time_ns(record.sim_time_s);
+        let t = self
+            .start_unix_ns
+            .saturating_add(sim_time_ns(record.sim_time_s));
         self.last_log_time_ns = self.last_log_time_ns.max(t);
 
         self.encode(TOPIC_TICK, record)?;
@@ -570,6 +601,10 @@ impl Recorder {
             builder.write_tick(record, t, &mut self.buf);
             self.emit(ch, t)?;
         }
+        if let Some(ch) = self.channels.tf {
+            scene::write_transforms(record, t, &mut self.buf);
+            self.emit(ch, t)?;
+        }
 
         self.ticks += 1;
         self.chunk_ticks += 1;
@@ -588,7 +623,7 @@ impl Recorder {
         kind: &str,
         payload: &serde_json::Value,
     ) -> Result<(), RecordError> {
-        let t = sim_time_ns(sim_time_s);
+        let t = self.start_unix_ns.saturating_add(sim_time_ns(sim_time_s));
         let msg = EventMsg {
             tick,
             sim_time_s,

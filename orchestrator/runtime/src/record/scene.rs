@@ -374,3 +374,39 @@ impl SceneBuilder {
         out.extend_from_slice(b"]}");
     }
 }
+
+#[derive(Serialize)]
+struct FrameTransform {
+    timestamp: Time,
+    parent_frame_id: &'static str,
+    child_frame_id: String,
+    translation: V3,
+    rotation: Quat,
+}
+
+/// The frame of drone `i` (`drone/<i>`), child of [`FRAME_ID`].
+pub fn drone_frame(i: usize) -> String {
+    format!("drone/{i}")
+}
+
+/// Writes the `foxglove.FrameTransforms` JSON of one tick into `out` (cleared first): every
+/// drone's frame at its position (no attitude is simulated: identity rotation).
+pub fn write_transforms(record: &TickRecord, log_time_ns: u64, out: &mut Vec<u8>) {
+    out.clear();
+    let t = Time::from_ns(log_time_ns);
+    let transforms: Vec<FrameTransform> = record
+        .drones
+        .iter()
+        .enumerate()
+        .map(|(i, d)| FrameTransform {
+            timestamp: t,
+            parent_frame_id: FRAME_ID,
+            child_frame_id: drone_frame(i),
+            translation: d.position_m.into(),
+            rotation: IDENTITY,
+        })
+        .collect();
+    // Plain structs of numbers and strings always serialise.
+    serde_json::to_writer(out, &serde_json::json!({ "transforms": transforms }))
+        .expect("frame transforms serialise");
+}

@@ -233,6 +233,42 @@ fn fg_vector3(description: &str) -> Value {
     })
 }
 
+/// `foxglove.FrameTransforms`: one frame per drone per tick.
+pub fn frame_transforms() -> Value {
+    let quaternion = json!({
+        "title": "foxglove.Quaternion",
+        "type": "object",
+        "properties": {
+            "x": { "type": "number" }, "y": { "type": "number" }, "z": { "type": "number" }, "w": { "type": "number" }
+        },
+        "required": ["x", "y", "z", "w"]
+    });
+    json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "foxglove.FrameTransforms",
+        "description": "The frame drone/<i> of every drone in the world frame",
+        "type": "object",
+        "properties": {
+            "transforms": {
+                "type": "array",
+                "items": {
+                    "title": "foxglove.FrameTransform",
+                    "type": "object",
+                    "properties": {
+                        "timestamp": fg_time("Log time of the tick"),
+                        "parent_frame_id": { "type": "string", "description": "world" },
+                        "child_frame_id": { "type": "string", "description": "drone/<i>" },
+                        "translation": fg_vector3("Drone position in the world frame, m"),
+                        "rotation": quaternion
+                    },
+                    "required": ["timestamp", "parent_frame_id", "child_frame_id", "translation", "rotation"]
+                }
+            }
+        },
+        "required": ["transforms"]
+    })
+}
+
 fn fg_color() -> Value {
     json!({
         "title": "foxglove.Color",

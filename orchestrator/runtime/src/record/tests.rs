@@ -78,6 +78,47 @@ fn recording_reads_back_every_tick() {
 }
 
 #[test]
+fn frames_per_drone_and_log_times_at_the_wall_clock_start() {
+    let dir = tempdir();
+    let path = dir.path().join(RECORDING_FILE);
+    let sc = synthetic_scenario(2);
+    let ticks = synthetic_ticks(&sc, 5);
+    write_recording(&path, &sc, &ticks, RecorderOptions::default());
+    let bytes = std::fs::read(&path).unwrap();
+    let mut start_ns = None;
+    for r in mcap::read::LinearReader::new(&bytes).unwrap() {
+        if let Ok(mcap::records::Record::Metadata(m)) = r {
+            if let Some(v) = m.metadata.get("start_unix_ns") {
+                start_ns = v.parse::<u64>().ok();
+            }
+        }
+    }
+    let start_ns = start_ns.expect("start_unix_ns in the run metadata");
+    // After 2020-01-01: a wall clock, not 1970.
+    assert!(start_ns > 1_577_836_800_000_000_000, "{start_ns}");
+    let mut tf = 0;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        assert!(m.log_time >= start_ns, "log time before the run's start");
+        if m.channel.topic == TOPIC_TF {
+            let schema = m.channel.schema.as_ref().expect("schema");
+            assert_eq!(schema.name, "foxglove.FrameTransforms");
+            let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            let t = &ticks[tf];
+            assert_eq!(m.log_time - start_ns, sim_time_ns(t.sim_time_s));
+            let tr = v["transforms"].as_array().expect("transforms");
+            assert_eq!(tr.len(), 2);
+            assert_eq!(tr[1]["child_frame_id"], "drone/1");
+            assert_eq!(tr[1]["parent_frame_id"], FRAME_ID);
+            assert_eq!(tr[1]["translation"]["x"], t.drones[1].position_m[0]);
+            assert_eq!(tr[1]["rotation"]["w"], 1.0);
+            tf += 1;
+        }
+    }
+    assert_eq!(tf, 5, "one FrameTransforms per tick");
+}
+
+#[test]
 fn summary_section_is_written() {
     let dir = tempdir();
     let path = dir.path().join(RECORDING_FILE);
@@ -91,8 +132,8 @@ fn summary_section_is_written() {
     let bytes = std::fs::read(&path).unwrap();
     let summary = mcap::Summary::read(&bytes).unwrap().expect("summary");
     let stats = summary.stats.expect("statistics");
-    // 10 ticks × (tick + timing + scene + 2 × 2 per-drone) + run.start + 1 separation loss
-    assert_eq!(stats.message_count, 10 * 7 + 1 + 1);
+    // 10 ticks × (tick + timing + scene + tf + 2 × 2 per-drone) + run.start + 1 separation loss
+    assert_eq!(stats.message_count, 10 * 8 + 1 + 1);
     let topics: Vec<&str> = summary
         .channels
         .values()
