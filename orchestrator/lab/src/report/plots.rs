@@ -300,6 +300,21 @@ pub(super) fn trajectories(
             }
             .map_err(err)?;
         }
+        // The key: each drone's id at its end point, in its colour (up to 64 drones; beyond,
+        // the labels would cover the paths), so 16+ similar colours stay tellable apart.
+        if rec.traj.len() <= 64 {
+            let font = (FONT, if rec.traj.len() > 24 { 10 } else { 12 }).into_font();
+            chart
+                .draw_series(rec.traj.iter().enumerate().filter_map(|(i, t)| {
+                    let last = t.last()?;
+                    Some(Text::new(
+                        i.to_string(),
+                        (last[ax], last[ay]),
+                        font.clone().color(&drone_color(i)),
+                    ))
+                }))
+                .map_err(err)?;
+        }
         chart
             .draw_series(rec.incidents.iter().take(500).map(|inc| {
                 Circle::new(

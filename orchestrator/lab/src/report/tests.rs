@@ -181,3 +181,24 @@ fn report_sample() {
     assert!(report.is_file(), "{} written", report.display());
     eprintln!("sample report: {}", report.display());
 }
+
+#[test]
+fn trajectories_of_sixteen_drones_carry_each_drone_id_as_a_key() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    synthetic_run(dir.path(), 16, 60);
+    let data = super::gather(dir.path()).expect("gather");
+    let rec = data.rec.as_ref().expect("recording");
+    let svg = super::plots::trajectories(data.scenario.as_ref(), rec, 0, 1, 900).expect("plot");
+    for i in 0..16 {
+        let c = crate::report::style::drone_color(i);
+        let fill = format!("fill=\"#{:02X}{:02X}{:02X}\"", c.0, c.1, c.2);
+        // A text element in the drone's colour whose content is its id.
+        let labelled = svg.split("<text").any(|t| {
+            t.contains(&fill)
+                && t.split('>')
+                    .nth(1)
+                    .is_some_and(|b| b.trim_start().starts_with(&format!("{i}\n</text")))
+        });
+        assert!(labelled, "drone {i} has no label in its colour");
+    }
+}
