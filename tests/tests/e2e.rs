@@ -4,8 +4,10 @@ mod common;
 
 mod agent_cmd;
 mod bench;
+mod descriptors;
 mod faults;
 mod isolation;
+mod kbend;
 mod profiling;
 mod python;
 mod realtime;

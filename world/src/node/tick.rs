@@ -38,6 +38,13 @@ pub(super) struct Flight<'a> {
     first_tick: bool,
     loss_timeout: Duration,
     hold_on_miss: bool,
+    /// The descriptor count was logged once every map was left (a test reads it).
+    descriptors_logged: bool,
+}
+
+/// The world's open descriptors (`/proc/self/fd`; 0 where there is no procfs).
+pub(super) fn open_descriptors() -> usize {
+    std::fs::read_dir("/proc/self/fd").map_or(0, |d| d.count())
 }
 
 impl<'a> Flight<'a> {
@@ -83,6 +90,7 @@ impl<'a> Flight<'a> {
             first_tick: true,
             loss_timeout,
             hold_on_miss: scenario.run.on_miss == crate::scenario::OnMiss::Hold,
+            descriptors_logged: false,
             node,
             run,
             args,
@@ -221,8 +229,9 @@ impl<'a> Flight<'a> {
                 .write_payload(*self.engine.frame(i))
                 .send()
                 .map_err(|e| crate::IpcError::drone(i as u32, "send frame", e))?;
-            let _ = ports.sense_notifier.notify();
         }
+        // One wake-up for every agent once all frames are out (`world/tick`).
+        self.run.notify_tick();
         Ok(first_send_ns)
     }
 
@@ -293,6 +302,16 @@ impl<'a> Flight<'a> {
     ) -> Result<(), WorldError> {
         for (i, reason) in &outcome.lost {
             self.engine.mark_lost(*i, reason);
+            // The next agent needs the map: publish it while the lost agent's node still
+            // holds the service's other slot (world/src/node/map.rs).
+            let map = crate::protocol::DroneMap::for_drone(
+                self.engine.scenario(),
+                &self.args.run_id,
+                *i as u32,
+            );
+            if let Err(e) = self.drones[*i].map.rejoin(&map) {
+                tracing::warn!(drone = i, "cannot publish the map again: {e}");
+            }
             self.roster.verified[*i] = false;
             // A replacement announced before the old agent was found dead (a restart of a
             // live agent): admit it as soon as it attaches.
@@ -305,7 +324,21 @@ impl<'a> Flight<'a> {
                 self.stamps[i].agent_receive_ns = c.agent_receive_ns;
                 self.stamps[i].agent_done_ns = c.agent_done_ns;
                 self.stamps[i].world_receive_ns = outcome.received_ns[i];
+                // An admitted agent answers frames only after it read its map: the world
+                // drops its map publisher (four descriptors per drone; world/src/node/map.rs).
+                // A realtime miss's stand-in command proves nothing.
+                if self.roster.verified[i] && !outcome.missed.contains(&i) {
+                    self.drones[i].map.leave();
+                }
             }
+        }
+        if !self.descriptors_logged && self.drones.iter().all(|d| d.map.has_left()) {
+            self.descriptors_logged = true;
+            tracing::info!(
+                fds = open_descriptors(),
+                drones = self.drones.len(),
+                "descriptors while flying (every map left)"
+            );
         }
         let step_start = monotonic_ns();
         let (record, report) =
@@ -345,8 +378,8 @@ impl<'a> Flight<'a> {
             frame.tick = self.engine.tick();
             frame.flags |= FRAME_STOP;
             let _ = ports.sense.send_copy(frame);
-            let _ = ports.sense_notifier.notify();
         }
+        self.run.notify_tick();
         let done = TickReport {
             tick: self.engine.tick(),
             kind: REPORT_DONE,

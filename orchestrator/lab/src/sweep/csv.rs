@@ -12,7 +12,7 @@ use super::{io, SweepError};
 
 /// The header of losses.csv.
 pub(super) const LOSSES_HEADER: &str =
-    "case,tick,a,b,distance_m,violated_at_loss,last_violation_tick,conditions_held,min_legs_distance_m";
+    "case,tick,a,b,distance_m,violated_at_loss,last_violation_tick,conditions_held,min_legs_distance_m,class,onset_tick,episode_ticks,episode_min_distance_m,clearance_violation";
 
 pub(super) const ID_COLUMNS: [&str; 9] = [
     "case", "family", "param", "value", "policy", "agents", "seed", "mode", "wall_s",

@@ -54,6 +54,10 @@ pub struct Group {
     pub speed_err: Option<Estimate>,
     /// Infeasible commands per run.
     pub infeasible: Option<Estimate>,
+    /// Commands with slack (VR-ORCA) per run.
+    pub slack: Option<Estimate>,
+    /// Total losses per class: crossing, shared bend, near legs, apart (+ no legs).
+    pub classes: [f64; 4],
 }
 
 /// Aggregates rows.
@@ -86,6 +90,14 @@ pub fn group(rows: &[&Row]) -> Group {
         ),
         speed_err: est("intention.speed_error_mean_mps"),
         infeasible: est("infeasible_commands"),
+        slack: est("slack_commands"),
+        classes: [
+            col("loss_classes.crossing").iter().sum(),
+            col("loss_classes.shared_bend").iter().sum(),
+            col("loss_classes.near_legs").iter().sum(),
+            col("loss_classes.apart").iter().sum::<f64>()
+                + col("loss_classes.no_legs").iter().sum::<f64>(),
+        ],
     }
 }
 
@@ -108,7 +120,7 @@ fn rate(p: f64, ci: Option<(f64, f64)>) -> String {
 /// The markdown tables of a sweep (one per family).
 pub fn summary_markdown(name: &str, cases: &[CaseLabel], rows: &[Row]) -> String {
     let mut o = format!("# Sweep `{name}`\n\n");
-    o.push_str("n = runs (seeds) in the row. Success = every drone arrived with no drone–drone or drone–obstacle loss, in % of runs with its Wilson 95 % interval in brackets. Every `a ± b` is a mean over the runs with the half-width of its 95 % Student t interval (no ± with one run). Arrived = share of drones arrived. Collisions = drone–drone separation losses per run. Min sep = smallest centre distance (min over runs / mean ± interval). Path/straight and path/planned = flown length over the straight start–goal line and over the planned one-bend length at the first command (arrived drones). Compute = median compute per drone per tick (µs). Viol = condition-violation pair-ticks per run; losses w/ / w/o = separation losses with / without a violation of the pair in the 2 s before (totals); angle = mean / p95 angle between the paper's assumed and the flown velocity of neighbours (°).\n\n");
+    o.push_str("n = runs (seeds) in the row. Success = every drone arrived with no drone–drone or drone–obstacle loss, in % of runs with its Wilson 95 % interval in brackets. Every `a ± b` is a mean over the runs with the half-width of its 95 % Student t interval (no ± with one run). Arrived = share of drones arrived. Collisions = drone–drone separation losses per run. Min sep = smallest centre distance (min over runs / mean ± interval). Path/straight and path/planned = flown length over the straight start–goal line and over the planned one-bend length at the first command (arrived drones). Compute = median compute per drone per tick (µs). Viol = condition-violation pair-ticks per run; losses w/ / w/o = separation losses with / without a violation of the pair in the 2 s before (totals); cross / shared / near / apart = the losses by class of the pair's first legs at the window's start (totals; docs/results.md; apart includes the rare no-legs); angle = mean / p95 angle between the paper's assumed and the flown velocity of neighbours (°). Infeasible / slack = commands per run whose avoidance problem was infeasible (fallback) / needed slack (VR-ORCA).\n\n");
     let mut families: Vec<&str> = Vec::new();
     for c in cases {
         if !families.contains(&c.family.as_str()) {
@@ -120,10 +132,10 @@ pub fn summary_markdown(name: &str, cases: &[CaseLabel], rows: &[Row]) -> String
         let param = fam_cases.first().map_or("", |c| c.param.as_str());
         o.push_str(&format!("## {fam}\n\n"));
         o.push_str(&format!(
-            "| {} | policy | n | success | arrived (%) | collisions | obst. | min sep (m) | makespan (s) | path/straight | path/planned | compute (µs) | viol | losses w/ / w/o | angle (°) | infeasible |\n",
+            "| {} | policy | n | success | arrived (%) | collisions | obst. | min sep (m) | makespan (s) | path/straight | path/planned | compute (µs) | viol | losses w/ / w/o | cross / shared / near / apart | angle (°) | infeasible | slack |\n",
             if param.is_empty() { "value" } else { param }
         ));
-        o.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+        o.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
         let mut keys: Vec<(String, String)> = Vec::new();
         for c in &fam_cases {
             let k = (c.value.clone(), c.policy.clone());
@@ -150,7 +162,7 @@ pub fn summary_markdown(name: &str, cases: &[CaseLabel], rows: &[Row]) -> String
                 n: a.n,
             });
             o.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {} | {} | {} / {} | {} | {} | {} | {} | {} | {:.0} / {:.0} | {} / {} | {} |\n",
+                "| {} | {} | {} | {} | {} | {} | {} | {} / {} | {} | {} | {} | {} | {} | {:.0} / {:.0} | {:.0} / {:.0} / {:.0} / {:.0} | {} / {} | {} | {} |\n",
                 if value.is_empty() { "–" } else { &value },
                 policy,
                 g.runs,
@@ -167,9 +179,14 @@ pub fn summary_markdown(name: &str, cases: &[CaseLabel], rows: &[Row]) -> String
                 e(&g.violations, 1),
                 g.losses_with,
                 g.losses_without,
+                g.classes[0],
+                g.classes[1],
+                g.classes[2],
+                g.classes[3],
                 f(g.angle.0, 1),
                 f(g.angle.1, 1),
                 e(&g.infeasible, 1),
+                e(&g.slack, 1),
             ));
         }
         o.push('\n');
