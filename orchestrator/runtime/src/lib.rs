@@ -12,6 +12,7 @@ pub mod loss_metrics;
 pub mod metrics;
 pub mod monitor_metrics;
 pub mod progress;
+pub mod provenance;
 pub mod record;
 pub mod run;
 pub mod rundir;
