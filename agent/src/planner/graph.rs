@@ -54,7 +54,7 @@ pub(super) fn sampled_path(
 ) -> Option<Vec<Vector3<f64>>> {
     let lo = Vector3::from(ctx.arena.min_m).add_scalar(ctx.c_arena);
     let hi = Vector3::from(ctx.arena.max_m).add_scalar(-ctx.c_arena);
-    if (0..3).any(|i| !(lo[i] <= hi[i]) || !lo[i].is_finite() || !hi[i].is_finite()) {
+    if (0..3).any(|i| lo[i] > hi[i] || !lo[i].is_finite() || !hi[i].is_finite()) {
         return None;
     }
     // Node 0 is the start D.
