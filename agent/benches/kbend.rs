@@ -1,6 +1,7 @@
 //! k-bend planner cost (docs/performance.md, "k-bend planner"): cold and warm plans for
 //! `max_bends` = 1, 2, 3 on a forest of 100 and 1000 trees, where one bend suffices, and on
-//! the same forest with two offset walls across the arena, where no one-bend path exists.
+//! two offset walls across the arena in the same forest (trees cleared between start, walls
+//! and goal), where no one-bend path exists.
 //! `cargo bench -p swarm-agent --features bench --bench kbend -- --warm-up-time 1 --measurement-time 3`
 use std::hint::black_box;
 use std::sync::Arc;
@@ -82,8 +83,16 @@ fn bench_kbend(c: &mut Criterion) {
         for n in [100usize, 1000] {
             let mut obstacles = forest(n);
             if with_walls {
+                // The band |x| < 25 m between start, walls and goal is kept free of trees, so
+                // the two-bend path exists (trees there can hide every gap); the trees outside
+                // still cost every query.
+                obstacles.retain(|o| match o {
+                    Obstacle::Cylinder { base_m, .. } => base_m[0].abs() >= 25.0,
+                    _ => true,
+                });
                 obstacles.extend(walls());
             }
+            eprintln!("kbend {map} n{n}: {} obstacles", obstacles.len());
             let field = Arc::new(ObstacleField::new(&obstacles));
             for k in [1usize, 2, 3] {
                 let id = format!("n{n}_k{k}");
