@@ -7,6 +7,7 @@ use swarm_world::geometry::ObstacleField;
 use swarm_world::protocol::DroneMap;
 use swarm_world::scenario::Obstacle;
 
+pub mod bvc;
 pub mod common;
 mod fixed_compute;
 pub mod orca_alpha;
@@ -15,6 +16,7 @@ pub mod registry;
 mod straight;
 pub mod vr_orca;
 
+pub use bvc::Bvc;
 pub use fixed_compute::FixedCompute;
 pub use orca_alpha::OrcaAlpha;
 pub use orca_full::OrcaFull;

@@ -11,7 +11,7 @@ use swarm_world::protocol::DroneMap;
 use swarm_world::scenario::Scenario;
 
 use super::{
-    DroneContext, FixedCompute, OrcaAlpha, OrcaFull, Policy, PolicyError, Straight, VrOrca,
+    Bvc, DroneContext, FixedCompute, OrcaAlpha, OrcaFull, Policy, PolicyError, Straight, VrOrca,
 };
 
 /// Longest accepted policy name, in bytes.
@@ -114,16 +114,17 @@ impl PolicyRegistry {
         PolicyRegistry::default()
     }
 
-    /// The policies of the `swarm` binary: `fixed-compute`, `orca-alpha`, `orca-tracked`,
-    /// `orca-zero`, `straight`, `vr-orca`.
+    /// The policies of the `swarm` binary: `bvc`, `fixed-compute`, `orca-alpha`,
+    /// `orca-tracked`, `orca-zero`, `straight`, `vr-orca`.
     pub fn builtin() -> PolicyRegistry {
-        let builtins: [(&str, BuiltinFactory); 6] = [
+        let builtins: [(&str, BuiltinFactory); 7] = [
             ("straight", |c| ok(Straight::new(c))),
             ("orca-alpha", |c| ok(OrcaAlpha::new(c))),
             ("vr-orca", |c| ok(VrOrca::new(c))),
             ("orca-tracked", |c| ok(OrcaFull::tracked(c))),
             ("orca-zero", |c| ok(OrcaFull::zero(c))),
             ("fixed-compute", |c| ok(FixedCompute::new(c))),
+            ("bvc", |c| ok(Bvc::new(c))),
         ];
         builtins
             .into_iter()
@@ -227,6 +228,7 @@ mod tests {
         assert_eq!(
             PolicyRegistry::builtin().names(),
             [
+                "bvc",
                 "fixed-compute",
                 "orca-alpha",
                 "orca-tracked",
