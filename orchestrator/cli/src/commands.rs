@@ -438,7 +438,7 @@ mod tests {
         assert!(text.contains("policy.name: \"potential-field\""), "{text}");
         assert!(
             text.contains(
-                "choose one of: fixed-compute, orca-alpha, orca-tracked, orca-zero, straight, vr-orca"
+                "choose one of: bvc, fixed-compute, orca-alpha, orca-tracked, orca-zero, straight, vr-orca"
             ),
             "{text}"
         );
