@@ -50,8 +50,10 @@ fn fly(s: &Scenario, ticks: u64) -> (f64, usize) {
     let n = s.drones();
     let mut policies: Vec<Box<dyn Policy>> = (0..n)
         .map(|i| {
-            make_policy(DroneContext::from_map(DroneMap::for_drone(s, "t", i as u32)))
-                .expect("bvc")
+            make_policy(DroneContext::from_map(DroneMap::for_drone(
+                s, "t", i as u32,
+            )))
+            .expect("bvc")
         })
         .collect();
     let mut p: Vec<Vector3<f64>> = s.starts_m.iter().map(|x| Vector3::from(*x)).collect();
