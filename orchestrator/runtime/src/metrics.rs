@@ -112,6 +112,14 @@ pub struct Metrics {
     /// Realtime deadline misses per drone (drone → count), only drones with any.
     #[serde(default)]
     pub deadline_misses_by_drone: BTreeMap<u32, u64>,
+    /// Realtime runs: the world's pacing thread's `sched_fifo`, `cpu_affinity` and
+    /// `mlockall`, each `applied` or `refused (reason)` (empty in lockstep).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub realtime_priorities: BTreeMap<String, String>,
+    /// Each tick with deadline misses and when it was flown (for `swarm bench`'s host/emulator
+    /// classification; not written to `metrics.json`).
+    #[serde(skip)]
+    pub miss_ticks: Vec<MissTick>,
     /// Foreign participants recorded (each once; also listed in `faults` as
     /// `intruder_refused`): see docs/ARCHITECTURE.md, Channels.
     #[serde(default)]
@@ -119,6 +127,17 @@ pub struct Metrics {
     /// Safety monitor and intention consistency (top-level keys of `metrics.json`).
     #[serde(flatten)]
     pub monitor: crate::monitor_metrics::MonitorMetrics,
+}
+
+/// A tick with deadline misses, on the machine's CLOCK_MONOTONIC.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct MissTick {
+    /// Tick.
+    pub tick: u64,
+    /// Misses counted in it.
+    pub misses: u64,
+    /// When the world gave up waiting for commands (the tick's deadline when it missed), ns.
+    pub gave_up_ns: u64,
 }
 
 /// One entry of [`Metrics::faults`].
@@ -215,6 +234,7 @@ impl MetricsAccumulator {
                     }),
             );
         }
+        let misses_before = m.deadline_misses;
         for e in &r.events {
             match e {
                 Event::SeparationLoss { .. } => m.collisions_drone_drone += 1,
@@ -349,6 +369,22 @@ impl MetricsAccumulator {
                 .get_mut("tick")
                 .expect("stage")
                 .record(r.makespan_ns);
+        }
+        let misses = m.deadline_misses - misses_before;
+        if misses > 0 {
+            // The world stamps each frame as it leaves and the tick's span from the first
+            // frame out to the end of its wait (`makespan_ns`).
+            let first_send_ns = r
+                .drones
+                .iter()
+                .map(|d| d.timestamps_ns[0])
+                .filter(|&t| t > 0)
+                .min();
+            m.miss_ticks.push(MissTick {
+                tick: r.tick,
+                misses,
+                gave_up_ns: first_send_ns.map_or(0, |t| t + r.makespan_ns),
+            });
         }
         self.monitor.absorb(r);
     }

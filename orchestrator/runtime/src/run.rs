@@ -191,7 +191,8 @@ pub fn run_with(
     };
     let _ = info;
     let timing = sink.timing();
-    let metrics = sink.finish()?;
+    let mut metrics = sink.finish()?;
+    metrics.realtime_priorities = read_priorities(&dir);
     crate::rundir::write_metrics(&dir, &metrics).map_err(folder_err(dir.path.clone()))?;
     Ok(RunOutcome {
         dir,
@@ -204,6 +205,14 @@ pub fn run_with(
             .map(|(a, b)| (b - a).as_secs_f64()),
         agent_problems,
     })
+}
+
+/// What the world's pacing thread got (the world writes the file in realtime runs).
+fn read_priorities(dir: &RunDir) -> std::collections::BTreeMap<String, String> {
+    std::fs::read_to_string(dir.path.join(swarm_world::node::PRIORITIES_FILE))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or_default()
 }
 
 fn run_info(

@@ -38,12 +38,22 @@ pub fn text(o: &RunOutcome, policy: &str, mode: &str, r_min_m: f64, dt_s: f64) -
             d.below_0_7_r_min,
         )
     };
+    let priorities = if m.realtime_priorities.is_empty() {
+        String::new()
+    } else {
+        let each: Vec<String> = m
+            .realtime_priorities
+            .iter()
+            .map(|(k, v)| format!("{k} {v}"))
+            .collect();
+        format!("realtime priorities of the world: {}\n", each.join(", "))
+    };
     format!(
         "{drones} drones, policy {policy}, {mode}: {ticks} ticks ({sim:.1} s simulated) in {wall:.2} s wall\n\
          arrived {arrived}/{drones}, separation losses drone-drone {dd}, drone-obstacle {dobs}, arena contacts {darena}, lost agents {lost}\n\
          {losses}min separation {sep} (r_min {r_min_m:.2} m), min obstacle clearance {clear}, rejected commands {rej}\n\
          avoidance: infeasible commands {infeasible}, commands with slack {slack}\n\
-         {faults}digest {digest}\n\
+         {faults}{priorities}digest {digest}\n\
          run folder {dir}",
         drones = m.drones,
         ticks = m.ticks,

@@ -6,6 +6,7 @@ mod intruders;
 mod lineage;
 mod map;
 mod ports;
+mod priority;
 mod realtime;
 mod scan;
 mod tick;
@@ -24,6 +25,7 @@ use crate::scenario::{self, Scenario};
 
 pub use connect::AgentRoster;
 pub use ports::{control_service, report_service, DronePorts, RunPorts};
+pub use priority::FILE as PRIORITIES_FILE;
 
 /// Arguments of `swarm world`.
 #[derive(Debug, Clone)]

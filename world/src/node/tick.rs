@@ -66,7 +66,12 @@ impl<'a> Flight<'a> {
         let schedule = args
             .realtime_hz
             .filter(|hz| hz.is_finite() && *hz > 0.0)
-            .map(|hz| realtime::Schedule::new(hz, engine.tick(), n));
+            .map(|hz| {
+                // This thread paces the ticks: it alone gets the realtime priorities,
+                // before the schedule starts (locking memory takes a while).
+                super::priority::raise_and_record(&args.run_dir);
+                realtime::Schedule::new(hz, engine.tick(), n)
+            });
         // A resumed world re-admits lost drones whose live agent the orchestrator named (a
         // restart not yet re-admitted when the old world died), as the old world would have.
         let restoring = (0..n)

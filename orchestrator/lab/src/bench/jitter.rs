@@ -1,36 +1,56 @@
 //! Host jitter probe: a thread that sleeps 1 ms at a time while a case flies and records how
 //! late it wakes. On a VM the hypervisor can pause every vCPU for tens of milliseconds; such a
 //! pause delays a realtime tick whatever the emulator does, and this probe sees it too.
+//! Gaps are timed on CLOCK_MONOTONIC, the clock of the world's stamps, so a stall can be
+//! matched with the ticks that missed their deadline (`classify`).
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
+
+use swarm_world::clock::monotonic_ns;
+
+use super::classify::Stall;
 
 /// What the probe saw.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Jitter {
     /// Wake-ups that came later than the threshold.
     pub stalls: u64,
     /// The longest gap between two wake-ups, ms.
     pub max_gap_ms: f64,
+    /// Every gap longer than the recording threshold, in time order.
+    pub windows: Vec<Stall>,
 }
 
 /// How long the probe sleeps per step.
 const STEP: Duration = Duration::from_millis(1);
 
-/// Counts gaps between wake-ups longer than `threshold` until `stop` is set.
-pub fn spawn_probe(threshold: Duration, stop: Arc<AtomicBool>) -> std::thread::JoinHandle<Jitter> {
+/// Counts gaps between wake-ups longer than `threshold` and records, with their times,
+/// those longer than `record` until `stop` is set.
+pub fn spawn_probe(
+    threshold: Duration,
+    record: Duration,
+    stop: Arc<AtomicBool>,
+) -> std::thread::JoinHandle<Jitter> {
+    let (threshold_ns, record_ns) = (threshold.as_nanos() as u64, record.as_nanos() as u64);
     std::thread::spawn(move || {
         let mut j = Jitter::default();
-        let mut prev = Instant::now();
+        let mut prev = monotonic_ns();
         while !stop.load(Ordering::Relaxed) {
             std::thread::sleep(STEP);
-            let now = Instant::now();
-            let gap = now - prev;
-            prev = now;
-            j.max_gap_ms = j.max_gap_ms.max(gap.as_secs_f64() * 1e3);
-            if gap > threshold {
+            let now = monotonic_ns();
+            let gap_ns = now.saturating_sub(prev);
+            j.max_gap_ms = j.max_gap_ms.max(gap_ns as f64 / 1e6);
+            if gap_ns > threshold_ns {
                 j.stalls += 1;
             }
+            if gap_ns > record_ns {
+                j.windows.push(Stall {
+                    start_ns: prev,
+                    end_ns: now,
+                });
+            }
+            prev = now;
         }
         j
     })
@@ -45,11 +65,21 @@ mod tests {
         // A threshold below the sleep step: every wake-up is "late", so the count is the
         // number of steps taken (the probe must have run), and the gap is at least a step.
         let stop = Arc::new(AtomicBool::new(false));
-        let probe = spawn_probe(Duration::from_micros(100), stop.clone());
+        let before = monotonic_ns();
+        let probe = spawn_probe(Duration::from_micros(100), Duration::ZERO, stop.clone());
         std::thread::sleep(Duration::from_millis(30));
         stop.store(true, Ordering::Relaxed);
         let j = probe.join().unwrap();
+        let after = monotonic_ns();
         assert!(j.stalls >= 1, "{j:?}");
         assert!(j.max_gap_ms >= 1.0, "{j:?}");
+        // With a zero recording threshold every gap is a window: consecutive, ordered, on
+        // the monotonic clock between the test's own two readings.
+        assert_eq!(j.windows.len() as u64, j.stalls, "{j:?}");
+        assert!(j.windows.windows(2).all(|w| w[0].end_ns == w[1].start_ns));
+        assert!(j
+            .windows
+            .iter()
+            .all(|w| before <= w.start_ns && w.start_ns < w.end_ns && w.end_ns <= after));
     }
 }

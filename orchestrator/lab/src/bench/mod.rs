@@ -2,6 +2,7 @@
 //! scenario multi-process (world + N agent processes) and in-process (every core), and
 //! reports tick latency, throughput, the overhead ratio, transport cost per agent, memory,
 //! descriptors and startup time. Figures are measurements, never test assertions.
+mod classify;
 mod jitter;
 mod sample;
 mod scenario;
@@ -136,6 +137,16 @@ pub struct BenchRow {
     pub host_stalls: u64,
     /// The probe's longest gap, ms.
     pub host_max_gap_ms: f64,
+    /// Deadline misses in a tick whose window (the scheduled tick ± 2 ms) overlaps a gap of
+    /// the probe longer than a quarter period (realtime) or 10 ms (lockstep): the host's.
+    pub misses_host: u64,
+    /// The other deadline misses: the emulator's own.
+    pub misses_emulator: u64,
+    /// The first ticks (at most 32) with emulator misses.
+    pub emulator_miss_ticks: Vec<u64>,
+    /// The world's pacing thread: `sched_fifo`, `cpu_affinity`, `mlockall` → `applied` or
+    /// `refused (…)` (empty in lockstep).
+    pub realtime_priorities: std::collections::BTreeMap<String, String>,
     /// Digests equal (multi-process vs in-process).
     pub digests_equal: bool,
 }
@@ -263,7 +274,12 @@ pub fn case(
     let threshold = plan.realtime_hz.map_or(Duration::from_millis(10), |hz| {
         Duration::from_secs_f64(1.0 / hz)
     });
-    let probe = jitter::spawn_probe(threshold, stop.clone());
+    // Stalls shorter than a tick can still eat the slack of one: record from a quarter
+    // period on, for the classification.
+    let record = plan
+        .realtime_hz
+        .map_or(threshold, |_| threshold.div_f64(4.0));
+    let probe = jitter::spawn_probe(threshold, record, stop.clone());
     let multi = fly(plan, p, n, wake, false);
     stop.store(true, Ordering::Relaxed);
     let res = sampler.join().unwrap_or_default();
@@ -275,6 +291,11 @@ pub fn case(
         tick_stage(&single, |q| q.p50),
     );
     let mib = |kib: u64| kib as f64 / 1024.0;
+    let classes = classify::classify(
+        &multi.metrics.miss_ticks,
+        &host.windows,
+        threshold.as_nanos() as u64,
+    );
     Ok(BenchRow {
         policy: p.label(),
         wake_yield_us: wake,
@@ -295,6 +316,10 @@ pub fn case(
         ticks_with_misses: ticks_with_misses(&multi),
         host_stalls: host.stalls,
         host_max_gap_ms: host.max_gap_ms,
+        misses_host: classes.host,
+        misses_emulator: classes.emulator,
+        emulator_miss_ticks: classes.emulator_ticks,
+        realtime_priorities: multi.metrics.realtime_priorities.clone(),
         digests_equal: multi.metrics.digest == single.metrics.digest,
     })
 }
@@ -302,15 +327,15 @@ pub fn case(
 /// The markdown table of `rows`.
 pub fn table(rows: &[BenchRow]) -> String {
     let mut t = String::from(
-        "| policy | wake yield µs | N | tick p50 ms | tick p99 ms | ticks/s | in-proc tick p50 ms | in-proc ticks/s | overhead ratio | transport µs/agent/tick | world RSS MiB | agent RSS MiB | world fds | startup s | lost | misses (ticks) | host stalls (max ms) | digest = |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| policy | wake yield µs | N | tick p50 ms | tick p99 ms | ticks/s | in-proc tick p50 ms | in-proc ticks/s | overhead ratio | transport µs/agent/tick | world RSS MiB | agent RSS MiB | world fds | startup s | lost | misses (ticks) | misses host | misses emulator | host stalls (max ms) | digest = |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let _ = writeln!(
             t,
-            "| {} | {} | {} | {:.3} | {:.3} | {:.0} | {:.3} | {:.0} | {:.2} | {:.1} | {:.1} | {:.1} | {} | {:.2} | {} | {} ({}) | {} ({:.0}) | {} |",
+            "| {} | {} | {} | {:.3} | {:.3} | {:.0} | {:.3} | {:.0} | {:.2} | {:.1} | {:.1} | {:.1} | {} | {:.2} | {} | {} ({}) | {} | {} | {} ({:.0}) | {} |",
             r.policy, r.wake_yield_us, r.agents, r.tick_p50_ms, r.tick_p99_ms, r.ticks_per_s, r.inproc_tick_p50_ms,
             r.inproc_ticks_per_s, r.overhead_ratio, r.transport_us_per_agent, r.world_rss_mib, r.agent_rss_mib,
-            r.world_fds, r.startup_s, r.lost_agents, r.deadline_misses, r.ticks_with_misses, r.host_stalls, r.host_max_gap_ms,
+            r.world_fds, r.startup_s, r.lost_agents, r.deadline_misses, r.ticks_with_misses, r.misses_host, r.misses_emulator, r.host_stalls, r.host_max_gap_ms,
             if r.digests_equal { "yes" } else { "NO" }
         );
     }

@@ -1,0 +1,118 @@
+//! Sorts a realtime run's deadline misses into *host* misses (the tick's window overlaps a
+//! stall the host jitter probe saw: the machine, not the emulator, lost the time) and
+//! *emulator* misses (everything else, including a miss whose time is unknown). Pure: it
+//! takes the windows and the stalls as values.
+use swarm_runtime::metrics::MissTick;
+
+/// Slack on each side of a tick's window, ns: the probe sleeps 1 ms per step, so a stall
+/// it reports can start up to a step before or end up to a step after the real one; a
+/// second millisecond covers the clock reads around the world's stamps.
+pub const TOLERANCE_NS: u64 = 2_000_000;
+
+/// A stall the probe saw, on CLOCK_MONOTONIC, ns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Stall {
+    /// The wake-up before the gap.
+    pub start_ns: u64,
+    /// The late wake-up.
+    pub end_ns: u64,
+}
+
+/// Deadline misses by cause.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct MissClasses {
+    /// Misses in a tick whose window overlaps a probe stall.
+    pub host: u64,
+    /// The others.
+    pub emulator: u64,
+    /// The first ticks with emulator misses (at most [`MAX_LISTED`]), to look at.
+    pub emulator_ticks: Vec<u64>,
+}
+
+/// How many emulator-miss ticks [`MissClasses::emulator_ticks`] keeps.
+pub const MAX_LISTED: usize = 32;
+
+/// Classifies each miss tick: its window is the scheduled tick, `period_ns` before the
+/// instant the world gave up waiting (the deadline) up to that instant, widened by
+/// [`TOLERANCE_NS`] on both sides. `stalls` need not be sorted.
+pub fn classify(misses: &[MissTick], stalls: &[Stall], period_ns: u64) -> MissClasses {
+    let mut c = MissClasses::default();
+    for t in misses {
+        let known = t.gave_up_ns > 0;
+        let from = t
+            .gave_up_ns
+            .saturating_sub(period_ns)
+            .saturating_sub(TOLERANCE_NS);
+        let to = t.gave_up_ns.saturating_add(TOLERANCE_NS);
+        let host = known && stalls.iter().any(|s| s.start_ns <= to && s.end_ns >= from);
+        if host {
+            c.host += t.misses;
+        } else {
+            c.emulator += t.misses;
+            if c.emulator_ticks.len() < MAX_LISTED {
+                c.emulator_ticks.push(t.tick);
+            }
+        }
+    }
+    c
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+    const PERIOD: u64 = 20 * MS;
+
+    fn miss(tick: u64, misses: u64, gave_up_ms: u64) -> MissTick {
+        MissTick {
+            tick,
+            misses,
+            gave_up_ns: gave_up_ms * MS,
+        }
+    }
+
+    fn stall(a_ms: u64, b_ms: u64) -> Stall {
+        Stall {
+            start_ns: a_ms * MS,
+            end_ns: b_ms * MS,
+        }
+    }
+
+    #[test]
+    fn a_miss_inside_a_stall_is_the_hosts_and_one_far_from_any_is_the_emulators() {
+        // Tick 5's window is [980, 1000] ms; the stall [985, 1010] overlaps it.
+        // Tick 9's window is [1980, 2000] ms: no stall near it.
+        let c = classify(
+            &[miss(5, 3, 1000), miss(9, 2, 2000)],
+            &[stall(985, 1010)],
+            PERIOD,
+        );
+        assert_eq!(c.host, 3);
+        assert_eq!(c.emulator, 2);
+        assert_eq!(c.emulator_ticks, vec![9]);
+    }
+
+    #[test]
+    fn the_tolerance_is_two_milliseconds_on_each_side() {
+        // Window [980, 1000] ms widened to [978, 1002] ms.
+        let ticks = [miss(1, 1, 1000)];
+        let host = |s: Stall| classify(&ticks, &[s], PERIOD).host;
+        assert_eq!(host(stall(1001, 1030)), 1, "starts 1 ms after the deadline");
+        assert_eq!(host(stall(1003, 1030)), 0, "starts 3 ms after the deadline");
+        assert_eq!(host(stall(950, 979)), 1, "ends 1 ms before the window");
+        assert_eq!(host(stall(950, 977)), 0, "ends 3 ms before the window");
+        assert_eq!(host(stall(900, 1100)), 1, "covers the window");
+    }
+
+    #[test]
+    fn a_miss_without_a_time_is_the_emulators_and_the_list_is_bounded() {
+        let c = classify(&[miss(2, 4, 0)], &[stall(0, 5_000)], PERIOD);
+        assert_eq!((c.host, c.emulator), (0, 4));
+        let many: Vec<MissTick> = (0..100).map(|k| miss(k, 1, 1000 + 100 * k)).collect();
+        let c = classify(&many, &[], PERIOD);
+        assert_eq!(c.emulator, 100);
+        assert_eq!(c.emulator_ticks.len(), MAX_LISTED);
+        assert_eq!(c.emulator_ticks[0], 0);
+    }
+}
