@@ -122,6 +122,23 @@ fn realtime_bench_counts_misses_per_tick() {
     // A tick with a miss has between one and two (drones) of them.
     assert!(ticks <= 40 && misses >= ticks && misses <= 2 * ticks, "{r}");
     assert!(r["host_stalls"].is_u64() && r["host_max_gap_ms"].as_f64().unwrap() >= 1.0);
+    // Every miss is classified, host or emulator.
+    let (host, emulator) = (
+        r["misses_host"].as_u64().unwrap(),
+        r["misses_emulator"].as_u64().unwrap(),
+    );
+    assert_eq!(host + emulator, misses, "{r}");
+    assert!(r["emulator_miss_ticks"].as_array().unwrap().len() as u64 <= emulator);
+    // The world's pacing thread tried each realtime priority (applied or refused).
+    let p = r["realtime_priorities"].as_object().unwrap();
+    for k in ["sched_fifo", "cpu_affinity", "mlockall"] {
+        let v = p.get(k).and_then(|v| v.as_str()).unwrap_or("");
+        assert!(
+            v.starts_with("applied") || v.starts_with("refused ("),
+            "{k}: {p:?}"
+        );
+    }
+    assert_eq!(p.len(), 3, "{p:?}");
     // The realtime run really ran on the clock: 40 ticks at 100 Hz.
     let multi = std::fs::read_dir(&out)
         .unwrap()

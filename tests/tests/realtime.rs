@@ -74,10 +74,25 @@ fn normal_agents_at_a_low_rate_miss_nothing_and_lockstep_stays_the_default() {
         m["deadline_misses_by_drone"]
     );
     assert_eq!(m["lost_agents"], 0);
+    // The world's pacing thread tried each realtime priority; the run flew either way.
+    let p = m["realtime_priorities"]
+        .as_object()
+        .expect("realtime_priorities");
+    for k in ["sched_fifo", "cpu_affinity", "mlockall"] {
+        let v = p.get(k).and_then(|v| v.as_str()).unwrap_or("");
+        assert!(
+            v.starts_with("applied") || v.starts_with("refused ("),
+            "{k}: {p:?}"
+        );
+    }
     assert_nothing_left(&tmp.path().join("rt"));
     // Without --mode, lockstep: identical to the in-process twin.
     let a = run_swarm(&[sc, "--no-report"], &tmp.path().join("ls"));
     let b = run_swarm(&[sc, "--no-report", "--in-process"], &tmp.path().join("ip"));
+    assert!(
+        a.get("realtime_priorities").is_none(),
+        "lockstep raises no priority"
+    );
     assert_eq!(a["digest"], b["digest"]);
     // Realtime without a rate is refused before any process starts.
     let o = wait_bounded(
