@@ -136,6 +136,8 @@ pub struct MissTick {
     pub tick: u64,
     /// Misses counted in it.
     pub misses: u64,
+    /// When the world sent the tick's first frame, ns (0 if unknown).
+    pub first_send_ns: u64,
     /// When the world gave up waiting for commands (the tick's deadline when it missed), ns.
     pub gave_up_ns: u64,
 }
@@ -383,6 +385,7 @@ impl MetricsAccumulator {
             m.miss_ticks.push(MissTick {
                 tick: r.tick,
                 misses,
+                first_send_ns: first_send_ns.unwrap_or(0),
                 gave_up_ns: first_send_ns.map_or(0, |t| t + r.makespan_ns),
             });
         }

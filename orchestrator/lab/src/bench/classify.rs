@@ -32,17 +32,19 @@ pub struct MissClasses {
 /// How many emulator-miss ticks [`MissClasses::emulator_ticks`] keeps.
 pub const MAX_LISTED: usize = 32;
 
-/// Classifies each miss tick: its window is the scheduled tick, `period_ns` before the
-/// instant the world gave up waiting (the deadline) up to that instant, widened by
+/// Classifies each miss tick: its window runs from the tick's scheduled start (the earlier
+/// of its first frame out and one period before the instant the world gave up waiting) to
+/// that instant (the deadline, or a little after it when the world woke late), widened by
 /// [`TOLERANCE_NS`] on both sides. `stalls` need not be sorted.
 pub fn classify(misses: &[MissTick], stalls: &[Stall], period_ns: u64) -> MissClasses {
     let mut c = MissClasses::default();
     for t in misses {
         let known = t.gave_up_ns > 0;
-        let from = t
-            .gave_up_ns
-            .saturating_sub(period_ns)
-            .saturating_sub(TOLERANCE_NS);
+        let mut start = t.gave_up_ns.saturating_sub(period_ns);
+        if t.first_send_ns > 0 {
+            start = start.min(t.first_send_ns);
+        }
+        let from = start.saturating_sub(TOLERANCE_NS);
         let to = t.gave_up_ns.saturating_add(TOLERANCE_NS);
         let host = known && stalls.iter().any(|s| s.start_ns <= to && s.end_ns >= from);
         if host {
@@ -68,6 +70,8 @@ mod tests {
         MissTick {
             tick,
             misses,
+            // The world started sending at the scheduled start.
+            first_send_ns: (gave_up_ms * MS).saturating_sub(PERIOD),
             gave_up_ns: gave_up_ms * MS,
         }
     }
@@ -103,6 +107,22 @@ mod tests {
         assert_eq!(host(stall(950, 979)), 1, "ends 1 ms before the window");
         assert_eq!(host(stall(950, 977)), 0, "ends 3 ms before the window");
         assert_eq!(host(stall(900, 1100)), 1, "covers the window");
+    }
+
+    #[test]
+    fn a_world_that_gave_up_late_keeps_the_window_from_its_first_frame() {
+        // Frames out at 980 ms, the world woke 3 ms after the 1000 ms deadline: the window
+        // is [980, 1003] ms widened to [978, 1005] ms, not [983, 1003].
+        let t = MissTick {
+            tick: 1,
+            misses: 1,
+            first_send_ns: 980 * MS,
+            gave_up_ns: 1003 * MS,
+        };
+        assert_eq!(classify(&[t], &[stall(960, 979)], PERIOD).host, 1);
+        assert_eq!(classify(&[t], &[stall(960, 977)], PERIOD).host, 0);
+        assert_eq!(classify(&[t], &[stall(1005, 1020)], PERIOD).host, 1);
+        assert_eq!(classify(&[t], &[stall(1006, 1020)], PERIOD).host, 0);
     }
 
     #[test]
