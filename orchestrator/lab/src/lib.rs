@@ -4,6 +4,7 @@
 
 pub mod bench;
 pub mod flatten;
+mod font;
 pub mod replay;
 pub mod report;
 pub mod sweep;

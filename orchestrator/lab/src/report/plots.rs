@@ -27,6 +27,7 @@ const CONTACT: RGBColor = RGBColor(160, 30, 30);
 /// `chart` (a macro, not a function: the chart borrows the string it writes into).
 macro_rules! chart_svg {
     ($size:expr, $y_label_px:expr, $x:expr, $y:expr, |$chart:ident| $body:block) => {{
+        crate::font::ensure_registered();
         let mut svg = String::new();
         {
             let root = SVGBackend::with_string(&mut svg, $size).into_drawing_area();
@@ -197,6 +198,7 @@ pub(super) fn trajectories(
     let height = (plot_h + label_x + 2.0 * margin).round() as u32;
     let (xr, yr) = equal_aspect(xr, yr, plot_w, plot_h);
 
+    crate::font::ensure_registered();
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (width, height)).into_drawing_area();

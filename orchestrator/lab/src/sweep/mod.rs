@@ -40,6 +40,8 @@ mod csv;
 mod grid;
 mod merge;
 mod plots;
+#[cfg(all(test, feature = "png"))]
+mod png_tests;
 mod runner;
 mod shard;
 mod stats;

@@ -102,6 +102,20 @@ pub fn axis_label(key: &str) -> String {
     }
 }
 
+/// The SVG figures' size in CSS pixels (96 per inch: 8.54 × 4.38 in).
+const SVG_PX: (u32, u32) = (820, 420);
+
+/// PNG pixels per SVG pixel: 300 dpi over CSS's 96, so the PNG has the SVG's physical size.
+#[cfg(feature = "png")]
+pub const PNG_SCALE: f64 = 300.0 / 96.0;
+
+/// The PNG figures' size: the SVG's at 300 dpi, rounded up (2563 × 1313 px).
+#[cfg(feature = "png")]
+pub fn png_px() -> (u32, u32) {
+    let up = |v: u32| (f64::from(v) * PNG_SCALE).ceil() as u32;
+    (up(SVG_PX.0), up(SVG_PX.1))
+}
+
 /// One SVG: a metric against the family's parameter (its index when not numeric), a line
 /// per policy with 95 % interval bars, the legend beside the plot (never over the data).
 pub fn plot_svg(
@@ -109,8 +123,51 @@ pub fn plot_svg(
     xlabel: &str,
     series: &[(String, Vec<Point>)],
 ) -> Result<String, String> {
+    use plotters::prelude::*;
+    crate::font::ensure_registered();
+    let mut svg = String::new();
+    draw(
+        SVGBackend::with_string(&mut svg, SVG_PX).into_drawing_area(),
+        1.0,
+        title,
+        xlabel,
+        series,
+    )?;
+    Ok(svg)
+}
+
+/// The same figure as [`plot_svg`] written to `path` as a 300 dpi PNG: every length (fonts,
+/// strokes, margins, markers) scaled by [`PNG_SCALE`].
+#[cfg(feature = "png")]
+pub fn plot_png(
+    path: &Path,
+    title: &str,
+    xlabel: &str,
+    series: &[(String, Vec<Point>)],
+) -> Result<(), String> {
+    use plotters::prelude::*;
+    crate::font::ensure_registered();
+    draw(
+        BitMapBackend::new(path, png_px()).into_drawing_area(),
+        PNG_SCALE,
+        title,
+        xlabel,
+        series,
+    )
+}
+
+/// Draws one figure on `root`, every length in SVG pixels times `scale`.
+fn draw<DB: plotters::prelude::DrawingBackend>(
+    root: plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
+    scale: f64,
+    title: &str,
+    xlabel: &str,
+    series: &[(String, Vec<Point>)],
+) -> Result<(), String> {
     use crate::report::style::PALETTE;
     use plotters::prelude::*;
+    let px = |v: f64| (v * scale).round() as i32;
+    let upx = |v: f64| (v * scale).round() as u32;
     let pts: Vec<Point> = series.iter().flat_map(|(_, p)| p.iter().copied()).collect();
     if pts.is_empty() {
         return Err("no data".into());
@@ -138,72 +195,90 @@ pub fn plot_svg(
     y1 += 0.08 * (y1 - y0);
     y0 = y0.min(0.0);
     let cap = 0.012 * (x1 - x0);
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (820, 420)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let (plot, legend) = root.split_horizontally(640);
-        let mut chart = ChartBuilder::on(&plot)
-            .caption(title, ("sans-serif", 17))
-            .margin(12)
-            .x_label_area_size(44)
-            .y_label_area_size(64)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(|e| e.to_string())?;
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    let (plot, legend) = root.split_horizontally(px(640.0));
+    let mut chart = ChartBuilder::on(&plot)
+        .caption(title, ("sans-serif", 17.0 * scale))
+        .margin(px(12.0))
+        .x_label_area_size(px(44.0))
+        .y_label_area_size(px(64.0))
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(e)?;
+    // plotters' defaults (12 px labels, 5 px ticks, 1 px lines) made explicit so they scale.
+    let label = ("sans-serif", 12.0 * scale);
+    chart
+        .configure_mesh()
+        .x_desc(xlabel)
+        .y_desc(title)
+        .label_style(label)
+        .axis_desc_style(label)
+        .set_all_tick_mark_size(px(5.0))
+        .axis_style(BLACK.stroke_width(upx(1.0)))
+        .bold_line_style(BLACK.mix(0.2).stroke_width(upx(1.0)))
+        .light_line_style(BLACK.mix(0.1).stroke_width(upx(1.0)))
+        .draw()
+        .map_err(e)?;
+    for (k, (_, p)) in series.iter().enumerate() {
+        let c = PALETTE[k % PALETTE.len()];
         chart
-            .configure_mesh()
-            .x_desc(xlabel)
-            .y_desc(title)
-            .draw()
-            .map_err(|e| e.to_string())?;
-        for (k, (_, p)) in series.iter().enumerate() {
-            let c = PALETTE[k % PALETTE.len()];
-            chart
-                .draw_series(LineSeries::new(
-                    p.iter().map(|q| (q.0, q.1)),
-                    c.stroke_width(2),
-                ))
-                .map_err(|e| e.to_string())?;
-            for &(x, _, lo, hi) in p {
-                if hi > lo {
-                    let bar = [
-                        vec![(x, lo), (x, hi)],
-                        vec![(x - cap, lo), (x + cap, lo)],
-                        vec![(x - cap, hi), (x + cap, hi)],
-                    ];
-                    chart
-                        .draw_series(
-                            bar.into_iter()
-                                .map(|l| PathElement::new(l, c.stroke_width(1))),
-                        )
-                        .map_err(|e| e.to_string())?;
-                }
+            .draw_series(LineSeries::new(
+                p.iter().map(|q| (q.0, q.1)),
+                c.stroke_width(upx(2.0)),
+            ))
+            .map_err(e)?;
+        for &(x, _, lo, hi) in p {
+            if hi > lo {
+                let bar = [
+                    vec![(x, lo), (x, hi)],
+                    vec![(x - cap, lo), (x + cap, lo)],
+                    vec![(x - cap, hi), (x + cap, hi)],
+                ];
+                chart
+                    .draw_series(
+                        bar.into_iter()
+                            .map(|l| PathElement::new(l, c.stroke_width(upx(1.0)))),
+                    )
+                    .map_err(e)?;
             }
-            chart
-                .draw_series(p.iter().map(|q| Circle::new((q.0, q.1), 3, c.filled())))
-                .map_err(|e| e.to_string())?;
         }
-        // The legend: its own panel right of the plot.
-        let text = ("sans-serif", 14).into_font();
-        legend
-            .draw(&Text::new("policy (95 % CI bars)", (8, 40), text.clone()))
-            .map_err(|e| e.to_string())?;
-        for (k, (name, _)) in series.iter().enumerate() {
-            let c = PALETTE[k % PALETTE.len()];
-            let y = 66 + 22 * k as i32;
-            legend
-                .draw(&PathElement::new(vec![(8, y), (32, y)], c.stroke_width(2)))
-                .map_err(|e| e.to_string())?;
-            legend
-                .draw(&Circle::new((20, y), 3, c.filled()))
-                .map_err(|e| e.to_string())?;
-            legend
-                .draw(&Text::new(name.clone(), (40, y - 7), text.clone()))
-                .map_err(|e| e.to_string())?;
-        }
-        root.present().map_err(|e| e.to_string())?;
+        chart
+            .draw_series(
+                p.iter()
+                    .map(|q| Circle::new((q.0, q.1), px(3.0), c.filled())),
+            )
+            .map_err(e)?;
     }
-    Ok(svg)
+    // The legend: its own panel right of the plot.
+    let text = ("sans-serif", 14.0 * scale).into_font();
+    legend
+        .draw(&Text::new(
+            "policy (95 % CI bars)",
+            (px(8.0), px(40.0)),
+            text.clone(),
+        ))
+        .map_err(e)?;
+    for (k, (name, _)) in series.iter().enumerate() {
+        let c = PALETTE[k % PALETTE.len()];
+        let y = px(66.0 + 22.0 * k as f64);
+        legend
+            .draw(&PathElement::new(
+                vec![(px(8.0), y), (px(32.0), y)],
+                c.stroke_width(upx(2.0)),
+            ))
+            .map_err(e)?;
+        legend
+            .draw(&Circle::new((px(20.0), y), px(3.0), c.filled()))
+            .map_err(e)?;
+        legend
+            .draw(&Text::new(
+                name.clone(),
+                (px(40.0), y - px(7.0)),
+                text.clone(),
+            ))
+            .map_err(e)?;
+    }
+    root.present().map_err(e)
 }
 
 /// Writes summary.md (with the provenance of `manifest`) and the figures.
@@ -280,6 +355,13 @@ pub(super) fn write_summary(
             if let Ok(svg) = plot_svg(title, &xlabel, &series) {
                 let p = out.join(format!("{fam}-{slug}.svg"));
                 std::fs::write(&p, svg).map_err(io(&p))?;
+                #[cfg(feature = "png")]
+                {
+                    let p = out.join(format!("{fam}-{slug}.png"));
+                    plot_png(&p, title, &xlabel, &series).map_err(|e| {
+                        io(&p)(std::io::Error::other(format!("drawing the PNG: {e}")))
+                    })?;
+                }
             }
         }
     }
