@@ -101,11 +101,31 @@ fn mlockall() -> String {
     outcome(rc)
 }
 
+/// The environment variable that asks for SCHED_FIFO and the CPU pin (`1`).
+pub const OPT_IN_ENV: &str = "SWARM_REALTIME_PRIORITIES";
+
 /// Tries all three on the calling thread; returns `name → applied | refused (…)`.
+///
+/// SCHED_FIFO and the CPU pin are tried only when [`OPT_IN_ENV`] is `1`: on the 2-vCPU
+/// machine of docs/performance.md they turned 0 deadline misses in 1 000 ticks at 50 Hz with
+/// 64 agents into 19 400 (the pinned FIFO thread takes its core from the agents it waits
+/// for). mlockall is always tried.
 pub fn raise() -> BTreeMap<&'static str, String> {
+    raise_with(std::env::var(OPT_IN_ENV).is_ok_and(|v| v == "1"))
+}
+
+/// [`raise`] with the opt-in given.
+pub fn raise_with(fifo_and_pin: bool) -> BTreeMap<&'static str, String> {
+    let not_requested =
+        || format!("refused (not requested: set {OPT_IN_ENV}=1 to try it; docs/performance.md)");
+    let (fifo, pin) = if fifo_and_pin {
+        (sched_fifo(), affinity())
+    } else {
+        (not_requested(), not_requested())
+    };
     BTreeMap::from([
-        ("sched_fifo", sched_fifo()),
-        ("cpu_affinity", affinity()),
+        ("sched_fifo", fifo),
+        ("cpu_affinity", pin),
         ("mlockall", mlockall()),
     ])
 }
@@ -128,7 +148,7 @@ mod tests {
     #[test]
     fn each_priority_is_applied_or_refused_with_a_reason() {
         // Runs in a throw-away thread: the test process's other threads keep their policy.
-        let got = std::thread::spawn(raise).join().unwrap();
+        let got = std::thread::spawn(|| raise_with(true)).join().unwrap();
         assert_eq!(
             got.keys().copied().collect::<Vec<_>>(),
             ["cpu_affinity", "mlockall", "sched_fifo"]
