@@ -16,7 +16,7 @@
 //! is turned to the right (about the vertical) by adding a lateral component, which slides the
 //! drone along the face; stateless, so deterministic.
 use nalgebra::Vector3;
-use swarm_world::protocol::{STATUS_INFEASIBLE, STATUS_NO_PATH};
+use swarm_world::protocol::STATUS_NO_PATH;
 
 use super::common::{self, Brain};
 use super::{Decision, DroneContext, Observation, Policy, SensedNeighbour};
@@ -103,7 +103,7 @@ impl Policy for Bvc {
     fn decide(&mut self, obs: &Observation<'_>) -> Decision {
         let v_own = self.brain.own_velocity(obs);
         common::canonical(obs.neighbours, &mut self.sorted);
-        let (plan, mut status) = self.brain.plan(obs, &v_own);
+        let (plan, status) = self.brain.plan(obs, &v_own);
         if status & STATUS_NO_PATH != 0 {
             return common::hover(obs, status);
         }
@@ -135,22 +135,6 @@ impl Policy for Bvc {
                 sol = alt;
             }
         }
-        if sol.infeasible {
-            status |= STATUS_INFEASIBLE;
-        }
-        common::finite(
-            Decision {
-                velocity_mps: sol.velocity,
-                bend_m: plan.bend_m,
-                status,
-                alpha_mps: sol.velocity.norm(),
-                slack: if sol.infeasible {
-                    sol.max_violation.max(0.0)
-                } else {
-                    0.0
-                },
-            },
-            lim.v_max_mps,
-        )
+        common::velocity_decision(&sol, plan.bend_m, status, lim.v_max_mps)
     }
 }

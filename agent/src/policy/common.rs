@@ -5,7 +5,9 @@ use std::sync::Arc;
 
 use nalgebra::Vector3;
 use swarm_world::geometry::ObstacleField;
-use swarm_world::protocol::{STATUS_BEND, STATUS_NO_PATH, STATUS_SOLVER_FAILED, STATUS_STRAIGHT};
+use swarm_world::protocol::{
+    STATUS_BEND, STATUS_INFEASIBLE, STATUS_NO_PATH, STATUS_SOLVER_FAILED, STATUS_STRAIGHT,
+};
 
 use super::{Decision, DroneContext, Observation, SensedNeighbour};
 use crate::planner::{Plan, PlanStatus, Planner, PlannerConfig};
@@ -193,6 +195,33 @@ pub fn hover(obs: &Observation<'_>, status: u32) -> Decision {
         alpha_mps: 0.0,
         slack: 0.0,
     }
+}
+
+/// The decision of a 3-D velocity LP toward `bend_m`: infeasible solutions (the LP's
+/// min-max-violation fallback) are flagged and carry their worst violation as slack.
+pub fn velocity_decision(
+    sol: &crate::lp::VelocitySolution,
+    bend_m: Vector3<f64>,
+    mut status: u32,
+    v_max: f64,
+) -> Decision {
+    if sol.infeasible {
+        status |= STATUS_INFEASIBLE;
+    }
+    finite(
+        Decision {
+            velocity_mps: sol.velocity,
+            bend_m,
+            status,
+            alpha_mps: sol.velocity.norm(),
+            slack: if sol.infeasible {
+                sol.max_violation.max(0.0)
+            } else {
+                0.0
+            },
+        },
+        v_max,
+    )
 }
 
 /// Makes a decision safe to send: a non-finite velocity becomes zero (with

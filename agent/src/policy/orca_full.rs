@@ -12,7 +12,7 @@
 use std::collections::BTreeMap;
 
 use nalgebra::Vector3;
-use swarm_world::protocol::{STATUS_INFEASIBLE, STATUS_NO_PATH};
+use swarm_world::protocol::STATUS_NO_PATH;
 
 use super::common::{self, Brain, Limits};
 use super::{Decision, DroneContext, Observation, Policy, SensedNeighbour};
@@ -144,7 +144,7 @@ impl Policy for OrcaFull {
             self.brain.lim.dt_s,
             &mut self.refs,
         );
-        let (plan, mut status) = self.brain.plan(obs, &v_own);
+        let (plan, status) = self.brain.plan(obs, &v_own);
         if status & STATUS_NO_PATH != 0 {
             return common::hover(obs, status);
         }
@@ -179,22 +179,6 @@ impl Policy for OrcaFull {
             &self.brain.lim,
             &mut self.planes,
         );
-        if sol.infeasible {
-            status |= STATUS_INFEASIBLE;
-        }
-        common::finite(
-            Decision {
-                velocity_mps: sol.velocity,
-                bend_m: plan.bend_m,
-                status,
-                alpha_mps: sol.velocity.norm(),
-                slack: if sol.infeasible {
-                    sol.max_violation.max(0.0)
-                } else {
-                    0.0
-                },
-            },
-            self.brain.lim.v_max_mps,
-        )
+        common::velocity_decision(&sol, plan.bend_m, status, self.brain.lim.v_max_mps)
     }
 }
