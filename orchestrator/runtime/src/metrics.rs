@@ -89,7 +89,7 @@ pub struct Metrics {
     pub slack_commands: u64,
     /// Commands after a solver failure.
     pub solver_failures: u64,
-    /// Commands whose planner found no one-bend path.
+    /// Commands whose planner found no path (within `policy.max_bends` bends).
     pub no_path_commands: u64,
     /// Per-drone rejected commands (drone → count), only drones with any.
     pub rejected_by_drone: BTreeMap<u32, u64>,

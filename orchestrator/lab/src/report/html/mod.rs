@@ -116,7 +116,7 @@ fn describe(key: &str) -> &'static str {
         "infeasible_commands" => "commands whose avoidance problem was infeasible",
         "slack_commands" => "commands that needed slack (VR-ORCA)",
         "solver_failures" => "commands after a solver failure",
-        "no_path_commands" => "commands whose planner found no one-bend path",
+        "no_path_commands" => "commands whose planner found no path within max_bends",
         "digest" => "digest over every tick's positions (determinism check)",
         "provenance.code.version" => "crate version of the swarm binary that flew the run",
         "provenance.code.commit" => "git commit the binary was built from (unknown: no .git)",
