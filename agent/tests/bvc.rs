@@ -120,6 +120,9 @@ proptest! {
     fn bvc_never_loses_separation(starts in starts(), gx in 14.0f64..30.0, gy in 14.0f64..30.0,
                                   obstacle in any::<bool>()) {
         prop_assume!(starts.len() >= 4);
+        // The goal region (radius 1 m) clear of the sphere (radius 1.5 m at (20, 20, 5)) by
+        // r_min: a goal inside the obstacle is a scenario the loader refuses.
+        prop_assume!(!obstacle || (gx - 20.0).hypot(gy - 20.0) > 1.5 + 1.0 + R_MIN_M);
         let s = scenario(&starts, [gx, gy, 5.0], obstacle);
         let (closest, _) = fly(&s, 150);
         prop_assert!(closest >= R_MIN_M - 1e-9, "closest {closest}");
