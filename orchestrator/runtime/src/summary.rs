@@ -27,11 +27,33 @@ pub fn text(o: &RunOutcome, policy: &str, mode: &str, r_min_m: f64, dt_s: f64) -
             if by_drone.is_empty() { "none".to_string() } else { by_drone.join(", ") },
         )
     };
+    let losses = if m.collisions_drone_drone == 0 {
+        String::new()
+    } else {
+        let d = &m.monitor.loss_depth;
+        format!(
+            "{} (classes: docs/results.md); {} pair-ticks below r_min, {} episodes below 0.7 r_min\n",
+            m.monitor.loss_classes.sentence(),
+            d.pair_ticks,
+            d.below_0_7_r_min,
+        )
+    };
+    let priorities = if m.realtime_priorities.is_empty() {
+        String::new()
+    } else {
+        let each: Vec<String> = m
+            .realtime_priorities
+            .iter()
+            .map(|(k, v)| format!("{k} {v}"))
+            .collect();
+        format!("realtime priorities of the world: {}\n", each.join(", "))
+    };
     format!(
         "{drones} drones, policy {policy}, {mode}: {ticks} ticks ({sim:.1} s simulated) in {wall:.2} s wall\n\
          arrived {arrived}/{drones}, separation losses drone-drone {dd}, drone-obstacle {dobs}, arena contacts {darena}, lost agents {lost}\n\
-         min separation {sep} (r_min {r_min_m:.2} m), min obstacle clearance {clear}, rejected commands {rej}\n\
-         {faults}digest {digest}\n\
+         {losses}min separation {sep} (r_min {r_min_m:.2} m), min obstacle clearance {clear}, rejected commands {rej}\n\
+         avoidance: infeasible commands {infeasible}, commands with slack {slack}\n\
+         {faults}{priorities}digest {digest}\n\
          run folder {dir}",
         drones = m.drones,
         ticks = m.ticks,
@@ -43,6 +65,8 @@ pub fn text(o: &RunOutcome, policy: &str, mode: &str, r_min_m: f64, dt_s: f64) -
         darena = m.collisions_drone_arena,
         lost = m.lost_agents,
         rej = m.rejected_commands,
+        infeasible = m.infeasible_commands,
+        slack = m.slack_commands,
         digest = m.digest,
         dir = o.dir.path.display(),
     )

@@ -6,6 +6,7 @@ mod intruders;
 mod lineage;
 mod map;
 mod ports;
+mod priority;
 mod realtime;
 mod remote;
 mod scan;
@@ -25,6 +26,7 @@ use crate::scenario::{self, Scenario};
 
 pub use connect::AgentRoster;
 pub use ports::{control_service, report_service, DronePorts, RunPorts};
+pub use priority::FILE as PRIORITIES_FILE;
 
 /// Arguments of `swarm world`.
 #[derive(Debug, Clone)]
@@ -256,7 +258,11 @@ fn start<'a>(
     for e in events {
         engine.push_event(e);
     }
-    tracing::info!(ms = started.elapsed().as_millis() as u64, "agents attached");
+    tracing::info!(
+        ms = started.elapsed().as_millis() as u64,
+        fds = tick::open_descriptors(),
+        "agents attached"
+    );
     // A resumed world declares a drone whose agent is gone lost where the dead world would
     // have: in the first tick, after its frames (see `lose_after_frames`).
     let mut lose_after_frames = Vec::new();
