@@ -79,7 +79,7 @@ start_a() {
 # Host B's half for run $RUN_ID ($1 = tag); its pid in BPID.
 start_b() {
   local tag=$1
-  on_b "$tag" "$SWARM" agents --run "$RUN_ID" --range "$RANGE" --link "$A:$PORT" \
+  on_b "$tag" env ${B_ENV:-} "$SWARM" agents --run "$RUN_ID" --range "$RANGE" --link "$A:$PORT" \
     --tokens "$W/$tag/remote-tokens.txt" --log-dir "$W/$tag-b-logs" > "$W/$tag-b.out" 2>&1 &
   pids+=($!)
   BPID=$!

@@ -1,8 +1,10 @@
 //! `swarm agents`: on the agents' host, the other half of the remote drones' links (one
-//! session connecting to every drone's endpoint on the world's host) and the agents: each
+//! per drone, `drone_links`) and the agents: each
 //! `swarm agent --run ID --id D`, with drone D's token from the token file on its stdin.
-//! `world/wake` does not cross: this side creates its own, which the agents notify (its
-//! one listener is ours; the world's host wakes the world itself, see `world_side`).
+//! `world/wake` and `world/tick` do not cross: this side creates its own. The agents notify
+//! its `world/wake` (the one listener is ours; the world's host wakes the world itself, see
+//! `world_side`), and this side notifies its `world/tick` whenever zenoh traffic came
+//! through (after the frames were published here, so an agent it wakes finds its frame).
 //! Ends when every agent has exited, then removes this run's files on this host.
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -12,10 +14,8 @@ use swarm_runtime::remote;
 use swarm_runtime::spawn::{self, Spawned};
 use swarm_world::protocol;
 
-use crate::link::filter;
-use crate::link::map_keeper::MapKeeper;
-use crate::link::runner::{ipc, LinkError, SwarmLink};
-use crate::link::zconfig::Endpoints;
+use crate::link::drone_links::DroneLinks;
+use crate::link::runner::{ipc, LinkError};
 
 /// Arguments of `swarm agents`.
 #[derive(Debug, Clone)]
@@ -62,7 +62,14 @@ fn fly(
     tokens: &[(u32, swarm_world::session::Token)],
     endpoints: &[String],
 ) -> Result<Vec<(u32, String)>, LinkError> {
-    let (mut link, _wake, wake_listener) = open_side(args, endpoints)?;
+    let side = open_side(args)?;
+    let pairs: Vec<(u32, String)> = args
+        .drones
+        .iter()
+        .copied()
+        .zip(endpoints.iter().cloned())
+        .collect();
+    let links = DroneLinks::start(&args.run_id, &pairs, args.poll)?;
     let exe = std::env::current_exe()
         .map_err(|e| LinkError::Input(format!("cannot find this executable: {e}")))?;
     let mut agents: Vec<(u32, Spawned)> = Vec::new();
@@ -93,12 +100,9 @@ fn fly(
     );
     let mut exits: Vec<Option<String>> = vec![None; agents.len()];
     let mut all_done_at: Option<Instant> = None;
-    let mut maps = MapKeeper::new(&args.drones);
     loop {
-        link.step();
-        maps.step(link.node());
         // The agents' wake-ups are for the world, which is not here: drop them.
-        let _ = wake_listener.try_wait(|_| {});
+        let _ = side.wake_listener.timed_wait(|_| {}, EXIT_POLL);
         for (k, (_, a)) in agents.iter_mut().enumerate() {
             if exits[k].is_none() {
                 if let Ok(Some(status)) = a.child.try_wait() {
@@ -112,8 +116,8 @@ fn fly(
         if all_done_at.is_some_and(|t| t.elapsed() > DRAIN) {
             break;
         }
-        link.wait();
     }
+    links.stop();
     Ok(agents
         .iter()
         .zip(exits)
@@ -121,31 +125,37 @@ fn fly(
         .collect())
 }
 
-type Wake = (
-    SwarmLink,
-    iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
-    iceoryx2::port::listener::Listener<ipc::Service>,
-);
+/// How often the agents' exits are looked at.
+const EXIT_POLL: Duration = Duration::from_millis(10);
 
-/// This side's link and its own `world/wake` (the agents open it; its listener is ours).
-fn open_side(args: &AgentsArgs, endpoints: &[String]) -> Result<Wake, LinkError> {
-    let drones = args.drones.clone();
-    let link = SwarmLink::open(
-        &args.run_id,
-        "link-agents",
-        &Endpoints::Connect(endpoints),
-        move |n| filter::bridged(n, &drones),
-        args.poll,
-    )?;
+/// This host's own `world/wake` and `world/tick` (the link threads notify the latter).
+struct Side {
+    _node: Node<ipc::Service>,
+    _wake: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+    wake_listener: iceoryx2::port::listener::Listener<ipc::Service>,
+    _tick: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+}
+
+/// This host's own `world/wake` (the agents notify it; its listener is ours) and
+/// `world/tick` (the agents listen; each drone's link thread notifies it).
+fn open_side(args: &AgentsArgs) -> Result<Side, LinkError> {
+    let config = protocol::run_config(&args.run_id).map_err(|e| LinkError::Input(e.to_string()))?;
+    let name = NodeName::new("agents-host").map_err(|e| ipc("node name", e))?;
+    let node = NodeBuilder::new()
+        .name(&name)
+        .config(&config)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| ipc("create this host's node", e))?;
+    let n = args.drones.len();
     let max_id = args.drones.iter().copied().max().unwrap_or(0) as usize;
     let wake_name = protocol::wake().map_err(|e| ipc("wake name", e))?;
-    let wake = link
-        .node()
+    let wake = node
         .service_builder(&wake_name)
         .event()
         .max_listeners(1)
-        .max_notifiers(args.drones.len() + 1)
-        .max_nodes(args.drones.len() + 2)
+        .max_notifiers(n + 1)
+        .max_nodes(n + 2)
         .event_id_max_value(protocol::MAX_DRONES.max(max_id + 1))
         .create()
         .map_err(|e| {
@@ -154,29 +164,57 @@ fn open_side(args: &AgentsArgs, endpoints: &[String]) -> Result<Wake, LinkError>
                 e,
             )
         })?;
-    let listener = wake
+    let wake_listener = wake
         .listener_builder()
         .create()
         .map_err(|e| ipc("listen on world/wake", e))?;
-    Ok((link, wake, listener))
+    let tick_name = protocol::tick().map_err(|e| ipc("tick name", e))?;
+    // Nodes: this one, one link per drone, one agent per drone.
+    let tick = node
+        .service_builder(&tick_name)
+        .event()
+        .max_notifiers(n)
+        .max_listeners(n + 1)
+        .max_nodes(2 * n + 2)
+        .create()
+        .map_err(|e| ipc("create world/tick on this host", e))?;
+    Ok(Side {
+        _node: node,
+        _wake: wake,
+        wake_listener,
+        _tick: tick,
+    })
 }
 
 /// `swarm link --connect`: the agents' half without agents (the user starts them, each
-/// with its drone's token on stdin). Runs until killed.
+/// with its drone's token on stdin): the k-th endpoint is the k-th drone's. Runs until
+/// killed.
 pub fn link_only(args: &AgentsArgs, endpoints: &[String]) -> Result<(), LinkError> {
+    if endpoints.len() != args.drones.len() {
+        return Err(LinkError::Input(format!(
+            "--connect has {} endpoints for {} drones: give one per drone, in the order of --drones (drone k's link listens on the first port + k)",
+            endpoints.len(),
+            args.drones.len()
+        )));
+    }
     swarm_runtime::cleanup::claim(&args.run_id).map_err(|e| LinkError::Input(e.to_string()))?;
-    let (mut link, _wake, listener) = open_side(args, endpoints)?;
-    let mut maps = MapKeeper::new(&args.drones);
+    let side = open_side(args)?;
+    let pairs: Vec<(u32, String)> = args
+        .drones
+        .iter()
+        .copied()
+        .zip(endpoints.iter().cloned())
+        .collect();
+    let _links = DroneLinks::start(&args.run_id, &pairs, args.poll)?;
     eprintln!(
         "swarm: linking drones {} to {}",
         remote::range_text(&args.drones),
         endpoints.join(", ")
     );
     loop {
-        link.step();
-        maps.step(link.node());
-        let _ = listener.try_wait(|_| {});
-        link.wait();
+        let _ = side
+            .wake_listener
+            .timed_wait(|_| {}, Duration::from_secs(1));
     }
 }
 

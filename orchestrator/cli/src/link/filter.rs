@@ -1,7 +1,7 @@
-//! The allow-list of a link: only the named drones' own channels cross (`drone/<i>/sense`
-//! pub-sub and event, `drone/<i>/cmd`, `drone/<i>/map`). Never another drone's channels,
-//! never `world/wake` (each side wakes its own processes: see `world_side`), never
-//! `world/report` or `world/control` (the orchestrator and the world share a host).
+//! The allow-list of a link: only the named drones' own channels cross (`drone/<i>/sense`,
+//! `drone/<i>/cmd`, `drone/<i>/map`). Never another drone's channels, never `world/wake`
+//! or `world/tick` (each side wakes its own processes: see `world_side` and `agents_side`),
+//! never `world/report` or `world/control` (the orchestrator and the world share a host).
 use swarm_world::protocol;
 
 /// True when the service `name` is one of `drones`' own channels.
@@ -32,7 +32,12 @@ mod tests {
                 assert!(!bridged(n.unwrap().as_str(), &drones), "drone {d}");
             }
         }
-        for n in [protocol::wake(), protocol::report(), protocol::control()] {
+        for n in [
+            protocol::wake(),
+            protocol::tick(),
+            protocol::report(),
+            protocol::control(),
+        ] {
             assert!(!bridged(n.unwrap().as_str(), &drones));
         }
         assert!(!bridged("swarm/v1/drone/2/sense/extra", &drones));

@@ -39,6 +39,11 @@ impl MapKeeper {
             }
             let Some(k) = kept else { continue };
             while let Ok(Some(sample)) = k.subscriber.receive() {
+                // Its own republished maps come back on its subscriber: republishing
+                // them again would never end (and starve the link of this thread).
+                if sample.header().node_id() == *node.id() {
+                    continue;
+                }
                 let bytes = sample.payload();
                 if let Ok(s) = k.publisher.loan_slice_uninit(bytes.len()) {
                     let _ = s.write_from_slice(bytes).send();

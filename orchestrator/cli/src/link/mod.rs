@@ -9,6 +9,7 @@
 //! - [`filter`]: which services cross (pure).
 
 pub mod agents_side;
+mod drone_links;
 pub mod filter;
 mod map_keeper;
 mod runner;

@@ -92,6 +92,10 @@ impl SwarmLink {
         })?;
         let mut link = Link::new(node, Tunnel::new(carrier, &config))
             .with_filter(move |name: &ServiceName| filter(name.as_str()));
+        // What every bridge moves, at iceoryx2's trace level (IOX2_LOG_LEVEL=Trace).
+        if std::env::var_os("SWARM_LINK_MONITOR").is_some() {
+            link = link.with_monitoring();
+        }
         let wake = link
             .listener()
             .map_err(|e| ipc("create the link's wake", e))?;
@@ -124,9 +128,11 @@ impl SwarmLink {
         }
     }
 
-    /// Sleeps until zenoh traffic arrives or one poll period passed.
-    pub fn wait(&self) {
-        let _ = self.wake.timed_wait(|_| {}, self.poll);
+    /// Sleeps until zenoh traffic arrives or one poll period passed; true when traffic came.
+    pub fn wait(&self) -> bool {
+        let mut woke = false;
+        let _ = self.wake.timed_wait(|_| woke = true, self.poll);
+        woke
     }
 
     /// The link's node (extra ports of the link's side live on it).

@@ -7,7 +7,10 @@
 //! - a `world/wake` notifier with the drone's id: the remote agent's own wake-up stays on
 //!   its host (`world/wake` never crosses), so this side wakes the world whenever a command
 //!   came through;
-//! - a cmd subscriber that tells it so (the world's slot limits leave room: node/remote.rs).
+//! - a cmd subscriber that tells it so (the world's slot limits leave room: node/remote.rs);
+//! - a `world/tick` listener, as every agent holds one (the world admits a drone only when
+//!   its cmd publisher's node listens there); it is drained, never waited on: the remote
+//!   agents' wake-up is made on their host (`agents_side`).
 //!
 //! It ends once the world has gone (the world's sense publisher left), after a short drain
 //! so the last frame (the stop) reaches the other host.
@@ -77,6 +80,12 @@ pub fn run(args: &WorldSideArgs) -> Result<(), LinkError> {
     let deadline = Instant::now() + ATTACH_TIMEOUT;
     let wake_service = retry(deadline, || node.service_builder(&wake_name).event().open())
         .map_err(|e| ipc("open world/wake (is the world of this run running?)", e))?;
+    let tick_name = protocol::tick().map_err(|e| ipc("tick name", e))?;
+    let tick = retry(deadline, || node.service_builder(&tick_name).event().open())
+        .map_err(|e| ipc("open world/tick", e))?
+        .listener_builder()
+        .create()
+        .map_err(|e| ipc("listen on world/tick", e))?;
     let mut ports = Vec::new();
     for &d in &args.drones {
         let cmd_name = protocol::cmd(d).map_err(|e| ipc("cmd name", e))?;
@@ -113,6 +122,7 @@ pub fn run(args: &WorldSideArgs) -> Result<(), LinkError> {
     let mut world_gone_at: Option<Instant> = None;
     loop {
         link.step();
+        let _ = tick.try_wait(|_| {});
         for p in &ports {
             let mut got = false;
             while let Ok(Some(_)) = p.cmd.receive() {
@@ -135,7 +145,7 @@ pub fn run(args: &WorldSideArgs) -> Result<(), LinkError> {
             tracing::info!(drones = ?ports.iter().map(|p| p.id).collect::<Vec<_>>(), "the world has gone; link down");
             return Ok(());
         }
-        link.wait();
+        let _ = link.wait();
     }
 }
 

@@ -1,0 +1,126 @@
+//! The agents' host's halves of the remote drones' links: one thread per drone, each with
+//! its own zenoh session connected to exactly that drone's endpoint on the world's host,
+//! like the world's host runs one link per drone. One session connected to every drone's
+//! endpoint discovered the services of only one of them (tests/remote.sh, 2026-12-19).
+//!
+//! Each thread moves its drone's channels, keeps its drone's map for late subscribers
+//! (`map_keeper`) and, whenever zenoh traffic came through, notifies this host's
+//! `world/tick` (after the frames were published here, so an agent it wakes finds its
+//! frame).
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use iceoryx2::prelude::*;
+use swarm_world::protocol;
+
+use crate::link::filter;
+use crate::link::map_keeper::MapKeeper;
+use crate::link::runner::{ipc, LinkError, SwarmLink};
+use crate::link::zconfig::Endpoints;
+
+/// The running link threads of the remote drones.
+pub struct DroneLinks {
+    stop: Arc<AtomicBool>,
+    threads: Vec<(u32, JoinHandle<()>)>,
+}
+
+impl DroneLinks {
+    /// Starts one link per `(drone, endpoint)` in run `run_id`; returns once every link is
+    /// up (its session open, its `world/tick` notifier made), or the first error.
+    pub fn start(
+        run_id: &str,
+        drones: &[(u32, String)],
+        poll: Duration,
+    ) -> Result<DroneLinks, LinkError> {
+        let stop = Arc::new(AtomicBool::new(false));
+        let mut links = DroneLinks {
+            stop: stop.clone(),
+            threads: Vec::new(),
+        };
+        let (ready_tx, ready_rx) = mpsc::channel::<Result<(), LinkError>>();
+        for (d, endpoint) in drones.iter().cloned() {
+            let (run_id, stop, ready) = (run_id.to_string(), stop.clone(), ready_tx.clone());
+            let handle = std::thread::Builder::new()
+                .name(format!("link-{d}"))
+                .spawn(move || match open(&run_id, d, &endpoint, poll) {
+                    Ok((link, tick)) => {
+                        let _ = ready.send(Ok(()));
+                        fly(link, tick, d, &stop);
+                    }
+                    Err(e) => {
+                        let _ = ready.send(Err(e));
+                    }
+                })
+                .map_err(|e| LinkError::Input(format!("cannot start drone {d}'s link: {e}")))?;
+            links.threads.push((d, handle));
+        }
+        drop(ready_tx);
+        for _ in drones {
+            match ready_rx.recv() {
+                Ok(Ok(())) => {}
+                Ok(Err(e)) => return Err(e),
+                Err(_) => return Err(LinkError::Input("a link thread ended early".into())),
+            }
+        }
+        Ok(links)
+    }
+
+    /// Stops every link and waits for its thread.
+    pub fn stop(self) {
+        drop(self);
+    }
+}
+
+impl Drop for DroneLinks {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        for (d, t) in self.threads.drain(..) {
+            if t.join().is_err() {
+                tracing::warn!(drone = d, "the link thread panicked");
+            }
+        }
+    }
+}
+
+type Tick = iceoryx2::port::notifier::Notifier<ipc::Service>;
+
+fn open(
+    run_id: &str,
+    d: u32,
+    endpoint: &str,
+    poll: Duration,
+) -> Result<(SwarmLink, Tick), LinkError> {
+    let link = SwarmLink::open(
+        run_id,
+        &format!("link-{d}"),
+        &Endpoints::Connect(&[endpoint.to_string()]),
+        move |n| filter::bridged(n, &[d]),
+        poll,
+    )?;
+    let tick_name = protocol::tick().map_err(|e| ipc("tick name", e))?;
+    let tick = link
+        .node()
+        .service_builder(&tick_name)
+        .event()
+        .open()
+        .map_err(|e| ipc("open this host's world/tick", e))?
+        .notifier_builder()
+        .create()
+        .map_err(|e| ipc("notify this host's world/tick", e))?;
+    Ok((link, tick))
+}
+
+fn fly(mut link: SwarmLink, tick: Tick, d: u32, stop: &AtomicBool) {
+    let mut maps = MapKeeper::new(&[d]);
+    let mut traffic = false;
+    while !stop.load(Ordering::Relaxed) {
+        link.step();
+        maps.step(link.node());
+        if traffic {
+            let _ = tick.notify();
+        }
+        traffic = link.wait();
+    }
+}
