@@ -47,10 +47,14 @@ pub enum AgentError {
         source: Box<dyn std::error::Error + Send + Sync>,
     },
     /// The world's channels did not appear.
-    #[error("drone {drone}: the world's channels did not appear within {waited_s:.1} s (is a world running for run {run_id}?)")]
+    #[error("drone {drone}: the world's channels did not appear within {waited_s:.1} s (is a world running for run {run_id}? the first missing was {channel}: {last})")]
     NoWorld {
         /// Drone id.
         drone: u32,
+        /// The first channel that did not appear.
+        channel: &'static str,
+        /// iceoryx2's last answer when opening it.
+        last: String,
         /// Run id.
         run_id: String,
         /// Waited.
@@ -140,8 +144,8 @@ fn ipc(
 }
 
 enum OpenFailure {
-    /// Still missing at the deadline.
-    Timeout,
+    /// Still missing at the deadline (iceoryx2's last answer).
+    Timeout(String),
     /// Refused: the service's node slots are taken (another agent holds this drone).
     Refused(Box<dyn std::error::Error + Send + Sync>),
 }
@@ -174,7 +178,7 @@ fn retry<T, E: std::error::Error + Send + Sync + 'static>(
                     return Err(OpenFailure::Refused(Box::new(e)));
                 }
                 if Instant::now() >= deadline {
-                    return Err(OpenFailure::Timeout);
+                    return Err(OpenFailure::Timeout(format!("{e:?}")));
                 }
                 // Back off: a thousand agents polling the file system every few
                 // milliseconds slow the world's own startup down.
@@ -193,8 +197,10 @@ fn open_ports(
     let i = args.drone;
     let fail = |channel: &'static str| {
         move |f: OpenFailure| match f {
-            OpenFailure::Timeout => AgentError::NoWorld {
+            OpenFailure::Timeout(last) => AgentError::NoWorld {
                 drone: i,
+                channel,
+                last,
                 run_id: args.run_id.clone(),
                 waited_s: args.attach_timeout_s,
             },
@@ -270,8 +276,10 @@ fn receive_map(
 ) -> Result<(DroneMap, MapSubscriber), AgentError> {
     let i = args.drone;
     let name = protocol::map(i).map_err(|e| ipc(i, "map name", e))?;
-    let no_world = || AgentError::NoWorld {
+    let no_world = |last| AgentError::NoWorld {
         drone: i,
+        channel: "map",
+        last,
         run_id: args.run_id.clone(),
         waited_s: args.attach_timeout_s,
     };
@@ -281,7 +289,7 @@ fn receive_map(
             .open()
     })
     .map_err(|f| match f {
-        OpenFailure::Timeout => no_world(),
+        OpenFailure::Timeout(last) => no_world(last),
         OpenFailure::Refused(source) => AgentError::AlreadyFlying {
             drone: i,
             channel: "map",
@@ -318,7 +326,7 @@ fn receive_map(
             return Ok((map, sub));
         }
         if Instant::now() >= deadline {
-            return Err(no_world());
+            return Err(no_world("the service is there, but no map came".into()));
         }
         std::thread::sleep(Duration::from_millis(2));
     }
@@ -359,8 +367,11 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
     let deadline = Instant::now() + Duration::from_secs_f64(args.attach_timeout_s);
     // Claim the drone's own channels first: a second agent for the same id fails here.
     let ports = open_ports(&node, args, deadline)?;
+    let (map, _map_subscriber) = receive_map(&node, args, deadline)?;
     // Announce ourselves: the world admits this drone's ports only after a HELLO with the
-    // token the orchestrator gave this process (see world/src/node/connect.rs).
+    // token the orchestrator gave this process (see world/src/node/connect.rs). Sent once
+    // the map is read, so an admitted agent has its map (a remote drone's map may have to
+    // be sent again until it crosses the link: world/src/node/remote.rs).
     let hello = Command::hello(i, args.token);
     let say_hello = || {
         let _ = ports.cmd.send_copy(hello);
@@ -368,7 +379,6 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
     };
     say_hello();
     let mut last_hello = Instant::now();
-    let (map, _map_subscriber) = receive_map(&node, args, deadline)?;
     let wake_yield_us = map.wake_yield_us;
     let checkpoint_every = map.checkpoint_every_ticks.min(1 << 20);
     let max_ticks = map.max_ticks;

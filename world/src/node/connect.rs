@@ -242,8 +242,13 @@ pub fn wait_for_agents(
     events: &mut Vec<Event>,
 ) -> Result<Vec<usize>, WorldError> {
     let started = Instant::now();
+    let mut resent = Instant::now();
     loop {
         drain_control(run, roster)?;
+        if resent.elapsed() >= super::remote::MAP_RESEND {
+            resent = Instant::now();
+            super::remote::resend_maps(drones, &roster.verified);
+        }
         events.extend(roster.intruders.take_events());
         if roster.stop_requested {
             return Ok(Vec::new());

@@ -10,6 +10,7 @@
 //! the lost agent's (maybe dead) node still holds the other slot, so a re-admitted agent
 //! gets its map from the world and from nobody else.
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
 
 use iceoryx2::identifiers::UniqueNodeId;
 use iceoryx2::port::publisher::Publisher;
@@ -31,6 +32,8 @@ pub struct MapPort {
     publisher: Option<Publisher<ipc::Service, [u8], ()>>,
     /// Subscribers seen at the last connection update (see [`MapPort::refresh`]).
     seen: AtomicUsize,
+    /// The JSON last published (sent again for a remote drone, `republish`).
+    last_json: Mutex<Vec<u8>>,
 }
 
 fn ipc_err(
@@ -73,6 +76,7 @@ impl MapPort {
             service,
             publisher: Some(publisher),
             seen: AtomicUsize::new(0),
+            last_json: Mutex::new(Vec::new()),
         })
     }
 
@@ -115,14 +119,24 @@ impl MapPort {
             return Ok(());
         };
         let json = map.to_json();
-        let sample = publisher
-            .loan_slice_uninit(json.len())
-            .map_err(|e| ipc_err(map.drone, "loan the map sample", e))?;
-        sample
-            .write_from_slice(&json)
-            .send()
-            .map_err(|e| ipc_err(map.drone, "send the map", e))?;
+        send(publisher, map.drone, &json)?;
+        if let Ok(mut last) = self.last_json.lock() {
+            *last = json;
+        }
         Ok(())
+    }
+
+    /// Sends the last published map again (a remote drone's: the link carries a sample
+    /// once, and one sent before the other host's half was up is gone; node/remote.rs).
+    pub fn republish(&self, drone: u32) -> Result<(), WorldError> {
+        let Some(publisher) = &self.publisher else {
+            return Ok(());
+        };
+        let json = match self.last_json.lock() {
+            Ok(last) if !last.is_empty() => last.clone(),
+            _ => return Ok(()),
+        };
+        send(publisher, drone, &json)
     }
 
     /// History reaches a new subscriber only at the publisher's next connection update:
@@ -156,6 +170,21 @@ impl MapPort {
 }
 
 /// Publishes every drone's own map (before tick 0, and on a restarted world).
+fn send(
+    publisher: &Publisher<ipc::Service, [u8], ()>,
+    drone: u32,
+    json: &[u8],
+) -> Result<(), WorldError> {
+    let sample = publisher
+        .loan_slice_uninit(json.len())
+        .map_err(|e| ipc_err(drone, "loan the map sample", e))?;
+    sample
+        .write_from_slice(json)
+        .send()
+        .map_err(|e| ipc_err(drone, "send the map", e))?;
+    Ok(())
+}
+
 pub fn publish_all(
     drones: &[DronePorts],
     scenario: &Scenario,

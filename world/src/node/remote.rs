@@ -28,6 +28,23 @@ pub fn link_slots(d: &super::ports::DronePorts) -> bool {
     d.map.service.static_config().max_publishers() > 1
 }
 
+/// How often a remote drone's map is sent again until its agent is admitted.
+pub const MAP_RESEND: std::time::Duration = std::time::Duration::from_millis(250);
+
+/// Sends the maps of the remote drones whose agents are not admitted yet again: the link
+/// carries each sample once, so a map that left before the other host's half was up never
+/// arrives, and the agent says HELLO only once it has read its map (agent/src/node.rs). A
+/// local drone's map reaches its agent through the history; it is never sent again.
+pub fn resend_maps(drones: &[super::ports::DronePorts], admitted: &[bool]) {
+    for (i, d) in drones.iter().enumerate() {
+        if link_slots(d) && !admitted.get(i).copied().unwrap_or(true) {
+            if let Err(e) = d.map.republish(i as u32) {
+                tracing::warn!(drone = i, "cannot send the map again: {e}");
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

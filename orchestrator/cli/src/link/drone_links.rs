@@ -116,7 +116,11 @@ fn fly(mut link: SwarmLink, tick: Tick, d: u32, stop: &AtomicBool) {
     let mut maps = MapKeeper::new(&[d]);
     let mut traffic = false;
     while !stop.load(Ordering::Relaxed) {
-        link.step();
+        // The keeper subscribes a new map mirror before the link ingests into it: the map
+        // crosses once, and the mirror's publisher gives no history to later subscribers.
+        link.discover_if_due();
+        maps.attach(link.node());
+        link.propagate();
         maps.step(link.node());
         if traffic {
             let _ = tick.notify();

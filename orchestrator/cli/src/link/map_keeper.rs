@@ -31,12 +31,20 @@ impl MapKeeper {
         }
     }
 
-    /// Attaches to mirrors that appeared, republishes maps that came, updates connections.
-    pub fn step(&mut self, node: &Node<ipc::Service>) {
+    /// Attaches to mirrors that appeared (call it between the link's discovery and its
+    /// propagation, so the keeper is subscribed before the map comes in).
+    pub fn attach(&mut self, node: &Node<ipc::Service>) {
         for (d, kept) in &mut self.drones {
             if kept.is_none() {
                 *kept = attach(node, *d);
             }
+        }
+    }
+
+    /// Republishes maps that came, updates connections (a late agent gets the map).
+    pub fn step(&mut self, node: &Node<ipc::Service>) {
+        self.attach(node);
+        for (_, kept) in &mut self.drones {
             let Some(k) = kept else { continue };
             while let Ok(Some(sample)) = k.subscriber.receive() {
                 // Its own republished maps come back on its subscriber: republishing

@@ -112,6 +112,12 @@ impl SwarmLink {
     /// at most one poll period. Errors of one bridge are logged, never fatal: a peer that
     /// went away is the drone's loss, which the world detects.
     pub fn step(&mut self) {
+        self.discover_if_due();
+        self.propagate();
+    }
+
+    /// Runs a discovery cycle when one is due (mirrors appear and go here).
+    pub fn discover_if_due(&mut self) {
         let period = if self.started.elapsed() < FAST_PHASE {
             DISCOVER_FAST
         } else {
@@ -123,6 +129,10 @@ impl SwarmLink {
             }
             self.last_discover = Some(Instant::now());
         }
+    }
+
+    /// Moves everything pending in both directions.
+    pub fn propagate(&mut self) {
         if let Err(e) = self.link.propagate() {
             tracing::debug!("link propagation: {e}");
         }
