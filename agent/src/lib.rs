@@ -13,5 +13,5 @@ pub use nalgebra;
 
 pub use policy::{
     make_policy, Decision, DroneContext, Observation, Policy, PolicyError, PolicyName,
-    PolicyRegistry, SensedNeighbour,
+    PolicyRegistry, SensedNeighbour, NO_LATER_BENDS,
 };

@@ -117,6 +117,9 @@ pub fn command_for(
         alpha_mps: d.alpha_mps,
         slack: d.slack,
         token: [0; 2],
+        later_bends_m: d.later_bends_m.map(Into::into),
+        bend_count: d.bend_count,
+        _reserved: 0,
     }
 }
 

@@ -112,6 +112,8 @@ pub fn replay_tick(engine: &mut Engine, r: &TickRecord) -> Result<(), CatchUpErr
                 status: c.status,
                 alpha_mps: c.alpha_mps,
                 slack: c.slack,
+                later_bends_m: c.later_bends_m,
+                bend_count: c.bend_count,
                 ..Command::zero(i as u32, tick)
             })
         })

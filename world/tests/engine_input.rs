@@ -1,5 +1,6 @@
 //! What the engine does with commands it must not trust: one in another drone's name is
-//! dropped and counted, and no command takes a drone out of the arena.
+//! dropped and counted, one with bad bends is dropped naming the drone, and no command takes
+//! a drone out of the arena.
 use std::sync::Arc;
 
 use swarm_world::engine::{Engine, Stamps};
@@ -96,4 +97,61 @@ fn walls_and_ceiling_hold_too() {
     let p = e.state().positions_m[0];
     assert_eq!((p.x, p.y, p.z), (0.0, 20.0, 10.0));
     assert_eq!(e.state().arena_contact_count, 1);
+}
+
+#[test]
+fn a_non_finite_later_bend_or_too_many_bends_drops_the_command_naming_the_drone() {
+    let mut e = engine("[[2.0, 3.0, 5.0], [2.0, 10.0, 5.0], [2.0, 17.0, 5.0]]");
+    let t = e.tick();
+    let with_bends = |drone: u32, later: [f64; 3], count: u32| Command {
+        bend_m: [10.0, 10.0, 5.0],
+        later_bends_m: [later, [0.0; 3], [0.0; 3]],
+        bend_count: count,
+        ..command(drone, t, [1.0, 0.0, 0.0])
+    };
+    let events = tick(
+        &mut e,
+        &[
+            // A NaN second bend: refused like a bad velocity.
+            Some(with_bends(0, [f64::NAN, 1.0, 1.0], 2)),
+            // A finite second bend: flown.
+            Some(with_bends(1, [12.0, 3.0, 5.0], 2)),
+            // Five bends do not fit in the command.
+            Some(with_bends(2, [12.0, 3.0, 5.0], 5)),
+        ],
+    );
+    let rejected: Vec<(u32, &str)> = events
+        .iter()
+        .filter_map(|ev| match ev {
+            Event::CommandRejected { drone, reason } => Some((*drone, reason.as_str())),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(
+        rejected,
+        vec![
+            (0, "non-finite bend: dropped"),
+            (2, "bend_count over 4: dropped")
+        ],
+        "{events:?}"
+    );
+    // Drones 0 and 2 held their last (zero) command; drone 1 flew.
+    assert_eq!(e.state().positions_m[0].x, 2.0);
+    assert!(e.state().positions_m[1].x > 2.0);
+    assert_eq!(e.state().positions_m[2].x, 2.0);
+    // A NaN in an unused slot (bend_count 1) is not a bend: the command is flown.
+    let t = e.tick();
+    let one = Command {
+        later_bends_m: [[f64::NAN; 3]; 3],
+        bend_count: 1,
+        ..command(0, t, [1.0, 0.0, 0.0])
+    };
+    let events = tick(&mut e, &[Some(one), None, None]);
+    assert!(
+        !events
+            .iter()
+            .any(|ev| matches!(ev, Event::CommandRejected { drone: 0, .. })),
+        "{events:?}"
+    );
+    assert!(e.state().positions_m[0].x > 2.0);
 }

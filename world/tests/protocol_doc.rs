@@ -68,6 +68,7 @@ fn type_size(ty: &str) -> usize {
         "u64" | "f64" => 8,
         "[f64; 3]" => 24,
         "[u64; 2]" => 16,
+        "[[f64; 3]; 3]" => 72,
         "[Neighbour; 255]" => 255 * size_of::<Neighbour>(),
         other => panic!("type {other:?} in docs/protocol.md is not known to this test"),
     }
@@ -121,7 +122,7 @@ fn wire_tables_match_the_layout() {
     check!(&doc, SenseFrame: tick, sim_time_s, world_send_ns, own_position_m, drone,
         neighbour_count, neighbours_dropped, flags, neighbours);
     check!(&doc, Command: tick, velocity_mps, bend_m, drone, status, agent_receive_ns,
-        agent_done_ns, alpha_mps, slack, token);
+        agent_done_ns, alpha_mps, slack, token, later_bends_m, bend_count, _reserved);
     check!(&doc, TickReport: tick, kind, live, arrived, lost, collisions_drone_drone,
         collisions_drone_obstacle, min_separation_m, min_obstacle_clearance_m, makespan_ns,
         token);

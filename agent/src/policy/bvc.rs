@@ -135,6 +135,9 @@ impl Policy for Bvc {
                 sol = alt;
             }
         }
-        common::velocity_decision(&sol, plan.bend_m, status, lim.v_max_mps)
+        common::with_path(
+            common::velocity_decision(&sol, plan.bend_m, status, lim.v_max_mps),
+            &plan,
+        )
     }
 }

@@ -9,7 +9,7 @@ use swarm_world::protocol::{
     STATUS_BEND, STATUS_INFEASIBLE, STATUS_NO_PATH, STATUS_SOLVER_FAILED, STATUS_STRAIGHT,
 };
 
-use super::{Decision, DroneContext, Observation, SensedNeighbour};
+use super::{Decision, DroneContext, Observation, SensedNeighbour, NO_LATER_BENDS};
 use crate::planner::{Plan, PlanStatus, Planner, PlannerConfig};
 
 /// Obstacle time horizon τ_o of the obstacle half-spaces (algorithms.md §1.8), seconds.
@@ -194,7 +194,21 @@ pub fn hover(obs: &Observation<'_>, status: u32) -> Decision {
         status,
         alpha_mps: 0.0,
         slack: 0.0,
+        later_bends_m: NO_LATER_BENDS,
+        bend_count: 0,
     }
+}
+
+/// `d` with the whole path of `plan` reported: its bend count and the bends after the first
+/// (the policies fly toward the first bend only; the rest is for the world's monitor).
+pub fn with_path(mut d: Decision, plan: &Plan) -> Decision {
+    let bends = plan.bends();
+    d.bend_count = bends.len() as u32;
+    d.later_bends_m = NO_LATER_BENDS;
+    for (slot, b) in d.later_bends_m.iter_mut().zip(bends.iter().skip(1)) {
+        *slot = *b;
+    }
+    d
 }
 
 /// The decision of a 3-D velocity LP toward `bend_m`: infeasible solutions (the LP's
@@ -219,6 +233,8 @@ pub fn velocity_decision(
             } else {
                 0.0
             },
+            later_bends_m: NO_LATER_BENDS,
+            bend_count: 0,
         },
         v_max,
     )
@@ -243,6 +259,10 @@ pub fn finite(mut d: Decision, v_max: f64) -> Decision {
     }
     if !d.bend_m.iter().all(|x| x.is_finite()) {
         d.bend_m = Vector3::zeros();
+    }
+    if !d.later_bends_m.iter().flatten().all(|x| x.is_finite()) {
+        d.later_bends_m = NO_LATER_BENDS;
+        d.bend_count = d.bend_count.min(1);
     }
     d
 }

@@ -4,7 +4,7 @@ use std::sync::Arc;
 
 use nalgebra::Vector3;
 use swarm_world::geometry::ObstacleField;
-use swarm_world::protocol::DroneMap;
+use swarm_world::protocol::{DroneMap, MAX_LATER_BENDS};
 use swarm_world::scenario::Obstacle;
 
 pub mod bvc;
@@ -59,7 +59,16 @@ pub struct Decision {
     pub alpha_mps: f64,
     /// Slack used by the optimisation (0 when none).
     pub slack: f64,
+    /// The bends after `bend_m` of a k-bend path, in flight order; the first
+    /// `bend_count - 1` are meaningful, the rest 0 (`Command::later_bends_m`).
+    pub later_bends_m: [Vector3<f64>; MAX_LATER_BENDS],
+    /// Bends of the planned path: 0 (straight, no path, no planner), 1 up to 4.
+    pub bend_count: u32,
 }
+
+/// [`Decision::later_bends_m`] of a path with at most one bend.
+pub const NO_LATER_BENDS: [Vector3<f64>; MAX_LATER_BENDS] =
+    [Vector3::new(0.0, 0.0, 0.0); MAX_LATER_BENDS];
 
 /// Everything static a drone's brain knows: its id and its own map (goal, arena, obstacles,
 /// limits, policy parameters; its own start, never the others').

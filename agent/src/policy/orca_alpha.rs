@@ -11,7 +11,7 @@ use nalgebra::Vector3;
 use swarm_world::protocol::{STATUS_INFEASIBLE, STATUS_NO_PATH};
 
 use super::common::{self, Brain, Limits};
-use super::{Decision, DroneContext, Observation, Policy, SensedNeighbour};
+use super::{Decision, DroneContext, Observation, Policy, SensedNeighbour, NO_LATER_BENDS};
 use crate::lp::{solve_alpha, AlphaRow, AlphaSolution};
 use crate::orca::orca_pair;
 
@@ -107,6 +107,8 @@ impl AlphaDecider {
             } else {
                 sol.max_violation.max(0.0)
             },
+            later_bends_m: NO_LATER_BENDS,
+            bend_count: 0,
         }
     }
 }
@@ -158,6 +160,6 @@ impl Policy for OrcaAlpha {
         let d = self
             .alpha
             .decide(&self.brain, obs, &plan.bend_m, &self.obstacles, status);
-        common::finite(d, self.brain.lim.v_max_mps)
+        common::with_path(common::finite(d, self.brain.lim.v_max_mps), &plan)
     }
 }

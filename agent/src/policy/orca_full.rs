@@ -179,6 +179,7 @@ impl Policy for OrcaFull {
             &self.brain.lim,
             &mut self.planes,
         );
-        common::velocity_decision(&sol, plan.bend_m, status, self.brain.lim.v_max_mps)
+        let d = common::velocity_decision(&sol, plan.bend_m, status, self.brain.lim.v_max_mps);
+        common::with_path(d, &plan)
     }
 }

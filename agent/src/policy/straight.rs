@@ -3,7 +3,7 @@
 use nalgebra::Vector3;
 use swarm_world::protocol::STATUS_STRAIGHT;
 
-use super::{Decision, DroneContext, Observation, Policy};
+use super::{Decision, DroneContext, Observation, Policy, NO_LATER_BENDS};
 
 /// Flies straight at the goal centre, slowing so as not to overshoot it within one step.
 #[derive(Debug)]
@@ -44,6 +44,8 @@ impl Policy for Straight {
             status: STATUS_STRAIGHT,
             alpha_mps: velocity_mps.norm(),
             slack: 0.0,
+            later_bends_m: NO_LATER_BENDS,
+            bend_count: 0,
         }
     }
 }

@@ -21,7 +21,7 @@ use swarm_world::protocol::{STATUS_NO_PATH, STATUS_SLACK, STATUS_SOLVER_FAILED};
 
 use super::common::{self, Brain, Limits};
 use super::orca_alpha::AlphaDecider;
-use super::{Decision, DroneContext, Observation, Policy};
+use super::{Decision, DroneContext, Observation, Policy, NO_LATER_BENDS};
 use crate::orca::orca_pair;
 
 /// Penalty ρ per unit of pair slack (m/s).
@@ -289,6 +289,8 @@ impl Policy for VrOrca {
                     status,
                     alpha_mps: alpha,
                     slack: sol.slack,
+                    later_bends_m: NO_LATER_BENDS,
+                    bend_count: 0,
                 }
             }
             // The fallback flies the 1-D ORCA-α solution (its slack: 0 when feasible).
@@ -300,6 +302,6 @@ impl Policy for VrOrca {
                 status | STATUS_SOLVER_FAILED,
             ),
         };
-        common::finite(decision, self.brain.lim.v_max_mps)
+        common::with_path(common::finite(decision, self.brain.lim.v_max_mps), &plan)
     }
 }

@@ -18,7 +18,7 @@
 //! No guarantee of separation: a potential field can deadlock or be pushed through another
 //! drone's safety distance; it is an example, not a safe controller.
 use swarm_agent::nalgebra::Vector3;
-use swarm_agent::{Decision, DroneContext, Observation, Policy, PolicyError};
+use swarm_agent::{Decision, DroneContext, Observation, Policy, PolicyError, NO_LATER_BENDS};
 
 /// The policy's name in the registry.
 pub const NAME: &str = "potential-field";
@@ -126,6 +126,9 @@ impl Policy for PotentialField {
             status: 0,
             alpha_mps: 0.0,
             slack: 0.0,
+            // No planner: no path to report beyond the goal as the bend.
+            later_bends_m: NO_LATER_BENDS,
+            bend_count: 0,
         }
     }
 }

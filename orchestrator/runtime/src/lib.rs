@@ -8,6 +8,7 @@ pub mod cleanup;
 pub mod faults;
 pub mod gate;
 pub mod inprocess;
+pub mod kbend_metrics;
 pub mod loss_metrics;
 pub mod metrics;
 pub mod monitor_metrics;

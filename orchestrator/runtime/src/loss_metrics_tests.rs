@@ -31,6 +31,8 @@ fn record(tick: u64, legs: [Leg; 2], events: Vec<Event>) -> TickRecord {
                     status: 0,
                     alpha_mps: 0.0,
                     slack: 0.0,
+                    later_bends_m: [[0.0; 3]; 3],
+                    bend_count: 1,
                 }),
                 sensed: 0,
                 neighbours: Vec::new(),

@@ -324,7 +324,7 @@ impl MetricsAccumulator {
                         detail: detail.clone(),
                     });
                 }
-                Event::ConditionViolation { .. } => {}
+                Event::ConditionViolation { .. } | Event::TightenedViolation { .. } => {}
             }
         }
         for (i, d) in r.drones.iter().enumerate() {

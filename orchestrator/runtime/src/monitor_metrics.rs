@@ -21,6 +21,7 @@ use swarm_world::monitor::LossClass;
 use swarm_world::protocol::{Event, TickRecord, DRONE_FLYING};
 use swarm_world::scenario::Scenario;
 
+use crate::kbend_metrics::{KBendAccumulator, PathBends, TightenedConditions};
 use crate::loss_metrics::{ClearanceConditions, LossAccumulator, LossClasses, LossDepth};
 
 /// The window before a separation loss searched for a condition violation, seconds.
@@ -62,6 +63,9 @@ pub struct LossRecord {
     /// The pair violated the conditions checked at the clearance within the window.
     #[serde(default)]
     pub clearance_violation: bool,
+    /// The pair violated the tightened k-bend condition within the window.
+    #[serde(default)]
+    pub tightened_violation: bool,
 }
 
 fn no_legs() -> LossClass {
@@ -84,6 +88,7 @@ impl Default for LossRecord {
             episode_ticks: 0,
             episode_min_distance_m: 0.0,
             clearance_violation: false,
+            tightened_violation: false,
         }
     }
 }
@@ -130,8 +135,8 @@ pub struct MonitorMetrics {
     pub loss_records: Vec<LossRecord>,
     /// Intention consistency (None when no pair was ever in range).
     pub intention: Option<IntentionStats>,
-    /// Mean flown length of arrived drones over their planned one-bend length at their first
-    /// command (`‖S − D₀‖ + ‖G − S‖`).
+    /// Mean flown length of arrived drones over their planned path length at their first
+    /// command (the polyline `D₀ → S1 → … → Sk → G` of every bend the command reported).
     pub planned_length_ratio: Option<f64>,
     /// Separation losses per class of their legs at onset (sum: `collisions_drone_drone`).
     #[serde(default)]
@@ -142,6 +147,12 @@ pub struct MonitorMetrics {
     /// The conditions with "sees" at `r_min + tracking_margin`.
     #[serde(default)]
     pub clearance_conditions: ClearanceConditions,
+    /// The tightened k-bend condition (next two bends visible).
+    #[serde(default)]
+    pub tightened_conditions: TightenedConditions,
+    /// The bend counts the commands reported.
+    #[serde(default)]
+    pub path_bends: PathBends,
 }
 
 type Legs = Vec<Option<([f64; 3], [f64; 3])>>;
@@ -165,6 +176,7 @@ pub struct MonitorAccumulator {
     speed_max: f64,
     speed_samples: u64,
     losses: LossAccumulator,
+    kbend: KBendAccumulator,
 }
 
 fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
@@ -211,6 +223,7 @@ impl MonitorAccumulator {
             speed_max: 0.0,
             speed_samples: 0,
             losses: LossAccumulator::new(scenario, window),
+            kbend: KBendAccumulator::new(window),
         }
     }
 
@@ -224,14 +237,21 @@ impl MonitorAccumulator {
                 _ => None,
             })
             .collect();
-        for (i, leg) in legs.iter().enumerate() {
-            if let (Some((p, s)), Some(slot)) = (leg, self.planned_m.get_mut(i)) {
-                if slot.is_none() {
-                    *slot = Some(dist(p, s) + dist(s, &self.goal_m));
-                }
+        for (i, (d, slot)) in r.drones.iter().zip(self.planned_m.iter_mut()).enumerate() {
+            let (Some(c), true, None) = (&d.command, legs[i].is_some(), *slot) else {
+                continue;
+            };
+            // The whole planned polyline D → S1 → … → Sk → G.
+            let mut at = d.position_m;
+            let mut length_m = 0.0;
+            for s in c.bends().chain(std::iter::once(self.goal_m)) {
+                length_m += dist(&at, &s);
+                at = s;
             }
+            *slot = Some(length_m);
         }
         self.losses.absorb_tick(r, &legs);
+        self.kbend.absorb_tick(r);
         let mut this_tick = 0u64;
         for e in &r.events {
             if let Event::ConditionViolation { a, b, .. } = e {
@@ -276,6 +296,7 @@ impl MonitorAccumulator {
                 let note = self
                     .losses
                     .loss(r.tick, key.0, key.1, *distance_m, onset.map(|o| o.1));
+                let tightened_violation = self.kbend.loss(r.tick, key.0, key.1, note.class);
                 let m = &mut self.m;
                 if held {
                     m.separation_losses_without_violation += 1;
@@ -296,6 +317,7 @@ impl MonitorAccumulator {
                     episode_ticks: 0,
                     episode_min_distance_m: *distance_m,
                     clearance_violation: note.clearance_violation,
+                    tightened_violation,
                 });
             }
         }
@@ -360,6 +382,8 @@ impl MonitorAccumulator {
         let mut m = self.m.clone();
         m.loss_classes = self.losses.classes();
         m.clearance_conditions = self.losses.clearance();
+        m.tightened_conditions = self.kbend.tightened();
+        m.path_bends = self.kbend.bends();
         let (depth, per_episode) = self.losses.depth();
         m.loss_depth = depth;
         // One episode per loss event, in the same order as the records.

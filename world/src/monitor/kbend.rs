@@ -9,11 +9,13 @@
 //! ([`check_next_two_bends`] agrees with [`super::check`], tested).
 //!
 //! "Meet" and "sees" are the parent module's (first legs within `r_min`; [`super::sees`]
-//! with `r_min`). The pair loop is all pairs (no sweep): it is meant for the few drones of a
-//! k-bend scenario and for offline checks of recordings, not for the per-tick hot path.
+//! with `r_min`). [`check_next_two_bends`] loops over all pairs: the reference, for tests and
+//! offline checks. The world runs [`tighten`] every tick instead: it takes the close pairs of
+//! the Section VI check just made and only asks the visibility of second bends, so a tick
+//! without second bends costs nothing more (tested to agree with the reference).
 use nalgebra::Vector3;
 
-use super::{sees, segment_segment_distance};
+use super::{sees, segment_segment_distance, MonitorScratch};
 use crate::geometry::ObstacleField;
 
 /// A flying drone's position and its next one or two bends.
@@ -86,6 +88,76 @@ pub fn check_next_two_bends(
                     legs_distance_m: d,
                 });
             }
+        }
+    }
+    out
+}
+
+/// The buffers of [`tighten`], kept across ticks.
+#[derive(Debug, Clone, Default)]
+pub struct TightenScratch {
+    /// (drone, S2) of the drones with a second bend, by drone.
+    second: Vec<(u32, Vector3<f64>)>,
+    out: Vec<KBendViolation>,
+}
+
+/// The tightened condition on the close pairs of the Section VI check whose buffers are
+/// `vi` (the last [`super::check_with`] / [`super::check_seeing_at`] at `sees_m`):
+/// `second_bends` gives (drone, S2) for the drones whose path has a second bend. Returns
+/// every close pair violating the tightened condition, ordered by (a, b): the Section VI
+/// violations (with the second bends' visibility folded in) and the pairs that hold
+/// Section VI but fail to see a second bend. Non-finite second bends are ignored.
+pub fn tighten<'s>(
+    field: &ObstacleField,
+    sees_m: f64,
+    vi: &MonitorScratch,
+    second_bends: impl IntoIterator<Item = (u32, Vector3<f64>)>,
+    scratch: &'s mut TightenScratch,
+) -> &'s [KBendViolation] {
+    let TightenScratch { second, out } = scratch;
+    second.clear();
+    second.extend(
+        second_bends
+            .into_iter()
+            .filter(|(_, s)| s.iter().all(|x| x.is_finite())),
+    );
+    second.sort_unstable_by_key(|(d, _)| *d);
+    out.clear();
+    let section_vi = &vi.result().violations;
+    let second_of = |drone: u32| {
+        second
+            .binary_search_by_key(&drone, |(d, _)| *d)
+            .ok()
+            .map(|k| second[k].1)
+    };
+    for (a, b) in vi.close_legs() {
+        let held = section_vi
+            .binary_search_by_key(&(a.drone, b.drone), |v| (v.a, v.b))
+            .ok()
+            .map(|k| &section_vi[k]);
+        let (mut a_sees_b, mut b_sees_a) = held.map_or((true, true), |v| (v.a_sees_b, v.b_sees_a));
+        // Only second bends can change the verdict; skip the queries whose answer is moot.
+        if a_sees_b {
+            if let Some(s2) = second_of(b.drone) {
+                a_sees_b = sees(field, &a.from_m, &s2, sees_m);
+            }
+        }
+        if b_sees_a {
+            if let Some(s2) = second_of(a.drone) {
+                b_sees_a = sees(field, &b.from_m, &s2, sees_m);
+            }
+        }
+        if !(a_sees_b && b_sees_a) {
+            out.push(KBendViolation {
+                a: a.drone,
+                b: b.drone,
+                a_sees_b,
+                b_sees_a,
+                legs_distance_m: held.map_or_else(
+                    || segment_segment_distance(&a.from_m, &a.bend_m, &b.from_m, &b.bend_m),
+                    |v| v.legs_distance_m,
+                ),
+            });
         }
     }
     out
@@ -205,5 +277,66 @@ mod tests {
             "drone 0 cannot see S2 of drone 1 behind wall A"
         );
         assert!(tight[0].b_sees_a);
+    }
+    #[test]
+    fn the_live_tightening_agrees_with_the_all_pairs_reference() {
+        let field = zigzag();
+        // A fixed xorshift stream: drones crowded around the walls' ends, half of them with
+        // a second bend, so that pairs meet, share bends and fail to see second bends.
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut uniform = |lo: f64, hi: f64| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            lo + (hi - lo) * ((state >> 11) as f64 / (1u64 << 53) as f64)
+        };
+        let mut extra = 0;
+        let mut violating = 0;
+        for round in 0..40 {
+            let legs: Vec<BentLeg> = (0..12u32)
+                .map(|drone| {
+                    let from = v(uniform(8.0, 20.0), uniform(10.0, 18.0));
+                    let s1 = if drone % 4 == 0 {
+                        v(14.2, 15.0) // a shared bend
+                    } else {
+                        v(uniform(12.0, 18.0), uniform(12.0, 17.0))
+                    };
+                    let s2 = v(uniform(20.0, 30.0), uniform(3.0, 8.0));
+                    BentLeg {
+                        drone,
+                        from_m: from,
+                        bends_m: [s1, s2],
+                        bends: if drone % 2 == 0 { 2 } else { 1 },
+                    }
+                })
+                .collect();
+            let reference = check_next_two_bends(&field, 0.8, &legs);
+            let mut vi = MonitorScratch::default();
+            let first = legs.iter().map(|l| Leg {
+                drone: l.drone,
+                from_m: l.from_m,
+                bend_m: l.bends_m[0],
+            });
+            let section_vi = crate::monitor::check_with(&field, 0.8, first, &mut vi).clone();
+            let mut scratch = TightenScratch::default();
+            let second = legs
+                .iter()
+                .filter(|l| l.bends == 2)
+                .map(|l| (l.drone, l.bends_m[1]));
+            let live = tighten(&field, 0.8, &vi, second, &mut scratch);
+            let key = |x: &KBendViolation| (x.a, x.b, x.a_sees_b, x.b_sees_a);
+            assert_eq!(
+                live.iter().map(key).collect::<Vec<_>>(),
+                reference.iter().map(key).collect::<Vec<_>>(),
+                "round {round}"
+            );
+            for (l, r) in live.iter().zip(&reference) {
+                assert!((l.legs_distance_m - r.legs_distance_m).abs() < 1e-9);
+            }
+            violating += live.len();
+            extra += live.len() - section_vi.violations.len();
+        }
+        // The stream exercises both kinds: Section VI violations and second-bend-only ones.
+        assert!(violating > extra && extra > 0, "{violating} {extra}");
     }
 }

@@ -165,6 +165,9 @@ pub struct MonitorScratch {
     boxes: Vec<(Vector3<f64>, Vector3<f64>, usize)>,
     sees_own: Vec<Option<bool>>,
     close: Vec<(usize, usize, f64)>,
+    /// Every close pair (leg indices, lower drone first), in (a, b) order: the pairs the
+    /// tightened k-bend check ([`kbend::tighten`]) looks at.
+    all_close: Vec<(usize, usize)>,
     /// Memo of the cross visibility queries, sorted by (leg, bend bits).
     cache: Vec<((usize, [u64; 3]), bool)>,
     out: MonitorTick,
@@ -179,9 +182,23 @@ impl MonitorScratch {
             boxes: Vec::with_capacity(legs),
             sees_own: Vec::with_capacity(legs),
             close: Vec::with_capacity(4 * legs),
+            all_close: Vec::with_capacity(4 * legs),
             cache: Vec::with_capacity(8 * legs),
             out: MonitorTick::default(),
         }
+    }
+
+    /// The close pairs of the last check (first legs within `r_min`), lower drone first,
+    /// ordered by (a, b).
+    pub fn close_legs(&self) -> impl Iterator<Item = (&Leg, &Leg)> + '_ {
+        self.all_close
+            .iter()
+            .map(|&(i, j)| (&self.legs[i], &self.legs[j]))
+    }
+
+    /// The result of the last check.
+    pub fn result(&self) -> &MonitorTick {
+        &self.out
     }
 }
 
@@ -211,6 +228,7 @@ pub fn check_seeing_at<'s>(
         boxes,
         sees_own,
         close,
+        all_close,
         cache,
         out,
     } = scratch;
@@ -247,6 +265,7 @@ pub fn check_seeing_at<'s>(
     };
     let mut close_pairs = 0u32;
     close.clear();
+    all_close.clear();
     for (n, (lo, hi, k)) in boxes.iter().enumerate() {
         for (lo2, hi2, k2) in &boxes[n + 1..] {
             if lo2.x > hi.x {
@@ -264,6 +283,7 @@ pub fn check_seeing_at<'s>(
             if shared_bend_is_close && bits(&la.bend_m) == bits(&lb.bend_m) {
                 // The legs meet at the shared bend; each must see its own bend.
                 close_pairs += 1;
+                all_close.push((i, j));
                 if !(sees_own_bend(i) && sees_own_bend(j)) {
                     close.push((i, j, leg_distance(i, j)));
                 }
@@ -272,11 +292,13 @@ pub fn check_seeing_at<'s>(
             let d = leg_distance(i, j);
             if d < r_min_m {
                 close_pairs += 1;
+                all_close.push((i, j));
                 close.push((i, j, d));
             }
         }
     }
     close.sort_unstable_by_key(|&(i, j, _)| (legs[i].drone, legs[j].drone));
+    all_close.sort_unstable_by_key(|&(i, j)| (legs[i].drone, legs[j].drone));
     cache.clear();
     let mut sees = |from: usize, to: &Vector3<f64>| -> bool {
         if bits(to) == bits(&legs[from].bend_m) {

@@ -10,8 +10,8 @@ use serde::Serialize;
 
 use super::{
     Command, Control, Neighbour, SenseFrame, TickReport, FRAME_ARRIVED, FRAME_STOP, HELLO_TICK,
-    MAX_DRONES, MAX_NEIGHBOURS, PROTOCOL_VERSION, STATUS_BEND, STATUS_INFEASIBLE, STATUS_NO_PATH,
-    STATUS_SLACK, STATUS_SOLVER_FAILED, STATUS_STRAIGHT,
+    MAX_DRONES, MAX_LATER_BENDS, MAX_NEIGHBOURS, PROTOCOL_VERSION, STATUS_BEND, STATUS_INFEASIBLE,
+    STATUS_NO_PATH, STATUS_SLACK, STATUS_SOLVER_FAILED, STATUS_STRAIGHT,
 };
 
 /// One field of a wire type.
@@ -117,7 +117,7 @@ pub fn wire_layouts() -> Vec<TypeLayout> {
         layout::<Command>(
             "Command",
             fields!(Command: tick, velocity_mps, bend_m, drone, status, agent_receive_ns,
-                agent_done_ns, alpha_mps, slack, token),
+                agent_done_ns, alpha_mps, slack, token, later_bends_m, bend_count, _reserved),
         ),
         layout::<TickReport>(
             "TickReport",
@@ -140,6 +140,7 @@ pub fn protocol_layout() -> ProtocolLayout {
         constants: BTreeMap::from([
             ("MAX_NEIGHBOURS", MAX_NEIGHBOURS as u64),
             ("MAX_DRONES", MAX_DRONES as u64),
+            ("MAX_LATER_BENDS", MAX_LATER_BENDS as u64),
             ("HELLO_TICK", HELLO_TICK),
             ("FRAME_STOP", u64::from(FRAME_STOP)),
             ("FRAME_ARRIVED", u64::from(FRAME_ARRIVED)),

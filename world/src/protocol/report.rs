@@ -35,6 +35,24 @@ pub struct CommandRecord {
     pub alpha_mps: f64,
     /// Slack.
     pub slack: f64,
+    /// The bends after `bend_m` of a k-bend path, metres; the first `bend_count - 1` are
+    /// meaningful, the rest 0 (absent in recordings before protocol 3).
+    #[serde(default)]
+    pub later_bends_m: [[f64; 3]; super::MAX_LATER_BENDS],
+    /// Bends of the planned path (0 straight, no path or not reported; 1 … 4).
+    #[serde(default)]
+    pub bend_count: u32,
+}
+
+impl CommandRecord {
+    /// Every bend of the path in flight order (`bend_m` first; just `bend_m` when the command
+    /// reported no count).
+    pub fn bends(&self) -> impl Iterator<Item = [f64; 3]> + '_ {
+        let later = (self.bend_count as usize)
+            .saturating_sub(1)
+            .min(super::MAX_LATER_BENDS);
+        std::iter::once(self.bend_m).chain(self.later_bends_m[..later].iter().copied())
+    }
 }
 
 /// Drone status: flying under its agent's command.
@@ -143,6 +161,22 @@ pub enum Event {
         /// Distance between the two first legs, metres.
         legs_distance_m: f64,
     },
+    /// The tightened k-bend condition (`world::monitor::kbend`): the first legs of `a` and `b`
+    /// come within `r_min` and the pair holds Section VI, but a drone does not see the
+    /// other's *second* bend. Only these extra pairs are events: the pairs violating the
+    /// tightened condition are the [`Event::ConditionViolation`] ones plus these.
+    TightenedViolation {
+        /// Lower id.
+        a: u32,
+        /// Higher id.
+        b: u32,
+        /// `D_a` sees `S1_b` and `S2_b`.
+        a_sees_b: bool,
+        /// `D_b` sees `S1_a` and `S2_a`.
+        b_sees_a: bool,
+        /// Distance between the two first legs, metres.
+        legs_distance_m: f64,
+    },
     /// A drone's step would have taken it out of the arena (through a wall, the ground or
     /// the ceiling): it is held on the boundary (once per contact start).
     ArenaContact {
@@ -167,6 +201,7 @@ impl Event {
             Event::CommandRejected { .. } => "command_rejected",
             Event::IntruderRefused { .. } => "intruder_refused",
             Event::ConditionViolation { .. } => "condition_violation",
+            Event::TightenedViolation { .. } => "tightened_violation",
             Event::FaultInjected { .. } => "fault_injected",
             Event::AgentRestored { .. } => "agent_restored",
             Event::DeadlineMiss { .. } => "deadline_miss",

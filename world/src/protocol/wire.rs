@@ -84,7 +84,8 @@ impl SenseFrame {
 pub const STATUS_STRAIGHT: u32 = 1 << 0;
 /// Command status: the planner returned a bend point.
 pub const STATUS_BEND: u32 = 1 << 1;
-/// Command status: the planner found no one-bend path (the drone holds position).
+/// Command status: the planner found no path within `policy.max_bends` bends (the drone holds
+/// position).
 pub const STATUS_NO_PATH: u32 = 1 << 2;
 /// Command status: the collision-avoidance problem was infeasible; a fallback was used.
 pub const STATUS_INFEASIBLE: u32 = 1 << 3;
@@ -93,10 +94,14 @@ pub const STATUS_SLACK: u32 = 1 << 4;
 /// Command status: the solver failed; the policy's fallback velocity was sent.
 pub const STATUS_SOLVER_FAILED: u32 = 1 << 5;
 
+/// Capacity of [`Command::later_bends_m`]: the bends after the first (a path has at most
+/// `MAX_LATER_BENDS + 1` = 4 bends, the cap of `policy.max_bends`).
+pub const MAX_LATER_BENDS: usize = 3;
+
 /// One drone's velocity command for one tick.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("swarm.Command.v2")]
+#[type_name("swarm.Command.v3")]
 pub struct Command {
     /// The tick of the frame this answers; a command for another tick is never applied.
     pub tick: u64,
@@ -119,6 +124,14 @@ pub struct Command {
     /// The agent's session token (from its stdin): the world applies a command only when
     /// this matches the token the orchestrator gave the drone's current agent.
     pub token: [u64; 2],
+    /// The bends after `bend_m`, in flight order (a k-bend path); the first
+    /// `bend_count - 1` are meaningful, the rest 0. Metres.
+    pub later_bends_m: [[f64; 3]; MAX_LATER_BENDS],
+    /// Bends of the planned path: 0 (straight, no path, or not reported), 1 (`bend_m` only)
+    /// up to `MAX_LATER_BENDS + 1`.
+    pub bend_count: u32,
+    /// Explicit padding, always 0.
+    pub _reserved: u32,
 }
 
 /// `Command::tick` of a HELLO: the agent announces itself (and its token) on its own cmd
@@ -139,7 +152,16 @@ impl Command {
             alpha_mps: 0.0,
             slack: 0.0,
             token: [0; 2],
+            later_bends_m: [[0.0; 3]; MAX_LATER_BENDS],
+            bend_count: 0,
+            _reserved: 0,
         }
+    }
+
+    /// The meaningful entries of `later_bends_m` (`bend_count - 1`, at most all of them).
+    pub fn later_bends(&self) -> &[[f64; 3]] {
+        let n = (self.bend_count as usize).saturating_sub(1);
+        &self.later_bends_m[..n.min(MAX_LATER_BENDS)]
     }
 
     /// The HELLO drone `drone`'s agent sends with its session `token` (see [`HELLO_TICK`]).

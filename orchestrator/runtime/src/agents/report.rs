@@ -178,6 +178,8 @@ mod tests {
                     status: 0,
                     alpha_mps: 0.0,
                     slack: 0.0,
+                    later_bends_m: [[0.0; 3]; 3],
+                    bend_count: 0,
                 }),
                 sensed: 0,
                 neighbours: Vec::new(),

@@ -115,6 +115,8 @@ pub fn synthetic_ticks(scenario: &Scenario, ticks: u64) -> Vec<TickRecord> {
                     status: 0,
                     alpha_mps: speed,
                     slack: 0.0,
+                    later_bends_m: [[0.0; 3]; 3],
+                    bend_count: 1,
                 }),
                 sensed: neighbours.len() as u32,
                 neighbours,

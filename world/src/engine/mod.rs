@@ -6,16 +6,19 @@ use std::sync::Arc;
 use nalgebra::Vector3;
 
 use crate::geometry::ObstacleField;
-use crate::monitor::{self, Leg, MonitorScratch};
 use crate::protocol::{
-    Command, CommandRecord, DroneRecord, Event, SenseFrame, TickRecord, DRONE_FLYING,
-    FRAME_ARRIVED, FRAME_STOP,
+    Command, DroneRecord, Event, SenseFrame, TickRecord, DRONE_FLYING, FRAME_ARRIVED, FRAME_STOP,
 };
 use crate::scenario::Scenario;
 use crate::sensing::{
     distort_frame, fill_frame_reusing, max_delay, SenseGrid, SenseScratch, SensorFault, SensorModel,
 };
 use crate::sim::{sanitize_command, step_with, Applied, SimState, StepReport, StepScratch};
+
+mod checkpoint;
+mod watch;
+
+use watch::{check_bends, command_record, WatchScratch};
 
 /// Why a command was not applied as sent.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -29,6 +32,10 @@ pub enum Rejection {
     /// The command's `drone` field names another drone: dropped (the drone holds its last
     /// command), counted against the drone whose channel carried it.
     WrongDrone,
+    /// A non-finite reported bend (first or later): dropped.
+    NonFiniteBend,
+    /// `bend_count` above 4: dropped.
+    TooManyBends,
 }
 
 /// Latency stamps of one drone for one tick (monotonic ns, 0 = none).
@@ -68,7 +75,7 @@ struct TickScratch {
     grid: SenseGrid,
     sense: SenseScratch,
     applied: Vec<Applied>,
-    monitor: MonitorScratch,
+    monitor: WatchScratch,
     step: StepScratch,
     /// The drone records of the last record handed back through [`Engine::recycle`].
     drones: Vec<DroneRecord>,
@@ -96,7 +103,7 @@ impl Engine {
             sensor_faults: Vec::new(),
             history: std::collections::VecDeque::new(),
             scratch: TickScratch {
-                monitor: MonitorScratch::with_capacity(n),
+                monitor: WatchScratch::with_capacity(n),
                 ..TickScratch::default()
             },
         }
@@ -256,7 +263,11 @@ impl Engine {
             };
             let mut act = Applied::Missing;
             if let (Some(c), true) = (command, self.expects_command(i)) {
-                match sanitize_command(c.velocity_mps, self.scenario.v_max_mps) {
+                let checked = check_bends(&c).and_then(|()| {
+                    sanitize_command(c.velocity_mps, self.scenario.v_max_mps)
+                        .map_err(|_| Rejection::NonFinite)
+                });
+                match checked {
                     Ok((v, clamped)) => {
                         if clamped.is_some() {
                             events.push(rejected(i as u32, Rejection::OverLimit));
@@ -264,7 +275,7 @@ impl Engine {
                         act = Applied::Command(v);
                         self.last_velocity[i] = Some(v);
                     }
-                    Err(_) => events.push(rejected(i as u32, Rejection::NonFinite)),
+                    Err(why) => events.push(rejected(i as u32, why)),
                 }
             }
             applied.push(act);
@@ -288,17 +299,7 @@ impl Engine {
                 position_m: self.state.positions_m[i].into(),
                 velocity_mps: [0.0; 3],
                 status: self.state.status[i],
-                command: command.map(|c| CommandRecord {
-                    velocity_mps: c.velocity_mps,
-                    bend_m: c.bend_m,
-                    status: c.status,
-                    alpha_mps: if c.alpha_mps.is_finite() {
-                        c.alpha_mps
-                    } else {
-                        0.0
-                    },
-                    slack: if c.slack.is_finite() { c.slack } else { 0.0 },
-                }),
+                command: command.as_ref().map(command_record),
                 sensed: frame.neighbour_count,
                 neighbours,
                 timestamps_ns: [
@@ -314,22 +315,8 @@ impl Engine {
             }
         }
         // The safety monitor: positions at the start of the tick, the bends just reported.
-        // Its results go to the record only, never to an agent.
         let mut monitor_scratch = std::mem::take(&mut self.scratch.monitor);
-        let legs = (0..n).filter(|&i| self.expects_command(i)).filter_map(|i| {
-            let c = commands.get(i).copied().flatten()?;
-            Some(Leg {
-                drone: i as u32,
-                from_m: self.state.positions_m[i],
-                bend_m: Vector3::from(c.bend_m),
-            })
-        });
-        let watch = monitor::check_with(
-            &self.field,
-            self.scenario.r_min_m,
-            legs,
-            &mut monitor_scratch,
-        );
+        self.watch(commands, &mut monitor_scratch);
         let mut step_scratch = std::mem::take(&mut self.scratch.step);
         let report = step_with(
             &mut self.state,
@@ -342,13 +329,7 @@ impl Engine {
             d.velocity_mps = self.state.velocities_mps[i].into();
         }
         events.extend(report.events.iter().cloned());
-        events.extend(watch.violations.iter().map(|w| Event::ConditionViolation {
-            a: w.a,
-            b: w.b,
-            a_sees_b: w.a_sees_b,
-            b_sees_a: w.b_sees_a,
-            legs_distance_m: w.legs_distance_m,
-        }));
+        events.append(&mut monitor_scratch.events);
         self.scratch.monitor = monitor_scratch;
         self.scratch.step = step_scratch;
         self.scratch.applied = applied;
@@ -379,90 +360,14 @@ impl Engine {
     }
 }
 
-/// What a world checkpoint holds: the ground truth plus the engine's own memory (sensor
-/// position history, sensor faults), so a resumed engine builds the same frames.
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-struct EngineCheckpoint {
-    state: Vec<u8>,
-    history: Vec<Vec<[f64; 3]>>,
-    sensor_faults: Vec<SensorFault>,
-}
-
-impl Engine {
-    /// Applies sensor fault bursts to every frame built from now on.
-    pub fn set_sensor_faults(&mut self, faults: Vec<SensorFault>) {
-        self.sensor_faults = faults;
-    }
-
-    /// Sensor bursts beginning or ending at the current tick become events of this tick.
-    fn sensor_fault_events(&mut self) {
-        let tick = self.state.tick;
-        for f in &self.sensor_faults {
-            let edge = if f.from_tick == tick {
-                "begins"
-            } else if f.to_tick == tick {
-                "ends"
-            } else {
-                continue;
-            };
-            let fault = match f.kind {
-                crate::sensing::SensorFaultKind::Noise(_) => "noise",
-                crate::sensing::SensorFaultKind::Dropout(_) => "dropout",
-                crate::sensing::SensorFaultKind::Delay(_) => "delay",
-            };
-            self.pending_events.push(Event::FaultInjected {
-                fault: fault.to_string(),
-                drone: crate::protocol::NO_DRONE,
-                detail: format!("{} {edge}", f.spec()),
-            });
-        }
-    }
-
-    /// Encodes everything needed to resume at the current tick (call between ticks).
-    pub fn to_checkpoint(&self) -> Result<Vec<u8>, crate::protocol::codec::CodecError> {
-        crate::protocol::codec::encode(
-            "engine checkpoint",
-            &EngineCheckpoint {
-                state: self.state.to_checkpoint()?,
-                history: self.history.iter().cloned().collect(),
-                sensor_faults: self.sensor_faults.clone(),
-            },
-        )
-    }
-
-    /// An engine resumed from [`Engine::to_checkpoint`] bytes.
-    pub fn from_checkpoint(
-        scenario: Arc<Scenario>,
-        bytes: &[u8],
-        record_frames: bool,
-    ) -> Result<Self, crate::sim::CheckpointError> {
-        let c: EngineCheckpoint = crate::protocol::codec::decode("engine checkpoint", bytes)?;
-        let state = SimState::from_checkpoint(&c.state, &scenario)?;
-        let mut e = Self::from_state(scenario, state, record_frames);
-        e.history = c.history.into_iter().collect();
-        e.sensor_faults = c.sensor_faults;
-        Ok(e)
-    }
-
-    /// Drone `i`'s agent is back (restarted or continued): it flies under commands again.
-    pub fn mark_restored(&mut self, i: usize, pid: u32) -> bool {
-        let ok = self.state.mark_restored(i);
-        if ok {
-            self.pending_events.push(Event::AgentRestored {
-                drone: i as u32,
-                pid,
-            });
-        }
-        ok
-    }
-}
-
 fn rejected(drone: u32, why: Rejection) -> Event {
     let reason = match why {
         Rejection::Stale => "stale: command for another tick",
         Rejection::NonFinite => "non-finite velocity: dropped",
         Rejection::OverLimit => "over speed limit: clamped",
         Rejection::WrongDrone => "names another drone: dropped",
+        Rejection::NonFiniteBend => "non-finite bend: dropped",
+        Rejection::TooManyBends => "bend_count over 4: dropped",
     };
     Event::CommandRejected {
         drone,
