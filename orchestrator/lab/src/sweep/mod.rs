@@ -7,7 +7,7 @@
 //! * `losses.csv`: every separation loss with its monitor state;
 //! * `summary.md`: one table per family, a row per (value, policy);
 //! * `<family>-<metric>.svg`: success rate, collisions, minimum separation, makespan, path
-//!   length over the straight line and over the planned one-bend length, compute per drone,
+//!   length over the straight line and over the planned path (every reported bend), compute per drone,
 //!   against the parameter, one line per policy.
 //!
 //! The sweep file:

@@ -72,7 +72,7 @@ const PLOTS: [Metric; 7] = [
     ("path-ratio", "path / straight line (ratio)", |g| {
         with_ci(&g.path_ratio)
     }),
-    ("planned-ratio", "path / planned one-bend (ratio)", |g| {
+    ("planned-ratio", "path / planned path (ratio)", |g| {
         with_ci(&g.planned_ratio)
     }),
     ("compute", "compute per drone per tick (µs)", |g| {

@@ -38,7 +38,7 @@ pub struct Group {
     pub makespan: Option<Estimate>,
     /// Path ratio to the straight line.
     pub path_ratio: Option<Estimate>,
-    /// Path ratio to the planned one-bend length.
+    /// Path ratio to the planned path (every reported bend).
     pub planned_ratio: Option<Estimate>,
     /// Compute per drone per tick (median of each run), µs.
     pub compute_us: Option<Estimate>,
@@ -120,7 +120,7 @@ fn rate(p: f64, ci: Option<(f64, f64)>) -> String {
 /// The markdown tables of a sweep (one per family).
 pub fn summary_markdown(name: &str, cases: &[CaseLabel], rows: &[Row]) -> String {
     let mut o = format!("# Sweep `{name}`\n\n");
-    o.push_str("n = runs (seeds) in the row. Success = every drone arrived with no drone–drone or drone–obstacle loss, in % of runs with its Wilson 95 % interval in brackets. Every `a ± b` is a mean over the runs with the half-width of its 95 % Student t interval (no ± with one run). Arrived = share of drones arrived. Collisions = drone–drone separation losses per run. Min sep = smallest centre distance (min over runs / mean ± interval). Path/straight and path/planned = flown length over the straight start–goal line and over the planned one-bend length at the first command (arrived drones). Compute = median compute per drone per tick (µs). Viol = condition-violation pair-ticks per run; losses w/ / w/o = separation losses with / without a violation of the pair in the 2 s before (totals); cross / shared / near / apart = the losses by class of the pair's first legs at the window's start (totals; docs/results.md; apart includes the rare no-legs); angle = mean / p95 angle between the paper's assumed and the flown velocity of neighbours (°). Infeasible / slack = commands per run whose avoidance problem was infeasible (fallback) / needed slack (VR-ORCA).\n\n");
+    o.push_str("n = runs (seeds) in the row. Success = every drone arrived with no drone–drone or drone–obstacle loss, in % of runs with its Wilson 95 % interval in brackets. Every `a ± b` is a mean over the runs with the half-width of its 95 % Student t interval (no ± with one run). Arrived = share of drones arrived. Collisions = drone–drone separation losses per run. Min sep = smallest centre distance (min over runs / mean ± interval). Path/straight and path/planned = flown length over the straight start–goal line and over the planned path at the first command, through every bend it reported (arrived drones). Compute = median compute per drone per tick (µs). Viol = condition-violation pair-ticks per run; losses w/ / w/o = separation losses with / without a violation of the pair in the 2 s before (totals); cross / shared / near / apart = the losses by class of the pair's first legs at the window's start (totals; docs/results.md; apart includes the rare no-legs); angle = mean / p95 angle between the paper's assumed and the flown velocity of neighbours (°). Infeasible / slack = commands per run whose avoidance problem was infeasible (fallback) / needed slack (VR-ORCA).\n\n");
     let mut families: Vec<&str> = Vec::new();
     for c in cases {
         if !families.contains(&c.family.as_str()) {

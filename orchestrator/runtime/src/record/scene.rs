@@ -6,7 +6,7 @@
 //! serialised once and spliced into each message.
 use serde::Serialize;
 use swarm_world::protocol::report::{
-    TickRecord, DRONE_ARRIVED, DRONE_FLYING, DRONE_LOST, DRONE_REMOVED,
+    CommandRecord, TickRecord, DRONE_ARRIVED, DRONE_FLYING, DRONE_LOST, DRONE_REMOVED,
 };
 use swarm_world::scenario::{Obstacle, Scenario};
 
@@ -204,8 +204,8 @@ pub struct SceneBuilder {
     static_json: Vec<u8>,
     goal_m: [f64; 3],
     drone_diameter_m: f64,
-    /// The last bend point each drone reported.
-    bends: Vec<Option<[f64; 3]>>,
+    /// The last command each drone sent: its bends are the planned path drawn.
+    bends: Vec<Option<CommandRecord>>,
 }
 
 impl SceneBuilder {
@@ -326,7 +326,7 @@ impl SceneBuilder {
         let d = self.drone_diameter_m;
         for (i, drone) in record.drones.iter().enumerate() {
             if let Some(c) = &drone.command {
-                self.bends[i] = Some(c.bend_m);
+                self.bends[i] = Some(*c);
             }
             let p = drone.position_m;
             let mut e = Entity::new(format!("drone/{i}"), t);
@@ -340,18 +340,24 @@ impl SceneBuilder {
                 color: status_color(drone.status),
             });
             if drone.status == DRONE_FLYING || drone.status == DRONE_LOST {
-                if let Some(s) = self.bends[i] {
-                    e.spheres.push(Sphere {
-                        pose: pose(s),
-                        size: [0.3 * d; 3].into(),
-                        color: BEND,
-                    });
+                if let Some(c) = &self.bends[i] {
+                    // Every bend of the path (k-bend paths have up to four), then the goal.
+                    let mut points = vec![p.into()];
+                    for s in c.bends() {
+                        e.spheres.push(Sphere {
+                            pose: pose(s),
+                            size: [0.3 * d; 3].into(),
+                            color: BEND,
+                        });
+                        points.push(s.into());
+                    }
+                    points.push(self.goal_m.into());
                     e.lines.push(Line {
                         kind: LINE_STRIP,
                         pose: pose([0.0; 3]),
                         thickness: 1.5,
                         scale_invariant: true,
-                        points: vec![p.into(), s.into(), self.goal_m.into()],
+                        points,
                         color: PLAN,
                         colors: [],
                         indices: [],

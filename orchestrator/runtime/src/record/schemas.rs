@@ -41,9 +41,17 @@ fn command_record() -> Value {
             "bend_m": vec3("Bend point S, metres"),
             "status": integer("STATUS_* bits of the command"),
             "alpha_mps": number("Speed along the planned direction, m/s"),
-            "slack": number("Slack of the VR-ORCA QP (0 when feasible)")
+            "slack": number("Slack of the VR-ORCA QP (0 when feasible)"),
+            "later_bends_m": {
+                "type": "array",
+                "description": "The bends after bend_m of a k-bend path (S2, S3, S4), metres; the first bend_count - 1 are meaningful, the rest 0",
+                "items": vec3("A bend, metres"),
+                "minItems": 3,
+                "maxItems": 3
+            },
+            "bend_count": integer("Bends of the planned path (0 straight or no path, 1 to 4)")
         },
-        "required": ["velocity_mps", "bend_m", "status", "alpha_mps", "slack"]
+        "required": ["velocity_mps", "bend_m", "status", "alpha_mps", "slack", "later_bends_m", "bend_count"]
     })
 }
 

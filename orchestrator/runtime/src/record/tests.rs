@@ -281,3 +281,32 @@ fn repeated_ticks_are_recorded_once() {
     rec.finish().unwrap();
     assert_eq!(read_recording(&path).unwrap().ticks, ticks);
 }
+
+#[test]
+fn the_scene_draws_every_bend_of_a_k_bend_path_and_the_recording_keeps_them() {
+    let sc = synthetic_scenario(3);
+    let mut ticks = synthetic_ticks(&sc, 2);
+    let c = ticks[1].drones[0].command.as_mut().expect("drone 0 flies");
+    c.later_bends_m[0] = [12.0, 4.0, 3.0];
+    c.later_bends_m[1] = [14.0, 6.0, 3.0];
+    c.bend_count = 3;
+    let mut b = super::scene::SceneBuilder::new(&sc);
+    let mut out = Vec::new();
+    b.write_tick(&ticks[1], 100_000_000, &mut out);
+    let v: serde_json::Value = serde_json::from_slice(&out).unwrap();
+    let d0 = &v["entities"][3];
+    let plan = d0["lines"][0]["points"].as_array().unwrap();
+    assert_eq!(plan.len(), 5, "drone -> S1 -> S2 -> S3 -> goal");
+    assert_eq!((plan[2]["x"].as_f64(), plan[3]["y"].as_f64()), (Some(12.0), Some(6.0)));
+    // The drone's sphere and one per bend.
+    assert_eq!(d0["spheres"].as_array().unwrap().len(), 4);
+    // A one-bend drone draws as before.
+    let d1 = &v["entities"][4];
+    assert_eq!(d1["lines"][0]["points"].as_array().unwrap().len(), 3);
+    // The recording round-trips the later bends.
+    let dir = tempdir();
+    let path = dir.path().join(RECORDING_FILE);
+    write_recording(&path, &sc, &ticks, RecorderOptions::default());
+    let got = read_recording(&path).unwrap();
+    assert_eq!(got.ticks[1].drones[0].command, ticks[1].drones[0].command);
+}
