@@ -35,7 +35,7 @@ def decode():
 
 def check_and_pack():
     (vx, vy, vz), (bx, by, bz), status, alpha, slack = to_wire_fields(answer, 3, 5, GOAL)
-    wire.COMMAND_PACK.pack_into(out, 0, 5, vx, vy, vz, bx, by, bz, 3, status, 0, 0, alpha, slack, *TOKEN)
+    wire.COMMAND_PACK.pack_into(out, 0, 5, vx, vy, vz, bx, by, bz, 3, status, 0, 0, alpha, slack, *TOKEN, *wire.NO_LATER_BENDS)
 
 
 def tick():

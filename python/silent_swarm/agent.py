@@ -268,7 +268,11 @@ class _CommandSender:
 
     def send(self, tick: int, fields: tuple, receive_ns: int) -> None:
         (vx, vy, vz), (bx, by, bz), status, alpha, slack = fields
-        values = (tick, vx, vy, vz, bx, by, bz, self.drone, status, receive_ns, _now_ns(), alpha, slack) + self.token
+        values = (
+            (tick, vx, vy, vz, bx, by, bz, self.drone, status, receive_ns, _now_ns(), alpha, slack)
+            + self.token
+            + wire.NO_LATER_BENDS
+        )
         if self.fast:
             sample = self.publisher.loan_uninit()
             wire.COMMAND_PACK.pack_into(self.buffer_type.from_address(sample.payload_ptr), 0, *values)

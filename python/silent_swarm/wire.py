@@ -10,8 +10,10 @@ import struct
 
 import numpy as np
 
-PROTOCOL_VERSION = 2
+PROTOCOL_VERSION = 3
 MAX_NEIGHBOURS = 255
+#: Capacity of `Command.later_bends_m` (the bends after the first of a k-bend path).
+MAX_LATER_BENDS = 3
 
 #: `Command.tick` of a HELLO (the agent announces itself and its token).
 HELLO_TICK = 0xFFFF_FFFF_FFFF_FFFF
@@ -78,11 +80,14 @@ class Command(ctypes.Structure):
         ("alpha_mps", ctypes.c_double),
         ("slack", ctypes.c_double),
         ("token", ctypes.c_uint64 * 2),
+        ("later_bends_m", (ctypes.c_double * 3) * MAX_LATER_BENDS),
+        ("bend_count", ctypes.c_uint32),
+        ("_reserved", ctypes.c_uint32),
     ]
 
     @staticmethod
     def type_name() -> str:
-        return "swarm.Command.v2"
+        return "swarm.Command.v3"
 
 
 #: The same Neighbour layout as a numpy dtype: the neighbour array of a frame is read with
@@ -109,8 +114,13 @@ NEIGHBOURS_OFFSET = SenseFrame.neighbours.offset
 FRAME_HEADER = struct.Struct("<QdQ3dIIII")
 
 #: `Command` as one `struct` pack: tick, velocity_mps (3), bend_m (3), drone, status,
-#: agent_receive_ns, agent_done_ns, alpha_mps, slack, token (2).
-COMMAND_PACK = struct.Struct("<Q3d3dIIQQdd2Q")
+#: agent_receive_ns, agent_done_ns, alpha_mps, slack, token (2), later_bends_m (3 × 3),
+#: bend_count, _reserved.
+COMMAND_PACK = struct.Struct("<Q3d3dIIQQdd2Q9dII")
+
+#: The tail of a Python agent's command: no later bends, bend count 0 (not reported; a
+#: Python policy reports one bend, `bend_m`), padding 0.
+NO_LATER_BENDS = (0.0,) * (3 * MAX_LATER_BENDS) + (0, 0)
 
 #: The mirrors checked against the Rust layout, by Rust name.
 WIRE_TYPES = {"Neighbour": Neighbour, "SenseFrame": SenseFrame, "Command": Command}
@@ -118,6 +128,7 @@ WIRE_TYPES = {"Neighbour": Neighbour, "SenseFrame": SenseFrame, "Command": Comma
 #: The constants checked against the Rust ones, by Rust name.
 CONSTANTS = {
     "MAX_NEIGHBOURS": MAX_NEIGHBOURS,
+    "MAX_LATER_BENDS": MAX_LATER_BENDS,
     "HELLO_TICK": HELLO_TICK,
     "FRAME_STOP": FRAME_STOP,
     "FRAME_ARRIVED": FRAME_ARRIVED,

@@ -96,6 +96,9 @@ def test_the_command_pack_is_the_ctypes_command():
         ("alpha_mps", "d"),
         ("slack", "d"),
         ("token", "2Q"),
+        ("later_bends_m", "9d"),
+        ("bend_count", "I"),
+        ("_reserved", "I"),
     ]
     offset = 0
     for name, code in fields:
@@ -103,10 +106,16 @@ def test_the_command_pack_is_the_ctypes_command():
         assert (field.offset, field.size) == (offset, struct.calcsize("<" + code)), name
         offset += field.size
     assert COMMAND_PACK.size == offset == ctypes.sizeof(wire.Command)
-    packed = COMMAND_PACK.pack(9, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7, 2, 11, 12, 1.5, 0.25, 0xAB, 0xCD)
+    later = tuple(float(20 + k) for k in range(9))
+    packed = COMMAND_PACK.pack(9, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7, 2, 11, 12, 1.5, 0.25, 0xAB, 0xCD, *later, 3, 0)
     c = wire.Command.from_buffer_copy(packed)
     assert (c.tick, list(c.velocity_mps), list(c.bend_m), c.drone, c.status) == (9, [1.0, 2.0, 3.0], [4.0, 5.0, 6.0], 7, 2)
     assert (c.agent_receive_ns, c.agent_done_ns, c.alpha_mps, c.slack, list(c.token)) == (11, 12, 1.5, 0.25, [0xAB, 0xCD])
+    assert [list(b) for b in c.later_bends_m] == [list(later[0:3]), list(later[3:6]), list(later[6:9])]
+    assert (c.bend_count, c._reserved) == (3, 0)
+    # What the agent appends: no later bends, bend count 0, padding 0.
+    tail = COMMAND_PACK.pack(0, *(0.0,) * 6, 0, 0, 0, 0, 0.0, 0.0, 0, 0, *wire.NO_LATER_BENDS)
+    assert wire.Command.from_buffer_copy(tail).bend_count == 0
 
 
 def test_the_tick_path_benchmark_runs():
