@@ -297,7 +297,10 @@ fn the_scene_draws_every_bend_of_a_k_bend_path_and_the_recording_keeps_them() {
     let d0 = &v["entities"][3];
     let plan = d0["lines"][0]["points"].as_array().unwrap();
     assert_eq!(plan.len(), 5, "drone -> S1 -> S2 -> S3 -> goal");
-    assert_eq!((plan[2]["x"].as_f64(), plan[3]["y"].as_f64()), (Some(12.0), Some(6.0)));
+    assert_eq!(
+        (plan[2]["x"].as_f64(), plan[3]["y"].as_f64()),
+        (Some(12.0), Some(6.0))
+    );
     // The drone's sphere and one per bend.
     assert_eq!(d0["spheres"].as_array().unwrap().len(), 4);
     // A one-bend drone draws as before.
