@@ -39,7 +39,11 @@ fn command_layout_is_pinned() {
     assert_eq!(offset_of!(Command, alpha_mps), 80);
     assert_eq!(offset_of!(Command, slack), 88);
     assert_eq!(offset_of!(Command, token), 96);
-    assert_eq!((size_of::<Command>(), align_of::<Command>()), (112, 8));
+    // Protocol 3: the later bends of a k-bend path and their count, then explicit padding.
+    assert_eq!(offset_of!(Command, later_bends_m), 112);
+    assert_eq!(offset_of!(Command, bend_count), 184);
+    assert_eq!(offset_of!(Command, _reserved), 188);
+    assert_eq!((size_of::<Command>(), align_of::<Command>()), (192, 8));
 }
 
 #[test]
