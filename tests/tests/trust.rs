@@ -262,10 +262,7 @@ fn lurkers_on_the_runs_services_are_recorded_once_each() {
             .count()
     };
     assert_eq!(count("world/wake notifier"), 1, "{intruders:?}");
-    let lurker = format!(
-        "swarm/v{}/lurker",
-        swarm_world::protocol::PROTOCOL_VERSION
-    );
+    let lurker = format!("swarm/v{}/lurker", swarm_world::protocol::PROTOCOL_VERSION);
     assert_eq!(count(&lurker), 1, "{intruders:?}");
     assert!(m["intruders"].as_u64().unwrap() >= 2, "{}", m["intruders"]);
     assert_eq!(m["digest"], alone["digest"], "the lurker changed the run");

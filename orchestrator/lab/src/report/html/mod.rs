@@ -128,6 +128,12 @@ fn describe(key: &str) -> &'static str {
         "provenance.seed" => "seed of every random draw",
         _ if key.starts_with("rejected_by_drone") => "rejected commands of one drone",
         _ if key.starts_with("faults") => "fault injected by the orchestrator",
+        _ if key.starts_with("tightened_conditions") => {
+            "tightened k-bend condition (each drone of a close pair sees the other's next two bends): pair-ticks violating it, and losses with / without a violation in the 2 s before"
+        }
+        _ if key.starts_with("path_bends") => {
+            "bends the commands reported (k-bend paths: S1 … Sk; 0 = straight or no path)"
+        }
         _ => "",
     }
 }
