@@ -124,6 +124,18 @@ pub fn tighten<'s>(
     second.sort_unstable_by_key(|(d, _)| *d);
     out.clear();
     let section_vi = &vi.result().violations;
+    if second.is_empty() {
+        // No second bends: the tightened condition is Section VI (the common, one-bend case
+        // costs a copy of the few violations, not a pass over the close pairs).
+        out.extend(section_vi.iter().map(|v| KBendViolation {
+            a: v.a,
+            b: v.b,
+            a_sees_b: v.a_sees_b,
+            b_sees_a: v.b_sees_a,
+            legs_distance_m: v.legs_distance_m,
+        }));
+        return out;
+    }
     let second_of = |drone: u32| {
         second
             .binary_search_by_key(&drone, |(d, _)| *d)
@@ -335,6 +347,15 @@ mod tests {
             }
             violating += live.len();
             extra += live.len() - section_vi.violations.len();
+            // Without second bends the live check is Section VI (its shortcut).
+            let one: Vec<BentLeg> = legs.iter().map(|l| BentLeg { bends: 1, ..*l }).collect();
+            let reference = check_next_two_bends(&field, 0.8, &one);
+            let live = tighten(&field, 0.8, &vi, std::iter::empty(), &mut scratch);
+            assert_eq!(
+                live.iter().map(key).collect::<Vec<_>>(),
+                reference.iter().map(key).collect::<Vec<_>>(),
+                "round {round}, one bend each"
+            );
         }
         // The stream exercises both kinds: Section VI violations and second-bend-only ones.
         assert!(violating > extra && extra > 0, "{violating} {extra}");
