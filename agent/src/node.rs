@@ -10,6 +10,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use nalgebra::Vector3;
 use swarm_world::clock::monotonic_ns;
+use swarm_world::futex::Fast;
 use swarm_world::protocol::{self, Command, DroneMap, MapError, SenseFrame, FRAME_STOP};
 
 use crate::policy::{
@@ -125,8 +126,9 @@ type MapSubscriber = Subscriber<ipc::Service, [u8], ()>;
 
 struct Ports {
     sense: Subscriber<ipc::Service, SenseFrame, ()>,
-    /// On `world/tick`, shared by every agent (notified by the world alone).
-    sense_listener: Listener<ipc::Service>,
+    /// On `world/tick-fast`, shared by every built-in agent (notified by the world alone):
+    /// the futex variant, so the world's wake-up is no socket call.
+    sense_listener: Listener<Fast>,
     cmd: Publisher<ipc::Service, Command, ()>,
     wake_notifier: Notifier<ipc::Service>,
 }
@@ -187,6 +189,7 @@ fn retry<T, E: std::error::Error + Send + Sync + 'static>(
 
 fn open_ports(
     node: &Node<ipc::Service>,
+    fast_node: &Node<Fast>,
     args: &AgentArgs,
     deadline: Instant,
 ) -> Result<Ports, AgentError> {
@@ -226,9 +229,11 @@ fn open_ports(
         .create()
         .map_err(|e| taken("sense")(e.into()))?;
     // The world's one wake-up per tick for every agent: agents only listen on it.
-    let tick_name = protocol::tick().map_err(|e| ipc(i, "tick name", e))?;
-    let tick_event = retry(deadline, || node.service_builder(&tick_name).event().open())
-        .map_err(fail("tick event"))?;
+    let tick_name = protocol::tick_fast().map_err(|e| ipc(i, "tick name", e))?;
+    let tick_event = retry(deadline, || {
+        fast_node.service_builder(&tick_name).event().open()
+    })
+    .map_err(fail("tick event"))?;
     let sense_listener = tick_event
         .listener_builder()
         .create()
@@ -356,9 +361,18 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
         .map_err(|e| ipc(i, "create node", e))?;
+    // Only for the tick listener (futex variant): a second node of this process.
+    let fast_node_name =
+        NodeName::new(&format!("agent-{i}-fast")).map_err(|e| ipc(i, "node name", e))?;
+    let fast_node = NodeBuilder::new()
+        .name(&fast_node_name)
+        .config(&config)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Fast>()
+        .map_err(|e| ipc(i, "create the futex node", e))?;
     let deadline = Instant::now() + Duration::from_secs_f64(args.attach_timeout_s);
     // Claim the drone's own channels first: a second agent for the same id fails here.
-    let ports = open_ports(&node, args, deadline)?;
+    let ports = open_ports(&node, &fast_node, args, deadline)?;
     // Announce ourselves: the world admits this drone's ports only after a HELLO with the
     // token the orchestrator gave this process (see world/src/node/connect.rs).
     let hello = Command::hello(i, args.token);

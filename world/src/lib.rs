@@ -10,6 +10,7 @@ pub mod alloc_count;
 pub mod clock;
 pub mod digest;
 pub mod engine;
+pub mod futex;
 pub mod geometry;
 pub mod ipc_error;
 pub mod monitor;

@@ -13,6 +13,8 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 use crate::protocol::{self, Command, Control, SenseFrame, TickReport, MAX_DRONES};
 
+use crate::futex::Fast;
+
 use super::map::MapPort;
 use super::WorldError;
 
@@ -130,8 +132,8 @@ impl DronePorts {
         }
         let mut attached = false;
         self.cmd_service.dynamic_config().list_publishers(|d| {
-            attached |= shared.wake_notifiers.contains(&d.node_id)
-                && shared.tick_listeners.contains(&d.node_id);
+            attached |=
+                shared.wake_notifiers.contains(&d.node_id) && shared.listens_to_ticks(&d.node_id);
             CallbackProgression::Continue
         });
         attached
@@ -174,6 +176,19 @@ pub struct SharedPortNodes {
     pub wake_notifiers: BTreeSet<UniqueNodeId>,
     /// Nodes with a `world/tick` listener.
     pub tick_listeners: BTreeSet<UniqueNodeId>,
+    /// Processes with a `world/tick-fast` listener (a built-in agent listens there from its
+    /// second node, of the futex variant: same process, another node id).
+    pub tick_fast_pids: BTreeSet<libc::pid_t>,
+}
+
+impl SharedPortNodes {
+    /// True when `node` (or, for the futex variant, its process) listens to a tick service.
+    pub fn listens_to_ticks(&self, node: &UniqueNodeId) -> bool {
+        self.tick_listeners.contains(node)
+            || node
+                .pid::<ipc::Service>()
+                .is_ok_and(|p| self.tick_fast_pids.contains(&p.value()))
+    }
 }
 
 /// The world's run-wide ports.
@@ -190,10 +205,16 @@ pub struct RunPorts {
     pub tick_service: event::PortFactory<ipc::Service>,
     /// The world's notifier on `world/tick` (the only one the service admits).
     pub tick_notifier: Notifier<ipc::Service>,
+    /// `world/tick-fast`: the same wake-up in the futex variant, for built-in agents.
+    pub tick_fast_service: event::PortFactory<Fast>,
+    /// The world's notifier on `world/tick-fast` (the only one the service admits).
+    pub tick_fast_notifier: Notifier<Fast>,
     /// This world incarnation's session token, stamped on every report.
     pub token: crate::session::Token,
     _report_service: publish_subscribe::PortFactory<ipc::Service, [u8], TickReport>,
     _control_service: publish_subscribe::PortFactory<ipc::Service, Control, ()>,
+    /// The world's node of the futex variant (last: dropped after its ports).
+    _fast_node: Node<Fast>,
 }
 
 /// Notifier slots of `world/wake` beyond one per drone (restarts overlapping a cleanup).
@@ -296,6 +317,26 @@ impl RunPorts {
             .notifier_builder()
             .create()
             .map_err(|e| ipc_err("tick notifier", e))?;
+        let fast_node = NodeBuilder::new()
+            .name(&NodeName::new("world-fast").map_err(|e| ipc_err("node name", e))?)
+            .config(node.config())
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Fast>()
+            .map_err(|e| ipc_err("create the world's futex node", e))?;
+        let tick_fast_svc = create_or_open!(
+            fast_node
+                .service_builder(&protocol::tick_fast().map_err(|e| ipc_err("tick name", e))?)
+                .event()
+                .max_notifiers(1)
+                .max_listeners(drones.max(1) + WAKE_SPARE_PORTS)
+                .max_nodes(drones + WAKE_SPARE_PORTS + 2),
+            resume
+        )
+        .map_err(|e| ipc_err("create tick-fast", e))?;
+        let tick_fast_notifier = tick_fast_svc
+            .notifier_builder()
+            .create()
+            .map_err(|e| ipc_err("tick-fast notifier", e))?;
         let report_svc = report_service(node)?;
         let report = report_svc
             .publisher_builder()
@@ -311,9 +352,12 @@ impl RunPorts {
             wake_listener,
             tick_service: tick_svc,
             tick_notifier,
+            tick_fast_service: tick_fast_svc,
+            tick_fast_notifier,
             token,
             _report_service: report_svc,
             _control_service: control_svc,
+            _fast_node: fast_node,
         })
     }
 
@@ -329,6 +373,11 @@ impl RunPorts {
         &self._control_service
     }
 
+    /// The id of the world's node of the futex variant (it holds the tick-fast notifier).
+    pub fn fast_node_id(&self) -> UniqueNodeId {
+        *self._fast_node.id()
+    }
+
     /// Nodes holding a notifier of `world/wake` or a listener of `world/tick`.
     pub fn shared_port_nodes(&self) -> SharedPortNodes {
         let mut nodes = SharedPortNodes::default();
@@ -340,6 +389,12 @@ impl RunPorts {
             nodes.tick_listeners.insert(d.node_id);
             CallbackProgression::Continue
         });
+        self.tick_fast_service.dynamic_config().list_listeners(|d| {
+            if let Ok(pid) = d.node_id.pid::<Fast>() {
+                nodes.tick_fast_pids.insert(pid.value());
+            }
+            CallbackProgression::Continue
+        });
         nodes
     }
 
@@ -347,6 +402,7 @@ impl RunPorts {
     pub fn notify_tick(&self) {
         // A failure here is a listener gone (a dead agent): the others were notified.
         let _ = self.tick_notifier.notify();
+        let _ = self.tick_fast_notifier.notify();
     }
 
     /// Publishes one report: the fixed header and a body of bytes.

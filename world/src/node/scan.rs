@@ -45,6 +45,8 @@ struct Port {
     /// `drone/3/map subscriber`, `world/wake notifier`, `drone/3/cmd publisher`, …
     what: String,
     node: UniqueNodeId,
+    /// An admitted agent's process may hold it from any of its nodes (`world/tick-fast`).
+    same_process: bool,
 }
 
 /// State of the scan across a run.
@@ -72,6 +74,7 @@ impl Scanner {
         let mut own = BTreeSet::new();
         own.insert(*run.wake_service.service_hash());
         own.insert(*run.tick_service.service_hash());
+        own.insert(*run.tick_fast_service.service_hash());
         own.insert(*run.report_factory().service_hash());
         own.insert(*run.control_factory().service_hash());
         for d in drones {
@@ -139,9 +142,18 @@ impl Scanner {
             }
         }
         let world = *node.id();
+        let world_fast = run.fast_node_id();
+        // A built-in agent's `world/tick-fast` listener is on its second node (futex
+        // variant), known by its process: the pid is part of the node id.
+        let agent_pids: BTreeSet<i32> = self
+            .agent_nodes
+            .iter()
+            .flatten()
+            .filter_map(|n| n.pid::<ipc::Service>().ok().map(|p| p.value()))
+            .collect();
         let suspects: Vec<Port> = ports(run, drones)
             .into_iter()
-            .filter(|p| p.node != world && !self.is_agent(p))
+            .filter(|p| p.node != world && p.node != world_fast && !self.is_agent(p, &agent_pids))
             .collect();
         // Pids are read only when someone unknown is attached (a restarted agent before its
         // admission, a dead node not cleaned up yet, or an intruder).
@@ -193,9 +205,13 @@ impl Scanner {
     }
 
     /// True when the port's node is an agent admitted where the port is.
-    fn is_agent(&self, p: &Port) -> bool {
+    fn is_agent(&self, p: &Port, agent_pids: &BTreeSet<i32>) -> bool {
         match p.place {
             Place::Drone(i) => self.agent_nodes[i].contains(&p.node),
+            Place::Shared if p.same_process => p
+                .node
+                .pid::<ipc::Service>()
+                .is_ok_and(|pid| agent_pids.contains(&pid.value())),
             Place::Shared => self.agent_nodes.iter().any(|s| s.contains(&p.node)),
             Place::Orchestrator => self.orchestrator.contains(&p.node),
             Place::World => false,
@@ -289,6 +305,8 @@ impl Scanner {
     }
 }
 
+const TICK_FAST_LISTENER: &str = "world/tick-fast listener";
+
 /// Every port on the world's own services, with its node.
 fn ports(run: &RunPorts, drones: &[DronePorts]) -> Vec<Port> {
     let mut out = Vec::new();
@@ -297,6 +315,7 @@ fn ports(run: &RunPorts, drones: &[DronePorts]) -> Vec<Port> {
             place,
             what: what.to_string(),
             node,
+            same_process: what == TICK_FAST_LISTENER,
         })
     };
     for (i, d) in drones.iter().enumerate() {
@@ -345,6 +364,15 @@ fn ports(run: &RunPorts, drones: &[DronePorts]) -> Vec<Port> {
     });
     tick.list_notifiers(|p| {
         add(Place::World, "world/tick notifier", p.node_id);
+        CallbackProgression::Continue
+    });
+    let tick_fast = run.tick_fast_service.dynamic_config();
+    tick_fast.list_listeners(|p| {
+        add(Place::Shared, TICK_FAST_LISTENER, p.node_id);
+        CallbackProgression::Continue
+    });
+    tick_fast.list_notifiers(|p| {
+        add(Place::World, "world/tick-fast notifier", p.node_id);
         CallbackProgression::Continue
     });
     let report = run.report_factory().dynamic_config();

@@ -50,6 +50,13 @@ pub fn tick() -> Result<ServiceName, ServiceNameError> {
     name(format!("swarm/v{PROTOCOL_VERSION}/world/tick"))
 }
 
+/// `world/tick-fast`: [`tick`] in the crate's futex service variant (`swarm_world::futex`),
+/// notified together with it; the built-in agents listen here. Not part of the external
+/// contract (an `ipc` process cannot listen on it).
+pub fn tick_fast() -> Result<ServiceName, ServiceNameError> {
+    name(format!("swarm/v{PROTOCOL_VERSION}/world/tick-fast"))
+}
+
 /// `drone/<i>/map`: world → agent i, drone i's own [`super::DroneMap`] as JSON bytes
 /// (history 1, published once before tick 0 and again by a restarted world).
 pub fn map(drone: u32) -> Result<ServiceName, ServiceNameError> {
