@@ -121,6 +121,16 @@ fn duplicate_agent_and_rogue_are_refused_and_the_run_is_unaffected() {
             .contains("ExceedsMaxSupportedNotifiers"),
         "world/tick must exist and refuse for lack of notifier slots: {verdict}"
     );
+    // Its futex-variant copy for built-in agents, opened in either variant.
+    for key in ["tick_fast", "tick_fast_ipc"] {
+        assert!(
+            verdict[key]
+                .as_str()
+                .unwrap_or("")
+                .contains("ExceedsMaxSupportedNotifiers"),
+            "world/tick-fast must exist and refuse a rogue notifier ({key}): {verdict}"
+        );
+    }
     assert!(
         verdict["forged_wakeups"].as_u64().unwrap_or(0) > 0,
         "the rogue could not even forge wake-ups, so the test proves nothing: {verdict}"

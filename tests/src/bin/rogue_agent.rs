@@ -6,7 +6,8 @@
 //! in the drone's name, which must change nothing.
 //! Prints one JSON line `{"sense": "...", "cmd": "...", "map": "...", "map_publish": "...",
 //! "wake": "...", "sense_refused": bool, "cmd_refused": bool, "map_refused": bool,
-//! "map_publish_refused": bool, "wake_refused": bool, "forged_wakeups": n}`.
+//! "map_publish_refused": bool, "wake_refused": bool, "forged_wakeups": n, "tick": "...",
+//! "tick_notify_refused": bool, "tick_fast": "...", "tick_fast_ipc": "..."}`.
 //! With `SWARM_FIXTURE` set it runs one of the trust attacks of [`attacks`] instead.
 #[path = "rogue_agent/attacks.rs"]
 mod attacks;
@@ -137,11 +138,32 @@ fn main() {
             Ok(n) => Ok(format!("NOTIFYING: {:?}", n.notify())),
         },
     };
+    // `world/tick-fast`, the built-in agents' copy in the futex variant: refused as well,
+    // whether the rogue speaks that variant or the standard one.
+    let tick_fast_name = protocol::tick_fast().expect("valid name");
+    let fast_node = NodeBuilder::new()
+        .config(&config)
+        .create::<swarm_world::futex::Fast>()
+        .expect("a node can always be created");
+    let tick_fast = match fast_node.service_builder(&tick_fast_name).event().open() {
+        Err(e) => Err(format!("open refused: {e:?}")),
+        Ok(svc) => match svc.notifier_builder().create() {
+            Err(e) => Err(format!("notifier refused: {e:?}")),
+            Ok(n) => Ok(format!("NOTIFYING: {:?}", n.notify())),
+        },
+    };
+    let tick_fast_ipc = match node.service_builder(&tick_fast_name).event().open() {
+        Err(e) => Err(format!("open refused: {e:?}")),
+        Ok(svc) => match svc.notifier_builder().create() {
+            Err(e) => Err(format!("notifier refused: {e:?}")),
+            Ok(n) => Ok(format!("NOTIFYING: {:?}", n.notify())),
+        },
+    };
     let text = |r: &Result<String, String>| match r {
         Ok(s) | Err(s) => s.replace('"', "'"),
     };
     println!(
-        "{{\"sense\": \"{}\", \"cmd\": \"{}\", \"map\": \"{}\", \"map_publish\": \"{}\", \"wake\": \"{}\", \"sense_refused\": {}, \"cmd_refused\": {}, \"map_refused\": {}, \"map_publish_refused\": {}, \"wake_refused\": {}, \"forged_wakeups\": {}, \"tick\": \"{}\", \"tick_notify_refused\": {}}}",
+        "{{\"sense\": \"{}\", \"cmd\": \"{}\", \"map\": \"{}\", \"map_publish\": \"{}\", \"wake\": \"{}\", \"sense_refused\": {}, \"cmd_refused\": {}, \"map_refused\": {}, \"map_publish_refused\": {}, \"wake_refused\": {}, \"forged_wakeups\": {}, \"tick\": \"{}\", \"tick_notify_refused\": {}, \"tick_fast\": \"{}\", \"tick_fast_ipc\": \"{}\"}}",
         text(&sense),
         text(&cmd),
         text(&map),
@@ -154,6 +176,8 @@ fn main() {
         wake.is_err(),
         forged,
         text(&tick),
-        tick.is_err()
+        tick.is_err(),
+        text(&tick_fast),
+        text(&tick_fast_ipc),
     );
 }

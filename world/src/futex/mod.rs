@@ -64,3 +64,107 @@ impl iceoryx2::service::Service for Fast {
 }
 
 impl iceoryx2::service::internal::ServiceInternal<Fast> for Fast {}
+
+#[cfg(test)]
+mod tests {
+    use std::time::Duration;
+
+    use iceoryx2::prelude::*;
+
+    use super::Fast;
+    use crate::protocol;
+
+    /// A node of the futex variant under a run id of its own, removed at the end.
+    fn with_node(tag: &str, f: impl FnOnce(&Node<Fast>)) {
+        let run_id = format!("t-futex-{tag}-{}", std::process::id());
+        let config = protocol::run_config(&run_id).expect("run id");
+        let node = NodeBuilder::new()
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Fast>()
+            .expect("node");
+        f(&node);
+        drop(node);
+        let _ = std::fs::remove_dir_all(protocol::run_root(&run_id));
+        let prefix = protocol::run_prefix(&run_id);
+        for e in std::fs::read_dir("/dev/shm")
+            .into_iter()
+            .flatten()
+            .flatten()
+        {
+            if e.file_name().to_string_lossy().starts_with(&prefix) {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+
+    #[test]
+    fn a_sleeping_listener_is_woken_by_a_notification_from_another_thread() {
+        with_node("wake", |node| {
+            let service = node
+                .service_builder(&protocol::tick_fast().expect("name"))
+                .event()
+                .create()
+                .expect("service");
+            let listener = service.listener_builder().create().expect("listener");
+            std::thread::scope(|s| {
+                s.spawn(|| {
+                    let notifier = service
+                        .notifier_builder()
+                        .default_event_id(EventId::new(7))
+                        .create()
+                        .expect("notifier");
+                    // Late enough that the listener is asleep in FUTEX_WAIT most of the time;
+                    // the test holds either way (the sequence check covers an early notify).
+                    std::thread::sleep(Duration::from_millis(20));
+                    notifier.notify().expect("notify");
+                });
+                let mut ids = Vec::new();
+                // Bounded: a lost wake-up ends the wait at its 10 s timeout. That it ended
+                // before is what "woken" means here (not a speed goal: 20 ms vs 10 s).
+                let started = std::time::Instant::now();
+                listener
+                    .timed_wait(|a| ids.push(a.id.as_value()), Duration::from_secs(10))
+                    .expect("wait");
+                assert!(
+                    started.elapsed() < Duration::from_secs(9),
+                    "the listener slept until its timeout: the notification did not wake it"
+                );
+                assert_eq!(ids, vec![7], "the notification's event id");
+            });
+        });
+    }
+
+    #[test]
+    fn a_notification_before_the_wait_is_kept_and_a_quiet_wait_times_out_empty() {
+        with_node("keep", |node| {
+            let service = node
+                .service_builder(&protocol::tick_fast().expect("name"))
+                .event()
+                .create()
+                .expect("service");
+            let listener = service.listener_builder().create().expect("listener");
+            let notifier = service
+                .notifier_builder()
+                .default_event_id(EventId::new(3))
+                .create()
+                .expect("notifier");
+            let mut ids = Vec::new();
+            listener
+                .timed_wait(|a| ids.push(a.id.as_value()), Duration::from_millis(50))
+                .expect("quiet wait");
+            assert!(ids.is_empty(), "nothing was notified yet: {ids:?}");
+            notifier.notify().expect("notify");
+            notifier.notify().expect("notify twice: coalesced");
+            listener
+                .timed_wait(|a| ids.push(a.id.as_value()), Duration::from_secs(10))
+                .expect("wait");
+            assert_eq!(ids, vec![3], "one pending id, kept across the gap");
+            ids.clear();
+            listener
+                .timed_wait(|a| ids.push(a.id.as_value()), Duration::from_millis(20))
+                .expect("wait after the drain");
+            assert!(ids.is_empty(), "the drained wake-up is gone: {ids:?}");
+        });
+    }
+}
