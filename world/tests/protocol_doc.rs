@@ -152,6 +152,7 @@ fn service_names_and_config_match() {
         (protocol::map(7).unwrap(), "drone/<I>/map"),
         (protocol::wake().unwrap(), "world/wake"),
         (protocol::tick().unwrap(), "world/tick"),
+        (protocol::tick_fast().unwrap(), "world/tick-fast"),
     ] {
         let documented = format!("swarm/v{PROTOCOL_VERSION}/{pattern}").replace("<I>", "7");
         assert_eq!(name.as_str(), documented);
