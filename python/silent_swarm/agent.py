@@ -86,6 +86,7 @@ def run_config(run_id: str) -> Any:
     g.root_path = iox2.Path.new(run_root(run_id))
     g.node.cleanup_dead_nodes_on_creation = False
     g.service.cleanup_dead_nodes_on_open = False
+    g.node.cleanup_dead_nodes_on_destruction = False
     return config
 
 

@@ -166,6 +166,7 @@ fn service_names_and_config_match() {
     assert!(doc.contains("| `global.prefix` | `swarm_<RUN>_` |"));
     assert!(!config.global.node.cleanup_dead_nodes_on_creation);
     assert!(!config.global.service.cleanup_dead_nodes_on_open);
+    assert!(!config.global.node.cleanup_dead_nodes_on_destruction);
     let root = protocol::run_root("r-1");
     let user_dir = root
         .parent()

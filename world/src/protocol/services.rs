@@ -119,5 +119,9 @@ pub fn run_config(run_id: &str) -> Result<Config, ServiceNameError> {
     // detects a lost agent, and the orchestrator removes dead runs' files.
     config.global.node.cleanup_dead_nodes_on_creation = false;
     config.global.service.cleanup_dead_nodes_on_open = false;
+    // The same scan at every node's drop: 1024 agents leaving would list all nodes 1024
+    // times (each listing opens four files per node). The orchestrator removes the run's
+    // files when it ends.
+    config.global.node.cleanup_dead_nodes_on_destruction = false;
     Ok(config)
 }
