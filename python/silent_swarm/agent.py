@@ -64,12 +64,12 @@ def tick_service() -> str:
 
 
 def run_root(run_id: str) -> str:
-    return f"/tmp/ssw-{os.geteuid()}/{run_id}/"
+    return f"/dev/shm/ssw-{os.geteuid()}/{run_id}/"
 
 
 def run_config(run_id: str) -> Any:
     """The run's iceoryx2 config, as world/src/protocol/services.rs `run_config` builds it:
-    the defaults (never a config file), prefix `swarm_<id>_`, root `/tmp/ssw-<euid>/<id>/`,
+    the defaults (never a config file), prefix `swarm_<id>_`, root `/dev/shm/ssw-<euid>/<id>/`,
     and no dead-node scans on node creation or service open."""
     if (
         not run_id

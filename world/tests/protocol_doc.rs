@@ -176,8 +176,8 @@ fn service_names_and_config_match() {
         .to_string_lossy()
         .to_string();
     assert!(user_dir.starts_with("ssw-"), "{user_dir}");
-    assert_eq!(root.to_string_lossy(), format!("/tmp/{user_dir}/r-1/"));
-    assert!(doc.contains("`/tmp/ssw-<euid>/<RUN>/`"));
+    assert_eq!(root.to_string_lossy(), format!("/dev/shm/{user_dir}/r-1/"));
+    assert!(doc.contains("`/dev/shm/ssw-<euid>/<RUN>/`"));
 }
 
 /// Every key of the map's JSON, nested objects (not `params`) as `outer.inner`.

@@ -2,7 +2,7 @@
 //! runs whose orchestrator died (never of live ones).
 //!
 //! What is guaranteed: cleanup works only inside the per-user runs root
-//! (`/tmp/ssw-<euid>/`), which must be a real directory (not a symlink) owned by the current
+//! (`/dev/shm/ssw-<euid>/`), which must be a real directory (not a symlink) owned by the current
 //! user with mode 0700, and is refused otherwise. It never follows a symlink: a symlink is
 //! unlinked (the link, never its target) or, as an entry of the runs root, left alone; a
 //! directory is descended only if `symlink_metadata` says it is one. It removes only entries
@@ -60,7 +60,7 @@ pub fn runs_root() -> PathBuf {
     run_root("x")
         .parent()
         .map(Path::to_path_buf)
-        .unwrap_or_else(|| PathBuf::from(format!("/tmp/ssw-{}", current_uid())))
+        .unwrap_or_else(|| PathBuf::from(format!("/dev/shm/ssw-{}", current_uid())))
 }
 
 /// A checked runs root and the shared-memory folder its runs use.

@@ -1,6 +1,6 @@
 //! Cleanup never reaches outside the run's own files: a symlink planted in the runs root or
 //! inside a run's folder leaves its target alone, and a runs root another user could change
-//! is refused. Everything happens in a temporary root, never in /tmp/ssw-<uid>.
+//! is refused. Everything happens in a temporary root, never in /dev/shm/ssw-<uid>.
 use std::os::unix::fs::{symlink, PermissionsExt};
 use std::path::Path;
 

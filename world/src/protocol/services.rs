@@ -79,20 +79,22 @@ pub fn run_prefix(run_id: &str) -> String {
 }
 
 // Event sockets live at `<root><prefix><u128 listener id>.event` and a Unix socket path has
-// at most 107 bytes, so root and prefix stay short (ids of about 16 characters).
+// at most 107 bytes, so root and prefix stay short (ids of about 30 digits).
 
 /// The longest run id that keeps every iceoryx2 socket path within the Unix limit.
 pub const MAX_RUN_ID_LEN: usize = 24;
 
-/// The root path of a run's iceoryx2 files: `/tmp/ssw-<euid>/<id>/`. Per user because
-/// `/tmp` is world-writable: the orchestrator creates the per-user folder with mode 0700 and
-/// refuses one it does not own (`orchestrator::cleanup`), so no other user can plant a
-/// symlink in it.
+/// The root path of a run's iceoryx2 files: `/dev/shm/ssw-<euid>/<id>/`. In memory
+/// (tmpfs) because iceoryx2 `fsync`s every static file it writes (a service's static config,
+/// a node's details), about 2 ms each on this disk-backed `/tmp` and some 20 per drone at
+/// startup. Per user because `/dev/shm` is world-writable: the orchestrator creates the
+/// per-user folder with mode 0700 and refuses one it does not own (`orchestrator::cleanup`),
+/// so no other user can plant a symlink in it.
 pub fn run_root(run_id: &str) -> std::path::PathBuf {
     #[allow(unsafe_code)]
     // SAFETY: geteuid has no preconditions and cannot fail.
     let uid = unsafe { libc::geteuid() };
-    std::path::PathBuf::from(format!("/tmp/ssw-{uid}/{run_id}/"))
+    std::path::PathBuf::from(format!("/dev/shm/ssw-{uid}/{run_id}/"))
 }
 
 /// The iceoryx2 configuration of one run: its own prefix and root path, built from the
