@@ -181,6 +181,21 @@ pub fn live_node_pids(config: &Config) -> BTreeMap<UniqueNodeId, u32> {
     pids
 }
 
+/// Pids of the given agent-side nodes whose process lives, read from the node ids (the
+/// pid is part of a `UniqueNodeId`). One `Node::list` opens four files per node of the run,
+/// which at 1024 agents made every pass of the admission loop cost more than the agents'
+/// own attach; this reads nothing. Like the details file's pid it is the claimant's own
+/// word: only a first filter (the HELLO with the token decides).
+pub fn agent_node_pids(ids: &[UniqueNodeId]) -> BTreeMap<UniqueNodeId, u32> {
+    ids.iter()
+        .filter_map(|id| {
+            let pid = id.pid::<ipc::Service>().ok()?.value();
+            // A dead node's ports linger until it is cleaned up: unknown, as in a listing.
+            super::lineage::is_alive(pid as u32).then_some((*id, pid as u32))
+        })
+        .collect()
+}
+
 /// Ids of the nodes of this run whose process died (the kernel released their lock).
 pub fn dead_nodes(config: &Config) -> std::collections::BTreeSet<UniqueNodeId> {
     let mut dead = std::collections::BTreeSet::new();
@@ -195,7 +210,7 @@ pub fn dead_nodes(config: &Config) -> std::collections::BTreeSet<UniqueNodeId> {
 
 /// Checks drone `i`'s attached ports: `Ok(true)` when all of them are on one node that
 /// sent a HELLO with the agent's session token (`hello_node`), `Ok(false)` while unknown,
-/// `Err(detail)` for an intruder. The pid in the node details (which the claimant writes
+/// `Err(detail)` for an intruder. The pid in the node id (which the claimant makes
 /// itself) is only a cheap first filter: a match never grants ownership on its own. It
 /// matches when it is the agent's pid or a descendant's (a user's wrapper command whose
 /// child attaches; `lineage` reads the kernel's parent chain).
@@ -258,8 +273,8 @@ pub fn wait_for_agents(
             .filter(|&i| required[i] && !roster.verified[i] && drones[i].agent_attached(&shared))
             .collect();
         if !pending.is_empty() {
-            let pids = live_node_pids(node.config());
             for i in pending {
+                let pids = agent_node_pids(&drones[i].agent_node_ids(node.id()));
                 let verdict = read_hellos(&drones[i], i, roster).and_then(|()| {
                     verify_owner(
                         &drones[i],
@@ -332,7 +347,7 @@ pub fn try_reattach(
         return Ok(false);
     }
     read_hellos(ports, i, roster)?;
-    let pids = live_node_pids(node.config());
+    let pids = agent_node_pids(&ports.agent_node_ids(node.id()));
     verify_owner(
         ports,
         node.id(),

@@ -18,6 +18,18 @@ pub fn parent_of(pid: u32) -> Option<u32> {
     rest.split_whitespace().nth(1)?.parse().ok()
 }
 
+/// True when process `pid` exists and is not a zombie (a killed agent not reaped yet has
+/// released its iceoryx2 node, so it counts as dead, as in a node listing).
+pub fn is_alive(pid: u32) -> bool {
+    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+        return false;
+    };
+    let state = stat
+        .rfind(')')
+        .and_then(|at| stat[at + 1..].split_whitespace().next());
+    !matches!(state, None | Some("Z") | Some("X"))
+}
+
 /// True when `pid` is `ancestor` or one of its descendants.
 pub fn is_self_or_descendant(pid: u32, ancestor: u32) -> bool {
     if ancestor == 0 {
@@ -49,11 +61,20 @@ mod tests {
             .expect("spawn sleep");
         let pid = child.id();
         assert!(is_self_or_descendant(me, me));
+        assert!(is_alive(me) && is_alive(pid));
         assert!(is_self_or_descendant(pid, me));
         assert!(!is_self_or_descendant(me, pid));
         assert!(!is_self_or_descendant(pid, 0));
         assert_eq!(parent_of(pid), Some(me));
         let _ = child.kill();
+        // Killed but not reaped: a zombie, dead for the ownership check.
+        for _ in 0..500 {
+            if !is_alive(pid) {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(2));
+        }
+        assert!(!is_alive(pid), "a killed child is a zombie until reaped");
         let _ = child.wait();
         assert!(!is_self_or_descendant(pid, me), "a reaped child is gone");
     }
