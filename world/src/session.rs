@@ -63,8 +63,35 @@ pub fn harden() {
     }
 }
 
+/// Set by the orchestrator on the `swarm` processes it spawns: its pid.
+pub const PARENT_PID_ENV: &str = "SWARM_PARENT_PID";
+
+/// Dies with the orchestrator that spawned this process (named by [`PARENT_PID_ENV`]):
+/// `PR_SET_PDEATHSIG = SIGKILL`, then exits at once if that parent is already gone. The
+/// orchestrator spawns its own roles without code between fork and exec (posix_spawn), so
+/// the child does this itself, before anything else.
+pub fn die_with_parent() {
+    let Some(parent) = std::env::var(PARENT_PID_ENV)
+        .ok()
+        .and_then(|v| v.parse::<libc::pid_t>().ok())
+    else {
+        return;
+    };
+    // SAFETY: prctl(PR_SET_PDEATHSIG) only changes a flag of this process; getppid cannot
+    // fail.
+    #[allow(unsafe_code)]
+    unsafe {
+        libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+        // The parent may have died before prctl took effect.
+        if libc::getppid() != parent {
+            libc::_exit(1);
+        }
+    }
+}
+
 /// Hardens this process, then reads its token from stdin (one line; stdin is then done).
 pub fn take_token(role: &'static str) -> Result<Token, TokenError> {
+    die_with_parent();
     harden();
     let missing = |detail: String| TokenError::Missing { role, detail };
     // SAFETY: isatty only inspects descriptor 0.

@@ -120,7 +120,12 @@ pub fn spawn_agent(
             (PathBuf::from("/bin/sh"), vec!["-c".into(), line], env, true)
         }
     };
-    spawn::spawn_with(&exe, &args, &env, group, &role, log).map_err(|source| RunError::Spawn {
+    let spawned = if matches!(launcher, AgentLauncher::Builtin) {
+        spawn::spawn_swarm(&exe, &args, &role, log)
+    } else {
+        spawn::spawn_with(&exe, &args, &env, group, &role, log)
+    };
+    spawned.map_err(|source| RunError::Spawn {
         role: role.clone(),
         exe,
         source,

@@ -96,7 +96,52 @@ impl Drop for Spawned {
 /// session token is written to its stdin (one line, then the pipe is closed): only the
 /// child can know it (see `swarm_world::session`).
 pub fn spawn(exe: &Path, args: &[String], name: &str, log: &Path) -> std::io::Result<Spawned> {
-    spawn_with(exe, args, &[], false, name, log)
+    spawn_swarm(exe, args, name, log)
+}
+
+/// The environment variable naming the orchestrator's pid to a `swarm` child, which then
+/// arranges to die with it itself (`swarm_world::session::take_token`).
+pub const PARENT_PID_ENV: &str = swarm_world::session::PARENT_PID_ENV;
+
+/// [`spawn`] for this `swarm` executable's own roles (world, built-in agent): no code runs
+/// between fork and exec, so the standard library uses `posix_spawn` (a vfork that does not
+/// copy this process's page tables: with the bench's twin in memory a fork cost tens of
+/// milliseconds, 1024 of them most of the 1024-agent startup). The child sets
+/// `PR_SET_PDEATHSIG` itself, told the parent's pid by [`PARENT_PID_ENV`].
+pub fn spawn_swarm(
+    exe: &Path,
+    args: &[String],
+    name: &str,
+    log: &Path,
+) -> std::io::Result<Spawned> {
+    let out = File::create(log)?;
+    let err = out.try_clone()?;
+    let mut command = Command::new(exe);
+    command
+        .args(args)
+        .env(PARENT_PID_ENV, std::process::id().to_string())
+        .stdin(Stdio::piped())
+        .stdout(out)
+        .stderr(err);
+    let child = command.spawn()?;
+    Ok(hand_token(child, name, false))
+}
+
+/// Writes a fresh session token to the child's stdin and wraps it.
+fn hand_token(mut child: std::process::Child, name: &str, group: bool) -> Spawned {
+    let token = swarm_world::session::new_token();
+    if let Some(mut stdin) = child.stdin.take() {
+        use std::io::Write;
+        // 33 bytes fit in the pipe buffer: this never blocks. A child that died already
+        // (a bad build) gives EPIPE, which its exit status reports better.
+        let _ = writeln!(stdin, "{}", swarm_world::session::format_token(token));
+    }
+    Spawned {
+        name: name.to_string(),
+        child,
+        token,
+        group,
+    }
 }
 
 /// [`spawn`] with `env` added to the child's environment and, with `own_group`, the child
@@ -139,20 +184,8 @@ pub fn spawn_with(
             Ok(())
         });
     }
-    let mut child = command.spawn()?;
-    let token = swarm_world::session::new_token();
-    if let Some(mut stdin) = child.stdin.take() {
-        use std::io::Write;
-        // 33 bytes fit in the pipe buffer: this never blocks. A child that died already
-        // (a bad build) gives EPIPE, which its exit status reports better.
-        let _ = writeln!(stdin, "{}", swarm_world::session::format_token(token));
-    }
-    Ok(Spawned {
-        name: name.to_string(),
-        child,
-        token,
-        group: own_group,
-    })
+    let child = command.spawn()?;
+    Ok(hand_token(child, name, own_group))
 }
 
 /// Raises this process's soft `RLIMIT_NOFILE` to the hard limit (children inherit it): the
