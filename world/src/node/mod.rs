@@ -132,6 +132,24 @@ fn create_run_ports(
     }
 }
 
+/// Creates (or, resumed, opens) every drone's services and the world's ports on them.
+fn create_drones(
+    node: &Node<ipc::Service>,
+    n: usize,
+    resume: bool,
+) -> Result<Vec<DronePorts>, WorldError> {
+    let started = std::time::Instant::now();
+    let drones = (0..n as u32)
+        .map(|i| DronePorts::create(node, i, resume))
+        .collect::<Result<Vec<_>, _>>()?;
+    tracing::info!(
+        ms = started.elapsed().as_millis() as u64,
+        resume,
+        "drone services ready"
+    );
+    Ok(drones)
+}
+
 /// Runs the world until the run ends; reports failures to the orchestrator before returning.
 pub fn run(args: &WorldArgs) -> Result<(), WorldError> {
     let scenario = Arc::new(scenario::load(
@@ -148,6 +166,21 @@ pub fn run(args: &WorldArgs) -> Result<(), WorldError> {
         .map_err(|e| WorldError::ipc("create world node", e))?;
     let n = scenario.drones();
     let run = create_run_ports(&node, n, args)?;
+    // A fresh world creates every drone's services before it says LISTENING, so the
+    // orchestrator starts the agents only once their channels exist: 1024 agents starting
+    // meanwhile took the world's cores (35 s to create the services instead of 1.3 s) and
+    // many gave up waiting. A resumed world opens them later, as before (its agents live).
+    let early = if args.resume.is_none() {
+        match create_drones(&node, n, false) {
+            Ok(d) => Some(d),
+            Err(e) => {
+                report_failure(&run, &e);
+                return Err(e);
+            }
+        }
+    } else {
+        None
+    };
     // We hold the single control subscriber slot now: the orchestrator may talk to us.
     run.send_report(
         TickReport {
@@ -156,16 +189,23 @@ pub fn run(args: &WorldArgs) -> Result<(), WorldError> {
         },
         &codec::encode("report", &ReportBody::Listening)?,
     )?;
-    let result = fly(&node, &run, scenario, args);
+    let result = fly(&node, &run, scenario, args, early);
     if let Err(e) = &result {
-        let body = codec::encode("report", &ReportBody::Failed(e.to_string()))?;
-        let header = TickReport {
-            kind: REPORT_FAILED,
-            ..TickReport::default()
-        };
-        let _ = run.send_report(header, &body);
+        report_failure(&run, e);
     }
     result
+}
+
+/// Tells the orchestrator why the world fails (best effort: the world exits anyway).
+fn report_failure(run: &RunPorts, e: &WorldError) {
+    let Ok(body) = codec::encode("report", &ReportBody::Failed(e.to_string())) else {
+        return;
+    };
+    let header = TickReport {
+        kind: REPORT_FAILED,
+        ..TickReport::default()
+    };
+    let _ = run.send_report(header, &body);
 }
 
 /// The flight in phases: start (ports, map, engine, agents), the tick loop
@@ -175,8 +215,9 @@ fn fly(
     run: &RunPorts,
     scenario: Arc<Scenario>,
     args: &WorldArgs,
+    early: Option<Vec<DronePorts>>,
 ) -> Result<(), WorldError> {
-    let mut flight = start(node, run, scenario, args)?;
+    let mut flight = start(node, run, scenario, args, early)?;
     let waitset = WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
@@ -199,18 +240,15 @@ fn start<'a>(
     run: &'a RunPorts,
     scenario: Arc<Scenario>,
     args: &'a WorldArgs,
+    early: Option<Vec<DronePorts>>,
 ) -> Result<tick::Flight<'a>, WorldError> {
     let n = scenario.drones();
     let resume = args.resume.is_some();
     let started = std::time::Instant::now();
-    let drones = (0..n as u32)
-        .map(|i| DronePorts::create(node, i, resume))
-        .collect::<Result<Vec<_>, _>>()?;
-    tracing::info!(
-        ms = started.elapsed().as_millis() as u64,
-        resume,
-        "drone services ready"
-    );
+    let drones = match early {
+        Some(d) => d,
+        None => create_drones(node, n, resume)?,
+    };
     map::publish_all(&drones, &scenario, &args.run_id)?;
 
     let mut engine = match &args.resume {
