@@ -171,7 +171,11 @@ pub fn run(args: &WorldArgs) -> Result<(), WorldError> {
     // meanwhile took the world's cores (35 s to create the services instead of 1.3 s) and
     // many gave up waiting. A resumed world opens them later, as before (its agents live).
     let early = if args.resume.is_none() {
-        match create_drones(&node, n, false) {
+        // The maps too: an agent then always subscribes after its map is out, and the
+        // history reaches it at the world's next connection update (see `map::refresh`).
+        let created = create_drones(&node, n, false)
+            .and_then(|d| map::publish_all(&d, &scenario, &args.run_id).map(|()| d));
+        match created {
             Ok(d) => Some(d),
             Err(e) => {
                 report_failure(&run, &e);
@@ -247,9 +251,12 @@ fn start<'a>(
     let started = std::time::Instant::now();
     let drones = match early {
         Some(d) => d,
-        None => create_drones(node, n, resume)?,
+        None => {
+            let d = create_drones(node, n, resume)?;
+            map::publish_all(&d, &scenario, &args.run_id)?;
+            d
+        }
     };
-    map::publish_all(&drones, &scenario, &args.run_id)?;
 
     let mut engine = match &args.resume {
         None => Engine::new(scenario.clone(), args.record_frames),
