@@ -6,11 +6,12 @@ use crate::common;
 
 use common::*;
 
-/// Measured: 14 per agent (docs/performance.md: sense and cmd channels 5 each, the map
-/// service the world keeps 2, its `world/tick` connection 2). The goal is 12, not met yet;
-/// this bound keeps what was won (21 before the map publisher was dropped in flight and the
-/// per-drone sense event replaced by `world/tick`).
-const MAX_PER_AGENT: f64 = 14.0;
+/// Measured: 13 per agent (docs/performance.md: sense and cmd channels 5 each, the map
+/// service the world keeps 2, its `world/tick-fast` connection 1: the futex event keeps no
+/// socket). The goal is 12, not met yet; this bound keeps what was won (21 before the map
+/// publisher was dropped in flight and the per-drone sense event replaced by `world/tick`,
+/// 14 with the datagram-socket `world/tick`).
+const MAX_PER_AGENT: f64 = 13.0;
 
 /// The `fds=` of the world log's `descriptors while flying` line.
 fn flying_descriptors(out: &std::path::Path) -> u64 {
@@ -40,7 +41,7 @@ fn flying_descriptors(out: &std::path::Path) -> u64 {
 }
 
 #[test]
-fn world_descriptors_per_agent_stay_within_fourteen() {
+fn world_descriptors_per_agent_stay_within_thirteen() {
     let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let mut counts = Vec::new();
