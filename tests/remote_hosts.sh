@@ -51,7 +51,7 @@ on_b() {
   ip netns exec "$NS_B" unshare --mount --propagation private sh -c '
     mount -t tmpfs -o size=512m tmpfs /dev/shm && mount -t tmpfs tmpfs /tmp || exit 97
     "$@"; rc=$?
-    { ls -A /dev/shm | grep ^swarm_; ls -A /tmp/ssw-0 2>/dev/null; } > "'"$W"'/b-left-'"$tag"'"
+    { ls -A /dev/shm | grep ^swarm_; ls -A /dev/shm/ssw-0 2>/dev/null; } > "'"$W"'/b-left-'"$tag"'"
     exit $rc' sh "$@"
 }
 
@@ -89,7 +89,7 @@ check_clean() {
   local tag=$1
   [ ! -s "$W/b-left-$tag" ] || { echo "host B kept files:"; cat "$W/b-left-$tag"; exit 1; }
   if ls /dev/shm | grep -q "^swarm_${RUN_ID}_"; then echo "host A kept /dev/shm files"; exit 1; fi
-  [ ! -e "/tmp/ssw-0/$RUN_ID" ] || { echo "host A kept /tmp/ssw-0/$RUN_ID"; exit 1; }
+  [ ! -e "/dev/shm/ssw-0/$RUN_ID" ] || { echo "host A kept /dev/shm/ssw-0/$RUN_ID"; exit 1; }
   for p in $(ip netns pids "$NS_A") $(ip netns pids "$NS_B"); do
     echo "left-over process: $(tr '\0' ' ' < /proc/$p/cmdline)"; exit 1
   done

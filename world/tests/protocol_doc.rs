@@ -153,6 +153,7 @@ fn service_names_and_config_match() {
         (protocol::map(7).unwrap(), "drone/<I>/map"),
         (protocol::wake().unwrap(), "world/wake"),
         (protocol::tick().unwrap(), "world/tick"),
+        (protocol::tick_fast().unwrap(), "world/tick-fast"),
     ] {
         let documented = format!("swarm/v{PROTOCOL_VERSION}/{pattern}").replace("<I>", "7");
         assert_eq!(name.as_str(), documented);
@@ -166,6 +167,7 @@ fn service_names_and_config_match() {
     assert!(doc.contains("| `global.prefix` | `swarm_<RUN>_` |"));
     assert!(!config.global.node.cleanup_dead_nodes_on_creation);
     assert!(!config.global.service.cleanup_dead_nodes_on_open);
+    assert!(!config.global.node.cleanup_dead_nodes_on_destruction);
     let root = protocol::run_root("r-1");
     let user_dir = root
         .parent()
@@ -175,8 +177,8 @@ fn service_names_and_config_match() {
         .to_string_lossy()
         .to_string();
     assert!(user_dir.starts_with("ssw-"), "{user_dir}");
-    assert_eq!(root.to_string_lossy(), format!("/tmp/{user_dir}/r-1/"));
-    assert!(doc.contains("`/tmp/ssw-<euid>/<RUN>/`"));
+    assert_eq!(root.to_string_lossy(), format!("/dev/shm/{user_dir}/r-1/"));
+    assert!(doc.contains("`/dev/shm/ssw-<euid>/<RUN>/`"));
 }
 
 /// Every key of the map's JSON, nested objects (not `params`) as `outer.inner`.

@@ -14,6 +14,8 @@ use swarm_runtime::remote;
 use swarm_runtime::spawn::{self, Spawned};
 use swarm_world::protocol;
 
+use swarm_world::futex::Fast;
+
 use crate::link::drone_links::DroneLinks;
 use crate::link::runner::{ipc, LinkError};
 
@@ -134,10 +136,13 @@ struct Side {
     _wake: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
     wake_listener: iceoryx2::port::listener::Listener<ipc::Service>,
     _tick: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+    _fast_node: Node<Fast>,
+    _tick_fast: iceoryx2::service::port_factory::event::PortFactory<Fast>,
 }
 
 /// This host's own `world/wake` (the agents notify it; its listener is ours) and
-/// `world/tick` (the agents listen; each drone's link thread notifies it).
+/// `world/tick` and `world/tick-fast` (the agents listen; each drone's link thread notifies
+/// both, as the world does on its host).
 fn open_side(args: &AgentsArgs) -> Result<Side, LinkError> {
     let config = protocol::run_config(&args.run_id).map_err(|e| LinkError::Input(e.to_string()))?;
     let name = NodeName::new("agents-host").map_err(|e| ipc("node name", e))?;
@@ -178,11 +183,29 @@ fn open_side(args: &AgentsArgs) -> Result<Side, LinkError> {
         .max_nodes(2 * n + 2)
         .create()
         .map_err(|e| ipc("create world/tick on this host", e))?;
+    // The built-in agents listen on `world/tick-fast` (the futex variant), on a node of it.
+    let fast_node = NodeBuilder::new()
+        .name(&NodeName::new("agents-host-fast").map_err(|e| ipc("node name", e))?)
+        .config(&config)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Fast>()
+        .map_err(|e| ipc("create this host's futex node", e))?;
+    let tick_fast_name = protocol::tick_fast().map_err(|e| ipc("tick name", e))?;
+    let tick_fast = fast_node
+        .service_builder(&tick_fast_name)
+        .event()
+        .max_notifiers(n)
+        .max_listeners(n + 1)
+        .max_nodes(2 * n + 2)
+        .create()
+        .map_err(|e| ipc("create world/tick-fast on this host", e))?;
     Ok(Side {
         _node: node,
         _wake: wake,
         wake_listener,
         _tick: tick,
+        _fast_node: fast_node,
+        _tick_fast: tick_fast,
     })
 }
 

@@ -13,6 +13,7 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use iceoryx2::prelude::*;
+use swarm_world::futex::Fast;
 use swarm_world::protocol;
 
 use crate::link::filter;
@@ -84,7 +85,20 @@ impl Drop for DroneLinks {
     }
 }
 
-type Tick = iceoryx2::port::notifier::Notifier<ipc::Service>;
+/// This host's tick wake-ups, notified as the world notifies them on its host: `world/tick`
+/// (ipc) and `world/tick-fast` (the futex variant, where built-in agents listen).
+struct Tick {
+    ipc: iceoryx2::port::notifier::Notifier<ipc::Service>,
+    fast: iceoryx2::port::notifier::Notifier<Fast>,
+    _fast_node: Node<Fast>,
+}
+
+impl Tick {
+    fn notify(&self) {
+        let _ = self.ipc.notify();
+        let _ = self.fast.notify();
+    }
+}
 
 fn open(
     run_id: &str,
@@ -100,7 +114,7 @@ fn open(
         poll,
     )?;
     let tick_name = protocol::tick().map_err(|e| ipc("tick name", e))?;
-    let tick = link
+    let tick_ipc = link
         .node()
         .service_builder(&tick_name)
         .event()
@@ -109,7 +123,29 @@ fn open(
         .notifier_builder()
         .create()
         .map_err(|e| ipc("notify this host's world/tick", e))?;
-    Ok((link, tick))
+    let fast_node = NodeBuilder::new()
+        .name(&NodeName::new(&format!("link-{d}-fast")).map_err(|e| ipc("node name", e))?)
+        .config(link.node().config())
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Fast>()
+        .map_err(|e| ipc("create the link's futex node", e))?;
+    let tick_fast_name = protocol::tick_fast().map_err(|e| ipc("tick name", e))?;
+    let tick_fast = fast_node
+        .service_builder(&tick_fast_name)
+        .event()
+        .open()
+        .map_err(|e| ipc("open this host's world/tick-fast", e))?
+        .notifier_builder()
+        .create()
+        .map_err(|e| ipc("notify this host's world/tick-fast", e))?;
+    Ok((
+        link,
+        Tick {
+            ipc: tick_ipc,
+            fast: tick_fast,
+            _fast_node: fast_node,
+        },
+    ))
 }
 
 fn fly(mut link: SwarmLink, tick: Tick, d: u32, stop: &AtomicBool) {
@@ -123,7 +159,7 @@ fn fly(mut link: SwarmLink, tick: Tick, d: u32, stop: &AtomicBool) {
         link.propagate();
         maps.step(link.node());
         if traffic {
-            let _ = tick.notify();
+            tick.notify();
         }
         traffic = link.wait();
     }
