@@ -45,6 +45,16 @@ pub fn resend_maps(drones: &[super::ports::DronePorts], admitted: &[bool]) {
     }
 }
 
+/// Sends a silent remote drone its frame again (lockstep, while the world waits for its
+/// command): Zenoh drops samples under congestion, so a frame or a command may not cross.
+/// The agent answers a tick it already answered with the same command (agent/src/answered.rs),
+/// so the flight is unchanged. A local drone's frame is never sent again.
+pub fn resend_frame(d: &super::ports::DronePorts, frame: &crate::protocol::SenseFrame) {
+    if link_slots(d) {
+        let _ = d.sense.send_copy(*frame);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

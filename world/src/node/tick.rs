@@ -253,6 +253,8 @@ impl<'a> Flight<'a> {
         self.expected
             .extend((0..n).map(|i| self.engine.expects_command(i)));
         let deadline = self.schedule.as_ref().map(|s| s.deadline(tick));
+        let (drones, engine) = (&self.drones, &self.engine);
+        let resend = |i: usize| super::remote::resend_frame(&drones[i], engine.frame(i));
         let mut outcome = self.waiter.collect(
             waitset,
             &self.run.wake_listener,
@@ -263,6 +265,7 @@ impl<'a> Flight<'a> {
             &self.roster.flying_token,
             self.loss_timeout,
             deadline,
+            &resend,
         )?;
         for (d, key, detail) in std::mem::take(&mut outcome.forged) {
             self.roster.intruders.record(key, d, detail);

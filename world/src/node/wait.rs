@@ -103,6 +103,7 @@ impl CommandWaiter {
         tokens: &[Token],
         loss_timeout: Duration,
         realtime_deadline: Option<Instant>,
+        resend: &dyn Fn(usize),
     ) -> Result<Collected, WorldError> {
         let n = drones.len();
         let mut out = Collected {
@@ -172,6 +173,14 @@ impl CommandWaiter {
                 // A command whose wake-up the WaitSet did not deliver (e.g. the world was
                 // not scheduled for a while) is still in its channel: look before judging.
                 missing -= sweep(drones, expected, tick, tokens, &mut out);
+                // A silent remote drone may have lost its frame or its command on the link:
+                // its frame goes again (its agent answers a tick it answered with the same
+                // command; node/remote.rs).
+                for i in 0..n {
+                    if expected[i] && out.commands[i].is_none() {
+                        resend(i);
+                    }
+                }
                 // Only an explicit Dead state counts: a node being listed while another
                 // process creates or removes files must not look dead.
                 let dead = dead_nodes(node.config());
