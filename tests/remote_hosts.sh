@@ -28,7 +28,7 @@ cleanup() {
   ip netns del "$NS_B" 2>/dev/null || true
   # Host A's files (host B's died with its tmpfs mounts).
   "$SWARM" clean >/dev/null 2>&1 || true
-  if [ "$rc" = 0 ]; then rm -rf "$W"; else echo "$(basename "$0") failed (exit $rc); logs kept in $W"; fi
+  if [ "$rc" = 0 ] && [ -z "${REMOTE_KEEP:-}" ]; then rm -rf "$W"; else echo "$(basename "$0") failed (exit $rc); logs kept in $W"; fi
   exit "$rc"
 }
 trap cleanup EXIT INT TERM

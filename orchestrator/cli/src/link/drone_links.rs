@@ -4,9 +4,8 @@
 //! endpoint discovered the services of only one of them (tests/remote.sh, 2026-12-19).
 //!
 //! Each thread moves its drone's channels, keeps its drone's map for late subscribers
-//! (`map_keeper`) and, whenever zenoh traffic came through, notifies this host's
-//! `world/tick` (after the frames were published here, so an agent it wakes finds its
-//! frame).
+//! (`map_keeper`) and, whenever a frame came through, notifies this host's `world/tick`
+//! and `world/tick-fast` (after the frame was published here, so the agent finds it).
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};
 use std::thread::JoinHandle;
@@ -14,7 +13,7 @@ use std::time::Duration;
 
 use iceoryx2::prelude::*;
 use swarm_world::futex::Fast;
-use swarm_world::protocol;
+use swarm_world::protocol::{self, SenseFrame};
 
 use crate::link::filter;
 use crate::link::map_keeper::MapKeeper;
@@ -150,17 +149,54 @@ fn open(
 
 fn fly(mut link: SwarmLink, tick: Tick, d: u32, stop: &AtomicBool) {
     let mut maps = MapKeeper::new(&[d]);
-    let mut traffic = false;
+    let mut frames = FrameWatch::default();
     while !stop.load(Ordering::Relaxed) {
         // The keeper subscribes a new map mirror before the link ingests into it: the map
         // crosses once, and the mirror's publisher gives no history to later subscribers.
         link.discover_if_due();
         maps.attach(link.node());
+        frames.attach(link.node(), d);
         link.propagate();
         maps.step(link.node());
-        if traffic {
+        if frames.came() {
             tick.notify();
         }
-        traffic = link.wait();
+        let _ = link.wait();
+    }
+}
+
+/// A subscriber of the drone's mirrored `sense` on the link's node: it tells when a frame
+/// came through, so the agent is woken exactly then (the link's own wake-up does not say
+/// whether it moved anything).
+#[derive(Default)]
+struct FrameWatch {
+    subscriber: Option<iceoryx2::port::subscriber::Subscriber<ipc::Service, SenseFrame, ()>>,
+}
+
+impl FrameWatch {
+    fn attach(&mut self, node: &Node<ipc::Service>, d: u32) {
+        if self.subscriber.is_some() {
+            return;
+        }
+        let Ok(name) = protocol::sense(d) else { return };
+        self.subscriber = node
+            .service_builder(&name)
+            .publish_subscribe::<SenseFrame>()
+            .open()
+            .ok()
+            .and_then(|s| s.subscriber_builder().create().ok());
+    }
+
+    /// True when frames came since the last look (they are dropped here: the agent reads
+    /// its own copy).
+    fn came(&self) -> bool {
+        let Some(sub) = &self.subscriber else {
+            return false;
+        };
+        let mut any = false;
+        while let Ok(Some(_)) = sub.receive() {
+            any = true;
+        }
+        any
     }
 }
