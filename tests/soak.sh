@@ -49,7 +49,7 @@ while any(alive(p) for p in pids["world"] + pids["agents"]):
     time.sleep(0.1)
 rid = info["run_id"]
 shm = [f for f in os.listdir("/dev/shm") if f.startswith(f"swarm_{rid}_")]
-assert not shm and not os.path.exists(f"/tmp/ssw-{os.geteuid()}/{rid}"), f"{run}: leftovers {shm}"
+assert not shm and not os.path.exists(f"/dev/shm/ssw-{os.geteuid()}/{rid}"), f"{run}: leftovers {shm}"
 kinds = {}
 for f in m["faults"]:
     kinds[f["kind"]] = kinds.get(f["kind"], 0) + 1
