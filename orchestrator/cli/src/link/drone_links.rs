@@ -161,7 +161,7 @@ fn fly(mut link: SwarmLink, tick: Tick, d: u32, stop: &AtomicBool) {
         if frames.came() {
             tick.notify();
         }
-        let _ = link.wait();
+        link.wait();
     }
 }
 

@@ -138,11 +138,9 @@ impl SwarmLink {
         }
     }
 
-    /// Sleeps until zenoh traffic arrives or one poll period passed; true when traffic came.
-    pub fn wait(&self) -> bool {
-        let mut woke = false;
-        let _ = self.wake.timed_wait(|_| woke = true, self.poll);
-        woke
+    /// Sleeps until zenoh traffic arrives or one poll period passed.
+    pub fn wait(&self) {
+        let _ = self.wake.timed_wait(|_| {}, self.poll);
     }
 
     /// The link's node (extra ports of the link's side live on it).

@@ -145,7 +145,7 @@ pub fn run(args: &WorldSideArgs) -> Result<(), LinkError> {
             tracing::info!(drones = ?ports.iter().map(|p| p.id).collect::<Vec<_>>(), "the world has gone; link down");
             return Ok(());
         }
-        let _ = link.wait();
+        link.wait();
     }
 }
 
