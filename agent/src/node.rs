@@ -10,6 +10,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use nalgebra::Vector3;
 use swarm_world::clock::monotonic_ns;
+use swarm_world::futex::board::AgentBoard;
 use swarm_world::futex::Fast;
 use swarm_world::protocol::{self, Command, DroneMap, MapError, SenseFrame, FRAME_STOP};
 
@@ -409,7 +410,23 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
     let mut last_frame = Instant::now();
     let replay_window = 2 * checkpoint_every + 16;
     let mut answered = crate::answered::Answered::new(replay_window, max_ticks);
+    // The tick board (one futex wake-up per tick for all agents, swarm_world::futex::board):
+    // opened after the map, so the world that wrote the map made it; without one, the
+    // `world/tick-fast` listener wakes this agent and `world/wake` the world.
+    let board = match AgentBoard::open(&args.run_id, i as usize) {
+        Ok(board) => board,
+        Err(e) => {
+            tracing::warn!(
+                drone = i,
+                "cannot use the tick board ({e}); waiting on world/tick-fast"
+            );
+            None
+        }
+    };
     loop {
+        // Read before looking for a frame: a tick published after this read moves the word,
+        // and the wait below returns at once.
+        let tick_seen = board.as_ref().map(AgentBoard::tick_sequence);
         // Drain first, then sleep: a notification that lands in between is kept by the listener.
         // The newest frame is read in place in shared memory (older ones are released).
         let mut latest = None;
@@ -443,7 +460,12 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
                 .cmd
                 .send_copy(cmd)
                 .map_err(|e| ipc(i, "send command", e))?;
-            let _ = ports.wake_notifier.notify();
+            match &board {
+                Some(board) => board.answered(),
+                None => {
+                    let _ = ports.wake_notifier.notify();
+                }
+            }
             continue;
         }
         // No frames: a restarted world, or a re-admission after a stall, needs a new HELLO
@@ -459,6 +481,12 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
                 idle.as_secs_f64()
             );
             return Ok(());
+        }
+        if let (Some(board), Some(seen)) = (&board, tick_seen) {
+            if let Err(e) = board.wait_tick(seen, yield_window, HELLO_EVERY) {
+                return Err(ipc(i, "wait for the tick", e));
+            }
+            continue;
         }
         if yield_window.is_some_and(|w| poll_with_yield(&ports.sense, w)) {
             // A frame came while polling: drop the wake-up the world sent with it.

@@ -20,6 +20,7 @@ use iceoryx2_cal::shm_allocator::bump_allocator::BumpAllocator;
 use iceoryx2_cal::shm_allocator::pool_allocator::PoolAllocator;
 use iceoryx2_cal::*;
 
+pub mod board;
 pub mod trigger;
 
 use trigger::{FutexHandle, FutexWaiter, FutexWord};

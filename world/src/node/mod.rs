@@ -169,7 +169,15 @@ pub fn run(args: &WorldArgs) -> Result<(), WorldError> {
         .create::<ipc::Service>()
         .map_err(|e| WorldError::ipc("create world node", e))?;
     let n = scenario.drones();
-    let run = create_run_ports(&node, n, args)?;
+    let mut run = create_run_ports(&node, n, args)?;
+    // Before any agent starts (a restarted world opens the boards its agents hold).
+    run.board = match crate::futex::board::WorldBoard::create(&args.run_id, n) {
+        Ok(board) => Some(board),
+        Err(e) => {
+            tracing::warn!("no tick board ({e}); every agent waits on the iceoryx2 events");
+            None
+        }
+    };
     // A fresh world creates every drone's services before it says LISTENING, so the
     // orchestrator starts the agents only once their channels exist: 1024 agents starting
     // meanwhile took the world's cores (35 s to create the services instead of 1.3 s) and

@@ -13,6 +13,7 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 use crate::protocol::{self, Command, Control, SenseFrame, TickReport, MAX_DRONES};
 
+use crate::futex::board::WorldBoard;
 use crate::futex::Fast;
 
 use super::map::MapPort;
@@ -219,6 +220,9 @@ pub struct RunPorts {
     pub tick_fast_notifier: Notifier<Fast>,
     /// This world incarnation's session token, stamped on every report.
     pub token: crate::session::Token,
+    /// The tick board (`crate::futex::board`): one futex wake-up per tick for the built-in
+    /// agents and their answers. None when it could not be made (they use the events).
+    pub board: Option<WorldBoard>,
     _report_service: publish_subscribe::PortFactory<ipc::Service, [u8], TickReport>,
     _control_service: publish_subscribe::PortFactory<ipc::Service, Control, ()>,
     /// The world's node of the futex variant (last: dropped after its ports).
@@ -363,6 +367,7 @@ impl RunPorts {
             tick_fast_service: tick_fast_svc,
             tick_fast_notifier,
             token,
+            board: None,
             _report_service: report_svc,
             _control_service: control_svc,
             _fast_node: fast_node,
@@ -407,10 +412,18 @@ impl RunPorts {
     }
 
     /// Wakes every agent: the frames of this tick are out (or the stop frames).
-    pub fn notify_tick(&self) {
+    /// The tick's wake-up, once its frames are out: the board for the agents on it,
+    /// `world/tick` for the others, and `world/tick-fast` only when `fast` (some drone's
+    /// agent is not on the board).
+    pub fn notify_tick(&self, fast: bool) {
+        if let Some(board) = &self.board {
+            board.publish_tick();
+        }
         // A failure here is a listener gone (a dead agent): the others were notified.
         let _ = self.tick_notifier.notify();
-        let _ = self.tick_fast_notifier.notify();
+        if fast || self.board.is_none() {
+            let _ = self.tick_fast_notifier.notify();
+        }
     }
 
     /// Publishes one report: the fixed header and a body of bytes.

@@ -235,8 +235,12 @@ impl<'a> Flight<'a> {
                 .send()
                 .map_err(|e| crate::IpcError::drone(i as u32, "send frame", e))?;
         }
-        // One wake-up for every agent once all frames are out (`world/tick`).
-        self.run.notify_tick();
+        // One wake-up for every agent once all frames are out.
+        let off_board = |i: usize| {
+            self.engine.expects_command(i)
+                && !self.run.board.as_ref().is_some_and(|b| b.attached(i))
+        };
+        self.run.notify_tick((0..self.drones.len()).any(off_board));
         Ok(first_send_ns)
     }
 
@@ -266,6 +270,7 @@ impl<'a> Flight<'a> {
             self.loss_timeout,
             deadline,
             &resend,
+            self.run.board.as_ref(),
         )?;
         for (d, key, detail) in std::mem::take(&mut outcome.forged) {
             self.roster.intruders.record(key, d, detail);
@@ -387,7 +392,7 @@ impl<'a> Flight<'a> {
             frame.flags |= FRAME_STOP;
             let _ = ports.sense.send_copy(frame);
         }
-        self.run.notify_tick();
+        self.run.notify_tick(true);
         let done = TickReport {
             tick: self.engine.tick(),
             kind: REPORT_DONE,
