@@ -134,11 +134,25 @@ type MapSubscriber = Subscriber<ipc::Service, [u8], ()>;
 
 struct Ports {
     sense: Subscriber<ipc::Service, SenseFrame, ()>,
-    /// On `world/tick-fast`, shared by every built-in agent (notified by the world alone):
-    /// the futex variant, so the world's wake-up is no socket call.
-    sense_listener: Listener<Fast>,
     cmd: Publisher<ipc::Service, Command, ()>,
     wake_notifier: Notifier<ipc::Service>,
+}
+
+/// How the agent learns that a tick's frame is out, and tells the world its command is in.
+enum TickWake {
+    /// The run's tick board (`swarm_world::futex::board`): one futex word for every agent,
+    /// one answer word of its own.
+    Board(AgentBoard),
+    /// No board (a remote host): `world/tick-fast` and `world/wake`.
+    Listener(Box<FastListener>),
+}
+
+/// The `world/tick-fast` listener (the futex variant, notified by the world alone), on a
+/// second node of this process.
+struct FastListener {
+    listener: Listener<Fast>,
+    /// Last: dropped after its port.
+    _node: Node<Fast>,
 }
 
 fn ipc(
@@ -195,29 +209,73 @@ fn retry<T, E: std::error::Error + Send + Sync + 'static>(
     }
 }
 
+/// Maps an open failure of `channel` to the agent's error.
+fn open_failed<'a>(
+    args: &'a AgentArgs,
+    channel: &'static str,
+) -> impl Fn(OpenFailure) -> AgentError + 'a {
+    move |f: OpenFailure| match f {
+        OpenFailure::Timeout(last) => AgentError::NoWorld {
+            drone: args.drone,
+            channel,
+            last,
+            run_id: args.run_id.clone(),
+            waited_s: args.attach_timeout_s,
+        },
+        OpenFailure::Refused(source) => AgentError::AlreadyFlying {
+            drone: args.drone,
+            channel,
+            source,
+        },
+    }
+}
+
+/// The tick board when the run has one (opened only once this agent holds its drone's
+/// channels, so a second agent for the drone never touches the first one's board), else
+/// the `world/tick-fast` listener on a second node.
+fn tick_wake(
+    config: &iceoryx2::config::Config,
+    args: &AgentArgs,
+    deadline: Instant,
+) -> Result<TickWake, AgentError> {
+    let i = args.drone;
+    match AgentBoard::open(&args.run_id, i as usize) {
+        Ok(Some(board)) => return Ok(TickWake::Board(board)),
+        Ok(None) => {}
+        Err(e) => tracing::warn!(
+            drone = i,
+            "cannot use the tick board ({e}); waiting on world/tick-fast"
+        ),
+    }
+    let fast_node_name =
+        NodeName::new(&format!("agent-{i}-fast")).map_err(|e| ipc(i, "node name", e))?;
+    let fast_node = NodeBuilder::new()
+        .name(&fast_node_name)
+        .config(config)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Fast>()
+        .map_err(|e| ipc(i, "create the futex node", e))?;
+    let tick_name = protocol::tick_fast().map_err(|e| ipc(i, "tick name", e))?;
+    let tick_event = retry(deadline, || {
+        fast_node.service_builder(&tick_name).event().open()
+    })
+    .map_err(open_failed(args, "tick event"))?;
+    let listener = tick_event
+        .listener_builder()
+        .create()
+        .map_err(|e| ipc(i, "tick listener", e))?;
+    Ok(TickWake::Listener(Box::new(FastListener {
+        listener,
+        _node: fast_node,
+    })))
+}
+
 fn open_ports(
     node: &Node<ipc::Service>,
-    fast_node: &Node<Fast>,
     args: &AgentArgs,
     deadline: Instant,
 ) -> Result<Ports, AgentError> {
     let i = args.drone;
-    let fail = |channel: &'static str| {
-        move |f: OpenFailure| match f {
-            OpenFailure::Timeout(last) => AgentError::NoWorld {
-                drone: i,
-                channel,
-                last,
-                run_id: args.run_id.clone(),
-                waited_s: args.attach_timeout_s,
-            },
-            OpenFailure::Refused(source) => AgentError::AlreadyFlying {
-                drone: i,
-                channel,
-                source,
-            },
-        }
-    };
     let taken = |channel: &'static str| {
         move |e: Box<dyn std::error::Error + Send + Sync>| AgentError::AlreadyFlying {
             drone: i,
@@ -233,27 +291,17 @@ fn open_ports(
             .publish_subscribe::<SenseFrame>()
             .open()
     })
-    .map_err(fail("sense"))?;
+    .map_err(open_failed(args, "sense"))?;
     let sense = sense_svc
         .subscriber_builder()
         .create()
         .map_err(|e| taken("sense")(e.into()))?;
-    // The world's one wake-up per tick for every agent: agents only listen on it.
-    let tick_name = protocol::tick_fast().map_err(|e| ipc(i, "tick name", e))?;
-    let tick_event = retry(deadline, || {
-        fast_node.service_builder(&tick_name).event().open()
-    })
-    .map_err(fail("tick event"))?;
-    let sense_listener = tick_event
-        .listener_builder()
-        .create()
-        .map_err(|e| ipc(i, "tick listener", e))?;
     let cmd_svc = retry(deadline, || {
         node.service_builder(&cmd_name)
             .publish_subscribe::<Command>()
             .open()
     })
-    .map_err(fail("cmd"))?;
+    .map_err(open_failed(args, "cmd"))?;
     let cmd = cmd_svc
         .publisher_builder()
         .create()
@@ -261,7 +309,7 @@ fn open_ports(
     // The shared wake-up: every agent notifies it, only the world listens.
     let wake_name = protocol::wake().map_err(|e| ipc(i, "wake name", e))?;
     let wake_event = retry(deadline, || node.service_builder(&wake_name).event().open())
-        .map_err(fail("wake event"))?;
+        .map_err(open_failed(args, "wake event"))?;
     let wake_notifier = wake_event
         .notifier_builder()
         .default_event_id(EventId::new(i as usize))
@@ -269,7 +317,6 @@ fn open_ports(
         .map_err(|e| ipc(i, "wake notifier", e))?;
     Ok(Ports {
         sense,
-        sense_listener,
         cmd,
         wake_notifier,
     })
@@ -373,18 +420,10 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
         .map_err(|e| ipc(i, "create node", e))?;
-    // Only for the tick listener (futex variant): a second node of this process.
-    let fast_node_name =
-        NodeName::new(&format!("agent-{i}-fast")).map_err(|e| ipc(i, "node name", e))?;
-    let fast_node = NodeBuilder::new()
-        .name(&fast_node_name)
-        .config(&config)
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<Fast>()
-        .map_err(|e| ipc(i, "create the futex node", e))?;
     let deadline = Instant::now() + Duration::from_secs_f64(args.attach_timeout_s);
     // Claim the drone's own channels first: a second agent for the same id fails here.
-    let ports = open_ports(&node, &fast_node, args, deadline)?;
+    let ports = open_ports(&node, args, deadline)?;
+    let wake = tick_wake(&config, args, deadline)?;
     let (map, _map_subscriber) = receive_map(&node, args, deadline)?;
     // Announce ourselves: the world admits this drone's ports only after a HELLO with the
     // token the orchestrator gave this process (see world/src/node/connect.rs). Sent once
@@ -410,23 +449,13 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
     let mut last_frame = Instant::now();
     let replay_window = 2 * checkpoint_every + 16;
     let mut answered = crate::answered::Answered::new(replay_window, max_ticks);
-    // The tick board (one futex wake-up per tick for all agents, swarm_world::futex::board):
-    // opened after the map, so the world that wrote the map made it; without one, the
-    // `world/tick-fast` listener wakes this agent and `world/wake` the world.
-    let board = match AgentBoard::open(&args.run_id, i as usize) {
-        Ok(board) => board,
-        Err(e) => {
-            tracing::warn!(
-                drone = i,
-                "cannot use the tick board ({e}); waiting on world/tick-fast"
-            );
-            None
-        }
-    };
     loop {
         // Read before looking for a frame: a tick published after this read moves the word,
         // and the wait below returns at once.
-        let tick_seen = board.as_ref().map(AgentBoard::tick_sequence);
+        let tick_seen = match &wake {
+            TickWake::Board(board) => board.tick_sequence(),
+            TickWake::Listener(_) => 0,
+        };
         // Drain first, then sleep: a notification that lands in between is kept by the listener.
         // The newest frame is read in place in shared memory (older ones are released).
         let mut latest = None;
@@ -460,9 +489,9 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
                 .cmd
                 .send_copy(cmd)
                 .map_err(|e| ipc(i, "send command", e))?;
-            match &board {
-                Some(board) => board.answered(),
-                None => {
+            match &wake {
+                TickWake::Board(board) => board.answered(),
+                TickWake::Listener(_) => {
                     let _ = ports.wake_notifier.notify();
                 }
             }
@@ -482,21 +511,25 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
             );
             return Ok(());
         }
-        if let (Some(board), Some(seen)) = (&board, tick_seen) {
-            if let Err(e) = board.wait_tick(seen, yield_window, HELLO_EVERY) {
-                return Err(ipc(i, "wait for the tick", e));
+        match &wake {
+            TickWake::Board(board) => {
+                if let Err(e) = board.wait_tick(tick_seen, yield_window, HELLO_EVERY) {
+                    return Err(ipc(i, "wait for the tick", e));
+                }
             }
-            continue;
-        }
-        if yield_window.is_some_and(|w| poll_with_yield(&ports.sense, w)) {
-            // A frame came while polling: drop the wake-up the world sent with it.
-            let _ = ports.sense_listener.try_wait(|_| {});
-            continue;
-        }
-        match ports.sense_listener.timed_wait(|_| {}, HELLO_EVERY) {
-            // SIGCONT after a stall (fault injection) interrupts the wait: just go on.
-            Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
-            Err(e) => return Err(ipc(i, "wait for frame", e)),
+            TickWake::Listener(fast) => {
+                let listener = &fast.listener;
+                if yield_window.is_some_and(|w| poll_with_yield(&ports.sense, w)) {
+                    // A frame came while polling: drop the wake-up the world sent with it.
+                    let _ = listener.try_wait(|_| {});
+                    continue;
+                }
+                match listener.timed_wait(|_| {}, HELLO_EVERY) {
+                    // SIGCONT after a stall (fault injection) interrupts the wait: go on.
+                    Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
+                    Err(e) => return Err(ipc(i, "wait for frame", e)),
+                }
+            }
         }
     }
 }

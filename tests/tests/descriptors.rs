@@ -6,12 +6,12 @@ use crate::common;
 
 use common::*;
 
-/// Measured: 13 per agent (docs/performance.md: sense and cmd channels 5 each, the map
-/// service the world keeps 2, its `world/tick-fast` connection 1: the futex event keeps no
-/// socket). The goal is 12, not met yet; this bound keeps what was won (21 before the map
-/// publisher was dropped in flight and the per-drone sense event replaced by `world/tick`,
-/// 14 with the datagram-socket `world/tick`).
-const MAX_PER_AGENT: f64 = 13.0;
+/// Measured: 12 per agent, the goal (docs/performance.md: sense and cmd channels 5 each,
+/// the map service the world keeps 2; a built-in agent on the tick board has no tick
+/// listener the world's notifier would connect to, and the board keeps no descriptor).
+/// Before: 21 (every map publisher kept, a sense event per drone), 14 (the datagram-socket
+/// `world/tick`), 13 (`world/tick-fast`).
+const MAX_PER_AGENT: f64 = 12.0;
 
 /// The `fds=` of the world log's `descriptors while flying` line.
 fn flying_descriptors(out: &std::path::Path) -> u64 {
@@ -41,7 +41,7 @@ fn flying_descriptors(out: &std::path::Path) -> u64 {
 }
 
 #[test]
-fn world_descriptors_per_agent_stay_within_thirteen() {
+fn world_descriptors_per_agent_stay_within_twelve() {
     let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let mut counts = Vec::new();

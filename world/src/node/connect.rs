@@ -275,7 +275,11 @@ pub fn wait_for_agents(
         super::map::refresh_all(drones);
         let shared = run.shared_port_nodes();
         let pending: Vec<usize> = (0..drones.len())
-            .filter(|&i| required[i] && !roster.verified[i] && drones[i].agent_attached(&shared))
+            .filter(|&i| {
+                required[i]
+                    && !roster.verified[i]
+                    && drones[i].agent_attached(&shared, run.on_board(i))
+            })
             .collect();
         if !pending.is_empty() {
             for i in pending {
@@ -348,7 +352,9 @@ pub fn try_reattach(
     i: usize,
     roster: &mut AgentRoster,
 ) -> Result<bool, String> {
-    if roster.expected_pid[i] == 0 || !ports.agent_attached(&run.shared_port_nodes()) {
+    if roster.expected_pid[i] == 0
+        || !ports.agent_attached(&run.shared_port_nodes(), run.on_board(i))
+    {
         return Ok(false);
     }
     read_hellos(ports, i, roster)?;

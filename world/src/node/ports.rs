@@ -132,8 +132,9 @@ impl DronePorts {
 
     /// True when the agent's ports are attached: one subscriber and one publisher besides
     /// the world's, and on the publisher's node a notifier of `world/wake` and a listener of
-    /// `world/tick` (`shared`, from [`RunPorts::shared_port_nodes`]).
-    pub fn agent_attached(&self, shared: &SharedPortNodes) -> bool {
+    /// `world/tick` (`shared`, from [`RunPorts::shared_port_nodes`]), or, for an agent on
+    /// the tick board (`on_board`), no listener: it waits on the board.
+    pub fn agent_attached(&self, shared: &SharedPortNodes, on_board: bool) -> bool {
         if self.sense_service.dynamic_config().number_of_subscribers() != 1
             || self.cmd_service.dynamic_config().number_of_publishers() != 1
         {
@@ -141,8 +142,8 @@ impl DronePorts {
         }
         let mut attached = false;
         self.cmd_service.dynamic_config().list_publishers(|d| {
-            attached |=
-                shared.wake_notifiers.contains(&d.node_id) && shared.listens_to_ticks(&d.node_id);
+            attached |= shared.wake_notifiers.contains(&d.node_id)
+                && (on_board || shared.listens_to_ticks(&d.node_id));
             CallbackProgression::Continue
         });
         attached
@@ -372,6 +373,11 @@ impl RunPorts {
             _control_service: control_svc,
             _fast_node: fast_node,
         })
+    }
+
+    /// True when drone i's agent waits and answers on the tick board.
+    pub fn on_board(&self, i: usize) -> bool {
+        self.board.as_ref().is_some_and(|b| b.attached(i))
     }
 
     /// The `world/report` service (its ports are scanned for foreign participants).
