@@ -184,7 +184,10 @@ impl WorldBoard {
             .magic
             .store(BOARD_MAGIC, Ordering::Release);
         for i in 0..drones {
-            board.answer(i).magic.store(BOARD_MAGIC, Ordering::Release);
+            let w = board.answer(i);
+            w.magic.store(BOARD_MAGIC, Ordering::Release);
+            // A world that died while it slept on this word left it armed.
+            w.sleeping.store(0, Ordering::SeqCst);
         }
         Ok(board)
     }
