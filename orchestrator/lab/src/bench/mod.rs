@@ -6,6 +6,7 @@ mod classify;
 mod jitter;
 mod sample;
 mod scenario;
+mod steal;
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -142,6 +143,11 @@ pub struct BenchRow {
     pub misses_host: u64,
     /// The other deadline misses: the emulator's own.
     pub misses_emulator: u64,
+    /// The hypervisor's steal time during the multi-process run, % of all CPU time
+    /// (`/proc/stat`; NaN where it cannot be read): rows compare only at similar steal.
+    pub host_steal_pct: f64,
+    /// The same during the in-process twin.
+    pub inproc_host_steal_pct: f64,
     /// The first ticks (at most 32) with emulator misses.
     pub emulator_miss_ticks: Vec<u64>,
     /// The world's pacing thread: `sched_fifo`, `cpu_affinity`, `mlockall` → `applied` or
@@ -280,12 +286,16 @@ pub fn case(
         .realtime_hz
         .map_or(threshold, |_| threshold.div_f64(4.0));
     let probe = jitter::spawn_probe(threshold, record, stop.clone());
+    let cpu_before = steal::now();
     let multi = fly(plan, p, n, wake, false);
+    let multi_steal = steal::steal_pct(cpu_before, steal::now());
     stop.store(true, Ordering::Relaxed);
     let res = sampler.join().unwrap_or_default();
     let host = probe.join().unwrap_or_default();
     let multi = multi?;
+    let cpu_before = steal::now();
     let single = fly(plan, p, n, wake, true)?;
+    let single_steal = steal::steal_pct(cpu_before, steal::now());
     let (t50, i50) = (
         tick_stage(&multi, |q| q.p50),
         tick_stage(&single, |q| q.p50),
@@ -318,6 +328,8 @@ pub fn case(
         host_max_gap_ms: host.max_gap_ms,
         misses_host: classes.host,
         misses_emulator: classes.emulator,
+        host_steal_pct: multi_steal,
+        inproc_host_steal_pct: single_steal,
         emulator_miss_ticks: classes.emulator_ticks,
         realtime_priorities: multi.metrics.realtime_priorities.clone(),
         digests_equal: multi.metrics.digest == single.metrics.digest,
@@ -327,15 +339,16 @@ pub fn case(
 /// The markdown table of `rows`.
 pub fn table(rows: &[BenchRow]) -> String {
     let mut t = String::from(
-        "| policy | wake yield µs | N | tick p50 ms | tick p99 ms | ticks/s | in-proc tick p50 ms | in-proc ticks/s | overhead ratio | transport µs/agent/tick | world RSS MiB | agent RSS MiB | world fds | startup s | lost | misses (ticks) | misses host | misses emulator | host stalls (max ms) | digest = |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| policy | wake yield µs | N | tick p50 ms | tick p99 ms | ticks/s | in-proc tick p50 ms | in-proc ticks/s | overhead ratio | transport µs/agent/tick | world RSS MiB | agent RSS MiB | world fds | startup s | lost | misses (ticks) | misses host | misses emulator | host stalls (max ms) | steal % multi / in-proc | digest = |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let _ = writeln!(
             t,
-            "| {} | {} | {} | {:.3} | {:.3} | {:.0} | {:.3} | {:.0} | {:.2} | {:.1} | {:.1} | {:.1} | {} | {:.2} | {} | {} ({}) | {} | {} | {} ({:.0}) | {} |",
+            "| {} | {} | {} | {:.3} | {:.3} | {:.0} | {:.3} | {:.0} | {:.2} | {:.1} | {:.1} | {:.1} | {} | {:.2} | {} | {} ({}) | {} | {} | {} ({:.0}) | {:.1} / {:.1} | {} |",
             r.policy, r.wake_yield_us, r.agents, r.tick_p50_ms, r.tick_p99_ms, r.ticks_per_s, r.inproc_tick_p50_ms,
             r.inproc_ticks_per_s, r.overhead_ratio, r.transport_us_per_agent, r.world_rss_mib, r.agent_rss_mib,
             r.world_fds, r.startup_s, r.lost_agents, r.deadline_misses, r.ticks_with_misses, r.misses_host, r.misses_emulator, r.host_stalls, r.host_max_gap_ms,
+            r.host_steal_pct, r.inproc_host_steal_pct,
             if r.digests_equal { "yes" } else { "NO" }
         );
     }
