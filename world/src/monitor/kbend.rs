@@ -172,6 +172,8 @@ pub fn tighten<'s>(
             });
         }
     }
+    // Each pair once, so this is the (a, b) order whatever the sweep's.
+    out.sort_unstable_by_key(|v| (v.a, v.b));
     out
 }
 

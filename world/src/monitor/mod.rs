@@ -165,8 +165,10 @@ pub struct MonitorScratch {
     boxes: Vec<(Vector3<f64>, Vector3<f64>, usize)>,
     sees_own: Vec<Option<bool>>,
     close: Vec<(usize, usize, f64)>,
-    /// Every close pair (leg indices, lower drone first), in (a, b) order: the pairs the
-    /// tightened k-bend check ([`kbend::tighten`]) looks at.
+    /// Every close pair (leg indices, lower drone first), in the sweep's order: the pairs
+    /// the tightened k-bend check ([`kbend::tighten`]) looks at. Not sorted: in a swarm
+    /// flying to one goal every pair shares the bend and is close, and sorting N²/2 pairs
+    /// each tick was most of the world's time at N = 256 (the check sorts its few results).
     all_close: Vec<(usize, usize)>,
     /// Memo of the cross visibility queries, sorted by (leg, bend bits).
     cache: Vec<((usize, [u64; 3]), bool)>,
@@ -188,8 +190,8 @@ impl MonitorScratch {
         }
     }
 
-    /// The close pairs of the last check (first legs within `r_min`), lower drone first,
-    /// ordered by (a, b).
+    /// The close pairs of the last check (first legs within `r_min`), lower drone first, in
+    /// no particular order.
     pub fn close_legs(&self) -> impl Iterator<Item = (&Leg, &Leg)> + '_ {
         self.all_close
             .iter()
@@ -298,7 +300,6 @@ pub fn check_seeing_at<'s>(
         }
     }
     close.sort_unstable_by_key(|&(i, j, _)| (legs[i].drone, legs[j].drone));
-    all_close.sort_unstable_by_key(|&(i, j)| (legs[i].drone, legs[j].drone));
     cache.clear();
     let mut sees = |from: usize, to: &Vector3<f64>| -> bool {
         if bits(to) == bits(&legs[from].bend_m) {

@@ -151,6 +151,11 @@ impl MapPort {
         }
     }
 
+    /// True when someone (the agent, normally) subscribes this map.
+    pub fn has_subscriber(&self) -> bool {
+        self.service.dynamic_config().number_of_subscribers() > 0
+    }
+
     /// Connects the publisher to new subscribers now (a re-admitted agent's).
     pub fn update(&self) {
         if let Some(publisher) = &self.publisher {

@@ -31,13 +31,18 @@ pub fn link_slots(d: &super::ports::DronePorts) -> bool {
 /// How often a remote drone's map is sent again until its agent is admitted.
 pub const MAP_RESEND: std::time::Duration = std::time::Duration::from_millis(250);
 
-/// Sends the maps of the remote drones whose agents are not admitted yet again: the link
-/// carries each sample once, so a map that left before the other host's half was up never
-/// arrives, and the agent says HELLO only once it has read its map (agent/src/node.rs). A
-/// local drone's map reaches its agent through the history; it is never sent again.
+/// Sends the maps of the drones whose agents are not admitted yet again: the link carries
+/// each sample once, so a remote drone's map that left before the other host's half was up
+/// never arrives, and the agent says HELLO only once it has read its map
+/// (agent/src/node.rs). A local drone's map normally reaches its agent through the history,
+/// but not always: one agent of 256 started under load waited 30 s for it (its subscriber
+/// was counted before the world's connection update could reach it, and the next update
+/// came only when the count changed), so a local drone whose map has a subscriber gets it
+/// again too.
 pub fn resend_maps(drones: &[super::ports::DronePorts], admitted: &[bool]) {
     for (i, d) in drones.iter().enumerate() {
-        if link_slots(d) && !admitted.get(i).copied().unwrap_or(true) {
+        let waiting = link_slots(d) || d.map.has_subscriber();
+        if waiting && !admitted.get(i).copied().unwrap_or(true) {
             if let Err(e) = d.map.republish(i as u32) {
                 tracing::warn!(drone = i, "cannot send the map again: {e}");
             }
