@@ -395,6 +395,12 @@ fn reattach(
             restoring[i] = false;
             continue;
         }
+        // The new agent says HELLO only once it has read its map, which reaches it through
+        // the history at the map publisher's next connection update: update now, so a paced
+        // run's restore wait (tick.rs, barrier) sees the HELLO within the wait whatever the
+        // agent's start time. `map::refresh` updates only when the subscriber count changed,
+        // which a dead subscriber replaced between two looks hides.
+        drones[i].map.update();
         match connect::try_reattach(node, run, &drones[i], i, roster) {
             // The new agent waits for the map before it answers frames: re-admit it only
             // once it subscribed the map (history reaches it at the update below).
