@@ -28,6 +28,7 @@ use std::time::Duration;
 
 use memmap2::{MmapOptions, MmapRaw};
 
+use super::trigger::futex;
 use crate::protocol;
 
 /// Size of one board file: one page (the mapping's granularity anyway).
@@ -65,34 +66,6 @@ pub fn tick_path(run_id: &str) -> PathBuf {
 /// Path of drone `drone`'s answer board of run `run_id`.
 pub fn answer_path(run_id: &str, drone: usize) -> PathBuf {
     protocol::run_root(run_id).join(format!("answer-{drone}.board"))
-}
-
-/// `futex(2)` on a word shared between processes (no `FUTEX_PRIVATE_FLAG`).
-fn futex(word: &AtomicU32, op: libc::c_int, value: u32, timeout: Option<Duration>) -> i64 {
-    let spec = timeout.map(timespec);
-    let spec_ptr = spec
-        .as_ref()
-        .map_or(std::ptr::null(), |s| s as *const libc::timespec);
-    // SAFETY: `word` is a live, aligned 32-bit atomic in a mapping this process holds; the
-    // kernel only reads it (WAIT) or uses its address as a key (WAKE).
-    unsafe {
-        libc::syscall(
-            libc::SYS_futex,
-            word.as_ptr(),
-            op,
-            value,
-            spec_ptr,
-            std::ptr::null::<u32>(),
-            0u32,
-        )
-    }
-}
-
-fn timespec(t: Duration) -> libc::timespec {
-    libc::timespec {
-        tv_sec: t.as_secs().min(i64::MAX as u64) as libc::time_t,
-        tv_nsec: t.subsec_nanos() as libc::c_long,
-    }
 }
 
 /// Opens (creating it when missing) a board file for reading and writing, of `mode` when
@@ -148,7 +121,7 @@ pub enum Woken {
 }
 
 /// A futex call's result as a [`Woken`]; errors other than the expected ones are returned.
-fn woken(ret: i64) -> io::Result<Woken> {
+fn woken(ret: libc::c_long) -> io::Result<Woken> {
     if ret >= 0 {
         return Ok(Woken::Moved);
     }

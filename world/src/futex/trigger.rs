@@ -42,7 +42,12 @@ pub struct FutexWord {
 unsafe impl ZeroCopySend for FutexWord {}
 
 /// `futex(2)` on a word shared between processes (no `FUTEX_PRIVATE_FLAG`).
-fn futex(word: &AtomicU32, op: libc::c_int, value: u32, timeout: Option<Duration>) -> libc::c_long {
+pub(super) fn futex(
+    word: &AtomicU32,
+    op: libc::c_int,
+    value: u32,
+    timeout: Option<Duration>,
+) -> libc::c_long {
     let spec = timeout.map(|t| libc::timespec {
         tv_sec: t.as_secs().min(i64::MAX as u64) as libc::time_t,
         tv_nsec: t.subsec_nanos() as libc::c_long,
