@@ -380,10 +380,14 @@ fn wait_on_board(
     }
     let end = Instant::now() + slice;
     // Each missing drone's word as last read: its channel is looked at when the word moved.
-    let mut seen: Vec<(usize, u32)> = (0..drones.len())
-        .filter(|&i| pending(i, out))
-        .map(|i| (i, board.sequence(i)))
-        .collect();
+    // Kept across ticks: no allocation per wait once it has grown to the swarm's size.
+    let mut seen = std::mem::take(&mut order.seen);
+    seen.clear();
+    seen.extend(
+        (0..drones.len())
+            .filter(|&i| pending(i, out))
+            .map(|i| (i, board.sequence(i))),
+    );
     let mut got = 0;
     for &(i, _) in &seen {
         got += order.drained(i, drain(drones, i, tick, tokens, out));
@@ -413,6 +417,7 @@ fn wait_on_board(
         board.disarm(target);
         got += take_moved(board, drones, &mut seen, tick, tokens, out, order, &pending);
     }
+    order.seen = seen;
     BoardWait::Done(got)
 }
 
@@ -451,6 +456,8 @@ fn take_moved(
 pub struct ArrivalOrder {
     rank: Vec<u64>,
     next: u64,
+    /// The board wait's (drone, last word) buffer.
+    seen: Vec<(usize, u32)>,
 }
 
 impl ArrivalOrder {
