@@ -446,10 +446,22 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
     let mut scratch = Vec::with_capacity(protocol::MAX_NEIGHBOURS);
     let idle = Duration::from_secs_f64(args.idle_timeout_s);
     let yield_window = (wake_yield_us > 0).then(|| Duration::from_micros(u64::from(wake_yield_us)));
-    let mut last_frame = Instant::now();
+    // When the newest frame was received (CLOCK_MONOTONIC, ns: the stamp the command
+    // carries, so no second clock read per tick).
+    let mut last_frame_ns = monotonic_ns();
     let replay_window = 2 * checkpoint_every + 16;
     let mut answered = crate::answered::Answered::new(replay_window, max_ticks);
+    // Board agents, once they answered: the tick word read before that frame. The world
+    // bumps the word after every frame it sends, so the agent waits on it straight away
+    // instead of first finding its channel empty (one receive and two clock reads less per
+    // tick; if the word moved meanwhile, the wait returns at once).
+    let mut answered_at: Option<u32> = None;
     loop {
+        if let (Some(seen), TickWake::Board(board)) = (answered_at.take(), &wake) {
+            if let Err(e) = board.wait_tick(seen, yield_window, HELLO_EVERY) {
+                return Err(ipc(i, "wait for the tick", e));
+            }
+        }
         // Read before looking for a frame: a tick published after this read moves the word,
         // and the wait below returns at once.
         let tick_seen = match &wake {
@@ -468,7 +480,7 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
         }
         if let Some((sample, receive_ns)) = latest {
             let frame: &SenseFrame = sample.payload();
-            last_frame = Instant::now();
+            last_frame_ns = receive_ns;
             if frame.flags & FRAME_STOP != 0 {
                 return Ok(());
             }
@@ -490,7 +502,10 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
                 .send_copy(cmd)
                 .map_err(|e| ipc(i, "send command", e))?;
             match &wake {
-                TickWake::Board(board) => board.answered(),
+                TickWake::Board(board) => {
+                    board.answered();
+                    answered_at = Some(tick_seen);
+                }
                 TickWake::Listener(_) => {
                     let _ = ports.wake_notifier.notify();
                 }
@@ -499,11 +514,12 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
         }
         // No frames: a restarted world, or a re-admission after a stall, needs a new HELLO
         // (the one sent at attach went to a subscriber that is gone or was drained).
-        if last_frame.elapsed() > HELLO_EVERY && last_hello.elapsed() > HELLO_EVERY {
+        let since_frame = Duration::from_nanos(monotonic_ns().saturating_sub(last_frame_ns));
+        if since_frame > HELLO_EVERY && last_hello.elapsed() > HELLO_EVERY {
             say_hello();
             last_hello = Instant::now();
         }
-        if last_frame.elapsed() > idle {
+        if since_frame > idle {
             tracing::warn!(
                 drone = i,
                 "no frame for {:.1} s; the world is gone, exiting",

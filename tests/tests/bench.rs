@@ -135,6 +135,7 @@ fn realtime_bench_counts_misses_per_tick() {
         r["misses_emulator"].as_u64().unwrap(),
     );
     assert_eq!(host + emulator, misses, "{r}");
+    assert!(r["misses_host_steal"].as_u64().unwrap() <= host, "{r}");
     assert!(r["emulator_miss_ticks"].as_array().unwrap().len() as u64 <= emulator);
     // The world's pacing thread tried each realtime priority (applied or refused).
     let p = r["realtime_priorities"].as_object().unwrap();

@@ -300,8 +300,8 @@ pub fn dispatch(cli: Cli, registry: &Arc<PolicyRegistry>) -> Result<(), CommandE
             eprintln!("swarm bench: writing {}", plan.out.display());
             let rows = swarm_lab::bench::run_plan(&plan, |r| {
                 eprintln!(
-                    "  {} N={} wake={}µs: tick p50 {:.3} ms, {:.0} ticks/s, overhead x{:.2}, transport {:.1} µs/agent, {} deadline misses ({} host, {} emulator), {} host stalls, steal {:.1} % / {:.1} %",
-                    r.policy, r.agents, r.wake_yield_us, r.tick_p50_ms, r.ticks_per_s, r.overhead_ratio, r.transport_us_per_agent, r.deadline_misses, r.misses_host, r.misses_emulator, r.host_stalls, r.host_steal_pct, r.inproc_host_steal_pct
+                    "  {} N={} wake={}µs: tick p50 {:.3} ms, {:.0} ticks/s, overhead x{:.2}, transport {:.1} µs/agent, {} deadline misses ({} host of which {} steal, {} emulator), {} host stalls, steal {:.1} % / {:.1} %",
+                    r.policy, r.agents, r.wake_yield_us, r.tick_p50_ms, r.ticks_per_s, r.overhead_ratio, r.transport_us_per_agent, r.deadline_misses, r.misses_host, r.misses_host_steal, r.misses_emulator, r.host_stalls, r.host_steal_pct, r.inproc_host_steal_pct
                 )
             })
             .map_err(anyhow::Error::from)?;

@@ -3,13 +3,19 @@
 //! pause delays a realtime tick whatever the emulator does, and this probe sees it too.
 //! Gaps are timed on CLOCK_MONOTONIC, the clock of the world's stamps, so a stall can be
 //! matched with the ticks that missed their deadline (`classify`).
+//!
+//! A gap shows only a pause of the vCPU the probe runs on. The hypervisor can also take the
+//! *other* vCPU, the world's say, for 15 ms while the probe wakes on time; such time shows in
+//! the steal counter of `/proc/stat`, which the probe reads every [`STEAL_EVERY`] and keeps
+//! each rise of, with when it happened.
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
 use swarm_world::clock::monotonic_ns;
 
-use super::classify::Stall;
+use super::classify::{StealRise, Stall};
+use super::steal;
 
 /// What the probe saw.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -20,10 +26,17 @@ pub struct Jitter {
     pub max_gap_ms: f64,
     /// Every gap longer than the recording threshold, in time order.
     pub windows: Vec<Stall>,
+    /// Every rise of the hypervisor's steal counter between two reads, in time order
+    /// (empty where `/proc/stat` cannot be read).
+    pub steal_rises: Vec<StealRise>,
 }
 
 /// How long the probe sleeps per step.
 const STEP: Duration = Duration::from_millis(1);
+
+/// How often the probe reads the steal counter: its resolution is 10 ms of CPU time
+/// (USER_HZ = 100), so reading more often would mostly find it unchanged.
+pub const STEAL_EVERY: Duration = Duration::from_millis(10);
 
 /// Counts gaps between wake-ups longer than `threshold` and records, with their times,
 /// those longer than `record` until `stop` is set.
@@ -36,9 +49,23 @@ pub fn spawn_probe(
     std::thread::spawn(move || {
         let mut j = Jitter::default();
         let mut prev = monotonic_ns();
+        let mut steal_at = (prev, steal::now());
         while !stop.load(Ordering::Relaxed) {
             std::thread::sleep(STEP);
             let now = monotonic_ns();
+            if now.saturating_sub(steal_at.0) >= STEAL_EVERY.as_nanos() as u64 {
+                let read = steal::now();
+                if let (Some(a), Some(b)) = (steal_at.1, read) {
+                    if b.steal > a.steal {
+                        j.steal_rises.push(StealRise {
+                            start_ns: steal_at.0,
+                            end_ns: now,
+                            ticks: b.steal - a.steal,
+                        });
+                    }
+                }
+                steal_at = (now, read);
+            }
             let gap_ns = now.saturating_sub(prev);
             j.max_gap_ms = j.max_gap_ms.max(gap_ns as f64 / 1e6);
             if gap_ns > threshold_ns {
@@ -81,5 +108,12 @@ mod tests {
             .windows
             .iter()
             .all(|w| before <= w.start_ns && w.start_ns < w.end_ns && w.end_ns <= after));
+        // Steal rises (if the hypervisor stole any meanwhile) are real rises between two
+        // reads at least STEAL_EVERY apart, in time order, inside the test's readings.
+        assert!(j.steal_rises.iter().all(|r| r.ticks > 0
+            && before <= r.start_ns
+            && r.start_ns + STEAL_EVERY.as_nanos() as u64 <= r.end_ns
+            && r.end_ns <= after));
+        assert!(j.steal_rises.windows(2).all(|w| w[0].end_ns <= w[1].start_ns));
     }
 }

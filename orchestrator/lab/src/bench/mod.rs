@@ -119,9 +119,9 @@ pub struct BenchRow {
     pub overhead_ratio: f64,
     /// (multi tick p50 − in-process tick p50) / N, µs.
     pub transport_us_per_agent: f64,
-    /// World peak RSS, MiB.
+    /// World peak RSS (`VmHWM`), MiB.
     pub world_rss_mib: f64,
-    /// Mean agent peak RSS, MiB.
+    /// Mean agent peak RSS (`VmHWM`), MiB.
     pub agent_rss_mib: f64,
     /// World open descriptors.
     pub world_fds: u64,
@@ -139,8 +139,11 @@ pub struct BenchRow {
     /// The probe's longest gap, ms.
     pub host_max_gap_ms: f64,
     /// Deadline misses in a tick whose window (the scheduled tick ± 2 ms) overlaps a gap of
-    /// the probe longer than a quarter period (realtime) or 10 ms (lockstep): the host's.
+    /// the probe longer than a quarter period (realtime) or 10 ms (lockstep), or around
+    /// which the hypervisor provably stole ≥ 10 ms of vCPU time: the host's.
     pub misses_host: u64,
+    /// Of `misses_host`, those only the steal counter explains.
+    pub misses_host_steal: u64,
     /// The other deadline misses: the emulator's own.
     pub misses_emulator: u64,
     /// The hypervisor's steal time during the multi-process run, % of all CPU time
@@ -304,6 +307,7 @@ pub fn case(
     let classes = classify::classify(
         &multi.metrics.miss_ticks,
         &host.windows,
+        &host.steal_rises,
         threshold.as_nanos() as u64,
     );
     Ok(BenchRow {
@@ -327,6 +331,7 @@ pub fn case(
         host_stalls: host.stalls,
         host_max_gap_ms: host.max_gap_ms,
         misses_host: classes.host,
+        misses_host_steal: classes.host_steal,
         misses_emulator: classes.emulator,
         host_steal_pct: multi_steal,
         inproc_host_steal_pct: single_steal,
@@ -339,15 +344,15 @@ pub fn case(
 /// The markdown table of `rows`.
 pub fn table(rows: &[BenchRow]) -> String {
     let mut t = String::from(
-        "| policy | wake yield µs | N | tick p50 ms | tick p99 ms | ticks/s | in-proc tick p50 ms | in-proc ticks/s | overhead ratio | transport µs/agent/tick | world RSS MiB | agent RSS MiB | world fds | startup s | lost | misses (ticks) | misses host | misses emulator | host stalls (max ms) | steal % multi / in-proc | digest = |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| policy | wake yield µs | N | tick p50 ms | tick p99 ms | ticks/s | in-proc tick p50 ms | in-proc ticks/s | overhead ratio | transport µs/agent/tick | world RSS MiB | agent RSS MiB | world fds | startup s | lost | misses (ticks) | misses host (of which steal) | misses emulator | host stalls (max ms) | steal % multi / in-proc | digest = |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let _ = writeln!(
             t,
-            "| {} | {} | {} | {:.3} | {:.3} | {:.0} | {:.3} | {:.0} | {:.2} | {:.1} | {:.1} | {:.1} | {} | {:.2} | {} | {} ({}) | {} | {} | {} ({:.0}) | {:.1} / {:.1} | {} |",
+            "| {} | {} | {} | {:.3} | {:.3} | {:.0} | {:.3} | {:.0} | {:.2} | {:.1} | {:.1} | {:.1} | {} | {:.2} | {} | {} ({}) | {} ({}) | {} | {} ({:.0}) | {:.1} / {:.1} | {} |",
             r.policy, r.wake_yield_us, r.agents, r.tick_p50_ms, r.tick_p99_ms, r.ticks_per_s, r.inproc_tick_p50_ms,
             r.inproc_ticks_per_s, r.overhead_ratio, r.transport_us_per_agent, r.world_rss_mib, r.agent_rss_mib,
-            r.world_fds, r.startup_s, r.lost_agents, r.deadline_misses, r.ticks_with_misses, r.misses_host, r.misses_emulator, r.host_stalls, r.host_max_gap_ms,
+            r.world_fds, r.startup_s, r.lost_agents, r.deadline_misses, r.ticks_with_misses, r.misses_host, r.misses_host_steal, r.misses_emulator, r.host_stalls, r.host_max_gap_ms,
             r.host_steal_pct, r.inproc_host_steal_pct,
             if r.digests_equal { "yes" } else { "NO" }
         );

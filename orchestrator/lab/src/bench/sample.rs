@@ -1,9 +1,16 @@
 //! Resource sampling of a running multi-process case: the peak RSS of the world and of the
 //! agents, and the world's open file descriptors, read from /proc while the run flies.
+//!
+//! The sampler shares the machine with the run it measures: at N = 256, reading every
+//! agent's `status` and listing the world's ~3 000 descriptors every 100 ms took 4 % of
+//! the two vCPUs (a system-wide `perf record`, 2026-12-20). So the peaks come from the
+//! kernel's own high-water mark (`VmHWM`), which needs no frequent reads, and the sampler
+//! reads often only while the run starts (the descriptor peak is at admission), then
+//! once a second.
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// Peaks seen while the run flew.
 #[derive(Debug, Clone, Copy, Default)]
@@ -16,12 +23,18 @@ pub struct Resources {
     pub world_fds: u64,
 }
 
+/// How long the sampler reads at its fast interval before slowing down.
+const FAST_FOR: Duration = Duration::from_secs(3);
+/// The slow interval, once the run flies.
+const SLOW_EVERY: Duration = Duration::from_secs(1);
+
+/// Peak resident set so far (the kernel's high-water mark), KiB; 0 once the process is gone.
 fn rss_kib(pid: u64) -> u64 {
     std::fs::read_to_string(format!("/proc/{pid}/status"))
         .ok()
         .and_then(|s| {
             s.lines()
-                .find(|l| l.starts_with("VmRSS:"))
+                .find(|l| l.starts_with("VmHWM:"))
                 .and_then(|l| l.split_whitespace().nth(1))
                 .and_then(|v| v.parse().ok())
         })
@@ -32,19 +45,22 @@ fn fds(pid: u64) -> u64 {
     std::fs::read_dir(format!("/proc/{pid}/fd")).map_or(0, |d| d.count() as u64)
 }
 
-/// Samples the processes named in `run_dir/run.json` every `every` until `stop` is set.
+/// Samples the processes named in `run_dir/run.json` every `every` for the first
+/// [`FAST_FOR`] after they appear, then every [`SLOW_EVERY`], until `stop` is set.
 pub fn spawn_sampler(
     run_dir: PathBuf,
     stop: Arc<AtomicBool>,
     every: Duration,
 ) -> std::thread::JoinHandle<Resources> {
     std::thread::spawn(move || {
+        let mut since: Option<Instant> = None;
         let mut pids: Option<(u64, Vec<u64>)> = None;
         let mut peak_agents: Vec<u64> = Vec::new();
         let mut r = Resources::default();
         while !stop.load(Ordering::Relaxed) {
             if pids.is_none() {
                 pids = read_pids(&run_dir);
+                since = pids.as_ref().map(|_| Instant::now());
             }
             if let Some((world, agents)) = &pids {
                 r.world_rss_kib = r.world_rss_kib.max(rss_kib(*world));
@@ -54,7 +70,8 @@ pub fn spawn_sampler(
                     peak_agents[k] = peak_agents[k].max(rss_kib(*a));
                 }
             }
-            std::thread::sleep(every);
+            let slow = since.is_some_and(|t| t.elapsed() > FAST_FOR);
+            sleep_unless_stopped(if slow { SLOW_EVERY.max(every) } else { every }, &stop);
         }
         let live: Vec<u64> = peak_agents.into_iter().filter(|&v| v > 0).collect();
         if !live.is_empty() {
@@ -62,6 +79,19 @@ pub fn spawn_sampler(
         }
         r
     })
+}
+
+/// Sleeps `d` in short steps, returning early once `stop` is set (the case is over).
+fn sleep_unless_stopped(d: Duration, stop: &AtomicBool) {
+    let step = Duration::from_millis(20);
+    let until = Instant::now() + d;
+    while !stop.load(Ordering::Relaxed) {
+        let now = Instant::now();
+        if now >= until {
+            return;
+        }
+        std::thread::sleep(step.min(until - now));
+    }
 }
 
 fn read_pids(dir: &Path) -> Option<(u64, Vec<u64>)> {
