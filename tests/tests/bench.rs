@@ -155,6 +155,15 @@ fn realtime_bench_counts_misses_per_tick() {
         .expect("the multi-process run folder");
     let info = read_json(&multi.path().join("supervision.json"));
     assert_eq!(info["realtime_hz"], 100.0, "{info}");
+    // What the probe saw is kept beside the run: its gaps (the counted stalls among them)
+    // and the steal counter's rises, each an ordered interval.
+    let probe = read_json(&multi.path().join("probe.json"));
+    assert_eq!(probe["stalls"], r["host_stalls"], "{probe}");
+    let windows = probe["windows"].as_array().expect("windows");
+    assert!(windows.len() as u64 >= r["host_stalls"].as_u64().unwrap());
+    for w in windows.iter().chain(probe["steal_rises"].as_array().expect("steal rises")) {
+        assert!(w["start_ns"].as_u64().unwrap() < w["end_ns"].as_u64().unwrap(), "{w}");
+    }
     let bad = swarm()
         .args(["bench", "--agents", "1", "--realtime-hz", "0", "--out"])
         .arg(tmp.path().join("bad"))

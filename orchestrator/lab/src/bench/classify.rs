@@ -11,7 +11,7 @@ use swarm_runtime::metrics::MissTick;
 pub const TOLERANCE_NS: u64 = 2_000_000;
 
 /// A stall the probe saw, on CLOCK_MONOTONIC, ns.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub struct Stall {
     /// The wake-up before the gap.
     pub start_ns: u64,
@@ -21,7 +21,7 @@ pub struct Stall {
 
 /// The steal counter of `/proc/stat` rose by `ticks` (of 10 ms) between two reads of the
 /// probe, on CLOCK_MONOTONIC, ns.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub struct StealRise {
     /// The read before.
     pub start_ns: u64,

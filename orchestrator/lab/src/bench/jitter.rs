@@ -14,11 +14,11 @@ use std::time::Duration;
 
 use swarm_world::clock::monotonic_ns;
 
-use super::classify::{StealRise, Stall};
+use super::classify::{Stall, StealRise};
 use super::steal;
 
-/// What the probe saw.
-#[derive(Debug, Clone, Default, PartialEq)]
+/// What the probe saw (written to the multi-process case's `probe.json`).
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct Jitter {
     /// Wake-ups that came later than the threshold.
     pub stalls: u64,
@@ -114,6 +114,9 @@ mod tests {
             && before <= r.start_ns
             && r.start_ns + STEAL_EVERY.as_nanos() as u64 <= r.end_ns
             && r.end_ns <= after));
-        assert!(j.steal_rises.windows(2).all(|w| w[0].end_ns <= w[1].start_ns));
+        assert!(j
+            .steal_rises
+            .windows(2)
+            .all(|w| w[0].end_ns <= w[1].start_ns));
     }
 }

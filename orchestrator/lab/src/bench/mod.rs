@@ -296,6 +296,14 @@ pub fn case(
     let res = sampler.join().unwrap_or_default();
     let host = probe.join().unwrap_or_default();
     let multi = multi?;
+    // The stalls and steal rises, to match with a run's own miss ticks (ticks.csv).
+    let probe_file = case_dir(plan, p, n, wake, "multi").join("probe.json");
+    if let Err(e) = serde_json::to_vec_pretty(&host)
+        .map_err(std::io::Error::other)
+        .and_then(|bytes| std::fs::write(&probe_file, bytes))
+    {
+        eprintln!("swarm bench: cannot write {}: {e}", probe_file.display());
+    }
     let cpu_before = steal::now();
     let single = fly(plan, p, n, wake, true)?;
     let single_steal = steal::steal_pct(cpu_before, steal::now());
