@@ -164,6 +164,22 @@ fn realtime_bench_counts_misses_per_tick() {
     for w in windows.iter().chain(probe["steal_rises"].as_array().expect("steal rises")) {
         assert!(w["start_ns"].as_u64().unwrap() < w["end_ns"].as_u64().unwrap(), "{w}");
     }
+    // Every miss tick is listed with its class, and the classes add up to the row's counts.
+    let listed = probe["miss_ticks"].as_array().expect("miss ticks");
+    assert_eq!(listed.len() as u64, ticks, "{probe}");
+    let sum = |pred: &dyn Fn(&str) -> bool| -> u64 {
+        listed
+            .iter()
+            .filter(|t| pred(t["class"].as_str().unwrap()))
+            .map(|t| t["misses"].as_u64().unwrap())
+            .sum()
+    };
+    assert_eq!(sum(&|c| c.starts_with("host")), host, "{probe}");
+    assert_eq!(sum(&|c| c == "emulator"), emulator, "{probe}");
+    assert_eq!(
+        sum(&|c| c == "host (steal)"),
+        r["misses_host_steal"].as_u64().unwrap()
+    );
     let bad = swarm()
         .args(["bench", "--agents", "1", "--realtime-hz", "0", "--out"])
         .arg(tmp.path().join("bad"))

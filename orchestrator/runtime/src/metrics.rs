@@ -133,7 +133,7 @@ pub struct Metrics {
 }
 
 /// A tick with deadline misses, on the machine's CLOCK_MONOTONIC.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
 pub struct MissTick {
     /// Tick.
     pub tick: u64,

@@ -267,6 +267,22 @@ fn fly(
     })
 }
 
+/// A miss tick and what the classifier made of it (`probe.json`).
+#[derive(serde::Serialize)]
+struct ClassifiedMiss {
+    #[serde(flatten)]
+    tick: swarm_runtime::metrics::MissTick,
+    class: &'static str,
+}
+
+/// The contents of a multi-process case's `probe.json`.
+#[derive(serde::Serialize)]
+struct ProbeRecord<'a> {
+    #[serde(flatten)]
+    probe: &'a jitter::Jitter,
+    miss_ticks: Vec<ClassifiedMiss>,
+}
+
 /// Runs one case: multi-process with resource sampling, then the in-process twin.
 pub fn case(
     plan: &BenchPlan,
@@ -296,9 +312,29 @@ pub fn case(
     let res = sampler.join().unwrap_or_default();
     let host = probe.join().unwrap_or_default();
     let multi = multi?;
-    // The stalls and steal rises, to match with a run's own miss ticks (ticks.csv).
+    // The stalls and steal rises beside the miss ticks they were matched with, each with
+    // its class, to read beside the case's ticks.csv.
     let probe_file = case_dir(plan, p, n, wake, "multi").join("probe.json");
-    if let Err(e) = serde_json::to_vec_pretty(&host)
+    let period_ns = threshold.as_nanos() as u64;
+    let miss_ticks: Vec<ClassifiedMiss> = multi
+        .metrics
+        .miss_ticks
+        .iter()
+        .map(|t| {
+            let c = classify::classify(&[*t], &host.windows, &host.steal_rises, period_ns);
+            let class = match (c.host > 0, c.host_steal > 0) {
+                (true, true) => "host (steal)",
+                (true, false) => "host",
+                (false, _) => "emulator",
+            };
+            ClassifiedMiss { tick: *t, class }
+        })
+        .collect();
+    let record = ProbeRecord {
+        probe: &host,
+        miss_ticks,
+    };
+    if let Err(e) = serde_json::to_vec_pretty(&record)
         .map_err(std::io::Error::other)
         .and_then(|bytes| std::fs::write(&probe_file, bytes))
     {
