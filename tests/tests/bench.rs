@@ -161,8 +161,14 @@ fn realtime_bench_counts_misses_per_tick() {
     assert_eq!(probe["stalls"], r["host_stalls"], "{probe}");
     let windows = probe["windows"].as_array().expect("windows");
     assert!(windows.len() as u64 >= r["host_stalls"].as_u64().unwrap());
-    for w in windows.iter().chain(probe["steal_rises"].as_array().expect("steal rises")) {
-        assert!(w["start_ns"].as_u64().unwrap() < w["end_ns"].as_u64().unwrap(), "{w}");
+    for w in windows
+        .iter()
+        .chain(probe["steal_rises"].as_array().expect("steal rises"))
+    {
+        assert!(
+            w["start_ns"].as_u64().unwrap() < w["end_ns"].as_u64().unwrap(),
+            "{w}"
+        );
     }
     // Every miss tick is listed with its class, and the classes add up to the row's counts.
     let listed = probe["miss_ticks"].as_array().expect("miss ticks");
