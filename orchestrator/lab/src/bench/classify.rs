@@ -40,6 +40,20 @@ pub const STEAL_HOST_MS: u64 = 10;
 /// Two steps in the reads around a window therefore prove [`STEAL_HOST_MS`] stolen there.
 const STEAL_HOST_TICKS: u64 = STEAL_HOST_MS / 10 + 1;
 
+/// What one miss tick was.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum MissClass {
+    /// A probe stall overlaps its window.
+    #[serde(rename = "host")]
+    Host,
+    /// No stall, but proven steal around it.
+    #[serde(rename = "host (steal)")]
+    HostSteal,
+    /// Neither.
+    #[serde(rename = "emulator")]
+    Emulator,
+}
+
 /// Deadline misses by cause.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct MissClasses {
@@ -51,6 +65,8 @@ pub struct MissClasses {
     pub emulator: u64,
     /// The first ticks with emulator misses (at most [`MAX_LISTED`]), to look at.
     pub emulator_ticks: Vec<u64>,
+    /// The class of each miss tick, in the order they were given.
+    pub per_tick: Vec<MissClass>,
 }
 
 /// How many emulator-miss ticks [`MissClasses::emulator_ticks`] keeps.
@@ -83,17 +99,27 @@ pub fn classify(
             .filter(|r| known && r.start_ns <= to && r.end_ns >= from)
             .map(|r| r.ticks)
             .sum();
-        if stalled || stolen >= STEAL_HOST_TICKS {
-            c.host += t.misses;
-            if !stalled {
+        let class = if stalled {
+            MissClass::Host
+        } else if stolen >= STEAL_HOST_TICKS {
+            MissClass::HostSteal
+        } else {
+            MissClass::Emulator
+        };
+        match class {
+            MissClass::Host => c.host += t.misses,
+            MissClass::HostSteal => {
+                c.host += t.misses;
                 c.host_steal += t.misses;
             }
-        } else {
-            c.emulator += t.misses;
-            if c.emulator_ticks.len() < MAX_LISTED {
-                c.emulator_ticks.push(t.tick);
+            MissClass::Emulator => {
+                c.emulator += t.misses;
+                if c.emulator_ticks.len() < MAX_LISTED {
+                    c.emulator_ticks.push(t.tick);
+                }
             }
         }
+        c.per_tick.push(class);
     }
     c
 }
@@ -135,6 +161,7 @@ mod tests {
         assert_eq!(c.host, 3);
         assert_eq!(c.emulator, 2);
         assert_eq!(c.emulator_ticks, vec![9]);
+        assert_eq!(c.per_tick, vec![MissClass::Host, MissClass::Emulator]);
     }
 
     #[test]
@@ -183,6 +210,7 @@ mod tests {
         // Two steps in one read, or spread over two reads that overlap the window: ≥ 10 ms.
         let c = classes(&[rise(990, 1000, 2)]);
         assert_eq!((c.host, c.host_steal, c.emulator), (2, 2, 0));
+        assert_eq!(c.per_tick, vec![MissClass::HostSteal]);
         assert_eq!(classes(&[rise(970, 980, 1), rise(1000, 1010, 1)]).host, 2);
         // Steps in reads outside the widened window do not count.
         assert_eq!(

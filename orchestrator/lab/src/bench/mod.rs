@@ -9,7 +9,7 @@ mod scenario;
 mod steal;
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
@@ -272,7 +272,7 @@ fn fly(
 struct ClassifiedMiss {
     #[serde(flatten)]
     tick: swarm_runtime::metrics::MissTick,
-    class: &'static str,
+    class: classify::MissClass,
 }
 
 /// The contents of a multi-process case's `probe.json`.
@@ -281,6 +281,38 @@ struct ProbeRecord<'a> {
     #[serde(flatten)]
     probe: &'a jitter::Jitter,
     miss_ticks: Vec<ClassifiedMiss>,
+}
+
+/// Writes `probe.json`: the probe's stalls and steal rises beside the miss ticks they were
+/// matched with, each with its class, to read beside the case's `ticks.csv`. A failure is
+/// reported and does not fail the case.
+fn write_probe(
+    dir: &Path,
+    host: &jitter::Jitter,
+    multi: &RunOutcome,
+    classes: &classify::MissClasses,
+) {
+    let miss_ticks = multi
+        .metrics
+        .miss_ticks
+        .iter()
+        .zip(&classes.per_tick)
+        .map(|(t, class)| ClassifiedMiss {
+            tick: *t,
+            class: *class,
+        })
+        .collect();
+    let record = ProbeRecord {
+        probe: host,
+        miss_ticks,
+    };
+    let file = dir.join("probe.json");
+    if let Err(e) = serde_json::to_vec_pretty(&record)
+        .map_err(std::io::Error::other)
+        .and_then(|bytes| std::fs::write(&file, bytes))
+    {
+        eprintln!("swarm bench: cannot write {}: {e}", file.display());
+    }
 }
 
 /// Runs one case: multi-process with resource sampling, then the in-process twin.
@@ -312,34 +344,18 @@ pub fn case(
     let res = sampler.join().unwrap_or_default();
     let host = probe.join().unwrap_or_default();
     let multi = multi?;
-    // The stalls and steal rises beside the miss ticks they were matched with, each with
-    // its class, to read beside the case's ticks.csv.
-    let probe_file = case_dir(plan, p, n, wake, "multi").join("probe.json");
-    let period_ns = threshold.as_nanos() as u64;
-    let miss_ticks: Vec<ClassifiedMiss> = multi
-        .metrics
-        .miss_ticks
-        .iter()
-        .map(|t| {
-            let c = classify::classify(&[*t], &host.windows, &host.steal_rises, period_ns);
-            let class = match (c.host > 0, c.host_steal > 0) {
-                (true, true) => "host (steal)",
-                (true, false) => "host",
-                (false, _) => "emulator",
-            };
-            ClassifiedMiss { tick: *t, class }
-        })
-        .collect();
-    let record = ProbeRecord {
-        probe: &host,
-        miss_ticks,
-    };
-    if let Err(e) = serde_json::to_vec_pretty(&record)
-        .map_err(std::io::Error::other)
-        .and_then(|bytes| std::fs::write(&probe_file, bytes))
-    {
-        eprintln!("swarm bench: cannot write {}: {e}", probe_file.display());
-    }
+    let classes = classify::classify(
+        &multi.metrics.miss_ticks,
+        &host.windows,
+        &host.steal_rises,
+        threshold.as_nanos() as u64,
+    );
+    write_probe(
+        &case_dir(plan, p, n, wake, "multi"),
+        &host,
+        &multi,
+        &classes,
+    );
     let cpu_before = steal::now();
     let single = fly(plan, p, n, wake, true)?;
     let single_steal = steal::steal_pct(cpu_before, steal::now());
@@ -348,12 +364,6 @@ pub fn case(
         tick_stage(&single, |q| q.p50),
     );
     let mib = |kib: u64| kib as f64 / 1024.0;
-    let classes = classify::classify(
-        &multi.metrics.miss_ticks,
-        &host.windows,
-        &host.steal_rises,
-        threshold.as_nanos() as u64,
-    );
     Ok(BenchRow {
         policy: p.label(),
         wake_yield_us: wake,
