@@ -64,7 +64,10 @@ def tick_service() -> str:
 
 
 def run_root(run_id: str) -> str:
-    return f"/dev/shm/ssw-{os.geteuid()}/{run_id}/"
+    # SWARM_RUNS_ROOT: set by the orchestrator for sandboxed agents, whose uid inside their
+    # user namespace is not the orchestrator's (world/src/protocol/services.rs run_root).
+    runs = os.environ.get("SWARM_RUNS_ROOT") or f"/dev/shm/ssw-{os.geteuid()}"
+    return f"{runs.rstrip('/')}/{run_id}/"
 
 
 def run_config(run_id: str) -> Any:

@@ -153,6 +153,21 @@ pub enum Cmd {
         #[arg(long, default_value_t = 200)]
         poll_us: u64,
     },
+    /// The agent sandbox's launcher (spawned by `swarm run` for every agent): applies the
+    /// layers of `--spec` and execs the command after `--`; `--probe` only tries them and
+    /// prints each layer's state (docs/isolation.md).
+    #[command(hide = true)]
+    Sandbox {
+        /// The sandbox, as JSON (`swarm_sandbox::SandboxSpec`).
+        #[arg(long)]
+        spec: String,
+        /// Try every layer and print their states as JSON instead of running a command.
+        #[arg(long)]
+        probe: bool,
+        /// The agent's command line.
+        #[arg(last = true)]
+        command: Vec<std::ffi::OsString>,
+    },
     /// One drone's agent process (spawned by `swarm run`).
     Agent {
         /// Run id.
@@ -235,6 +250,17 @@ pub struct RunArgs {
     /// names. See docs/scenario-format.md.
     #[arg(long = "agent-cmd", value_name = "[RANGE=]CMD")]
     pub agent_cmd: Vec<String>,
+    /// The agent sandbox: `best` (default: every layer this machine allows, the others
+    /// recorded as refused), `strict` (exit 2 if any layer cannot be applied) or `off`
+    /// (agents unconfined, for gdb and strace; warned). See docs/isolation.md.
+    #[arg(long, env = swarm_runtime::sandbox::ISOLATION_ENV, default_value = "best", value_parser = parse_isolation)]
+    pub isolation: swarm_runtime::sandbox::Isolation,
+    /// A host path (file or folder) every sandboxed agent may read, at the same place
+    /// (repeatable; also `[sandbox] expose`): e.g. a Python package the policy imports from
+    /// outside its venv. An agent sees only the system folders, its executable and the
+    /// files its command names.
+    #[arg(long = "sandbox-expose", value_name = "PATH")]
+    pub sandbox_expose: Vec<PathBuf>,
     /// Fly the drones in RANGE (`8-15`) with agents on another host: this host runs one link
     /// per drone (listening on `--link-listen`, one port per drone), writes their tokens to
     /// `remote-tokens.txt` in the run folder and prints the command to run there. See
@@ -275,4 +301,8 @@ pub enum TickMode {
     Lockstep,
     /// Tick at `--hz`; a late command misses its tick.
     Realtime,
+}
+
+fn parse_isolation(text: &str) -> Result<swarm_runtime::sandbox::Isolation, String> {
+    text.parse().map_err(|e: swarm_runtime::sandbox::IsolationParseError| e.to_string())
 }

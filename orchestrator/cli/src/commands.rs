@@ -47,6 +47,10 @@ impl CommandError {
             CommandError::Run(run::RunError::Dir(swarm_runtime::rundir::RunDirError::InUse {
                 ..
             })) => 2,
+            // `--isolation strict` on a machine that lacks a layer: the request, not the run.
+            CommandError::Run(run::RunError::Sandbox(
+                swarm_runtime::sandbox::SandboxError::Missing { .. },
+            )) => 2,
             CommandError::Mismatch(_) => 1,
             _ => 3,
         }
@@ -375,6 +379,8 @@ pub fn dispatch(cli: Cli, registry: &Arc<PolicyRegistry>) -> Result<(), CommandE
             log_dir,
             poll_us,
         } => crate::remote::agents(run, &range, link, tokens, log_dir, poll_us),
+        // Handled in `main_with` before logging starts.
+        Cmd::Sandbox { .. } => Ok(()),
         Cmd::Agent { run, id } => Ok(swarm_agent::node::run(
             &swarm_agent::node::AgentArgs {
                 token: take_token("agent")?,
@@ -406,6 +412,8 @@ fn supervision_args(args: &RunArgs) -> swarm_runtime::faults::SupervisionArgs {
         in_process: args.in_process,
         agent_exe: args.agent_exe.clone(),
         agent_cmd: args.agent_cmd.clone(),
+        isolation: args.isolation,
+        sandbox_expose: args.sandbox_expose.clone(),
     }
 }
 
@@ -423,6 +431,11 @@ fn run_command(args: &RunArgs, registry: &Arc<PolicyRegistry>) -> Result<(), Com
     };
     let mut supervision =
         swarm_runtime::faults::supervision_from_args(&supervision_args(args), &scenario)?;
+    if args.isolation == swarm_runtime::sandbox::Isolation::Off && !args.in_process {
+        eprintln!(
+            "swarm: warning: --isolation off: the agents run unconfined and can talk to each other (docs/isolation.md)"
+        );
+    }
     #[cfg(feature = "zenoh")]
     crate::remote::apply(args, &scenario, &mut supervision)?;
     if let Some(c) = &case {

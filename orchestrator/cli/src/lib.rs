@@ -35,6 +35,23 @@ pub fn entry() -> std::process::ExitCode {
 /// every binary that embeds the CLI; a user's binary passes the built-in registry plus its
 /// own policies. Every role gets `registry`: `run` (both modes), `validate`, `sweep`,
 /// `bench`, and the `agent` processes, which re-execute this same binary.
+/// The hidden `swarm sandbox` role (docs/isolation.md).
+fn sandbox_role(spec: &str, probe: bool, command: &[std::ffi::OsString]) -> i32 {
+    swarm_world::session::die_with_parent();
+    let spec: swarm_sandbox::SandboxSpec = match serde_json::from_str(spec) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("swarm sandbox: bad --spec: {e}");
+            return 2;
+        }
+    };
+    if probe {
+        swarm_sandbox::launch::probe(&spec)
+    } else {
+        swarm_sandbox::launch::run(&spec, command)
+    }
+}
+
 pub fn main_with(registry: PolicyRegistry) -> std::process::ExitCode {
     use clap::{CommandFactory, FromArgMatches};
     swarm_runtime::provenance::install_code(code_version());
@@ -44,6 +61,16 @@ pub fn main_with(registry: PolicyRegistry) -> std::process::ExitCode {
         .mut_subcommand("run", |run| run.mut_arg("policy", |a| a.help(policy_help)))
         .get_matches();
     let cli = cli::Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
+    if let cli::Cmd::Sandbox {
+        spec,
+        probe,
+        command,
+    } = &cli.command
+    {
+        // Before anything else runs in this process: the launcher must stay single-threaded
+        // and hold no descriptor but stdio.
+        return std::process::ExitCode::from(sandbox_role(spec, *probe, command) as u8);
+    }
     let child_role = cli.command.is_child_role();
     let default_level = if child_role { "info" } else { "warn" };
     tracing_subscriber::fmt()

@@ -46,6 +46,9 @@ impl AgentLauncher {
 pub struct AgentPlan {
     /// Drones that do not run the built-in agent.
     pub launchers: BTreeMap<u32, AgentLauncher>,
+    /// The sandbox every agent starts in (None: `--isolation off`, or not decided yet;
+    /// the run sets it after its probe).
+    pub sandbox: Option<crate::sandbox::AgentSandbox>,
 }
 
 impl AgentPlan {
@@ -80,15 +83,18 @@ pub fn substitute(cmd: &str, run_id: &str, drone: u32, swarm_exe: &Path) -> Stri
         .replace("{swarm}", &sh_quote(&swarm_exe.to_string_lossy()))
 }
 
-/// Starts drone `drone`'s agent per `launcher`, output to `log`, as role `agent-<drone>`:
-/// the one function behind the first spawn and every restart.
+/// Starts drone `drone`'s agent per `plan`, output to `log`, as role `agent-<drone>`:
+/// the one function behind the first spawn and every restart. With a sandbox, the process
+/// spawned is this executable's launcher (`swarm sandbox`), which confines itself and
+/// execs the agent (docs/isolation.md).
 pub fn spawn_agent(
-    launcher: &AgentLauncher,
+    plan: &AgentPlan,
     swarm_exe: &Path,
     run_id: &str,
     drone: u32,
     log: &Path,
 ) -> Result<Spawned, RunError> {
+    let launcher = plan.launcher(drone);
     let role = format!("agent-{drone}");
     let builtin_args = || {
         vec![
@@ -120,7 +126,28 @@ pub fn spawn_agent(
             (PathBuf::from("/bin/sh"), vec!["-c".into(), line], env, true)
         }
     };
-    let spawned = if matches!(launcher, AgentLauncher::Builtin) {
+    let spawned = if let Some(sandbox) = &plan.sandbox {
+        let (line, extra) = match launcher {
+            AgentLauncher::Command(_) => (args.last().map(String::as_str), vec![]),
+            AgentLauncher::Exe(p) => (None, vec![p.clone()]),
+            AgentLauncher::Builtin => (None, vec![]),
+        };
+        let spec = sandbox.spec(swarm_exe, drone, line, &extra);
+        let mut env = env.clone();
+        env.push((
+            swarm_world::protocol::RUNS_ROOT_ENV.to_string(),
+            crate::cleanup::runs_root().to_string_lossy().to_string(),
+        ));
+        let mut sandboxed = vec![
+            "sandbox".to_string(),
+            "--spec".into(),
+            serde_json::to_string(&spec).expect("a sandbox spec is plain data"),
+            "--".into(),
+            exe.to_string_lossy().to_string(),
+        ];
+        sandboxed.extend(args.iter().cloned());
+        spawn::spawn_launcher(swarm_exe, &sandboxed, &env, &role, log)
+    } else if matches!(launcher, AgentLauncher::Builtin) {
         spawn::spawn_swarm(&exe, &args, &role, log)
     } else {
         spawn::spawn_with(&exe, &args, &env, group, &role, log)

@@ -312,6 +312,10 @@ pub struct SupervisionArgs {
     pub agent_exe: Vec<String>,
     /// `--agent-cmd [RANGE=]CMD` (repeatable), over the scenario's `[[agents]]`.
     pub agent_cmd: Vec<String>,
+    /// `--isolation`.
+    pub isolation: crate::sandbox::Isolation,
+    /// `--sandbox-expose PATH` (repeatable).
+    pub sandbox_expose: Vec<std::path::PathBuf>,
 }
 
 /// The fault plan, realtime mode and fixture agents of a `swarm run`, from its arguments
@@ -386,11 +390,24 @@ pub fn supervision_from_args(
         let exe = crate::agents::AgentLauncher::Exe(std::path::PathBuf::from(p));
         agents.launchers.insert(d, exe);
     }
+    let mut sandbox = crate::sandbox::SandboxOptions {
+        mode: args.isolation,
+        limits: Default::default(),
+        expose: args.sandbox_expose.clone(),
+    };
+    if let Some(path) = &args.scenario {
+        let text = std::fs::read_to_string(path).map_err(|e| crate::sandbox::SandboxError::File {
+            path: path.clone(),
+            message: e.to_string(),
+        })?;
+        sandbox = crate::sandbox::with_scenario(sandbox, &text, path)?;
+    }
     Ok(crate::run::Supervision {
         faults,
         realtime_hz,
         agents,
         remote: None,
+        sandbox,
     })
 }
 
@@ -411,6 +428,7 @@ pub fn agent_plan(
         .collect::<Result<Vec<_>, _>>()?;
     Ok(crate::agents::AgentPlan {
         launchers: crate::agents::launchers(&from_file, &cli)?,
+        sandbox: None,
     })
 }
 

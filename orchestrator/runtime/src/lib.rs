@@ -17,6 +17,7 @@ pub mod provenance;
 pub mod record;
 pub mod remote;
 pub mod run;
+pub mod sandbox;
 pub mod rundir;
 pub mod sink;
 pub mod spawn;

@@ -116,6 +116,10 @@ pub struct Metrics {
     /// `mlockall`, each `applied` or `refused (reason)` (empty in lockstep).
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub realtime_priorities: BTreeMap<String, String>,
+    /// Multi-process runs: the agent sandbox's mode and each layer's state (as in run.json;
+    /// docs/isolation.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub isolation: Option<crate::sandbox::IsolationReport>,
     /// Each tick with deadline misses and when it was flown (for `swarm bench`'s host/emulator
     /// classification; not written to `metrics.json`).
     #[serde(skip)]

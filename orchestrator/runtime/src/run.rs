@@ -47,6 +47,8 @@ pub struct Supervision {
     pub agents: crate::agents::AgentPlan,
     /// Drones whose agents attach from another host (their launchers are local links).
     pub remote: Option<crate::remote::RemotePlan>,
+    /// The agent sandbox (docs/isolation.md).
+    pub sandbox: crate::sandbox::SandboxOptions,
 }
 
 /// A finished run.
@@ -130,6 +132,9 @@ pub enum RunError {
     /// A report could not be decoded.
     #[error(transparent)]
     Codec(#[from] codec::CodecError),
+    /// The agent sandbox cannot be what `--isolation` asks.
+    #[error(transparent)]
+    Sandbox(#[from] crate::sandbox::SandboxError),
 }
 
 /// The log of world incarnation `restarts` (0 = the first world).
@@ -191,10 +196,10 @@ pub fn run_with(
         agent_problems = problems;
         info
     };
-    let _ = info;
     let timing = sink.timing();
     let mut metrics = sink.finish()?;
     metrics.realtime_priorities = read_priorities(&dir);
+    metrics.isolation = info.isolation;
     crate::rundir::write_metrics(&dir, &metrics).map_err(folder_err(dir.path.clone()))?;
     Ok(RunOutcome {
         dir,
@@ -234,6 +239,7 @@ fn run_info(
         orchestrator_pid: std::process::id(),
         world_pid: world,
         agent_pids: agents,
+        isolation: None,
     }
 }
 
@@ -302,6 +308,9 @@ fn fly_processes(
         exe: PathBuf::from("swarm"),
         source,
     })?;
+    let (agent_sandbox, isolation) = crate::sandbox::prepare(&exe, &sup.sandbox)?;
+    let mut plan = sup.agents.clone();
+    plan.sandbox = agent_sandbox;
     let ports = open_ports(&dir.run_id)?;
     let spawn_role = |exe: &PathBuf, role: String, args: Vec<String>| {
         spawn::spawn(exe, &args, &role, &dir.file(&format!("logs/{role}.log"))).map_err(|source| {
@@ -357,7 +366,7 @@ fn fly_processes(
     let mut agents: Vec<Spawned> = Vec::with_capacity(n);
     for i in 0..n {
         let agent = crate::agents::spawn_agent(
-            sup.agents.launcher(i as u32),
+            &plan,
             &exe,
             &dir.run_id,
             i as u32,
@@ -380,13 +389,14 @@ fn fly_processes(
     if let Some(remote) = &sup.remote {
         announce_remote(remote, dir, &agents, connect_timeout_s)?;
     }
-    let info = run_info(
+    let mut info = run_info(
         dir,
         scenario,
         "multi-process",
         Some(world.pid()),
         agents.iter().map(Spawned::pid).collect(),
     );
+    info.isolation = Some(isolation);
     dir.write_json("run.json", &info)
         .map_err(|source| RunError::Folder {
             path: dir.path.clone(),
@@ -400,7 +410,7 @@ fn fly_processes(
         world_args,
         world,
         agents,
-        sup.agents.clone(),
+        plan.clone(),
         sup.faults.clone(),
         connect_timeout_s,
         gate,
@@ -414,7 +424,7 @@ fn fly_processes(
         .collect();
     let problems = supervisor
         .watch
-        .problems(&sup.agents, &supervisor.exits, &dir.path, &logs);
+        .problems(&plan, &supervisor.exits, &dir.path, &logs);
     let _ = dir.write_json(
         "supervision.json",
         &serde_json::json!({

@@ -178,6 +178,9 @@ pub struct RunInfo {
     pub world_pid: Option<u32>,
     /// Each agent's pid, by drone (multi-process).
     pub agent_pids: Vec<u32>,
+    /// The agent sandbox: its mode and each layer's state (multi-process).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub isolation: Option<crate::sandbox::IsolationReport>,
 }
 
 /// `ticks.csv`, one row per tick, written as the run goes (flushed per row batch).

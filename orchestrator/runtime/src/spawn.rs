@@ -132,6 +132,38 @@ pub fn spawn_swarm(
     ))
 }
 
+/// [`spawn_swarm`] for the agent sandbox's launcher (`swarm sandbox … -- CMD`) with `env`
+/// added: it makes itself the leader of its own process group (signals go to the group,
+/// which its pid namespace's processes share) and sets its own parent-death signal.
+pub fn spawn_launcher(
+    exe: &Path,
+    args: &[String],
+    env: &[(String, String)],
+    name: &str,
+    log: &Path,
+) -> std::io::Result<Spawned> {
+    let out = File::create(log)?;
+    let err = out.try_clone()?;
+    let mut command = Command::new(exe);
+    command
+        .args(args)
+        .envs(env.iter().map(|(k, v)| (k, v)))
+        .env(PARENT_PID_ENV, std::process::id().to_string())
+        // Set by posix_spawn itself (no code between fork and exec): the group exists
+        // before the first signal can be sent to it.
+        .process_group(0)
+        .stdin(Stdio::piped())
+        .stdout(out)
+        .stderr(err);
+    let child = command.spawn()?;
+    Ok(hand_token(
+        child,
+        name,
+        true,
+        swarm_world::session::new_token(),
+    ))
+}
+
 /// Writes a fresh session token to the child's stdin and wraps it.
 fn hand_token(
     mut child: std::process::Child,

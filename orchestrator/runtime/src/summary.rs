@@ -48,12 +48,16 @@ pub fn text(o: &RunOutcome, policy: &str, mode: &str, r_min_m: f64, dt_s: f64) -
             .collect();
         format!("realtime priorities of the world: {}\n", each.join(", "))
     };
+    let isolation = m
+        .isolation
+        .as_ref()
+        .map_or(String::new(), |r| format!("{}\n", r.summary_line()));
     format!(
         "{drones} drones, policy {policy}, {mode}: {ticks} ticks ({sim:.1} s simulated) in {wall:.2} s wall\n\
          arrived {arrived}/{drones}, separation losses drone-drone {dd}, drone-obstacle {dobs}, arena contacts {darena}, lost agents {lost}\n\
          {losses}min separation {sep} (r_min {r_min_m:.2} m), min obstacle clearance {clear}, rejected commands {rej}\n\
          avoidance: infeasible commands {infeasible}, commands with slack {slack}\n\
-         {faults}{priorities}digest {digest}\n\
+         {faults}{priorities}{isolation}digest {digest}\n\
          run folder {dir}",
         drones = m.drones,
         ticks = m.ticks,

@@ -181,17 +181,22 @@ pub fn live_node_pids(config: &Config) -> BTreeMap<UniqueNodeId, u32> {
     pids
 }
 
-/// Pids of the given agent-side nodes whose process lives, read from the node ids (the
-/// pid is part of a `UniqueNodeId`). One `Node::list` opens four files per node of the run,
-/// which at 1024 agents made every pass of the admission loop cost more than the agents'
-/// own attach; this reads nothing. Like the details file's pid it is the claimant's own
-/// word: only a first filter (the HELLO with the token decides).
-pub fn agent_node_pids(ids: &[UniqueNodeId]) -> BTreeMap<UniqueNodeId, u32> {
+/// Host pids of the given agent-side nodes whose process lives, read from the node ids
+/// (the pid is part of a `UniqueNodeId`). One `Node::list` opens four files per node of the
+/// run, which at 1024 agents made every pass of the admission loop cost more than the
+/// agents' own attach; this reads nothing for an unsandboxed agent. A sandboxed agent
+/// writes its pid in its own pid namespace: it is translated to the host pid of the
+/// launcher's (`expected_pid`'s) descendant that has it. Like the details file's pid it is
+/// the claimant's own word: only a first filter (the HELLO with the token decides).
+pub fn agent_node_pids(ids: &[UniqueNodeId], expected_pid: u32) -> BTreeMap<UniqueNodeId, u32> {
     ids.iter()
         .filter_map(|id| {
-            let pid = id.pid::<ipc::Service>().ok()?.value();
+            let pid = id.pid::<ipc::Service>().ok()?.value() as u32;
+            if let Some(host) = super::lineage::host_pid_in_sandbox(pid, expected_pid) {
+                return Some((*id, host));
+            }
             // A dead node's ports linger until it is cleaned up: unknown, as in a listing.
-            super::lineage::is_alive(pid as u32).then_some((*id, pid as u32))
+            super::lineage::is_alive(pid).then_some((*id, pid))
         })
         .collect()
 }
@@ -283,7 +288,10 @@ pub fn wait_for_agents(
             .collect();
         if !pending.is_empty() {
             for i in pending {
-                let pids = agent_node_pids(&drones[i].agent_node_ids(node.id()));
+                let pids = agent_node_pids(
+                    &drones[i].agent_node_ids(node.id()),
+                    roster.expected_pid[i],
+                );
                 let verdict = read_hellos(&drones[i], i, roster).and_then(|()| {
                     verify_owner(
                         &drones[i],
@@ -358,7 +366,7 @@ pub fn try_reattach(
         return Ok(false);
     }
     read_hellos(ports, i, roster)?;
-    let pids = agent_node_pids(&ports.agent_node_ids(node.id()));
+    let pids = agent_node_pids(&ports.agent_node_ids(node.id()), roster.expected_pid[i]);
     verify_owner(
         ports,
         node.id(),

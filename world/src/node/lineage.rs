@@ -48,6 +48,66 @@ pub fn is_self_or_descendant(pid: u32, ancestor: u32) -> bool {
     false
 }
 
+/// Most descendants looked at under one sandbox launcher.
+const MAX_DESCENDANTS: usize = 256;
+
+/// The children of every thread of `pid` (`/proc/<pid>/task/<tid>/children`).
+fn children_of(pid: u32) -> Vec<u32> {
+    let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else {
+        return Vec::new();
+    };
+    tasks
+        .flatten()
+        .filter_map(|t| std::fs::read_to_string(t.path().join("children")).ok())
+        .flat_map(|text| {
+            text.split_whitespace()
+                .filter_map(|c| c.parse().ok())
+                .collect::<Vec<u32>>()
+        })
+        .collect()
+}
+
+/// The innermost pid of `pid` (the last `NSpid` field: its pid in its own pid namespace),
+/// when it is in a pid namespace below ours.
+fn innermost_pid(pid: u32) -> Option<u32> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let line = status.lines().find(|l| l.starts_with("NSpid:"))?;
+    let fields: Vec<u32> = line[6..]
+        .split_whitespace()
+        .filter_map(|f| f.parse().ok())
+        .collect();
+    (fields.len() > 1).then(|| *fields.last().expect("two fields at least"))
+}
+
+/// The host pid of the process that calls itself `ns_pid` inside the pid namespace of a
+/// sandboxed agent whose launcher is `ancestor` (an agent in its own pid namespace writes
+/// that pid into its iceoryx2 node id): the descendant of `ancestor` whose innermost pid
+/// is `ns_pid`. None when `ancestor` has no such descendant.
+pub fn host_pid_in_sandbox(ns_pid: u32, ancestor: u32) -> Option<u32> {
+    if ancestor == 0 {
+        return None;
+    }
+    let mut queue = children_of(ancestor);
+    let mut seen = 0;
+    while let Some(p) = queue.pop() {
+        seen += 1;
+        if seen > MAX_DESCENDANTS {
+            return None;
+        }
+        if innermost_pid(p) == Some(ns_pid) && is_alive(p) {
+            return Some(p);
+        }
+        queue.extend(children_of(p));
+    }
+    None
+}
+
+/// True when the process a node names as `pid` is `ancestor`, a descendant of it, or a
+/// process of the sandbox it launched.
+pub fn belongs_to(pid: u32, ancestor: u32) -> bool {
+    is_self_or_descendant(pid, ancestor) || host_pid_in_sandbox(pid, ancestor).is_some()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

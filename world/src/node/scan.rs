@@ -222,7 +222,7 @@ impl Scanner {
     /// not admitted yet (its HELLO is checked on admission), or the orchestrator itself.
     fn expected(&self, place: Place, pid: u32, roster: &AgentRoster) -> bool {
         // A user's wrapper command's child attaches: descendants count as the agent's.
-        let of = |agent_pid: u32| super::lineage::is_self_or_descendant(pid, agent_pid);
+        let of = |agent_pid: u32| super::lineage::belongs_to(pid, agent_pid);
         let agent = |i: usize| of(roster.expected_pid[i]) || of(roster.flying_pid[i]);
         match place {
             Place::Drone(i) => agent(i),

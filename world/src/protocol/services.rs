@@ -90,12 +90,21 @@ pub const MAX_RUN_ID_LEN: usize = 24;
 /// startup. Per user because `/dev/shm` is world-writable: the orchestrator creates the
 /// per-user folder with mode 0700 and refuses one it does not own (`orchestrator::cleanup`),
 /// so no other user can plant a symlink in it.
+///
+/// [`RUNS_ROOT_ENV`] overrides the per-user folder: the orchestrator sets it for every
+/// sandboxed agent, whose uid inside its user namespace is not the orchestrator's.
 pub fn run_root(run_id: &str) -> std::path::PathBuf {
+    if let Some(root) = std::env::var_os(RUNS_ROOT_ENV).filter(|r| !r.is_empty()) {
+        return std::path::Path::new(&root).join(format!("{run_id}/"));
+    }
     #[allow(unsafe_code)]
     // SAFETY: geteuid has no preconditions and cannot fail.
     let uid = unsafe { libc::geteuid() };
     std::path::PathBuf::from(format!("/dev/shm/ssw-{uid}/{run_id}/"))
 }
+
+/// Names the per-user folder of the runs' root paths (default `/dev/shm/ssw-<euid>`).
+pub const RUNS_ROOT_ENV: &str = "SWARM_RUNS_ROOT";
 
 /// The iceoryx2 configuration of one run: its own prefix and root path, built from the
 /// defaults (never from `Config::global_config()`, which reads `$PWD/config/`).

@@ -41,6 +41,10 @@ pub(crate) struct RawFile {
     #[serde(default)]
     #[allow(dead_code)]
     pub agents: Vec<toml::Value>,
+    /// `[sandbox]`: the agent sandbox's limits and exposed paths, read and checked by the
+    /// orchestrator (docs/isolation.md).
+    #[allow(dead_code)]
+    pub sandbox: Option<toml::Value>,
 }
 
 /// `[arena]`.

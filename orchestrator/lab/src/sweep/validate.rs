@@ -81,7 +81,10 @@ impl Case {
         let specs = swarm_runtime::agents::scenario_agent_specs_str(&self.scenario_text, origin, n)
             .and_then(|sc| swarm_runtime::agents::launchers(&sc, &[]));
         specs
-            .map(|launchers| swarm_runtime::agents::AgentPlan { launchers })
+            .map(|launchers| swarm_runtime::agents::AgentPlan {
+                launchers,
+                sandbox: None,
+            })
             .map_err(|e| SweepError::File {
                 path: self.origin.clone(),
                 message: format!("case {}: {e}", self.key),

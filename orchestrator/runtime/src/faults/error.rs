@@ -123,6 +123,9 @@ pub enum SupervisionError {
     /// The scenario's `[[faults]]` could not be read.
     #[error(transparent)]
     File(#[from] FaultFileError),
+    /// A bad `[sandbox]` table.
+    #[error(transparent)]
+    Sandbox(#[from] crate::sandbox::SandboxError),
     /// A bad `[[faults]]` spec of the scenario file.
     #[error("{}:{line}: [[faults]] spec: {error}", path.display())]
     ScenarioFault {

@@ -57,9 +57,8 @@ impl Supervisor<'_> {
         let log = self
             .dir
             .file(&format!("logs/agent-{d}-restart{}.log", self.spawned[d]));
-        let launcher = self.plan.launcher(d as u32);
         let agent =
-            crate::agents::spawn_agent(launcher, &self.exe, &self.dir.run_id, d as u32, &log)?;
+            crate::agents::spawn_agent(&self.plan, &self.exe, &self.dir.run_id, d as u32, &log)?;
         self.logs[d] = log;
         let pid = agent.pid();
         self.pids.agents.push(pid);

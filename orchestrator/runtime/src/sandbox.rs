@@ -1,0 +1,274 @@
+//! The agent sandbox of a run (docs/isolation.md): the options (`--isolation`,
+//! `--sandbox-expose`, the scenario's `[sandbox]`), the probe that finds which layers this
+//! machine allows, and each agent's [`SandboxSpec`].
+use std::collections::BTreeSet;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde::Deserialize;
+pub use swarm_sandbox::{
+    Isolation, IsolationParseError, IsolationReport, Layer, LayerState, Limits, ISOLATION_ENV,
+};
+use swarm_sandbox::{plan, SandboxSpec};
+
+/// What no layer closes, recorded with every sandboxed run.
+pub const RESIDUAL: &[&str] = &[
+    "shared memory: every agent maps the run's /dev/shm, where iceoryx2 (which has no access control) keeps every drone's segments; an agent that bypasses the iceoryx2 API can read other drones' frames and maps and write into their channels",
+    "timing: in lockstep an agent can delay its answer and another can time the next tick; agents on shared cores contend for CPU",
+];
+
+/// The run's sandbox options.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SandboxOptions {
+    /// `--isolation` (default `best`, or `SWARM_ISOLATION`).
+    pub mode: Isolation,
+    /// Resource limits (`[sandbox]` keys).
+    pub limits: Limits,
+    /// Host paths every agent may read besides what its command names
+    /// (`--sandbox-expose`, `[sandbox] expose`).
+    pub expose: Vec<PathBuf>,
+}
+
+impl Default for SandboxOptions {
+    /// `SWARM_ISOLATION`'s mode (`best` when unset or invalid; the CLI refuses an invalid
+    /// one), default limits, nothing exposed.
+    fn default() -> Self {
+        SandboxOptions {
+            mode: Isolation::from_env().unwrap_or_default(),
+            limits: Limits::default(),
+            expose: Vec::new(),
+        }
+    }
+}
+
+/// The sandbox every agent of a run gets: the layers the probe found working.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AgentSandbox {
+    /// Layers to apply.
+    pub layers: BTreeSet<Layer>,
+    /// Limits.
+    pub limits: Limits,
+    /// Extra read-only paths.
+    pub expose: Vec<PathBuf>,
+    /// The agents' working directory (the orchestrator's).
+    pub cwd: PathBuf,
+}
+
+impl AgentSandbox {
+    /// The spec of drone `drone`'s agent, which runs `exe` (the `swarm` executable), the
+    /// shell line `command` if it is a user command, and sees `extra` too.
+    pub fn spec(&self, exe: &Path, drone: u32, command: Option<&str>, extra: &[PathBuf]) -> SandboxSpec {
+        let mut expose = self.expose.clone();
+        expose.extend_from_slice(extra);
+        SandboxSpec {
+            drone,
+            layers: self.layers.clone(),
+            binds: plan::binds_for(exe, command, &self.cwd, &expose),
+            cwd: self.cwd.clone(),
+            limits: self.limits,
+        }
+    }
+}
+
+/// Why the sandbox cannot be what `--isolation` asks.
+#[derive(Debug, thiserror::Error)]
+pub enum SandboxError {
+    /// `strict` and a layer is missing.
+    #[error("--isolation strict: {layer} is {state}; run with --isolation best to fly without it (docs/isolation.md)")]
+    Missing {
+        /// The first missing layer.
+        layer: &'static str,
+        /// Its state.
+        state: String,
+    },
+    /// The probe itself failed.
+    #[error("the sandbox probe failed: {0}")]
+    Probe(String),
+    /// A bad `[sandbox]` table.
+    #[error("{path}: [sandbox]: {message}")]
+    File {
+        /// The scenario file.
+        path: PathBuf,
+        /// What is wrong, and the fix.
+        message: String,
+    },
+}
+
+/// Runs `exe sandbox --probe` with a built-in agent's view and reads each layer's state.
+pub fn probe(exe: &Path, opts: &SandboxOptions) -> Result<swarm_sandbox::launch::ProbeStates, SandboxError> {
+    let cwd = std::env::current_dir().unwrap_or_else(|_| PathBuf::from("/"));
+    let trial = AgentSandbox {
+        layers: Layer::ALL.into_iter().collect(),
+        limits: opts.limits,
+        expose: opts.expose.clone(),
+        cwd,
+    };
+    let spec = trial.spec(exe, 0, None, &[]);
+    let json = serde_json::to_string(&spec).map_err(|e| SandboxError::Probe(e.to_string()))?;
+    let mut child = Command::new(exe)
+        .args(["sandbox", "--probe", "--spec", &json])
+        .env(swarm_sandbox::PARENT_PID_ENV, std::process::id().to_string())
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|e| SandboxError::Probe(format!("cannot start {}: {e}", exe.display())))?;
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let status = loop {
+        match child.try_wait() {
+            Ok(Some(s)) => break s,
+            Ok(None) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(2)),
+            _ => {
+                let _ = child.kill();
+                let _ = child.wait();
+                return Err(SandboxError::Probe("no answer within 20 s".into()));
+            }
+        }
+    };
+    let mut out = String::new();
+    let mut err = String::new();
+    if let Some(mut o) = child.stdout.take() {
+        let _ = o.read_to_string(&mut out);
+    }
+    if let Some(mut e) = child.stderr.take() {
+        let _ = e.read_to_string(&mut err);
+    }
+    let line = out.lines().rev().find(|l| l.starts_with('{'));
+    match line {
+        Some(l) if status.success() => {
+            serde_json::from_str(l).map_err(|e| SandboxError::Probe(format!("{e}: {l}")))
+        }
+        _ => Err(SandboxError::Probe(format!(
+            "{status}: {}",
+            err.lines().last().unwrap_or("no output")
+        ))),
+    }
+}
+
+/// The sandbox of a run in `opts.mode`: `None` with `off`; refused in `strict` when a
+/// layer is missing. The report goes to run.json and metrics.json.
+pub fn prepare(
+    exe: &Path,
+    opts: &SandboxOptions,
+) -> Result<(Option<AgentSandbox>, IsolationReport), SandboxError> {
+    let residual: Vec<String> = RESIDUAL.iter().map(|s| s.to_string()).collect();
+    if opts.mode == Isolation::Off {
+        return Ok((
+            None,
+            swarm_sandbox::launch::report(Isolation::Off, &Default::default(), residual),
+        ));
+    }
+    let states = probe(exe, opts)?;
+    let report = swarm_sandbox::launch::report(opts.mode, &states, residual);
+    if opts.mode == Isolation::Strict {
+        if let Some((layer, state)) = report.missing().into_iter().next() {
+            return Err(SandboxError::Missing {
+                layer: layer.key(),
+                state: state.to_string(),
+            });
+        }
+    }
+    let sandbox = AgentSandbox {
+        layers: report.applied().into_iter().collect(),
+        limits: opts.limits,
+        expose: opts.expose.clone(),
+        cwd: std::env::current_dir().unwrap_or_else(|_| PathBuf::from("/")),
+    };
+    Ok((Some(sandbox), report))
+}
+
+/// The scenario file's `[sandbox]` table.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSandbox {
+    max_processes: Option<u64>,
+    max_memory_mb: Option<u64>,
+    max_file_size_mb: Option<u64>,
+    #[serde(default)]
+    expose: Vec<PathBuf>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+struct SandboxOnly {
+    sandbox: Option<RawSandbox>,
+}
+
+/// `opts` with the `[sandbox]` table of the scenario text `text` (from `origin`) applied:
+/// limits replaced, `expose` paths (relative to the file's folder) added.
+pub fn with_scenario(
+    mut opts: SandboxOptions,
+    text: &str,
+    origin: &Path,
+) -> Result<SandboxOptions, SandboxError> {
+    let err = |message: String| SandboxError::File {
+        path: origin.to_path_buf(),
+        message,
+    };
+    let parsed: SandboxOnly = toml::from_str(text).map_err(|e| err(e.to_string()))?;
+    let Some(raw) = parsed.sandbox else {
+        return Ok(opts);
+    };
+    let positive = |v: Option<u64>, key: &str, default: u64| match v {
+        Some(0) => Err(err(format!("`{key}` must be at least 1 (default {default})"))),
+        Some(v) => Ok(v),
+        None => Ok(default),
+    };
+    let d = Limits::default();
+    opts.limits = Limits {
+        max_processes: positive(raw.max_processes, "max_processes", d.max_processes)?,
+        max_memory_mb: positive(raw.max_memory_mb, "max_memory_mb", d.max_memory_mb)?,
+        max_file_size_mb: positive(raw.max_file_size_mb, "max_file_size_mb", d.max_file_size_mb)?,
+    };
+    let base = origin.parent().unwrap_or(Path::new("."));
+    for p in raw.expose {
+        let abs = if p.is_absolute() { p } else { base.join(p) };
+        if !abs.exists() {
+            return Err(err(format!(
+                "`expose` names {}, which does not exist",
+                abs.display()
+            )));
+        }
+        opts.expose.push(abs);
+    }
+    Ok(opts)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_sandbox_table_sets_limits_and_exposes_paths_beside_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir(dir.path().join("lib")).unwrap();
+        let file = dir.path().join("s.toml");
+        let opts = with_scenario(
+            SandboxOptions::default(),
+            "[sandbox]\nmax_processes = 8\nexpose = [\"lib\"]\n",
+            &file,
+        )
+        .unwrap();
+        assert_eq!(opts.limits.max_processes, 8);
+        assert_eq!(opts.limits.max_memory_mb, Limits::default().max_memory_mb);
+        assert_eq!(opts.expose, vec![dir.path().join("lib")]);
+    }
+
+    #[test]
+    fn a_bad_sandbox_table_names_the_file_and_the_key() {
+        let file = Path::new("/x/s.toml");
+        let e = with_scenario(SandboxOptions::default(), "[sandbox]\nmax_procs = 8\n", file)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("/x/s.toml: [sandbox]: unknown field `max_procs`"), "{e}");
+        let e = with_scenario(SandboxOptions::default(), "[sandbox]\nmax_processes = 0\n", file)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`max_processes` must be at least 1"), "{e}");
+        let e = with_scenario(SandboxOptions::default(), "[sandbox]\nexpose = [\"nope\"]\n", file)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("/x/nope, which does not exist"), "{e}");
+    }
+}
