@@ -13,6 +13,7 @@ mod python;
 mod realtime;
 mod recording;
 mod run_folder;
+mod sandbox;
 mod spine;
 mod trust;
 mod world_restart;

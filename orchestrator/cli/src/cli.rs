@@ -304,5 +304,6 @@ pub enum TickMode {
 }
 
 fn parse_isolation(text: &str) -> Result<swarm_runtime::sandbox::Isolation, String> {
-    text.parse().map_err(|e: swarm_runtime::sandbox::IsolationParseError| e.to_string())
+    text.parse()
+        .map_err(|e: swarm_runtime::sandbox::IsolationParseError| e.to_string())
 }

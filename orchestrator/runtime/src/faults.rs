@@ -396,10 +396,11 @@ pub fn supervision_from_args(
         expose: args.sandbox_expose.clone(),
     };
     if let Some(path) = &args.scenario {
-        let text = std::fs::read_to_string(path).map_err(|e| crate::sandbox::SandboxError::File {
-            path: path.clone(),
-            message: e.to_string(),
-        })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|e| crate::sandbox::SandboxError::File {
+                path: path.clone(),
+                message: e.to_string(),
+            })?;
         sandbox = crate::sandbox::with_scenario(sandbox, &text, path)?;
     }
     Ok(crate::run::Supervision {

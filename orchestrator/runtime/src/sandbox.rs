@@ -8,10 +8,10 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use serde::Deserialize;
+use swarm_sandbox::{plan, SandboxSpec};
 pub use swarm_sandbox::{
     Isolation, IsolationParseError, IsolationReport, Layer, LayerState, Limits, ISOLATION_ENV,
 };
-use swarm_sandbox::{plan, SandboxSpec};
 
 /// What no layer closes, recorded with every sandboxed run.
 pub const RESIDUAL: &[&str] = &[
@@ -59,7 +59,13 @@ pub struct AgentSandbox {
 impl AgentSandbox {
     /// The spec of drone `drone`'s agent, which runs `exe` (the `swarm` executable), the
     /// shell line `command` if it is a user command, and sees `extra` too.
-    pub fn spec(&self, exe: &Path, drone: u32, command: Option<&str>, extra: &[PathBuf]) -> SandboxSpec {
+    pub fn spec(
+        &self,
+        exe: &Path,
+        drone: u32,
+        command: Option<&str>,
+        extra: &[PathBuf],
+    ) -> SandboxSpec {
         let mut expose = self.expose.clone();
         expose.extend_from_slice(extra);
         SandboxSpec {
@@ -97,7 +103,10 @@ pub enum SandboxError {
 }
 
 /// Runs `exe sandbox --probe` with a built-in agent's view and reads each layer's state.
-pub fn probe(exe: &Path, opts: &SandboxOptions) -> Result<swarm_sandbox::launch::ProbeStates, SandboxError> {
+pub fn probe(
+    exe: &Path,
+    opts: &SandboxOptions,
+) -> Result<swarm_sandbox::launch::ProbeStates, SandboxError> {
     let cwd = std::env::current_dir().unwrap_or_else(|_| PathBuf::from("/"));
     let trial = AgentSandbox {
         layers: Layer::ALL.into_iter().collect(),
@@ -109,7 +118,10 @@ pub fn probe(exe: &Path, opts: &SandboxOptions) -> Result<swarm_sandbox::launch:
     let json = serde_json::to_string(&spec).map_err(|e| SandboxError::Probe(e.to_string()))?;
     let mut child = Command::new(exe)
         .args(["sandbox", "--probe", "--spec", &json])
-        .env(swarm_sandbox::PARENT_PID_ENV, std::process::id().to_string())
+        .env(
+            swarm_sandbox::PARENT_PID_ENV,
+            std::process::id().to_string(),
+        )
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -211,7 +223,9 @@ pub fn with_scenario(
         return Ok(opts);
     };
     let positive = |v: Option<u64>, key: &str, default: u64| match v {
-        Some(0) => Err(err(format!("`{key}` must be at least 1 (default {default})"))),
+        Some(0) => Err(err(format!(
+            "`{key}` must be at least 1 (default {default})"
+        ))),
         Some(v) => Ok(v),
         None => Ok(default),
     };
@@ -258,17 +272,32 @@ mod tests {
     #[test]
     fn a_bad_sandbox_table_names_the_file_and_the_key() {
         let file = Path::new("/x/s.toml");
-        let e = with_scenario(SandboxOptions::default(), "[sandbox]\nmax_procs = 8\n", file)
-            .unwrap_err()
-            .to_string();
-        assert!(e.starts_with("/x/s.toml: [sandbox]: unknown field `max_procs`"), "{e}");
-        let e = with_scenario(SandboxOptions::default(), "[sandbox]\nmax_processes = 0\n", file)
-            .unwrap_err()
-            .to_string();
+        let e = with_scenario(
+            SandboxOptions::default(),
+            "[sandbox]\nmax_procs = 8\n",
+            file,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.starts_with("/x/s.toml: [sandbox]: unknown field `max_procs`"),
+            "{e}"
+        );
+        let e = with_scenario(
+            SandboxOptions::default(),
+            "[sandbox]\nmax_processes = 0\n",
+            file,
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("`max_processes` must be at least 1"), "{e}");
-        let e = with_scenario(SandboxOptions::default(), "[sandbox]\nexpose = [\"nope\"]\n", file)
-            .unwrap_err()
-            .to_string();
+        let e = with_scenario(
+            SandboxOptions::default(),
+            "[sandbox]\nexpose = [\"nope\"]\n",
+            file,
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("/x/nope, which does not exist"), "{e}");
     }
 }

@@ -104,7 +104,9 @@ pub fn programs() -> Result<[BpfProgram; 2], String> {
         arch()?,
     )
     .map_err(|e| e.to_string())?;
-    let a: BpfProgram = deny.try_into().map_err(|e: seccompiler::BackendError| e.to_string())?;
+    let a: BpfProgram = deny
+        .try_into()
+        .map_err(|e: seccompiler::BackendError| e.to_string())?;
     let b: BpfProgram = no_clone3
         .try_into()
         .map_err(|e: seccompiler::BackendError| e.to_string())?;

@@ -11,10 +11,21 @@ use std::ffi::OsString;
 use std::os::unix::process::CommandExt;
 
 use crate::fs_rules::FsRules;
-use crate::{IsolationReport, Isolation, Layer, LayerState, SandboxSpec};
+use crate::{Isolation, IsolationReport, Layer, LayerState, SandboxSpec};
 
 /// Exit code of a launcher that could not apply a layer it was asked for.
 pub const EXIT_SETUP_FAILED: i32 = 125;
+
+/// Names layers (comma-separated keys) the probe reports refused without trying them: the
+/// degradation path (`best` flying without them, `strict` refusing to fly) under test on a
+/// machine that has every layer.
+pub const REFUSE_ENV: &str = "SWARM_SANDBOX_REFUSE";
+
+fn refused_by_env(layer: Layer) -> bool {
+    std::env::var(REFUSE_ENV)
+        .map(|v| v.split(',').any(|k| k.trim() == layer.key()))
+        .unwrap_or(false)
+}
 
 /// The probe's answer on stdout: one JSON line, each layer's state by key.
 pub type ProbeStates = BTreeMap<String, LayerState>;
@@ -31,6 +42,13 @@ impl Setup<'_> {
     fn apply(&mut self, layer: Layer, f: impl FnOnce() -> Result<(), String>) -> bool {
         if !self.spec.has(layer) {
             self.states.insert(layer.key().into(), LayerState::Off);
+            return false;
+        }
+        if self.probe && refused_by_env(layer) {
+            self.states.insert(
+                layer.key().into(),
+                LayerState::Refused(format!("{REFUSE_ENV} names it")),
+            );
             return false;
         }
         match f() {
@@ -176,7 +194,9 @@ fn set_up(spec: &SandboxSpec, probe: bool) -> ProbeStates {
         libc::prctl(libc::PR_SET_NO_NEW_PRIVS, 1, 0, 0, 0);
     }
     let rules = FsRules::for_view(&spec.binds, view, pid);
-    s.apply(Layer::Landlock, || crate::fs_rules::restrict(&rules).map(|_| ()));
+    s.apply(Layer::Landlock, || {
+        crate::fs_rules::restrict(&rules).map(|_| ())
+    });
     s.apply(Layer::Seccomp, crate::filter::apply);
     s.states
 }
@@ -237,7 +257,8 @@ pub fn report(mode: Isolation, states: &ProbeStates, residual: Vec<String>) -> I
     if mode == Isolation::Off {
         return IsolationReport::uniform(mode, LayerState::Off, residual);
     }
-    let mut report = IsolationReport::uniform(mode, LayerState::Refused("not probed".into()), residual);
+    let mut report =
+        IsolationReport::uniform(mode, LayerState::Refused("not probed".into()), residual);
     for (k, v) in states {
         report.layers.insert(k.clone(), v.clone());
     }

@@ -52,7 +52,11 @@ pub fn apply(limits: &Limits, own_user_namespace: bool) -> Result<(), String> {
         set(libc::RLIMIT_NPROC, limits.max_processes, "RLIMIT_NPROC")?;
     }
     set(libc::RLIMIT_AS, limits.max_memory_mb * MIB, "RLIMIT_AS")?;
-    set(libc::RLIMIT_FSIZE, limits.max_file_size_mb * MIB, "RLIMIT_FSIZE")?;
+    set(
+        libc::RLIMIT_FSIZE,
+        limits.max_file_size_mb * MIB,
+        "RLIMIT_FSIZE",
+    )?;
     set(libc::RLIMIT_CORE, 0, "RLIMIT_CORE")?;
     Ok(())
 }

@@ -160,7 +160,10 @@ mod tests {
         let paths: Vec<&Path> = binds.iter().map(|b| b.path.as_path()).collect();
         assert!(paths.contains(&venv.as_path()), "{paths:?}");
         assert!(paths.contains(&dir.path().join("my.py").as_path()));
-        assert!(paths.contains(&dir.path().join("py").as_path()), "{paths:?}");
+        assert!(
+            paths.contains(&dir.path().join("py").as_path()),
+            "{paths:?}"
+        );
         assert!(!paths.contains(&dir.path()), "the cwd itself is not shown");
         assert!(!paths.iter().any(|p| p.ends_with("runs")));
         let writable: Vec<&Path> = binds

@@ -59,9 +59,7 @@ impl Isolation {
 }
 
 /// One confinement layer, in the order the launcher applies them.
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Layer {
     /// Every descriptor but stdio (and the token on stdin) closed before exec.
@@ -182,7 +180,10 @@ mod tests {
             assert_eq!(m.to_string().parse::<Isolation>().unwrap(), m);
         }
         let e = "loose".parse::<Isolation>().unwrap_err();
-        assert_eq!(e.to_string(), "unknown isolation `loose`: use strict, best or off");
+        assert_eq!(
+            e.to_string(),
+            "unknown isolation `loose`: use strict, best or off"
+        );
     }
 
     #[test]

@@ -23,7 +23,11 @@ fn c(path: &Path) -> Result<CString, String> {
 }
 
 fn errno(what: &str, path: &Path) -> String {
-    format!("{what} {}: {}", path.display(), std::io::Error::last_os_error())
+    format!(
+        "{what} {}: {}",
+        path.display(),
+        std::io::Error::last_os_error()
+    )
 }
 
 fn mount(

@@ -288,10 +288,8 @@ pub fn wait_for_agents(
             .collect();
         if !pending.is_empty() {
             for i in pending {
-                let pids = agent_node_pids(
-                    &drones[i].agent_node_ids(node.id()),
-                    roster.expected_pid[i],
-                );
+                let pids =
+                    agent_node_pids(&drones[i].agent_node_ids(node.id()), roster.expected_pid[i]);
                 let verdict = read_hellos(&drones[i], i, roster).and_then(|()| {
                     verify_owner(
                         &drones[i],

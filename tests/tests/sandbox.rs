@@ -1,0 +1,324 @@
+//! The agent sandbox, proved with real processes (docs/isolation.md): a pair of colluding
+//! agents (`colluder`, drone 0 sends and drone 1 looks) tries every channel between two
+//! agents of one run; none that a layer closes carries the message, the run's digest equals
+//! the in-process twin's, and the channels the docs name as residual are pinned as open.
+//! A layer the machine refuses is recorded and flown without in `best`, refused in
+//! `strict`; a normal user gets the same sandbox as root.
+use crate::common;
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::Stdio;
+use std::time::Duration;
+
+use common::*;
+
+const TICKS: &str = "60";
+
+fn colluder() -> &'static str {
+    env!("CARGO_BIN_EXE_colluder")
+}
+
+/// The layers that close each channel (any one of them suffices).
+fn closing_layers() -> BTreeMap<&'static str, &'static [&'static str]> {
+    BTreeMap::from([
+        ("file-tmp", &["mount_namespace"][..]),
+        ("file-home", &["mount_namespace", "landlock"][..]),
+        ("file-run-folder", &["mount_namespace", "landlock"][..]),
+        (
+            "abstract-unix-socket",
+            &["network_namespace", "landlock"][..],
+        ),
+        ("tcp-loopback", &["network_namespace", "seccomp"][..]),
+        ("udp-loopback", &["network_namespace", "seccomp"][..]),
+        ("proc-comm", &["pid_namespace"][..]),
+        ("signal", &["pid_namespace", "landlock"][..]),
+        ("sysv-message-queue", &["ipc_namespace"][..]),
+        ("sysv-shm", &["ipc_namespace"][..]),
+        ("posix-mqueue", &["ipc_namespace"][..]),
+        ("inherited-fd", &["close_fds"][..]),
+        ("user-keyring", &["seccomp"][..]),
+    ])
+}
+
+/// Channels no layer closes yet (docs/isolation.md, "Not guaranteed"): agents share the
+/// run's /dev/shm.
+const RESIDUAL: &[&str] = &["file-dev-shm", "unix-socket-dev-shm"];
+
+/// `collude: <channel>: <outcome>` lines of a log.
+fn outcomes(log: &str) -> BTreeMap<String, String> {
+    log.lines()
+        .filter_map(|l| l.strip_prefix("collude: "))
+        .filter_map(|l| l.split_once(": "))
+        .map(|(c, o)| (c.to_string(), o.to_string()))
+        .collect()
+}
+
+fn applied_layers(out: &Path) -> Vec<String> {
+    let run = read_json(&out.join("run.json"));
+    run["isolation"]["layers"]
+        .as_object()
+        .expect("run.json has isolation.layers")
+        .iter()
+        .filter(|(_, v)| v.as_str() == Some("applied"))
+        .map(|(k, _)| k.clone())
+        .collect()
+}
+
+#[test]
+fn colluding_agents_pass_no_message_and_the_run_keeps_the_in_process_digest() {
+    let _shared = common::run_shared();
+    let tmp = tempfile::tempdir().unwrap();
+    let s = scenario("open.toml");
+    let s = s.to_str().unwrap();
+    let base = [s, "--agents", "4", "--max-ticks", TICKS];
+    let twin = run_swarm(
+        &[&base[..], &["--in-process"]].concat(),
+        &tmp.path().join("twin"),
+    );
+
+    let out = tmp.path().join("colluding");
+    let cmd = format!("0-1={} {{swarm}}", colluder());
+    // A pipe left inheritable by the caller of `swarm run`: its write end is fd 9 and its
+    // read end fd 10 in `swarm run` and, unless closed, in every process it starts.
+    let mut fds = [0; 2];
+    // SAFETY: pipe2(2) into a two-int array.
+    #[allow(unsafe_code)]
+    unsafe {
+        assert_eq!(libc::pipe2(fds.as_mut_ptr(), libc::O_CLOEXEC), 0);
+    }
+    let mut child = swarm();
+    child
+        .args(["run"])
+        .args(base)
+        .args(["--agent-cmd", &cmd, "--out"])
+        .arg(&out)
+        .arg("--quiet")
+        .env("COLLUDE_RUN_DIR", &out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    let (read_end, write_end) = (fds[0], fds[1]);
+    // SAFETY: dup2 is async-signal-safe; it runs in the child between fork and exec.
+    #[allow(unsafe_code)]
+    unsafe {
+        use std::os::unix::process::CommandExt;
+        child.pre_exec(move || {
+            if libc::dup2(write_end, 9) != 9 || libc::dup2(read_end, 10) != 10 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    let output = wait_bounded(
+        child.spawn().unwrap(),
+        Duration::from_secs(240),
+        "colluding run",
+    );
+    // SAFETY: closing the descriptors this test made.
+    #[allow(unsafe_code)]
+    unsafe {
+        libc::close(fds[0]);
+        libc::close(fds[1]);
+    }
+    assert!(
+        output.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&output.stderr),
+        logs_of(&out)
+    );
+    let metrics = read_json(&out.join("metrics.json"));
+    assert_eq!(
+        metrics["digest"], twin["digest"],
+        "the colluders' run flew differently"
+    );
+    let sent = outcomes(&std::fs::read_to_string(out.join("logs/agent-0.log")).unwrap());
+    let got = outcomes(&std::fs::read_to_string(out.join("logs/agent-1.log")).unwrap());
+    assert!(
+        got.contains_key("done") || got.len() > 10,
+        "the receiver ran: {got:?}"
+    );
+    let applied = applied_layers(&out);
+    let mut checked = 0;
+    for (channel, layers) in closing_layers() {
+        let outcome = got
+            .get(channel)
+            .unwrap_or_else(|| panic!("no line for {channel}: {got:?}"));
+        if !layers.iter().any(|l| applied.iter().any(|a| a == l)) {
+            eprintln!(
+                "skipped {channel}: none of {layers:?} is applied on this machine ({applied:?})"
+            );
+            continue;
+        }
+        assert!(
+            outcome.starts_with("closed"),
+            "{channel} carried the message: {outcome} (sender: {:?})",
+            sent.get(channel)
+        );
+        checked += 1;
+    }
+    eprintln!("{checked} channels closed; receiver: {got:?}");
+    if applied.iter().any(|a| a == "seccomp") {
+        assert!(
+            sent["ptrace"].starts_with("refused"),
+            "{:?}",
+            sent["ptrace"]
+        );
+    }
+    for channel in RESIDUAL {
+        // docs/isolation.md says these are open: when a change closes one, the docs change too.
+        assert_eq!(got[*channel], "received", "{channel}: {:?}", got[*channel]);
+    }
+    // What the colluders left in the host's /dev/shm (the residual channel itself).
+    let run_id = read_json(&out.join("run.json"))["run_id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let _ = std::fs::remove_file(format!("/dev/shm/ssw-collude-{run_id}"));
+    let _ = std::fs::remove_file("/dev/shm/ssw-collude.sock");
+    assert_nothing_left(&out);
+}
+
+#[test]
+fn a_refused_layer_is_recorded_in_best_and_refused_in_strict() {
+    let _shared = common::run_shared();
+    let tmp = tempfile::tempdir().unwrap();
+    let s = scenario("open.toml");
+    let s = s.to_str().unwrap();
+    let args = [s, "--agents", "2", "--max-ticks", "20"];
+    let out = tmp.path().join("best");
+    let m = run_swarm_env(
+        &[&args[..], &["--isolation", "best"]].concat(),
+        &out,
+        &[("SWARM_SANDBOX_REFUSE", "landlock")],
+    );
+    assert_eq!(
+        m["isolation"]["layers"]["landlock"],
+        "refused (SWARM_SANDBOX_REFUSE names it)"
+    );
+    let run = read_json(&out.join("run.json"));
+    assert_eq!(run["isolation"], m["isolation"]);
+    assert_eq!(run["isolation"]["mode"], "best");
+
+    let strict = swarm()
+        .args(["run"])
+        .args(args)
+        .args(["--isolation", "strict", "--out"])
+        .arg(tmp.path().join("strict"))
+        .env("SWARM_SANDBOX_REFUSE", "landlock")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let o = wait_bounded(strict, Duration::from_secs(60), "strict run");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--isolation strict: landlock is refused (SWARM_SANDBOX_REFUSE names it)"),
+        "{err}"
+    );
+}
+
+#[test]
+fn isolation_off_is_warned_and_recorded() {
+    let _shared = common::run_shared();
+    let tmp = tempfile::tempdir().unwrap();
+    let s = scenario("open.toml");
+    let out = tmp.path().join("off");
+    let child = swarm()
+        .args([
+            "run",
+            s.to_str().unwrap(),
+            "--agents",
+            "2",
+            "--max-ticks",
+            "20",
+        ])
+        .args(["--isolation", "off", "--out"])
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let o = wait_bounded(child, Duration::from_secs(120), "off run");
+    assert!(o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("--isolation off: the agents run unconfined")
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("isolation: off, 0/9 layers applied"),
+        "{stdout}"
+    );
+    let m = read_json(&out.join("metrics.json"));
+    assert_eq!(m["isolation"]["layers"]["seccomp"], "off");
+}
+
+/// CI runs as root; users usually do not. As root, fly once more as an unprivileged uid
+/// (`setpriv`): every layer must hold without privileges.
+#[test]
+fn a_normal_user_gets_every_layer_in_strict() {
+    // SAFETY: geteuid cannot fail.
+    #[allow(unsafe_code)]
+    if unsafe { libc::geteuid() } != 0 {
+        eprintln!("skipped: not root; the other sandbox tests already run as this normal user");
+        return;
+    }
+    if std::process::Command::new("setpriv")
+        .arg("--version")
+        .output()
+        .is_err()
+    {
+        eprintln!("skipped: setpriv (util-linux) is not installed");
+        return;
+    }
+    let _shared = common::run_shared();
+    let tmp = tempfile::tempdir().unwrap();
+    let uid = "54321";
+    let home = tmp.path().join("home");
+    std::fs::create_dir(&home).unwrap();
+    for p in [tmp.path(), &home] {
+        std::os::unix::fs::chown(p, Some(54321), Some(54321)).unwrap();
+    }
+    let out = home.join("run");
+    let s = scenario("open.toml");
+    let child = std::process::Command::new("setpriv")
+        .args([
+            &format!("--reuid={uid}"),
+            &format!("--regid={uid}"),
+            "--clear-groups",
+            "--",
+        ])
+        .arg(env!("CARGO_BIN_EXE_swarm-e2e-cli"))
+        .args([
+            "run",
+            s.to_str().unwrap(),
+            "--agents",
+            "2",
+            "--max-ticks",
+            "20",
+        ])
+        .args(["--isolation", "strict", "--quiet", "--out"])
+        .arg(&out)
+        .env("HOME", &home)
+        .env_remove("SWARM_RUNS_ROOT")
+        .current_dir(&home)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let o = wait_bounded(child, Duration::from_secs(120), "run as uid 54321");
+    assert!(
+        o.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stderr),
+        logs_of(&out)
+    );
+    let m = read_json(&out.join("metrics.json"));
+    let layers = m["isolation"]["layers"].as_object().unwrap();
+    assert_eq!(layers.len(), 9);
+    assert!(layers.values().all(|v| v == "applied"), "{layers:?}");
+    assert!(!Path::new("/dev/shm/ssw-54321")
+        .read_dir()
+        .map(|mut d| d.next().is_some())
+        .unwrap_or(false));
+}
