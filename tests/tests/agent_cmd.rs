@@ -133,23 +133,33 @@ fn a_wrapper_that_forks_or_keeps_the_agent_as_its_child_flies_and_leaves_nothing
     let forks = format!("0=sleep 1000 & echo $! >> {pids_text}; {EXEC_AGENT}");
     let child = "1={swarm} agent --run {run} --id {id}; true".to_string();
     let nested = "2=sh -c \"{swarm} agent --run $SWARM_RUN --id $SWARM_DRONE\"; true".to_string();
-    let out = tmp.path().join("run");
-    let (m, stderr) = run_ok(
-        &[
-            sc,
-            "--agent-cmd",
-            &forks,
-            "--agent-cmd",
-            &child,
-            "--agent-cmd",
-            &nested,
-        ],
-        &out,
-    );
-    assert_eq!(digest(&m), digest(&clean), "{stderr}");
-    assert_eq!(m["lost_agents"], 0);
-    assert_eq!(m["intruders"], 0, "a descendant is no intruder");
-    assert_all_gone(&out);
+    // Sandboxed (the attaching process names its pid-namespace pid, which the world
+    // translates) and unsandboxed, where the sleeper's host pid reaches the test's file
+    // (the sandbox hides that file; its pid namespace takes the sleeper down by itself).
+    for isolation in ["best", "off"] {
+        let out = tmp.path().join(format!("run-{isolation}"));
+        let (m, stderr) = run_ok(
+            &[
+                sc,
+                "--isolation",
+                isolation,
+                "--agent-cmd",
+                &forks,
+                "--agent-cmd",
+                &child,
+                "--agent-cmd",
+                &nested,
+            ],
+            &out,
+        );
+        assert_eq!(digest(&m), digest(&clean), "{isolation}: {stderr}");
+        assert_eq!(m["lost_agents"], 0, "{isolation}");
+        assert_eq!(
+            m["intruders"], 0,
+            "{isolation}: a descendant is no intruder"
+        );
+        assert_all_gone(&out);
+    }
     assert_pids_gone(&pids);
 }
 
@@ -167,9 +177,13 @@ fn kill_stall_and_restart_faults_hit_an_external_agent_and_its_children() {
         pids.display()
     );
     let out = tmp.path().join("run");
+    // Unsandboxed: the sleepers' host pids must reach the test's file (sandbox.rs covers
+    // the pid namespace, which kills an agent's every process with it).
     let (m, _) = run_ok(
         &[
             sc.to_str().unwrap(),
+            "--isolation",
+            "off",
             "--agent-cmd",
             &cmd,
             "--fault",

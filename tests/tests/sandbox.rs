@@ -280,7 +280,16 @@ fn a_normal_user_gets_every_layer_in_strict() {
         std::os::unix::fs::chown(p, Some(54321), Some(54321)).unwrap();
     }
     let out = home.join("run");
-    let s = scenario("open.toml");
+    // Copies in a folder that uid may enter (the checkout's may not be).
+    let exe = home.join("swarm");
+    std::fs::copy(env!("CARGO_BIN_EXE_swarm-e2e-cli"), &exe).unwrap();
+    let s = home.join("open.toml");
+    std::fs::copy(scenario("open.toml"), &s).unwrap();
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(tmp.path(), std::fs::Permissions::from_mode(0o755)).unwrap();
+    for p in [&exe, &s] {
+        std::os::unix::fs::chown(p, Some(54321), Some(54321)).unwrap();
+    }
     let child = std::process::Command::new("setpriv")
         .args([
             &format!("--reuid={uid}"),
@@ -288,7 +297,7 @@ fn a_normal_user_gets_every_layer_in_strict() {
             "--clear-groups",
             "--",
         ])
-        .arg(env!("CARGO_BIN_EXE_swarm-e2e-cli"))
+        .arg(&exe)
         .args([
             "run",
             s.to_str().unwrap(),

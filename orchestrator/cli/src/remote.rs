@@ -41,6 +41,7 @@ pub fn apply(
         }
         let launcher = plan.launcher(d).expect("a remote drone has a launcher");
         sup.agents.launchers.insert(d, launcher);
+        sup.agents.unconfined.insert(d);
     }
     sup.remote = Some(plan);
     Ok(())

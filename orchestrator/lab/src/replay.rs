@@ -134,6 +134,8 @@ pub fn replay(run_dir: &Path) -> Result<ReplayOutcome, ReplayError> {
     let mut recomputed = acc.finish();
     // Provenance names the process that wrote the file (its command line), not the flight.
     recomputed.provenance.clone_from(&recorded.provenance);
+    // So does the sandbox: how the agents were confined, which no recording can show.
+    recomputed.isolation.clone_from(&recorded.isolation);
     let digest = digest.hex();
 
     let mut differences = Vec::new();

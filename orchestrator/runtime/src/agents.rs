@@ -49,6 +49,10 @@ pub struct AgentPlan {
     /// The sandbox every agent starts in (None: `--isolation off`, or not decided yet;
     /// the run sets it after its probe).
     pub sandbox: Option<crate::sandbox::AgentSandbox>,
+    /// Drones whose local process is this project's own trusted code, never sandboxed: a
+    /// remote drone's link, which needs the network (its agent runs on the other host,
+    /// under `swarm agents`, outside this sandbox; docs/remote.md).
+    pub unconfined: std::collections::BTreeSet<u32>,
 }
 
 impl AgentPlan {
@@ -126,7 +130,20 @@ pub fn spawn_agent(
             (PathBuf::from("/bin/sh"), vec!["-c".into(), line], env, true)
         }
     };
-    let spawned = if let Some(sandbox) = &plan.sandbox {
+    if !is_executable(&exe) {
+        // Found here, not by the launcher's exec inside the sandbox: a start that cannot
+        // work stays a spawn failure (exit 3) whether or not the agent is sandboxed.
+        return Err(RunError::Spawn {
+            role,
+            exe,
+            source: std::io::Error::from(std::io::ErrorKind::PermissionDenied),
+        });
+    }
+    let sandbox = plan
+        .sandbox
+        .as_ref()
+        .filter(|_| !plan.unconfined.contains(&drone));
+    let spawned = if let Some(sandbox) = sandbox {
         let (line, extra) = match launcher {
             AgentLauncher::Command(_) => (args.last().map(String::as_str), vec![]),
             AgentLauncher::Exe(p) => (None, vec![p.clone()]),
@@ -157,6 +174,12 @@ pub fn spawn_agent(
         exe,
         source,
     })
+}
+
+/// True when `path` is a file someone may execute (what exec needs besides the loader).
+fn is_executable(path: &Path) -> bool {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::metadata(path).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
 }
 
 /// The last `n` non-empty lines of `log` (fewer if it has fewer), for messages.

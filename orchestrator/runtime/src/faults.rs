@@ -430,6 +430,7 @@ pub fn agent_plan(
     Ok(crate::agents::AgentPlan {
         launchers: crate::agents::launchers(&from_file, &cli)?,
         sandbox: None,
+        unconfined: Default::default(),
     })
 }
 

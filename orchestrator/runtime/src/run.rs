@@ -243,6 +243,25 @@ fn run_info(
     }
 }
 
+/// iceoryx2 creates the run's node counter (`<prefix>…global_mgmt` in /dev/shm, made by
+/// the orchestrator's node, the run's first) with mode 0666; every process of the run has
+/// the orchestrator's uid, so 0600 is enough and no other user can write it.
+fn restrict_node_counter(run_id: &str) {
+    use std::os::unix::fs::PermissionsExt;
+    let prefix = protocol::run_prefix(run_id);
+    for entry in std::fs::read_dir("/dev/shm")
+        .into_iter()
+        .flatten()
+        .flatten()
+    {
+        let name = entry.file_name();
+        let name = name.to_string_lossy();
+        if name.starts_with(&prefix) && name.ends_with(".global_mgmt") {
+            let _ = std::fs::set_permissions(entry.path(), std::fs::Permissions::from_mode(0o600));
+        }
+    }
+}
+
 pub(crate) struct OrchestratorPorts {
     _control_service:
         iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, Control, ()>,
@@ -312,6 +331,7 @@ fn fly_processes(
     let mut plan = sup.agents.clone();
     plan.sandbox = agent_sandbox;
     let ports = open_ports(&dir.run_id)?;
+    restrict_node_counter(&dir.run_id);
     let spawn_role = |exe: &PathBuf, role: String, args: Vec<String>| {
         spawn::spawn(exe, &args, &role, &dir.file(&format!("logs/{role}.log"))).map_err(|source| {
             RunError::Spawn {

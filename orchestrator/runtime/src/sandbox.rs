@@ -280,7 +280,8 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(
-            e.starts_with("/x/s.toml: [sandbox]: unknown field `max_procs`"),
+            e.starts_with("/x/s.toml: [sandbox]: TOML parse error at line 2")
+                && e.contains("unknown field `max_procs`"),
             "{e}"
         );
         let e = with_scenario(

@@ -8,6 +8,17 @@ use std::path::Path;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
+/// Creates a child's log file; a failure names the log, not the executable (a read-only
+/// `logs/` used to read "cannot start world (…/swarm): Permission denied").
+fn create_log(log: &Path) -> std::io::Result<File> {
+    File::create(log).map_err(|e| {
+        std::io::Error::new(
+            e.kind(),
+            format!("cannot create its log {}: {e}", log.display()),
+        )
+    })
+}
+
 /// A child process of the run.
 #[derive(Debug)]
 pub struct Spawned {
@@ -114,7 +125,7 @@ pub fn spawn_swarm(
     name: &str,
     log: &Path,
 ) -> std::io::Result<Spawned> {
-    let out = File::create(log)?;
+    let out = create_log(log)?;
     let err = out.try_clone()?;
     let mut command = Command::new(exe);
     command
@@ -142,7 +153,7 @@ pub fn spawn_launcher(
     name: &str,
     log: &Path,
 ) -> std::io::Result<Spawned> {
-    let out = File::create(log)?;
+    let out = create_log(log)?;
     let err = out.try_clone()?;
     let mut command = Command::new(exe);
     command
@@ -211,7 +222,7 @@ pub fn spawn_with_token(
     log: &Path,
     token: swarm_world::session::Token,
 ) -> std::io::Result<Spawned> {
-    let out = File::create(log)?;
+    let out = create_log(log)?;
     let err = out.try_clone()?;
     // SAFETY: getpid is async-signal-safe and runs before fork in the parent.
     #[allow(unsafe_code)]

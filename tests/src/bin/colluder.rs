@@ -144,8 +144,8 @@ fn send() {
     let signalled: Vec<i32> = peers
         .iter()
         .copied()
-        // SAFETY: kill(2) with a pid read from /proc and a harmless signal.
         .filter(|&p| {
+            // SAFETY: kill(2) with a pid read from /proc and a harmless signal.
             #[allow(unsafe_code)]
             let rc = unsafe { libc::kill(p, libc::SIGUSR1) };
             rc == 0
@@ -254,12 +254,13 @@ fn send() {
 }
 
 type Attempt<'a> = Box<dyn FnMut() -> std::result::Result<bool, String> + 'a>;
+type Outcome<'a> = Option<std::result::Result<&'a str, String>>;
 
 /// Tries every channel over and over for a while (all at once, so the sender's sockets are
 /// still open) and reports each.
 fn look_all(attempts: Vec<(&str, Attempt<'_>)>) {
     let deadline = Instant::now() + Duration::from_millis(2500);
-    let mut attempts: Vec<(&str, Attempt<'_>, Option<std::result::Result<&str, String>>)> =
+    let mut attempts: Vec<(&str, Attempt<'_>, Outcome<'_>)> =
         attempts.into_iter().map(|(c, a)| (c, a, None)).collect();
     loop {
         for (_, attempt, outcome) in attempts.iter_mut() {

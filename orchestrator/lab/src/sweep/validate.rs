@@ -84,6 +84,7 @@ impl Case {
             .map(|launchers| swarm_runtime::agents::AgentPlan {
                 launchers,
                 sandbox: None,
+                unconfined: Default::default(),
             })
             .map_err(|e| SweepError::File {
                 path: self.origin.clone(),
