@@ -125,20 +125,38 @@ pub fn spawn_swarm(
     name: &str,
     log: &Path,
 ) -> std::io::Result<Spawned> {
+    spawn_own(exe, args, &[], false, name, log)
+}
+
+/// Spawns one of this executable's roles by posix_spawn, `env` added, with `group` in a
+/// process group of its own (set by posix_spawn itself: the group exists before the first
+/// signal can be sent to it).
+fn spawn_own(
+    exe: &Path,
+    args: &[String],
+    env: &[(String, String)],
+    group: bool,
+    name: &str,
+    log: &Path,
+) -> std::io::Result<Spawned> {
     let out = create_log(log)?;
     let err = out.try_clone()?;
     let mut command = Command::new(exe);
     command
         .args(args)
+        .envs(env.iter().map(|(k, v)| (k, v)))
         .env(PARENT_PID_ENV, std::process::id().to_string())
         .stdin(Stdio::piped())
         .stdout(out)
         .stderr(err);
+    if group {
+        command.process_group(0);
+    }
     let child = command.spawn()?;
     Ok(hand_token(
         child,
         name,
-        false,
+        group,
         swarm_world::session::new_token(),
     ))
 }
@@ -153,26 +171,7 @@ pub fn spawn_launcher(
     name: &str,
     log: &Path,
 ) -> std::io::Result<Spawned> {
-    let out = create_log(log)?;
-    let err = out.try_clone()?;
-    let mut command = Command::new(exe);
-    command
-        .args(args)
-        .envs(env.iter().map(|(k, v)| (k, v)))
-        .env(PARENT_PID_ENV, std::process::id().to_string())
-        // Set by posix_spawn itself (no code between fork and exec): the group exists
-        // before the first signal can be sent to it.
-        .process_group(0)
-        .stdin(Stdio::piped())
-        .stdout(out)
-        .stderr(err);
-    let child = command.spawn()?;
-    Ok(hand_token(
-        child,
-        name,
-        true,
-        swarm_world::session::new_token(),
-    ))
+    spawn_own(exe, args, env, true, name, log)
 }
 
 /// Writes a fresh session token to the child's stdin and wraps it.
