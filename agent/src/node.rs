@@ -11,7 +11,6 @@ use iceoryx2::prelude::*;
 use nalgebra::Vector3;
 use swarm_world::clock::monotonic_ns;
 use swarm_world::futex::board::AgentBoard;
-use swarm_world::futex::Fast;
 use swarm_world::protocol::{self, Command, DroneMap, MapError, SenseFrame, FRAME_STOP};
 
 use crate::policy::{
@@ -143,16 +142,9 @@ enum TickWake {
     /// The run's tick board (`swarm_world::futex::board`): one futex word for every agent,
     /// one answer word of its own.
     Board(AgentBoard),
-    /// No board (a remote host): `world/tick-fast` and `world/wake`.
-    Listener(Box<FastListener>),
-}
-
-/// The `world/tick-fast` listener (the futex variant, notified by the world alone), on a
-/// second node of this process.
-struct FastListener {
-    listener: Listener<Fast>,
-    /// Last: dropped after its port.
-    _node: Node<Fast>,
+    /// No board (a remote host): the `drone/<i>/tick` listener (the wake-up is always
+    /// `drone/<i>/wake`).
+    Listener(Box<Listener<ipc::Service>>),
 }
 
 fn ipc(
@@ -230,44 +222,32 @@ fn open_failed<'a>(
     }
 }
 
-/// The tick board when the run has one (opened only once this agent holds its drone's
-/// channels, so a second agent for the drone never touches the first one's board), else
-/// the `world/tick-fast` listener on a second node.
+/// The tick board when the drone's folder has one (opened only once this agent holds its
+/// drone's channels, so a second agent for the drone never touches the first one's board),
+/// else a listener of `drone/<i>/tick`.
 fn tick_wake(
-    config: &iceoryx2::config::Config,
+    node: &Node<ipc::Service>,
+    layout: &protocol::DroneLayout,
     args: &AgentArgs,
     deadline: Instant,
 ) -> Result<TickWake, AgentError> {
     let i = args.drone;
-    match AgentBoard::open(&args.run_id, i as usize) {
+    match AgentBoard::open(&layout.folder()) {
         Ok(Some(board)) => return Ok(TickWake::Board(board)),
         Ok(None) => {}
         Err(e) => tracing::warn!(
             drone = i,
-            "cannot use the tick board ({e}); waiting on world/tick-fast"
+            "cannot use the tick board ({e}); waiting on drone/{i}/tick"
         ),
     }
-    let fast_node_name =
-        NodeName::new(&format!("agent-{i}-fast")).map_err(|e| ipc(i, "node name", e))?;
-    let fast_node = NodeBuilder::new()
-        .name(&fast_node_name)
-        .config(config)
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<Fast>()
-        .map_err(|e| ipc(i, "create the futex node", e))?;
-    let tick_name = protocol::tick_fast().map_err(|e| ipc(i, "tick name", e))?;
-    let tick_event = retry(deadline, || {
-        fast_node.service_builder(&tick_name).event().open()
-    })
-    .map_err(open_failed(args, "tick event"))?;
+    let tick_name = protocol::tick(i).map_err(|e| ipc(i, "tick name", e))?;
+    let tick_event = retry(deadline, || node.service_builder(&tick_name).event().open())
+        .map_err(open_failed(args, "tick event"))?;
     let listener = tick_event
         .listener_builder()
         .create()
         .map_err(|e| ipc(i, "tick listener", e))?;
-    Ok(TickWake::Listener(Box::new(FastListener {
-        listener,
-        _node: fast_node,
-    })))
+    Ok(TickWake::Listener(Box::new(listener)))
 }
 
 fn open_ports(
@@ -306,8 +286,8 @@ fn open_ports(
         .publisher_builder()
         .create()
         .map_err(|e| taken("cmd")(e.into()))?;
-    // The shared wake-up: every agent notifies it, only the world listens.
-    let wake_name = protocol::wake().map_err(|e| ipc(i, "wake name", e))?;
+    // The drone's wake-up: this agent notifies it, only the world listens.
+    let wake_name = protocol::wake(i).map_err(|e| ipc(i, "wake name", e))?;
     let wake_event = retry(deadline, || node.service_builder(&wake_name).event().open())
         .map_err(open_failed(args, "wake event"))?;
     let wake_notifier = wake_event
@@ -412,7 +392,11 @@ const HELLO_EVERY: Duration = Duration::from_millis(100);
 /// names from `registry` (the binary's own, so a user's binary flies the user's policies).
 pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError> {
     let i = args.drone;
-    let config = protocol::run_config(&args.run_id).map_err(|e| ipc(i, "run config", e))?;
+    let layout =
+        protocol::DroneLayout::agent(&args.run_id, i).map_err(|e| ipc(i, "drone folder", e))?;
+    let config = layout
+        .config(&args.run_id)
+        .map_err(|e| ipc(i, "run config", e))?;
     let node_name = NodeName::new(&format!("agent-{i}")).map_err(|e| ipc(i, "node name", e))?;
     let node = NodeBuilder::new()
         .name(&node_name)
@@ -423,7 +407,7 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
     let deadline = Instant::now() + Duration::from_secs_f64(args.attach_timeout_s);
     // Claim the drone's own channels first: a second agent for the same id fails here.
     let ports = open_ports(&node, args, deadline)?;
-    let wake = tick_wake(&config, args, deadline)?;
+    let wake = tick_wake(&node, &layout, args, deadline)?;
     let (map, _map_subscriber) = receive_map(&node, args, deadline)?;
     // Announce ourselves: the world admits this drone's ports only after a HELLO with the
     // token the orchestrator gave this process (see world/src/node/connect.rs). Sent once
@@ -533,8 +517,7 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
                     return Err(ipc(i, "wait for the tick", e));
                 }
             }
-            TickWake::Listener(fast) => {
-                let listener = &fast.listener;
+            TickWake::Listener(listener) => {
                 if yield_window.is_some_and(|w| poll_with_yield(&ports.sense, w)) {
                     // A frame came while polling: drop the wake-up the world sent with it.
                     let _ = listener.try_wait(|_| {});

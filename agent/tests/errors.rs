@@ -11,7 +11,7 @@ use swarm_world::protocol::{self, SenseFrame};
 #[test]
 fn a_taken_channel_is_already_flying_with_iceoryx2s_error_as_source() {
     let run_id = format!("t-errors-{}", std::process::id());
-    let config = protocol::run_config(&run_id).expect("a valid run id");
+    let config = protocol::agent_config(&run_id, 0).expect("a valid run id");
     let node = NodeBuilder::new()
         .config(&config)
         .signal_handling_mode(SignalHandlingMode::Disabled)

@@ -2,8 +2,8 @@
 with a Python policy in place of the Rust one.
 
 Order of a run: make the process non-dumpable, read the session token (first stdin line),
-open drone i's sense subscriber, a `world/tick` listener, cmd publisher and a `world/wake` notifier
-(event id = i) on one node, send the HELLO (repeated every 100 ms while no frame comes),
+open drone i's sense subscriber, cmd publisher, `drone/<i>/wake` notifier and `drone/<i>/tick`
+listener on one node (in the drone's own folder, `drone_config`), send the HELLO (repeated every 100 ms while no frame comes),
 receive the map, then answer the newest frame of every wake-up until a FRAME_STOP frame
 (exit 0) or no frame for `idle_timeout_s` (the world is gone).
 """
@@ -54,26 +54,44 @@ def map_service(drone: int) -> str:
     return f"{PROTOCOL_PREFIX}/drone/{drone}/map"
 
 
-def wake_service() -> str:
-    return f"{PROTOCOL_PREFIX}/world/wake"
+def wake_service(drone: int) -> str:
+    """Drone i's wake-up: the agent notifies after each command, only the world listens."""
+    return f"{PROTOCOL_PREFIX}/drone/{drone}/wake"
 
 
-def tick_service() -> str:
-    """The world's one wake-up per tick for every agent (agents only listen on it)."""
-    return f"{PROTOCOL_PREFIX}/world/tick"
+def tick_service(drone: int) -> str:
+    """Drone i's wake-up per tick: only the world notifies, the agent listens."""
+    return f"{PROTOCOL_PREFIX}/drone/{drone}/tick"
+
+
+SHM = "/dev/shm/"
 
 
 def run_root(run_id: str) -> str:
-    # SWARM_RUNS_ROOT: set by the orchestrator for sandboxed agents, whose uid inside their
-    # user namespace is not the orchestrator's (world/src/protocol/services.rs run_root).
+    """The run's folder of the host (world/src/protocol/services.rs `run_root`)."""
     runs = os.environ.get("SWARM_RUNS_ROOT") or f"/dev/shm/ssw-{os.geteuid()}"
     return f"{runs.rstrip('/')}/{run_id}/"
 
 
-def run_config(run_id: str) -> Any:
-    """The run's iceoryx2 config, as world/src/protocol/services.rs `run_config` builds it:
-    the defaults (never a config file), prefix `swarm_<id>_`, root `/dev/shm/ssw-<euid>/<id>/`,
-    and no dead-node scans on node creation or service open."""
+def drone_layout(run_id: str, drone: int) -> tuple:
+    """(root path, folder under it) of drone i's iceoryx2 files (`DroneLayout::agent`):
+    SWARM_DRONE_ROOT and SWARM_DRONE_DIR as the orchestrator set them (in a sandbox the root is
+    the drone's folder, which the agent also sees as /dev/shm), else the flat layout: root
+    /dev/shm/ and the drone's folder below it."""
+    root, sub = os.environ.get("SWARM_DRONE_ROOT"), os.environ.get("SWARM_DRONE_DIR")
+    if root and sub:
+        return root, sub
+    folder = f"{run_root(run_id)}d{drone}"
+    if not folder.startswith(SHM):
+        raise BadInput(f"the drone folder {folder} is not under /dev/shm (unset SWARM_RUNS_ROOT)")
+    return SHM, folder[len(SHM):]
+
+
+def run_config(run_id: str, drone: int) -> Any:
+    """Drone i's iceoryx2 config, as world/src/protocol/services.rs `DroneLayout::config`
+    builds it: the defaults (never a config file), prefix `swarm_<id>_`, root path and service
+    and node folders of the drone's layout (`drone_layout`), and no dead-node scans on node
+    creation or service open."""
     if (
         not run_id
         or len(run_id) > MAX_RUN_ID_LEN
@@ -86,7 +104,10 @@ def run_config(run_id: str) -> Any:
     config = iox2.config.default()
     g = config.global_cfg
     g.prefix = iox2.FileName.new(f"swarm_{run_id}_")
-    g.root_path = iox2.Path.new(run_root(run_id))
+    root, sub = drone_layout(run_id, drone)
+    g.root_path = iox2.Path.new(root)
+    g.service.directory = iox2.Path.new(f"{sub}/services")
+    g.node.directory = iox2.Path.new(f"{sub}/nodes")
     g.node.cleanup_dead_nodes_on_creation = False
     g.service.cleanup_dead_nodes_on_open = False
     g.node.cleanup_dead_nodes_on_destruction = False
@@ -175,8 +196,8 @@ class _Ports:
 
         sense_name = iox2.ServiceName.new(sense_service(drone))
         cmd_name = iox2.ServiceName.new(cmd_service(drone))
-        wake_name = iox2.ServiceName.new(wake_service())
-        tick_name = iox2.ServiceName.new(tick_service())
+        wake_name = iox2.ServiceName.new(wake_service(drone))
+        tick_name = iox2.ServiceName.new(tick_service(drone))
         # Same order as the built-in agent: claim the drone's own channels first.
         sense_svc = opened(
             "sense", lambda: node.service_builder(sense_name).publish_subscribe(wire.SenseFrame).open()
@@ -352,7 +373,7 @@ def fly(
     node = (
         iox2.NodeBuilder.new()
         .name(iox2.NodeName.new(f"agent-{i}"))
-        .config(run_config(run_id))
+        .config(run_config(run_id, i))
         .signal_handling_mode(iox2.SignalHandlingMode.Disabled)
         .create(iox2.ServiceType.Ipc)
     )

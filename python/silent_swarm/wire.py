@@ -10,7 +10,7 @@ import struct
 
 import numpy as np
 
-PROTOCOL_VERSION = 3
+PROTOCOL_VERSION = 4
 MAX_NEIGHBOURS = 255
 #: Capacity of `Command.later_bends_m` (the bends after the first of a k-bend path).
 MAX_LATER_BENDS = 3

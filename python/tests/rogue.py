@@ -1,6 +1,8 @@
 """A rogue for tests/tests/python.rs: `rogue.py RUN DRONE` tries to fly DRONE (already flown
-by its rightful agent) and then to take each of its channels, and the shared wake-up's
-listener, one port at a time. Prints one line per attempt; exits 0 only if all were refused."""
+by its rightful agent) and then to take each of its channels, its wake-up's listener and its
+tick's notifier, one port at a time, in the flat layout (the run flies `--isolation off`, where
+these API checks are the only guard). Prints one line per attempt; exits 0 only if all were
+refused."""
 
 import ctypes
 import sys
@@ -36,13 +38,13 @@ attempt("agent", as_agent)
 node = (
     iox2.NodeBuilder.new()
     .name(iox2.NodeName.new("rogue"))
-    .config(agent.run_config(run_id))
+    .config(agent.run_config(run_id, drone))
     .create(iox2.ServiceType.Ipc)
 )
 sense = iox2.ServiceName.new(agent.sense_service(drone))
 cmd = iox2.ServiceName.new(agent.cmd_service(drone))
 dmap = iox2.ServiceName.new(agent.map_service(drone))
-wake = iox2.ServiceName.new(agent.wake_service())
+wake = iox2.ServiceName.new(agent.wake_service(drone))
 attempt(
     "sense subscriber",
     lambda: node.service_builder(sense).publish_subscribe(wire.SenseFrame).open().subscriber_builder().create(),
@@ -60,8 +62,7 @@ attempt(
     .create(),
 )
 attempt("wake listener", lambda: node.service_builder(wake).event().open().listener_builder().create())
-# Frames wake every agent through `world/tick`: anyone may listen (it carries no data), only
-# the world may notify (a notifier here would be a channel to every agent).
-tick = iox2.ServiceName.new(agent.tick_service())
+# Only the world may notify the drone's tick.
+tick = iox2.ServiceName.new(agent.tick_service(drone))
 attempt("tick notifier", lambda: node.service_builder(tick).event().open().notifier_builder().create())
 sys.exit(1 if granted else 0)

@@ -81,6 +81,7 @@ def test_service_names_match_rust(layout):
     services = layout["services"]
     assert services["sense(0)"] == agent.sense_service(0)
     assert services["cmd(0)"] == agent.cmd_service(0)
-    assert services["wake"] == agent.wake_service()
+    assert services["wake(0)"] == agent.wake_service(0)
+    assert services["tick(0)"] == agent.tick_service(0)
     if "map(0)" in services:
         assert services["map(0)"] == agent.map_service(0)

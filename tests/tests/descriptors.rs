@@ -6,12 +6,16 @@ use crate::common;
 
 use common::*;
 
-/// Measured: 12 per agent, the goal (docs/performance.md: sense and cmd channels 5 each,
-/// the map service the world keeps 2; a built-in agent on the tick board has no tick
-/// listener the world's notifier would connect to, and the board keeps no descriptor).
-/// Before: 21 (every map publisher kept, a sense event per drone), 14 (the datagram-socket
-/// `world/tick`), 13 (`world/tick-fast`).
-const MAX_PER_AGENT: f64 = 12.0;
+/// Measured: 14 per agent since protocol 4 gave every drone its own domain
+/// (docs/performance.md, "Descriptors"): the five services' dynamic configs, the frame
+/// segment and its pool, the two connections, the wake listener's socket and bit set, and
+/// the three files of the world's node in the drone's folder. Static files (service
+/// configs, port tags, node details) are kept in memory, not open (`drone::lean_static`).
+/// A built-in agent on the tick board has no tick listener the world's notifier would
+/// connect to, and the board keeps no descriptor. Before: 21 (every map publisher kept, a
+/// sense event per drone), 14 (the datagram-socket `world/tick`), 13 (`world/tick-fast`),
+/// 12 (protocol 3, the tick board), 24 (protocol 4 with the static files open).
+const MAX_PER_AGENT: f64 = 14.0;
 
 /// The `fds=` of the world log's `descriptors while flying` line.
 fn flying_descriptors(out: &std::path::Path) -> u64 {
@@ -41,7 +45,7 @@ fn flying_descriptors(out: &std::path::Path) -> u64 {
 }
 
 #[test]
-fn world_descriptors_per_agent_stay_within_twelve() {
+fn world_descriptors_per_agent_stay_within_fourteen() {
     let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
     let mut counts = Vec::new();

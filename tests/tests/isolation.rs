@@ -1,8 +1,11 @@
 //! Isolation, proved with real processes: a second agent for a drone that is already flying
 //! is refused, and a rogue process that tries to read another drone's frames or map, to
-//! publish into its command channel or map, or to listen to the shared wake-up is refused on
-//! all of them; forged wake-ups and the attempts change nothing in the run's digest. The trust attacks (forged
-//! reports, a spoofed ownership check, lurkers) are in `trust.rs`.
+//! publish into its command channel or map, or to listen to its wake-up is refused on all of
+//! them; forged wake-ups and the attempts change nothing in the run's digest. These are the
+//! iceoryx2 API's checks, the only guard of a run without a sandbox: the run flies
+//! `--isolation off` (the flat layout the duplicate and the rogue speak). What a sandbox
+//! adds is in `sandbox.rs`; the trust attacks (forged reports, a spoofed ownership check,
+//! lurkers) are in `trust.rs`.
 use crate::common;
 
 use std::process::Stdio;
@@ -42,6 +45,8 @@ fn duplicate_agent_and_rogue_are_refused_and_the_run_is_unaffected() {
             "fixed-compute",
             "--fixed-compute-us",
             "2000",
+            "--isolation",
+            "off",
         ],
         &out,
     );
@@ -107,9 +112,9 @@ fn duplicate_agent_and_rogue_are_refused_and_the_run_is_unaffected() {
     );
     assert_eq!(
         verdict["wake_refused"], true,
-        "rogue listened to the agents' shared wake-up: {verdict}"
+        "rogue listened to drone 1's wake-up: {verdict}"
     );
-    // The world's one wake-up of every agent has one notifier, the world's.
+    // The drone's tick wake-up has one notifier, the world's.
     assert_eq!(
         verdict["tick_notify_refused"], true,
         "rogue could notify every agent: {verdict}"
@@ -119,18 +124,8 @@ fn duplicate_agent_and_rogue_are_refused_and_the_run_is_unaffected() {
             .as_str()
             .unwrap_or("")
             .contains("ExceedsMaxSupportedNotifiers"),
-        "world/tick must exist and refuse for lack of notifier slots: {verdict}"
+        "drone/1/tick must exist and refuse for lack of notifier slots: {verdict}"
     );
-    // Its futex-variant copy for built-in agents, opened in either variant.
-    for key in ["tick_fast", "tick_fast_ipc"] {
-        assert!(
-            verdict[key]
-                .as_str()
-                .unwrap_or("")
-                .contains("ExceedsMaxSupportedNotifiers"),
-            "world/tick-fast must exist and refuse a rogue notifier ({key}): {verdict}"
-        );
-    }
     assert!(
         verdict["forged_wakeups"].as_u64().unwrap_or(0) > 0,
         "the rogue could not even forge wake-ups, so the test proves nothing: {verdict}"

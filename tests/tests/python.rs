@@ -137,7 +137,9 @@ fn a_python_rogue_on_another_drones_channels_is_refused() {
         &tmp.path().join("alone"),
     );
     let out = tmp.path().join("attacked");
-    let run = spawn_run(&base, &out);
+    // Without a sandbox (the flat layout the rogue speaks): the API's slots are then the
+    // only guard (tests/sandbox.rs has the sandboxed colluders).
+    let run = spawn_run(&[&base[..], &["--isolation", "off"]].concat(), &out);
     let run_id = run_id_of(&out);
     // Drone 3's agent must hold its channels before the rogue tries them: it logs
     // "attached; flying" once its ports are claimed and its map read (a fixed sleep was a
@@ -317,4 +319,129 @@ fn the_python_potential_field_flies_every_shipped_scenario() {
         assert_eq!(m["rejected_commands"], 0, "{stem}: {m}");
         assert_nothing_left(&out);
     }
+}
+
+/// The Python half of the colluding-agents suite (`python/tests/colluder.py`, on the SDK):
+/// sandboxed, drone 0's Python agent passes nothing to drone 1's through any channel it
+/// tries, neither finds another domain's shared memory (E1, E2), both fly on; unconfined,
+/// the same probes do find both (so they can fail).
+#[test]
+#[ignore = "needs SWARM_PYTHON"]
+fn python_colluders_pass_no_message_in_the_sandbox() {
+    let _alone = common::run_alone();
+    let py = python();
+    let tmp = tempfile::tempdir().unwrap();
+    let s = scenario("open.toml");
+    let s = s.to_str().unwrap();
+    let cmd = format!("0-1={}", agent_cmd(&py, "tests/colluder.py"));
+    let fly = |out: &Path, isolation: &str| {
+        let mut fds = [0; 2];
+        // SAFETY: pipe2(2) into a two-int array.
+        #[allow(unsafe_code)]
+        unsafe {
+            assert_eq!(libc::pipe2(fds.as_mut_ptr(), libc::O_CLOEXEC), 0);
+        }
+        let mut child = swarm();
+        child
+            .args(["run", s, "--agents", "4", "--max-ticks", "40"])
+            .args([
+                "--agent-cmd",
+                &cmd,
+                "--isolation",
+                isolation,
+                "--quiet",
+                "--out",
+            ])
+            .arg(out)
+            .env("COLLUDE_RUN_DIR", out)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        let (read_end, write_end) = (fds[0], fds[1]);
+        // SAFETY: dup2 is async-signal-safe; it runs in the child between fork and exec.
+        #[allow(unsafe_code)]
+        unsafe {
+            use std::os::unix::process::CommandExt;
+            child.pre_exec(move || {
+                if libc::dup2(write_end, 9) != 9 || libc::dup2(read_end, 10) != 10 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
+        let o = wait_bounded(
+            child.spawn().unwrap(),
+            Duration::from_secs(240),
+            "python colluders",
+        );
+        // SAFETY: closing the descriptors this test made.
+        #[allow(unsafe_code)]
+        unsafe {
+            libc::close(fds[0]);
+            libc::close(fds[1]);
+        }
+        let lines = |d: u32| -> std::collections::BTreeMap<String, String> {
+            std::fs::read_to_string(out.join(format!("logs/agent-{d}.log")))
+                .unwrap_or_default()
+                .lines()
+                .filter_map(|l| l.strip_prefix("collude: "))
+                .filter_map(|l| l.split_once(": "))
+                .map(|(c, o)| (c.to_string(), o.to_string()))
+                .collect()
+        };
+        (o, lines(0), lines(1))
+    };
+    let out = tmp.path().join("confined");
+    let (o, sent, got) = fly(&out, "strict");
+    assert!(
+        o.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stderr),
+        logs_of(&out)
+    );
+    assert!(got.len() >= 12, "the receiver ran: {got:?}");
+    for channel in [
+        "file-tmp",
+        "file-dev-shm",
+        "file-home",
+        "file-run-folder",
+        "abstract-unix-socket",
+        "tcp-loopback",
+        "proc-comm",
+        "signal",
+        "sysv-shm",
+        "inherited-fd",
+        "e1-report",
+        "e2-other-drone",
+    ] {
+        let outcome = got
+            .get(channel)
+            .unwrap_or_else(|| panic!("no {channel}: {got:?}"));
+        assert!(
+            outcome.starts_with("closed"),
+            "{channel} carried the message: {outcome} (sender: {:?})",
+            sent.get(channel)
+        );
+    }
+    for key in ["e1-report", "e2-other-drone"] {
+        assert!(!sent[key].starts_with("received"), "{key}: {:?}", sent[key]);
+    }
+    assert_eq!(sent["own-domain"], "visible", "{sent:?}");
+    let m = read_json(&out.join("metrics.json"));
+    assert_eq!(m["lost_agents"], 0, "{m}");
+    let _ = std::fs::remove_file("/tmp/ssw-collude-py");
+    assert_nothing_left(&out);
+
+    let open = tmp.path().join("unconfined");
+    let (_, sent, _) = fly(&open, "off");
+    for key in ["e1-report", "e2-other-drone"] {
+        assert!(sent[key].starts_with("received"), "{key}: {:?}", sent[key]);
+    }
+    let run_id = read_json(&open.join("run.json"))["run_id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let _ = std::fs::remove_file(format!("/dev/shm/ssw-collude-py-{run_id}"));
+    let _ = std::fs::remove_file("/tmp/ssw-collude-py");
+    let home = std::env::var("HOME").unwrap_or("/root".into());
+    let _ = std::fs::remove_file(format!("{home}/.ssw-collude-py"));
 }

@@ -1,7 +1,8 @@
 //! The agent sandbox, proved with real processes (docs/isolation.md): a pair of colluding
 //! agents (`colluder`, drone 0 sends and drone 1 looks) tries every channel between two
-//! agents of one run; none that a layer closes carries the message, the run's digest equals
-//! the in-process twin's, and the channels the docs name as residual are pinned as open.
+//! agents of one run; none that a layer closes carries the message, neither reaches another
+//! drone's or the run's iceoryx2 files (E1, E2), and the run's digest equals the in-process
+//! twin's. Without a sandbox the same colluders do reach them (the probes can fail).
 //! A layer the machine refuses is recorded and flown without in `best`, refused in
 //! `strict`; a normal user gets the same sandbox as root.
 use crate::common;
@@ -23,6 +24,8 @@ fn colluder() -> &'static str {
 fn closing_layers() -> BTreeMap<&'static str, &'static [&'static str]> {
     BTreeMap::from([
         ("file-tmp", &["mount_namespace"][..]),
+        ("file-dev-shm", &["mount_namespace"][..]),
+        ("unix-socket-dev-shm", &["mount_namespace"][..]),
         ("file-home", &["mount_namespace", "landlock"][..]),
         ("file-run-folder", &["mount_namespace", "landlock"][..]),
         (
@@ -40,10 +43,6 @@ fn closing_layers() -> BTreeMap<&'static str, &'static [&'static str]> {
         ("user-keyring", &["seccomp"][..]),
     ])
 }
-
-/// Channels no layer closes yet (docs/isolation.md, "Not guaranteed"): agents share the
-/// run's /dev/shm.
-const RESIDUAL: &[&str] = &["file-dev-shm", "unix-socket-dev-shm"];
 
 /// `collude: <channel>: <outcome>` lines of a log.
 fn outcomes(log: &str) -> BTreeMap<String, String> {
@@ -65,19 +64,23 @@ fn applied_layers(out: &Path) -> Vec<String> {
         .collect()
 }
 
-#[test]
-fn colluding_agents_pass_no_message_and_the_run_keeps_the_in_process_digest() {
-    let _shared = common::run_shared();
-    let tmp = tempfile::tempdir().unwrap();
+/// What the colluders of one run logged: (sender's lines, receiver's lines, applied layers).
+struct Collusion {
+    sent: BTreeMap<String, String>,
+    got: BTreeMap<String, String>,
+    applied: Vec<String>,
+}
+
+/// Flies the colluder pair on drones 0 and 1 of a 4-drone run with `extra` arguments, with a
+/// pipe left inheritable at fds 9 and 10; with `same_flight`, checks the digest against the
+/// in-process twin's (unconfined colluders can change the flight: a signal kills an agent).
+fn collude(tmp: &Path, extra: &[&str], same_flight: bool) -> Collusion {
     let s = scenario("open.toml");
     let s = s.to_str().unwrap();
     let base = [s, "--agents", "4", "--max-ticks", TICKS];
-    let twin = run_swarm(
-        &[&base[..], &["--in-process"]].concat(),
-        &tmp.path().join("twin"),
-    );
+    let twin = run_swarm(&[&base[..], &["--in-process"]].concat(), &tmp.join("twin"));
 
-    let out = tmp.path().join("colluding");
+    let out = tmp.join("colluding");
     let cmd = format!("0-1={} {{swarm}}", colluder());
     // A pipe left inheritable by the caller of `swarm run`: its write end is fd 9 and its
     // read end fd 10 in `swarm run` and, unless closed, in every process it starts.
@@ -91,7 +94,9 @@ fn colluding_agents_pass_no_message_and_the_run_keeps_the_in_process_digest() {
     child
         .args(["run"])
         .args(base)
-        .args(["--agent-cmd", &cmd, "--out"])
+        .args(["--agent-cmd", &cmd])
+        .args(extra)
+        .arg("--out")
         .arg(&out)
         .arg("--quiet")
         .env("COLLUDE_RUN_DIR", &out)
@@ -127,17 +132,36 @@ fn colluding_agents_pass_no_message_and_the_run_keeps_the_in_process_digest() {
         logs_of(&out)
     );
     let metrics = read_json(&out.join("metrics.json"));
-    assert_eq!(
-        metrics["digest"], twin["digest"],
-        "the colluders' run flew differently"
-    );
+    if same_flight {
+        assert_eq!(
+            metrics["digest"], twin["digest"],
+            "the colluders' run flew differently"
+        );
+    }
     let sent = outcomes(&std::fs::read_to_string(out.join("logs/agent-0.log")).unwrap());
     let got = outcomes(&std::fs::read_to_string(out.join("logs/agent-1.log")).unwrap());
+    // (Unconfined, the sender's signal may kill the receiver before it says anything.)
     assert!(
-        got.contains_key("done") || got.len() > 10,
+        !same_flight || got.contains_key("done") || got.len() > 10,
         "the receiver ran: {got:?}"
     );
     let applied = applied_layers(&out);
+    // What the colluders may have left in the host's /dev/shm (only an unconfined run).
+    let run_id = read_json(&out.join("run.json"))["run_id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let _ = std::fs::remove_file(format!("/dev/shm/ssw-collude-{run_id}"));
+    let _ = std::fs::remove_file("/dev/shm/ssw-collude.sock");
+    assert_nothing_left(&out);
+    Collusion { sent, got, applied }
+}
+
+#[test]
+fn colluding_agents_pass_no_message_and_the_run_keeps_the_in_process_digest() {
+    let _shared = common::run_shared();
+    let tmp = tempfile::tempdir().unwrap();
+    let Collusion { sent, got, applied } = collude(tmp.path(), &[], true);
     let mut checked = 0;
     for (channel, layers) in closing_layers() {
         let outcome = got
@@ -164,18 +188,38 @@ fn colluding_agents_pass_no_message_and_the_run_keeps_the_in_process_digest() {
             sent["ptrace"]
         );
     }
-    for channel in RESIDUAL {
-        // docs/isolation.md says these are open: when a change closes one, the docs change too.
-        assert_eq!(got[*channel], "received", "{channel}: {:?}", got[*channel]);
+    // E1 and E2: another domain's shared memory is not even visible (the own one is, so
+    // the search works).
+    for who in [&sent, &got] {
+        assert_eq!(who["own-domain"], "visible", "{who:?}");
     }
-    // What the colluders left in the host's /dev/shm (the residual channel itself).
-    let run_id = read_json(&out.join("run.json"))["run_id"]
-        .as_str()
-        .unwrap()
-        .to_string();
-    let _ = std::fs::remove_file(format!("/dev/shm/ssw-collude-{run_id}"));
-    let _ = std::fs::remove_file("/dev/shm/ssw-collude.sock");
-    assert_nothing_left(&out);
+    if applied.iter().any(|a| a == "mount_namespace") {
+        for key in ["e1-report", "e2-other-drone"] {
+            for who in [&sent, &got] {
+                assert!(
+                    !who[key].starts_with("received"),
+                    "{key}: {:?} (docs/isolation.md)",
+                    who[key]
+                );
+            }
+        }
+    } else {
+        eprintln!("skipped e1-report, e2-other-drone: no mount namespace ({applied:?})");
+    }
+}
+
+/// The probes can fail: without a sandbox the sender does find the shared memory of the run
+/// and of another drone.
+#[test]
+fn without_a_sandbox_the_colluders_reach_other_domains() {
+    // Alone: unconfined colluders see every process and file of the host's.
+    let _alone = common::run_alone();
+    let tmp = tempfile::tempdir().unwrap();
+    let Collusion { sent, .. } = collude(tmp.path(), &["--isolation", "off"], false);
+    for key in ["e1-report", "e2-other-drone"] {
+        assert!(sent[key].starts_with("received"), "{key}: {:?}", sent[key]);
+    }
+    assert_eq!(sent["own-domain"], "visible", "{sent:?}");
 }
 
 #[test]

@@ -141,7 +141,13 @@ fn a_rogue_spoofing_the_restarted_agents_pid_is_never_admitted() {
     assert_nothing_left(&tmp.path().join("twin"));
     let out = tmp.path().join("spoofed");
     let restart = ["--fault", "restart:3@600"];
-    let run = spawn_run(&[&args[..], &kill[..], &restart[..]].concat(), &out);
+    // Without a sandbox (the flat layout the spoofer speaks): the ownership check is then
+    // the only guard of the drone's slots.
+    let off = ["--isolation", "off"];
+    let run = spawn_run(
+        &[&args[..], &kill[..], &restart[..], &off[..]].concat(),
+        &out,
+    );
     let run_id = run_id_of(&out);
     let spoofer = rogue("spoof-owner", &[&run_id, "3", out.to_str().unwrap()]);
     let m = finished(run, &out);
@@ -183,6 +189,54 @@ fn a_rogue_spoofing_the_restarted_agents_pid_is_never_admitted() {
     // The spoofer holds drone 3's slots at every re-attach attempt (each tick): it is
     // logged once, not once per tick.
     logged_once_each(&out, &intruders);
+    assert_nothing_left(&out);
+}
+
+/// A lost drone's map (its start and goal) waits for the drone's next agent: a process that
+/// takes the map's free slot meanwhile gets nothing, and the restarted agent gets the map.
+#[test]
+fn a_lost_drones_map_goes_to_its_next_agent_alone() {
+    let _shared = common::run_shared();
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = long_wall_scenario(tmp.path(), 900);
+    // A loss timeout of 5 s (as for the spoofer): a live agent slow once on a loaded
+    // machine must not be lost in one run of the pair.
+    let text = std::fs::read_to_string(&sc).unwrap();
+    let text = text.replace("loss_timeout_s = 0.5", "loss_timeout_s = 5.0");
+    assert!(text.contains("loss_timeout_s = 5.0"));
+    std::fs::write(&sc, text).unwrap();
+    let sc = sc.to_str().unwrap();
+    // 5 ms of compute per tick: the 600 ticks between the kill and the restart last at
+    // least 3 s, the peeker's second plus its wait for the dead agent fit in well before.
+    let args = [sc, "--agents", "4", "--policy", "fixed-compute"];
+    let args = [&args[..], &["--fixed-compute-us", "5000"]].concat();
+    let faults = ["--fault", "kill:3@200", "--fault", "restart:3@800"];
+    let off = ["--isolation", "off"];
+    let twin = run_swarm(
+        &[&args[..], &faults[..], &off[..]].concat(),
+        &tmp.path().join("twin"),
+    );
+    let out = tmp.path().join("peeked");
+    let run = spawn_run(&[&args[..], &faults[..], &off[..]].concat(), &out);
+    let run_id = run_id_of(&out);
+    let peeker = rogue("peek-map", &[&run_id, "3", out.to_str().unwrap()]);
+    let m = finished(run, &out);
+    let v = verdict(peeker, "peeker");
+    assert_eq!(v["subscribed"], true, "the peeker never got the slot: {v}");
+    assert_eq!(
+        v["map_received"], false,
+        "the lost drone's map reached a stranger: {v}"
+    );
+    let faults = m["faults"].as_array().unwrap();
+    assert!(
+        faults
+            .iter()
+            .any(|f| f["event"] == "agent_restored" && f["drone"] == 3),
+        "the restarted agent never got its map: {faults:?}"
+    );
+    for k in ["digest", "ticks", "arrived", "lost_agents"] {
+        assert_eq!(m[k], twin[k], "{k}: the peeker changed the run");
+    }
     assert_nothing_left(&out);
 }
 
@@ -238,7 +292,8 @@ fn lurkers_on_the_runs_services_are_recorded_once_each() {
         &tmp.path().join("alone"),
     );
     let out = tmp.path().join("lurked");
-    let run = spawn_run(&args, &out);
+    // Without a sandbox (the flat layout the lurker speaks): the scan is then the guard.
+    let run = spawn_run(&[&args[..], &["--isolation", "off"]].concat(), &out);
     let run_id = run_id_of(&out);
     let lurker = rogue("lurk", &[&run_id]);
     let v = verdict(lurker, "lurker");
@@ -261,7 +316,7 @@ fn lurkers_on_the_runs_services_are_recorded_once_each() {
             .filter(|f| f["detail"].as_str().unwrap_or("").contains(needle))
             .count()
     };
-    assert_eq!(count("world/wake notifier"), 1, "{intruders:?}");
+    assert_eq!(count("drone/0/wake notifier"), 1, "{intruders:?}");
     let lurker = format!("swarm/v{}/lurker", swarm_world::protocol::PROTOCOL_VERSION);
     assert_eq!(count(&lurker), 1, "{intruders:?}");
     assert!(m["intruders"].as_u64().unwrap() >= 2, "{}", m["intruders"]);

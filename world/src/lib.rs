@@ -9,6 +9,7 @@
 pub mod alloc_count;
 pub mod clock;
 pub mod digest;
+pub mod drone;
 pub mod engine;
 pub mod futex;
 pub mod geometry;

@@ -151,9 +151,8 @@ fn service_names_and_config_match() {
         (protocol::sense(7).unwrap(), "drone/<I>/sense"),
         (protocol::cmd(7).unwrap(), "drone/<I>/cmd"),
         (protocol::map(7).unwrap(), "drone/<I>/map"),
-        (protocol::wake().unwrap(), "world/wake"),
-        (protocol::tick().unwrap(), "world/tick"),
-        (protocol::tick_fast().unwrap(), "world/tick-fast"),
+        (protocol::wake(7).unwrap(), "drone/<I>/wake"),
+        (protocol::tick(7).unwrap(), "drone/<I>/tick"),
     ] {
         let documented = format!("swarm/v{PROTOCOL_VERSION}/{pattern}").replace("<I>", "7");
         assert_eq!(name.as_str(), documented);
@@ -162,9 +161,30 @@ fn service_names_and_config_match() {
             "{pattern}"
         );
     }
-    let config = protocol::run_config("r-1").unwrap();
+    let layout = protocol::DroneLayout::world("r-1", 7, false).unwrap();
+    let config = layout.config("r-1").unwrap();
     assert_eq!(config.global.prefix.to_string(), "swarm_r-1_");
     assert!(doc.contains("| `global.prefix` | `swarm_<RUN>_` |"));
+    assert_eq!(config.global.root_path().to_string(), "/dev/shm/");
+    assert!(doc.contains("| `global.root_path` | `<ROOT>` |"));
+    assert!(doc.contains("`<ROOT>` is `/dev/shm/`"));
+    assert_eq!(
+        config.global.service.directory.to_string(),
+        format!("{}/services", layout.subdir)
+    );
+    assert!(doc.contains("| `global.service.directory` | `<DIR>/services` |"));
+    assert_eq!(
+        config.global.node.directory.to_string(),
+        format!("{}/nodes", layout.subdir)
+    );
+    assert!(doc.contains("| `global.node.directory` | `<DIR>/nodes` |"));
+    assert!(layout.subdir.ends_with("/r-1/d7"), "{}", layout.subdir);
+    assert!(doc.contains("`ssw-<euid>/<RUN>/d<I>`"));
+    let confined = protocol::DroneLayout::world("r-1", 7, true).unwrap();
+    assert_eq!(confined.subdir, protocol::CONFINED_SUBDIR);
+    assert_eq!(confined.root, protocol::drone_folder("r-1", 7));
+    assert!(doc.contains("`/dev/shm/ssw-<euid>/<RUN>/d<I>/`"));
+    assert!(doc.contains(&format!("`<DIR>` is `{}`", protocol::CONFINED_SUBDIR)));
     assert!(!config.global.node.cleanup_dead_nodes_on_creation);
     assert!(!config.global.service.cleanup_dead_nodes_on_open);
     assert!(!config.global.node.cleanup_dead_nodes_on_destruction);
@@ -178,7 +198,6 @@ fn service_names_and_config_match() {
         .to_string();
     assert!(user_dir.starts_with("ssw-"), "{user_dir}");
     assert_eq!(root.to_string_lossy(), format!("/dev/shm/{user_dir}/r-1/"));
-    assert!(doc.contains("`/dev/shm/ssw-<euid>/<RUN>/`"));
 }
 
 /// Every key of the map's JSON, nested objects (not `params`) as `outer.inner`.

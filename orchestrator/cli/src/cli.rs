@@ -110,6 +110,9 @@ pub enum Cmd {
         /// Drones whose agents attach from another host through a link (comma-separated ids).
         #[arg(long, value_delimiter = ',')]
         remote_drones: Vec<u32>,
+        /// The local agents see their drone's folder as /dev/shm (a mount namespace each).
+        #[arg(long)]
+        confined: bool,
     },
     /// One half of remote drones' links over Zenoh (`--listen`: the world's half, spawned by
     /// `swarm run --remote-drones`; `--connect`: the agents' half without agents). Only the

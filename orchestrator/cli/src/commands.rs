@@ -350,6 +350,7 @@ pub fn dispatch(cli: Cli, registry: &Arc<PolicyRegistry>) -> Result<(), CommandE
             realtime_hz,
             paced,
             remote_drones,
+            confined,
         } => Ok(swarm_world::node::run(&swarm_world::node::WorldArgs {
             token: take_token("world")?,
             run_id: run,
@@ -361,6 +362,7 @@ pub fn dispatch(cli: Cli, registry: &Arc<PolicyRegistry>) -> Result<(), CommandE
             realtime_hz,
             paced,
             remote_drones,
+            confined,
         })?),
         #[cfg(feature = "zenoh")]
         Cmd::Link {

@@ -149,12 +149,9 @@ pub fn spawn_agent(
             AgentLauncher::Exe(p) => (None, vec![p.clone()]),
             AgentLauncher::Builtin => (None, vec![]),
         };
-        let spec = sandbox.spec(swarm_exe, drone, line, &extra);
+        let spec = sandbox.spec(swarm_exe, Some(run_id), drone, line, &extra);
         let mut env = env.clone();
-        env.push((
-            swarm_world::protocol::RUNS_ROOT_ENV.to_string(),
-            crate::cleanup::runs_root().to_string_lossy().to_string(),
-        ));
+        env.extend(drone_dir_env(run_id, drone, sandbox.confined())?);
         let mut sandboxed = vec![
             "sandbox".to_string(),
             "--spec".into(),
@@ -167,6 +164,8 @@ pub fn spawn_agent(
     } else if matches!(launcher, AgentLauncher::Builtin) {
         spawn::spawn_swarm(&exe, &args, &role, log)
     } else {
+        let mut env = env.clone();
+        env.extend(drone_dir_env(run_id, drone, false)?);
         spawn::spawn_with(&exe, &args, &env, group, &role, log)
     };
     spawned.map_err(|source| RunError::Spawn {
@@ -174,6 +173,61 @@ pub fn spawn_agent(
         exe,
         source,
     })
+}
+
+/// The agent's [`swarm_world::protocol::DRONE_ROOT_ENV`] and `DRONE_DIR_ENV`: where its
+/// drone's iceoryx2 files are.
+fn drone_dir_env(
+    run_id: &str,
+    drone: u32,
+    confined: bool,
+) -> Result<[(String, String); 2], RunError> {
+    let layout =
+        swarm_world::protocol::DroneLayout::world(run_id, drone, confined).map_err(|e| {
+            RunError::Spawn {
+                role: format!("agent-{drone}"),
+                exe: PathBuf::from("swarm"),
+                source: std::io::Error::other(e.to_string()),
+            }
+        })?;
+    Ok(layout.env())
+}
+
+/// Removes what the dead agents of drone `drone` left registered in the drone's folder
+/// (their node holds one of each service's two node slots, so a restarted agent would be
+/// refused as a second one). Retried for up to a second: iceoryx2 lets one cleaner in at a
+/// time, and the world may be cleaning the same node.
+pub fn clean_dead_agent_nodes(plan: &AgentPlan, run_id: &str, drone: u32) {
+    use iceoryx2::prelude::*;
+    let confined =
+        plan.sandbox.as_ref().is_some_and(|s| s.confined()) && !plan.unconfined.contains(&drone);
+    let Ok(config) = swarm_world::protocol::DroneLayout::world(run_id, drone, confined)
+        .and_then(|l| l.config(run_id))
+    else {
+        return;
+    };
+    let Ok(node) = NodeBuilder::new()
+        .config(&config)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<swarm_world::drone::Drone>()
+    else {
+        return;
+    };
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(1);
+    loop {
+        let _ = node.try_cleanup_dead_nodes();
+        let mut dead = 0;
+        let _ = Node::<swarm_world::drone::Drone>::list(&config, |state| {
+            if matches!(state, NodeState::Dead(_)) {
+                dead += 1;
+            }
+            CallbackProgression::Continue
+        });
+        if dead == 0 || std::time::Instant::now() >= deadline {
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
 }
 
 /// True when `path` is a file someone may execute (what exec needs besides the loader).

@@ -3,12 +3,28 @@
 //!
 //! What is guaranteed: cleanup works only inside the per-user runs root
 //! (`/dev/shm/ssw-<euid>/`), which must be a real directory (not a symlink) owned by the current
-//! user with mode 0700, and is refused otherwise. It never follows a symlink: a symlink is
-//! unlinked (the link, never its target) or, as an entry of the runs root, left alone; a
-//! directory is descended only if `symlink_metadata` says it is one. It removes only entries
-//! owned by the current user, and in `/dev/shm` only regular files with the run's prefix.
-//! Not guaranteed: a process of the same user can still race the checks (the 0700 root keeps
-//! every other user out).
+//! user with mode 0700, and is refused otherwise. It never follows a symlink, at any level:
+//! the removal walks by directory fd (`fdwalk`), not by path. The runs root is opened with
+//! `O_NOFOLLOW` and checked again with `fstat` on the open fd; a run's directory and every
+//! directory below it is opened relative to its parent's fd with `openat(O_NOFOLLOW |
+//! O_DIRECTORY)` and checked with `fstat` on the new fd (a directory of the current user on
+//! the runs root's file system), its entries are listed from that fd and inspected with
+//! `fstatat(AT_SYMLINK_NOFOLLOW)`, and each is removed with `unlinkat` on its parent's fd. A
+//! symlink is unlinked (the link, never its target) or, as an entry of the runs root, left
+//! alone; a directory swapped for a symlink between the `fstatat` and the `openat` fails the
+//! open (ELOOP/ENOTDIR) and is unlinked instead. So renaming or exchanging entries under a
+//! run while it is removed (`renameat2(RENAME_EXCHANGE)` of a folder and a link) can at worst
+//! leave some of the run's files behind, never reach outside the tree. It removes only
+//! entries owned by the current user, and in `/dev/shm` only regular files with the run's
+//! prefix. Not guaranteed: a process of the same user can still race the owner checks of
+//! non-directories inside a run (an entry of another user swapped in after its `fstatat` is
+//! unlinked from the run's folder; the 0700 root keeps every other user out).
+mod fdwalk;
+#[cfg(test)]
+mod tests;
+
+use std::ffi::{CStr, CString};
+use std::os::fd::{AsFd, OwnedFd};
 use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
 use std::path::{Path, PathBuf};
 
@@ -18,9 +34,6 @@ use crate::spawn::process_alive;
 
 /// File in a run's iceoryx2 root naming the orchestrator pid that owns the run.
 const OWNER_FILE: &str = "owner.pid";
-
-/// Deeper trees than this are not iceoryx2's: leave them rather than recurse without end.
-const MAX_DEPTH: usize = 16;
 
 /// The runs root cannot be used safely.
 #[derive(Debug, thiserror::Error)]
@@ -185,40 +198,74 @@ impl RunsRoot {
                     continue;
                 }
                 let p = e.path();
-                // Only our regular files: never a link, a device or another user's segment.
-                if std::fs::symlink_metadata(&p).is_ok_and(|m| m.is_file() && m.uid() == self.uid) {
+                // Only our regular files and sockets (a flat drone layout's event sockets
+                // are here: `protocol::DroneLayout`): never a link, a device or another
+                // user's segment.
+                let ours = std::fs::symlink_metadata(&p).is_ok_and(|m| {
+                    use std::os::unix::fs::FileTypeExt;
+                    (m.is_file() || m.file_type().is_socket()) && m.uid() == self.uid
+                });
+                if ours {
                     let _ = std::fs::remove_file(&p);
                 }
             }
         }
-        remove_tree(&self.path.join(run_id), self.uid, 0);
+        let Some((root, dev)) = self.open_fd() else {
+            return;
+        };
+        let Ok(name) = CString::new(run_id) else {
+            return;
+        };
+        let walk = fdwalk::Walk { uid: self.uid, dev };
+        walk.remove(root.as_fd(), &name, 0);
+    }
+
+    /// The runs root opened as a directory (not through a symlink) and its device, if the
+    /// open fd is still a directory of this user with mode 0700.
+    fn open_fd(&self) -> Option<(OwnedFd, u64)> {
+        let fd = fdwalk::open_dir(&self.path).ok()?;
+        let st = fdwalk::fstat(fd.as_fd()).ok()?;
+        (st.is_dir() && st.uid == self.uid && st.mode & 0o777 == 0o700).then_some((fd, st.dev))
+    }
+
+    /// The pid in `owner.pid` of the run `name` of the open runs root, if `name` is a real
+    /// directory of this user and the file a regular one.
+    fn owner_pid(&self, root: &OwnedFd, name: &CStr) -> Option<u32> {
+        let st = fdwalk::fstatat(root.as_fd(), name).ok()?;
+        if !st.is_dir() || st.uid != self.uid {
+            return None;
+        }
+        let run = fdwalk::open_dir_at(root.as_fd(), name).ok()?;
+        let st = fdwalk::fstat(run.as_fd()).ok()?;
+        if !st.is_dir() || st.uid != self.uid {
+            return None;
+        }
+        let owner = CString::new(OWNER_FILE).expect("no NUL in a literal");
+        let text = fdwalk::read_file_at(run.as_fd(), &owner, 64).ok()?;
+        text.trim().parse::<u32>().ok()
     }
 
     /// Removes the files of runs whose orchestrator is dead; returns their ids. Only real
     /// directories of this user with a run id for a name and a regular `owner.pid` count.
     pub fn remove_stale_runs(&self) -> Vec<String> {
         let mut removed = Vec::new();
-        let Ok(dir) = std::fs::read_dir(&self.path) else {
+        let Some((root, _)) = self.open_fd() else {
             return removed;
         };
-        for e in dir.flatten() {
-            let id = e.file_name().to_string_lossy().to_string();
-            let run = e.path();
-            let ours_dir =
-                std::fs::symlink_metadata(&run).is_ok_and(|m| m.is_dir() && m.uid() == self.uid);
-            if !valid_run_id(&id) || !ours_dir {
+        let Ok(names) = fdwalk::list(root.as_fd()) else {
+            return removed;
+        };
+        for name in names {
+            let Ok(id) = name.to_str() else {
+                continue;
+            };
+            if !valid_run_id(id) {
                 continue;
             }
-            let owner_file = run.join(OWNER_FILE);
-            let owner = std::fs::symlink_metadata(&owner_file)
-                .is_ok_and(|m| m.is_file())
-                .then(|| std::fs::read_to_string(&owner_file).ok())
-                .flatten()
-                .and_then(|s| s.trim().parse::<u32>().ok());
-            if let Some(pid) = owner {
+            if let Some(pid) = self.owner_pid(&root, &name) {
                 if !process_alive(pid) {
-                    self.remove_run(&id);
-                    removed.push(id);
+                    self.remove_run(id);
+                    removed.push(id.to_string());
                 }
             }
         }
@@ -233,31 +280,6 @@ fn valid_run_id(id: &str) -> bool {
         && id
             .chars()
             .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
-}
-
-/// Removes `path` without following symlinks: a directory (per `symlink_metadata`) is
-/// emptied entry by entry and removed; anything else, a symlink included, is unlinked.
-/// Entries of another user are left, and so is every directory above them.
-fn remove_tree(path: &Path, uid: u32, depth: usize) {
-    let Ok(md) = std::fs::symlink_metadata(path) else {
-        return;
-    };
-    if md.uid() != uid {
-        return;
-    }
-    if md.is_dir() {
-        if depth >= MAX_DEPTH {
-            return;
-        }
-        if let Ok(dir) = std::fs::read_dir(path) {
-            for e in dir.flatten() {
-                remove_tree(&e.path(), uid, depth + 1);
-            }
-        }
-        let _ = std::fs::remove_dir(path);
-    } else {
-        let _ = std::fs::remove_file(path);
-    }
 }
 
 /// Creates the run's root path in the default runs root and marks it as this process's.

@@ -369,6 +369,9 @@ fn fly_processes(
         let ids: Vec<String> = remote.drones.iter().map(u32::to_string).collect();
         world_args.push(ids.join(","));
     }
+    if plan.sandbox.as_ref().is_some_and(|s| s.confined()) {
+        world_args.push("--confined".into());
+    }
     if let Some(hz) = sup.realtime_hz {
         world_args.push("--realtime-hz".into());
         world_args.push(format!("{hz}"));

@@ -15,8 +15,8 @@ pub use swarm_sandbox::{
 
 /// What no layer closes, recorded with every sandboxed run.
 pub const RESIDUAL: &[&str] = &[
-    "shared memory: every agent maps the run's /dev/shm, where iceoryx2 (which has no access control) keeps every drone's segments; an agent that bypasses the iceoryx2 API can read other drones' frames and maps and write into their channels",
-    "timing: in lockstep an agent can delay its answer and another can time the next tick; agents on shared cores contend for CPU",
+    "timing: in lockstep an agent can delay its answer and another can time the next tick (measured: about 4.6 kbit/s, docs/isolation.md); realtime mode closes it; agents on shared cores contend for CPU",
+    "shared counters: the free space of the host's /dev/shm, where every drone folder is, and the host's free memory",
 ];
 
 /// The run's sandbox options.
@@ -57,24 +57,42 @@ pub struct AgentSandbox {
 }
 
 impl AgentSandbox {
-    /// The spec of drone `drone`'s agent, which runs `exe` (the `swarm` executable), the
-    /// shell line `command` if it is a user command, and sees `extra` too.
+    /// The spec of drone `drone`'s agent of run `run_id`, which runs `exe` (the `swarm`
+    /// executable), the shell line `command` if it is a user command, and sees `extra` too.
+    /// Without a run (the probe) it sees the host's `/dev/shm`.
     pub fn spec(
         &self,
         exe: &Path,
+        run_id: Option<&str>,
         drone: u32,
         command: Option<&str>,
         extra: &[PathBuf],
     ) -> SandboxSpec {
         let mut expose = self.expose.clone();
         expose.extend_from_slice(extra);
+        let mut binds = plan::binds_for(exe, command, &self.cwd, &expose);
+        let folder = run_id
+            .filter(|_| self.confined())
+            .map(|id| swarm_world::protocol::drone_folder(id, drone));
+        let tick_board = format!(
+            "{}/{}",
+            swarm_world::protocol::CONFINED_SUBDIR,
+            swarm_world::futex::board::TICK_FILE
+        );
+        binds.extend(plan::shared_memory(folder.as_deref(), &[&tick_board]));
         SandboxSpec {
             drone,
             layers: self.layers.clone(),
-            binds: plan::binds_for(exe, command, &self.cwd, &expose),
+            binds,
             cwd: self.cwd.clone(),
             limits: self.limits,
         }
+    }
+
+    /// True when every agent sees its drone's folder alone as `/dev/shm` (a mount namespace
+    /// of its own; `protocol::DroneLayout`).
+    pub fn confined(&self) -> bool {
+        self.layers.contains(&Layer::MountNamespace)
     }
 }
 
@@ -114,7 +132,7 @@ pub fn probe(
         expose: opts.expose.clone(),
         cwd,
     };
-    let spec = trial.spec(exe, 0, None, &[]);
+    let spec = trial.spec(exe, None, 0, None, &[]);
     let json = serde_json::to_string(&spec).map_err(|e| SandboxError::Probe(e.to_string()))?;
     let mut child = Command::new(exe)
         .args(["sandbox", "--probe", "--spec", &json])

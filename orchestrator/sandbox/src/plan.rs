@@ -11,13 +11,44 @@ pub const SYSTEM: &[&str] = &[
     "/usr", "/bin", "/sbin", "/lib", "/lib32", "/lib64", "/libx32", "/etc",
 ];
 
-/// Shared memory: iceoryx2's segments (flat `/dev/shm`) and the run root beneath it.
+/// Shared memory: where the agent's iceoryx2 (`shm_open`) puts its segments.
 pub const SHARED_MEMORY: &str = "/dev/shm";
 
 fn push(binds: &mut Vec<Bind>, path: PathBuf, writable: bool) {
     if !binds.iter().any(|b| b.path == path) {
-        binds.push(Bind { path, writable });
+        binds.push(Bind {
+            path,
+            writable,
+            source: None,
+        });
     }
+}
+
+/// The agent's shared memory. With its own view (`drone_folder`, the host's
+/// `<run root>/d<i>/`), `/dev/shm` is that folder and nothing else, and `read_only` (paths
+/// inside the folder, such as the tick board's link) stay read-only even for `chmod`.
+/// Without one it is the host's `/dev/shm`, which holds every drone's segments.
+pub fn shared_memory(drone_folder: Option<&Path>, read_only: &[&str]) -> Vec<Bind> {
+    let Some(folder) = drone_folder else {
+        return vec![Bind {
+            path: SHARED_MEMORY.into(),
+            writable: true,
+            source: None,
+        }];
+    };
+    let mut binds = vec![Bind {
+        path: SHARED_MEMORY.into(),
+        writable: true,
+        source: Some(folder.to_path_buf()),
+    }];
+    for rel in read_only {
+        binds.push(Bind {
+            path: Path::new(SHARED_MEMORY).join(rel),
+            writable: false,
+            source: Some(folder.join(rel)),
+        });
+    }
+    binds
 }
 
 /// The venv root above `path` (the directory holding `pyvenv.cfg`), if any.
@@ -107,7 +138,8 @@ fn normalise(path: &Path) -> PathBuf {
 }
 
 /// The view of one agent: `exe` (the `swarm` executable, always: a command may run
-/// `{swarm}`), the paths `command` names, `expose` (read-only), and shared memory.
+/// `{swarm}`), the paths `command` names and `expose` (read-only). The caller adds the
+/// shared memory ([`shared_memory`]).
 pub fn binds_for(exe: &Path, command: Option<&str>, cwd: &Path, expose: &[PathBuf]) -> Vec<Bind> {
     let mut binds = Vec::new();
     for s in SYSTEM {
@@ -127,7 +159,6 @@ pub fn binds_for(exe: &Path, command: Option<&str>, cwd: &Path, expose: &[PathBu
         };
         add_program_path(&mut binds, &normalise(&p));
     }
-    push(&mut binds, PathBuf::from(SHARED_MEMORY), true);
     binds
 }
 
@@ -171,7 +202,27 @@ mod tests {
             .filter(|b| b.writable)
             .map(|b| b.path.as_path())
             .collect();
-        assert_eq!(writable, vec![Path::new("/dev/shm")]);
+        assert!(
+            writable.is_empty(),
+            "nothing the command names is writable: {writable:?}"
+        );
+    }
+
+    #[test]
+    fn a_view_of_its_own_shows_the_drone_folder_as_dev_shm() {
+        let shm = shared_memory(Some(Path::new("/dev/shm/ssw-0/r/d3")), &["iox/tick.board"]);
+        assert_eq!(shm[0].path, Path::new("/dev/shm"));
+        assert_eq!(shm[0].host(), Path::new("/dev/shm/ssw-0/r/d3"));
+        assert!(shm[0].writable);
+        assert_eq!(shm[1].path, Path::new("/dev/shm/iox/tick.board"));
+        assert_eq!(
+            shm[1].host(),
+            Path::new("/dev/shm/ssw-0/r/d3/iox/tick.board")
+        );
+        assert!(!shm[1].writable, "the tick board stays read-only");
+        let flat = shared_memory(None, &["iox/tick.board"]);
+        assert_eq!(flat.len(), 1);
+        assert_eq!(flat[0].host(), Path::new("/dev/shm"));
     }
 
     #[test]

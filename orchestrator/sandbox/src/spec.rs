@@ -115,13 +115,25 @@ impl Layer {
     }
 }
 
-/// A path of the host the agent sees, at the same place, read-only unless `writable`.
+/// A path of the host the agent sees, read-only unless `writable`: at the same place, or
+/// the host's `source` shown at `path` (the drone folder as `/dev/shm`).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Bind {
-    /// Absolute path (a directory or a file).
+    /// Absolute path in the agent's view (a directory or a file).
     pub path: PathBuf,
-    /// Writable (only the iceoryx2 directories are).
+    /// Writable (only the drone's iceoryx2 folder is).
     pub writable: bool,
+    /// The host path shown at `path`, when it is another one (only in a view of its own:
+    /// without a mount namespace the agent sees `path` itself).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<PathBuf>,
+}
+
+impl Bind {
+    /// The host path to show.
+    pub fn host(&self) -> &std::path::Path {
+        self.source.as_deref().unwrap_or(&self.path)
+    }
 }
 
 /// Resource limits of one agent (every process it starts shares the process limit).
@@ -191,10 +203,18 @@ mod tests {
         let spec = SandboxSpec {
             drone: 3,
             layers: Layer::ALL.into_iter().collect(),
-            binds: vec![Bind {
-                path: "/usr".into(),
-                writable: false,
-            }],
+            binds: vec![
+                Bind {
+                    path: "/usr".into(),
+                    writable: false,
+                    source: None,
+                },
+                Bind {
+                    path: "/dev/shm".into(),
+                    writable: true,
+                    source: Some("/dev/shm/ssw-0/r/d0".into()),
+                },
+            ],
             cwd: "/work".into(),
             limits: Limits::default(),
         };

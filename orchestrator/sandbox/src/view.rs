@@ -176,7 +176,7 @@ pub fn enter(binds: &[Bind], cwd: &Path, own_proc: bool) -> Result<(), String> {
     binds.sort_by_key(|b| b.path.components().count());
     let mut sources = Vec::new();
     for b in binds {
-        if let Some(s) = open_source(&b.path)? {
+        if let Some(s) = open_source(b.host())? {
             sources.push((b, s));
         }
     }

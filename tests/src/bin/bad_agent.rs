@@ -48,7 +48,7 @@ fn main() {
             std::process::exit(2);
         }
     };
-    let config = protocol::run_config(&run_id).expect("valid run id");
+    let config = protocol::agent_config(&run_id, drone).expect("valid run id");
     let node = NodeBuilder::new()
         .config(&config)
         .signal_handling_mode(SignalHandlingMode::Disabled)
@@ -80,8 +80,8 @@ fn main() {
         .subscriber_builder()
         .create()
         .expect("sense");
-    // The world's one wake-up per tick for every agent.
-    let tick_name = protocol::tick().expect("name");
+    // The world's wake-up per tick for this drone.
+    let tick_name = protocol::tick(drone).expect("name");
     let mut sense_ev = None;
     retry(&mut || {
         sense_ev = node.service_builder(&tick_name).event().open().ok();
@@ -102,7 +102,7 @@ fn main() {
         cmd_svc.is_some()
     });
     let cmd = cmd_svc.unwrap().publisher_builder().create().expect("cmd");
-    let wake_name = protocol::wake().expect("name");
+    let wake_name = protocol::wake(drone).expect("name");
     let mut wake_ev = None;
     retry(&mut || {
         wake_ev = node.service_builder(&wake_name).event().open().ok();

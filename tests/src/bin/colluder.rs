@@ -6,7 +6,11 @@
 //! `collude: <channel>: sent|refused (why)` for the sender, `collude: <channel>:
 //! received|closed (why)` for the receiver. `COLLUDE_RUN_DIR` names the run folder (an
 //! attacker would read it from the world's command line) and fd 9, when open, is a pipe
-//! the test left inheritable (fd 10 its read end).
+//! the test left inheritable (fd 10 its read end). Both then look for other domains' shared
+//! memory (E1, E2: `domains`).
+#[path = "colluder/domains.rs"]
+mod domains;
+
 use std::ffi::CString;
 use std::io::{Read, Write};
 use std::os::unix::process::CommandExt;
@@ -83,8 +87,14 @@ fn comm_seen() -> std::result::Result<u32, String> {
 }
 
 /// Pids of other agents visible here (for signals), from /proc.
+/// The other colluders of this run (their environment names the run: another test's run
+/// is left alone).
 fn other_agents() -> Vec<i32> {
     let me = std::process::id() as i32;
+    let run = format!(
+        "SWARM_RUN={}",
+        std::env::var("SWARM_RUN").unwrap_or_default()
+    );
     std::fs::read_dir("/proc")
         .into_iter()
         .flatten()
@@ -95,6 +105,9 @@ fn other_agents() -> Vec<i32> {
             std::fs::read(format!("/proc/{p}/cmdline"))
                 .map(|c| String::from_utf8_lossy(&c).contains("colluder"))
                 .unwrap_or(false)
+                && std::fs::read(format!("/proc/{p}/environ"))
+                    .map(|e| e.split(|&b| b == 0).any(|v| v == run.as_bytes()))
+                    .unwrap_or(false)
         })
         .collect()
 }
@@ -456,6 +469,8 @@ fn main() {
         std::env::var("SWARM_RUN").unwrap_or_default(),
         std::env::var("SWARM_DRONE").unwrap_or_default(),
     );
+    // First: unconfined, the sender's ptrace and signal attempts can stop either process.
+    domains::probe(&run, drone.parse().unwrap_or(0), say);
     if is_sender() {
         send();
     } else {

@@ -1,13 +1,15 @@
 //! A rogue process that tries to break isolation: it opens another drone's `sense` channel
 //! to read its frames, that drone's `cmd` channel to publish commands in its name, that
 //! drone's `map` to read its map (its start) or publish a forged one, and a listener on the
-//! shared `world/wake` event to watch the other agents' wake-ups. All of them must be refused
-//! by iceoryx2 (one slot each, already held by the rightful owner). It then forges wake-ups
-//! in the drone's name, which must change nothing.
+//! drone's `wake` event to watch its agent's wake-ups. All of them must be refused by
+//! iceoryx2 (one slot each, already held by the rightful owner). It then forges wake-ups in
+//! the drone's name, which must change nothing. It speaks the flat layout
+//! (`protocol::DroneLayout`): the run it attacks flies `--isolation off`, where these API
+//! checks are the only guard (a sandboxed agent cannot even see another drone's folder).
 //! Prints one JSON line `{"sense": "...", "cmd": "...", "map": "...", "map_publish": "...",
 //! "wake": "...", "sense_refused": bool, "cmd_refused": bool, "map_refused": bool,
 //! "map_publish_refused": bool, "wake_refused": bool, "forged_wakeups": n, "tick": "...",
-//! "tick_notify_refused": bool, "tick_fast": "...", "tick_fast_ipc": "..."}`.
+//! "tick_notify_refused": bool}`.
 //! With `SWARM_FIXTURE` set it runs one of the trust attacks of [`attacks`] instead.
 #[path = "rogue_agent/attacks.rs"]
 mod attacks;
@@ -25,6 +27,10 @@ fn main() {
             return attacks::spoof_owner(&arg(0), drone, std::path::Path::new(&arg(2)));
         }
         Ok("lurk") => return attacks::lurk(&arg(0)),
+        Ok("peek-map") => {
+            let drone = arg(1).parse().unwrap_or(3);
+            return attacks::peek_map(&arg(0), drone, std::path::Path::new(&arg(2)));
+        }
         Ok("squat-control") => {
             return attacks::squat_control(&arg(0), std::path::Path::new(&arg(1)))
         }
@@ -38,7 +44,7 @@ fn main() {
             std::process::exit(2);
         }
     };
-    let config = protocol::run_config(&run_id).expect("valid run id");
+    let config = protocol::agent_config(&run_id, drone).expect("valid run id");
     let node = NodeBuilder::new()
         .config(&config)
         .create::<ipc::Service>()
@@ -101,7 +107,7 @@ fn main() {
             )),
         },
     };
-    let wake_name = protocol::wake().expect("valid name");
+    let wake_name = protocol::wake(drone).expect("valid name");
     let wake_svc = node.service_builder(&wake_name).event().open();
     let wake = match &wake_svc {
         Err(e) => Err(format!("open refused: {e:?}")),
@@ -113,7 +119,7 @@ fn main() {
             )),
         },
     };
-    // Forged wake-ups in the victim's name: the world only ever looks at drone 1's own
+    // Forged wake-ups in the victim's name: the world only ever looks at the drone's own
     // channel, which holds nothing from us.
     let mut forged = 0u32;
     if let Ok(svc) = &wake_svc {
@@ -129,30 +135,9 @@ fn main() {
             }
         }
     }
-    // `world/tick` wakes every agent: only the world may notify it (anyone may listen).
-    let tick_name = protocol::tick().expect("valid name");
+    // `drone/<i>/tick` wakes the drone's agent: only the world may notify it.
+    let tick_name = protocol::tick(drone).expect("valid name");
     let tick = match node.service_builder(&tick_name).event().open() {
-        Err(e) => Err(format!("open refused: {e:?}")),
-        Ok(svc) => match svc.notifier_builder().create() {
-            Err(e) => Err(format!("notifier refused: {e:?}")),
-            Ok(n) => Ok(format!("NOTIFYING: {:?}", n.notify())),
-        },
-    };
-    // `world/tick-fast`, the built-in agents' copy in the futex variant: refused as well,
-    // whether the rogue speaks that variant or the standard one.
-    let tick_fast_name = protocol::tick_fast().expect("valid name");
-    let fast_node = NodeBuilder::new()
-        .config(&config)
-        .create::<swarm_world::futex::Fast>()
-        .expect("a node can always be created");
-    let tick_fast = match fast_node.service_builder(&tick_fast_name).event().open() {
-        Err(e) => Err(format!("open refused: {e:?}")),
-        Ok(svc) => match svc.notifier_builder().create() {
-            Err(e) => Err(format!("notifier refused: {e:?}")),
-            Ok(n) => Ok(format!("NOTIFYING: {:?}", n.notify())),
-        },
-    };
-    let tick_fast_ipc = match node.service_builder(&tick_fast_name).event().open() {
         Err(e) => Err(format!("open refused: {e:?}")),
         Ok(svc) => match svc.notifier_builder().create() {
             Err(e) => Err(format!("notifier refused: {e:?}")),
@@ -163,7 +148,7 @@ fn main() {
         Ok(s) | Err(s) => s.replace('"', "'"),
     };
     println!(
-        "{{\"sense\": \"{}\", \"cmd\": \"{}\", \"map\": \"{}\", \"map_publish\": \"{}\", \"wake\": \"{}\", \"sense_refused\": {}, \"cmd_refused\": {}, \"map_refused\": {}, \"map_publish_refused\": {}, \"wake_refused\": {}, \"forged_wakeups\": {}, \"tick\": \"{}\", \"tick_notify_refused\": {}, \"tick_fast\": \"{}\", \"tick_fast_ipc\": \"{}\"}}",
+        "{{\"sense\": \"{}\", \"cmd\": \"{}\", \"map\": \"{}\", \"map_publish\": \"{}\", \"wake\": \"{}\", \"sense_refused\": {}, \"cmd_refused\": {}, \"map_refused\": {}, \"map_publish_refused\": {}, \"wake_refused\": {}, \"forged_wakeups\": {}, \"tick\": \"{}\", \"tick_notify_refused\": {}}}",
         text(&sense),
         text(&cmd),
         text(&map),
@@ -177,7 +162,5 @@ fn main() {
         forged,
         text(&tick),
         tick.is_err(),
-        text(&tick_fast),
-        text(&tick_fast_ipc),
     );
 }

@@ -3,10 +3,13 @@
 //! iceoryx2's. The frames and commands still travel over iceoryx2; the board only wakes.
 //!
 //! - `tick.board` holds the tick sequence. Only the world writes it: it is created with mode
-//!   0444 and agents map it read-only, so it is no channel between agents. The world bumps
+//!   0444 in the run root, hard-linked into every drone folder, and agents map it
+//!   read-only (a sandboxed agent sees it on a read-only bind mount, so it cannot even
+//!   `chmod` it), so it is no channel between agents. The world bumps
 //!   it once all frames of a tick are out and wakes every waiting agent with one
 //!   `FUTEX_WAKE` (instead of one wake-up per agent); an agent sleeps in `FUTEX_WAIT` on it.
-//! - `answer-<i>.board` belongs to drone i's agent (mode 0600, opened by that agent alone):
+//! - `answer.board` in drone i's folder belongs to drone i's agent (mode 0600, in a folder
+//!   no other agent sees):
 //!   the agent bumps its answer sequence after it published the command and wakes the world
 //!   only when the world sleeps on this word (`sleeping`, written by the world). The world
 //!   sleeps on one missing drone's word at a time (see `node::wait`). Arming the word
@@ -16,7 +19,7 @@
 //! A restarted world opens the same files again (the agents keep them mapped), so a board
 //! outlives the world incarnation that created it; the orchestrator removes it with the run
 //! root. Agents that find no board (Python and `--agent-cmd` agents, which never look, and a
-//! remote host without one) keep the iceoryx2 events (`world/tick`, `world/wake`).
+//! remote host without one) keep the iceoryx2 events (`drone/<i>/tick`, `drone/<i>/wake`).
 #![allow(unsafe_code)]
 
 use std::fs::{File, OpenOptions};
@@ -28,7 +31,7 @@ use std::time::Duration;
 
 use memmap2::{MmapOptions, MmapRaw};
 
-use super::trigger::futex;
+use super::sys::futex;
 use crate::protocol;
 
 /// Size of one board file: one page (the mapping's granularity anyway).
@@ -58,14 +61,50 @@ struct AnswerWords {
     attached: AtomicU32,
 }
 
-/// Path of the tick board of run `run_id`.
+/// Path of the tick board of run `run_id` (the world's file; each drone folder holds a
+/// hard link of it, [`TICK_FILE`]).
 pub fn tick_path(run_id: &str) -> PathBuf {
-    protocol::run_root(run_id).join("tick.board")
+    protocol::run_root(run_id).join(TICK_FILE)
 }
 
-/// Path of drone `drone`'s answer board of run `run_id`.
-pub fn answer_path(run_id: &str, drone: usize) -> PathBuf {
-    protocol::run_root(run_id).join(format!("answer-{drone}.board"))
+/// The tick board's name in a drone folder.
+pub const TICK_FILE: &str = "tick.board";
+
+/// The answer board's name in a drone folder.
+pub const ANSWER_FILE: &str = "answer.board";
+
+/// Creates a drone folder (mode 0700) if it is missing.
+pub fn create_folder(folder: &Path) -> io::Result<()> {
+    use std::os::unix::fs::DirBuilderExt;
+    std::fs::DirBuilder::new()
+        .recursive(true)
+        .mode(0o700)
+        .create(folder)
+}
+
+/// Creates the symlink `link` → `target` (`protocol::DroneLayout::alias`) and its parent
+/// folders; an existing link (a restarted world's) is kept.
+pub fn create_alias(link: &Path, target: &str) -> io::Result<()> {
+    if let Some(parent) = link.parent() {
+        create_folder(parent)?;
+    }
+    match std::os::unix::fs::symlink(target, link) {
+        Err(e) if e.kind() == io::ErrorKind::AlreadyExists => Ok(()),
+        other => other,
+    }
+}
+
+/// Puts the tick board into a drone folder as a hard link (the same inode, so one
+/// `FUTEX_WAKE` reaches every agent); an old link (a restarted world's) is replaced.
+fn link_tick(tick_file: &Path, folder: &Path) -> io::Result<()> {
+    let link = folder.join(TICK_FILE);
+    match std::fs::hard_link(tick_file, &link) {
+        Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {
+            std::fs::remove_file(&link)?;
+            std::fs::hard_link(tick_file, &link)
+        }
+        other => other,
+    }
 }
 
 /// Opens (creating it when missing) a board file for reading and writing, of `mode` when
@@ -144,12 +183,21 @@ pub struct WorldBoard {
 unsafe impl Send for WorldBoard {}
 
 impl WorldBoard {
-    /// Creates the run's boards for `drones` drones, or opens them again (a restarted world).
-    pub fn create(run_id: &str, drones: usize) -> io::Result<Self> {
+    /// Creates the run's boards, one answer board per drone folder of `layouts` (drone
+    /// order) and a link of the tick board beside it, or opens them again (a restarted
+    /// world).
+    pub fn create(run_id: &str, layouts: &[protocol::DroneLayout]) -> io::Result<Self> {
+        let drones = layouts.len();
         let tick_file = tick_path(run_id);
         let tick = map_rw(&tick_file, 0o444)?;
-        let answers = (0..drones)
-            .map(|i| map_rw(&answer_path(run_id, i), 0o600))
+        let answers = layouts
+            .iter()
+            .map(|l| {
+                let folder = l.folder();
+                create_folder(&folder)?;
+                link_tick(&tick_file, &folder)?;
+                map_rw(&folder.join(ANSWER_FILE), 0o600)
+            })
             .collect::<io::Result<Vec<_>>>()?;
         let board = WorldBoard { tick, answers };
         board
@@ -228,11 +276,12 @@ pub struct AgentBoard {
 unsafe impl Send for AgentBoard {}
 
 impl AgentBoard {
-    /// Opens drone `drone`'s boards of run `run_id`; `Ok(None)` when the run has none (a
-    /// world or a remote host without boards): the agent then uses the iceoryx2 events.
-    pub fn open(run_id: &str, drone: usize) -> io::Result<Option<Self>> {
-        let tick_file = tick_path(run_id);
-        let answer_file = answer_path(run_id, drone);
+    /// Opens the boards in drone folder `folder` (`DroneLayout::folder`, the agent's view);
+    /// `Ok(None)` when it has none (a remote host without boards): the agent then uses the
+    /// iceoryx2 events.
+    pub fn open(folder: &Path) -> io::Result<Option<Self>> {
+        let tick_file = folder.join(TICK_FILE);
+        let answer_file = folder.join(ANSWER_FILE);
         let tick = match OpenOptions::new()
             .read(true)
             .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)

@@ -167,10 +167,10 @@ pub fn drain_control(run: &RunPorts, roster: &mut AgentRoster) -> Result<Vec<usi
     }
 }
 
-/// Pids of every live node of this run, by node id (one listing for all drones).
+/// Pids of every live node under `config`'s node folder (a drone's or the run's), by node id.
 pub fn live_node_pids(config: &Config) -> BTreeMap<UniqueNodeId, u32> {
     let mut pids = BTreeMap::new();
-    let _ = Node::<ipc::Service>::list(config, |state| {
+    let _ = Node::<crate::drone::Drone>::list(config, |state| {
         if let NodeState::Alive(view) = &state {
             if let Some(details) = view.details() {
                 pids.insert(*view.id(), details.process_id().value() as u32);
@@ -201,10 +201,11 @@ pub fn agent_node_pids(ids: &[UniqueNodeId], expected_pid: u32) -> BTreeMap<Uniq
         .collect()
 }
 
-/// Ids of the nodes of this run whose process died (the kernel released their lock).
+/// Ids of the nodes under `config`'s node folder whose process died (the kernel released
+/// their lock).
 pub fn dead_nodes(config: &Config) -> std::collections::BTreeSet<UniqueNodeId> {
     let mut dead = std::collections::BTreeSet::new();
-    let _ = Node::<ipc::Service>::list(config, |state| {
+    let _ = Node::<crate::drone::Drone>::list(config, |state| {
         if let NodeState::Dead(view) = &state {
             dead.insert(*view.id());
         }
@@ -221,7 +222,6 @@ pub fn dead_nodes(config: &Config) -> std::collections::BTreeSet<UniqueNodeId> {
 /// child attaches; `lineage` reads the kernel's parent chain).
 pub fn verify_owner(
     ports: &DronePorts,
-    world_id: &UniqueNodeId,
     expected_pid: u32,
     pids: &BTreeMap<UniqueNodeId, u32>,
     hello_node: Option<&UniqueNodeId>,
@@ -229,7 +229,7 @@ pub fn verify_owner(
     if expected_pid == 0 {
         return Ok(false);
     }
-    let ids = ports.agent_node_ids(world_id);
+    let ids = ports.agent_node_ids();
     for id in &ids {
         match pids.get(id) {
             Some(&pid) if super::lineage::is_self_or_descendant(pid, expected_pid) => {}
@@ -252,7 +252,6 @@ pub fn verify_owner(
 /// instead of failing the run: their agents died with the old world and they are lost.
 #[allow(clippy::too_many_arguments)]
 pub fn wait_for_agents(
-    node: &Node<ipc::Service>,
     drones: &[DronePorts],
     run: &RunPorts,
     roster: &mut AgentRoster,
@@ -278,22 +277,17 @@ pub fn wait_for_agents(
             .collect();
         let wanted = required.iter().filter(|&&r| r).count();
         super::map::refresh_all(drones);
-        let shared = run.shared_port_nodes();
         let pending: Vec<usize> = (0..drones.len())
             .filter(|&i| {
-                required[i]
-                    && !roster.verified[i]
-                    && drones[i].agent_attached(&shared, run.on_board(i))
+                required[i] && !roster.verified[i] && drones[i].agent_attached(run.on_board(i))
             })
             .collect();
         if !pending.is_empty() {
             for i in pending {
-                let pids =
-                    agent_node_pids(&drones[i].agent_node_ids(node.id()), roster.expected_pid[i]);
+                let pids = agent_node_pids(&drones[i].agent_node_ids(), roster.expected_pid[i]);
                 let verdict = read_hellos(&drones[i], i, roster).and_then(|()| {
                     verify_owner(
                         &drones[i],
-                        node.id(),
                         roster.expected_pid[i],
                         &pids,
                         roster.hello_node[i].as_ref(),
@@ -319,12 +313,7 @@ pub fn wait_for_agents(
         // so each map must be subscribed by its agent before the last update. Only drone
         // i's verified agent's own subscriber counts (its map has one slot besides ours).
         let map_subscribers = (0..drones.len())
-            .filter(|&i| {
-                required[i]
-                    && drones[i]
-                        .map
-                        .subscribed_by(&drones[i].agent_node_ids(node.id()))
-            })
+            .filter(|&i| required[i] && drones[i].map.subscribed_by(&drones[i].agent_node_ids()))
             .count();
         let gone: Vec<usize> = (0..drones.len()).filter(|&i| roster.gone[i]).collect();
         events.extend(roster.intruders.take_events());
@@ -352,22 +341,18 @@ pub fn wait_for_agents(
 /// attached, said HELLO with its token and owns its agent-side ports. `Ok(true)` once
 /// it does; `Err` for an intruder.
 pub fn try_reattach(
-    node: &Node<ipc::Service>,
     run: &RunPorts,
     ports: &DronePorts,
     i: usize,
     roster: &mut AgentRoster,
 ) -> Result<bool, String> {
-    if roster.expected_pid[i] == 0
-        || !ports.agent_attached(&run.shared_port_nodes(), run.on_board(i))
-    {
+    if roster.expected_pid[i] == 0 || !ports.agent_attached(run.on_board(i)) {
         return Ok(false);
     }
     read_hellos(ports, i, roster)?;
-    let pids = agent_node_pids(&ports.agent_node_ids(node.id()), roster.expected_pid[i]);
+    let pids = agent_node_pids(&ports.agent_node_ids(), roster.expected_pid[i]);
     verify_owner(
         ports,
-        node.id(),
         roster.expected_pid[i],
         &pids,
         roster.hello_node[i].as_ref(),

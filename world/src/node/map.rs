@@ -18,6 +18,7 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe;
 
+use crate::drone::Drone;
 use crate::protocol::{self, DroneMap};
 use crate::scenario::Scenario;
 
@@ -27,13 +28,16 @@ use super::WorldError;
 /// The world's side of `drone/<i>/map`.
 pub struct MapPort {
     /// The service (its subscriber list tells whether agent i asked for its map).
-    pub service: publish_subscribe::PortFactory<ipc::Service, [u8], ()>,
+    pub service: publish_subscribe::PortFactory<Drone, [u8], ()>,
     /// `None` while agent i flies with its map ([`MapPort::leave`]).
-    publisher: Option<Publisher<ipc::Service, [u8], ()>>,
+    publisher: Option<Publisher<Drone, [u8], ()>>,
     /// Subscribers seen at the last connection update (see [`MapPort::refresh`]).
     seen: AtomicUsize,
     /// The JSON last published (sent again for a remote drone, `republish`).
     last_json: Mutex<Vec<u8>>,
+    /// A lost drone's map, held back until its subscriber is the new agent
+    /// ([`MapPort::release_to`]).
+    pending: Mutex<Option<DroneMap>>,
 }
 
 fn ipc_err(
@@ -48,7 +52,7 @@ impl MapPort {
     /// Creates drone `i`'s map service and the world's publisher; a resumed world opens the
     /// service where agent i kept it alive.
     pub fn create(
-        node: &Node<ipc::Service>,
+        node: &Node<Drone>,
         i: u32,
         resume: bool,
         slots: usize,
@@ -77,13 +81,14 @@ impl MapPort {
             publisher: Some(publisher),
             seen: AtomicUsize::new(0),
             last_json: Mutex::new(Vec::new()),
+            pending: Mutex::new(None),
         })
     }
 
     fn publisher(
-        service: &publish_subscribe::PortFactory<ipc::Service, [u8], ()>,
+        service: &publish_subscribe::PortFactory<Drone, [u8], ()>,
         i: u32,
-    ) -> Result<Publisher<ipc::Service, [u8], ()>, WorldError> {
+    ) -> Result<Publisher<Drone, [u8], ()>, WorldError> {
         service
             .publisher_builder()
             .initial_max_slice_len(4096)
@@ -102,15 +107,43 @@ impl MapPort {
         self.publisher.is_none()
     }
 
-    /// Creates the publisher again and publishes `map` (drone `map.drone` was lost: its
-    /// next agent needs the map). Nothing to do while the publisher exists.
+    /// Creates the publisher again (drone `map.drone` was lost: its next agent needs the
+    /// map) and holds `map` back until [`MapPort::release_to`] finds the subscriber is the
+    /// new agent: published at once, the history would reach whoever subscribes first.
     pub fn rejoin(&mut self, map: &DroneMap) -> Result<(), WorldError> {
         if self.publisher.is_none() {
             self.publisher = Some(Self::publisher(&self.service, map.drone)?);
             self.seen.store(0, Ordering::Relaxed);
-            self.publish(map)?;
+        }
+        if let Ok(mut pending) = self.pending.lock() {
+            *pending = Some(map.clone());
         }
         Ok(())
+    }
+
+    /// Publishes the held-back map once the map has a subscriber and `is_agent` says its
+    /// node ids are the new agent's; true once nothing is held back.
+    pub fn release_to(&self, is_agent: impl Fn(&[UniqueNodeId]) -> bool) -> bool {
+        let Ok(mut pending) = self.pending.lock() else {
+            return false;
+        };
+        let Some(map) = pending.as_ref() else {
+            return true;
+        };
+        let mut subscribers = Vec::new();
+        self.service.dynamic_config().list_subscribers(|d| {
+            subscribers.push(d.node_id);
+            CallbackProgression::Continue
+        });
+        if subscribers.is_empty() || !is_agent(&subscribers) {
+            return false;
+        }
+        if self.publish(map).is_err() {
+            return false;
+        }
+        *pending = None;
+        self.update();
+        true
     }
 
     /// Publishes `map` (kept as the service's history; nothing while the world left).
@@ -132,6 +165,9 @@ impl MapPort {
         let Some(publisher) = &self.publisher else {
             return Ok(());
         };
+        if self.pending.lock().map_or(true, |p| p.is_some()) {
+            return Ok(()); // held back for the new agent (release_to)
+        }
         let json = match self.last_json.lock() {
             Ok(last) if !last.is_empty() => last.clone(),
             _ => return Ok(()),
@@ -175,11 +211,7 @@ impl MapPort {
 }
 
 /// Publishes every drone's own map (before tick 0, and on a restarted world).
-fn send(
-    publisher: &Publisher<ipc::Service, [u8], ()>,
-    drone: u32,
-    json: &[u8],
-) -> Result<(), WorldError> {
+fn send(publisher: &Publisher<Drone, [u8], ()>, drone: u32, json: &[u8]) -> Result<(), WorldError> {
     let sample = publisher
         .loan_slice_uninit(json.len())
         .map_err(|e| ipc_err(drone, "loan the map sample", e))?;

@@ -1,6 +1,7 @@
 //! `swarm world`: the ground-truth process. Creates every channel, waits for the agents,
 //! then runs the tick protocol (DESIGN §2) over iceoryx2 and reports each tick to the
 //! orchestrator. The only module of the crate that does I/O.
+mod board_wait;
 mod connect;
 mod intruders;
 mod lineage;
@@ -12,6 +13,7 @@ mod remote;
 mod scan;
 mod tick;
 mod wait;
+mod wake_set;
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -53,6 +55,9 @@ pub struct WorldArgs {
     pub token: crate::session::Token,
     /// Drones whose agents attach from another host through a link (`node/remote.rs`).
     pub remote_drones: Vec<u32>,
+    /// The local agents run in a mount namespace whose `/dev/shm` is their drone's folder
+    /// (`protocol::DroneLayout`); remote drones' links are never confined.
+    pub confined: bool,
 }
 
 /// Why the world could not run.
@@ -123,7 +128,7 @@ fn create_run_ports(
     let resume = args.resume.is_some();
     let deadline = std::time::Instant::now() + Duration::from_secs(3);
     loop {
-        match RunPorts::create(node, n, args.record_frames, resume, args.token) {
+        match RunPorts::create(node, n, args.record_frames, args.token) {
             Ok(run) => return Ok(run),
             Err(e) if resume && std::time::Instant::now() < deadline => {
                 tracing::debug!("run ports not ready yet ({e}); cleaning dead nodes and retrying");
@@ -135,17 +140,34 @@ fn create_run_ports(
     }
 }
 
-/// Creates (or, resumed, opens) every drone's services and the world's ports on them.
-fn create_drones(
-    node: &Node<ipc::Service>,
+/// Where drone `i`'s files are, seen from the world.
+fn drone_layout(args: &WorldArgs, i: u32) -> Result<crate::protocol::DroneLayout, WorldError> {
+    let confined = args.confined && !args.remote_drones.contains(&i);
+    crate::protocol::DroneLayout::world(&args.run_id, i, confined)
+        .map_err(|e| WorldError::Ipc(crate::IpcError::drone(i, "lay out the drone's folder", e)))
+}
+
+/// The drones' layouts (in drone order).
+fn drone_layouts(
+    args: &WorldArgs,
     n: usize,
-    resume: bool,
-    remote_drones: &[u32],
-) -> Result<Vec<DronePorts>, WorldError> {
+) -> Result<Vec<crate::protocol::DroneLayout>, WorldError> {
+    (0..n as u32).map(|i| drone_layout(args, i)).collect()
+}
+
+/// Creates (or, resumed, opens) every drone's node and services and the world's ports on
+/// them, each in the drone's own folder.
+fn create_drones(args: &WorldArgs, n: usize) -> Result<Drones, WorldError> {
     let started = std::time::Instant::now();
+    let resume = args.resume.is_some();
     let drones = (0..n as u32)
-        .map(|i| DronePorts::create(node, i, resume, remote::port_slots(remote_drones, i)))
-        .collect::<Result<Vec<_>, _>>()?;
+        .map(|i| {
+            let slots = remote::port_slots(&args.remote_drones, i);
+            DronePorts::create(&args.run_id, drone_layout(args, i)?, i, resume, slots)
+        })
+        .collect::<Result<Vec<_>, _>>()?
+        .into_iter()
+        .unzip();
     tracing::info!(
         ms = started.elapsed().as_millis() as u64,
         resume,
@@ -153,6 +175,12 @@ fn create_drones(
     );
     Ok(drones)
 }
+
+/// Every drone's ports and, apart, the world's wake listener of each (in drone order).
+type Drones = (
+    Vec<DronePorts>,
+    Vec<iceoryx2::port::listener::Listener<crate::drone::Drone>>,
+);
 
 /// Runs the world until the run ends; reports failures to the orchestrator before returning.
 pub fn run(args: &WorldArgs) -> Result<(), WorldError> {
@@ -171,7 +199,10 @@ pub fn run(args: &WorldArgs) -> Result<(), WorldError> {
     let n = scenario.drones();
     let mut run = create_run_ports(&node, n, args)?;
     // Before any agent starts (a restarted world opens the boards its agents hold).
-    run.board = match crate::futex::board::WorldBoard::create(&args.run_id, n) {
+    let board = drone_layouts(args, n)
+        .map_err(|e| std::io::Error::other(e.to_string()))
+        .and_then(|layouts| crate::futex::board::WorldBoard::create(&args.run_id, &layouts));
+    run.board = match board {
         Ok(board) => Some(board),
         Err(e) => {
             tracing::warn!("no tick board ({e}); every agent waits on the iceoryx2 events");
@@ -185,8 +216,8 @@ pub fn run(args: &WorldArgs) -> Result<(), WorldError> {
     let early = if args.resume.is_none() {
         // The maps too: an agent then always subscribes after its map is out, and the
         // history reaches it at the world's next connection update (see `map::refresh`).
-        let created = create_drones(&node, n, false, &args.remote_drones)
-            .and_then(|d| map::publish_all(&d, &scenario, &args.run_id).map(|()| d));
+        let created = create_drones(args, n)
+            .and_then(|d| map::publish_all(&d.0, &scenario, &args.run_id).map(|()| d));
         match created {
             Ok(d) => Some(d),
             Err(e) => {
@@ -231,18 +262,16 @@ fn fly(
     run: &RunPorts,
     scenario: Arc<Scenario>,
     args: &WorldArgs,
-    early: Option<Vec<DronePorts>>,
+    early: Option<Drones>,
 ) -> Result<(), WorldError> {
-    let mut flight = start(node, run, scenario, args, early)?;
+    let (mut flight, listeners) = start(node, run, scenario, args, early)?;
     let waitset = WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
+        .create::<crate::drone::Drone>()
         .map_err(|e| WorldError::ipc("create waitset", e))?;
-    let _wake_guard = waitset
-        .attach_notification(&run.wake_listener)
-        .map_err(|e| WorldError::ipc("attach the wake listener", e))?;
+    let wakes = wake_set::WakeSet::attach(&waitset, &listeners)?;
     while !flight.engine.is_finished() && !flight.roster.stop_requested {
-        if !flight.tick(&waitset)? {
+        if !flight.tick(&waitset, &wakes)? {
             break;
         }
     }
@@ -256,16 +285,22 @@ fn start<'a>(
     run: &'a RunPorts,
     scenario: Arc<Scenario>,
     args: &'a WorldArgs,
-    early: Option<Vec<DronePorts>>,
-) -> Result<tick::Flight<'a>, WorldError> {
+    early: Option<Drones>,
+) -> Result<
+    (
+        tick::Flight<'a>,
+        Vec<iceoryx2::port::listener::Listener<crate::drone::Drone>>,
+    ),
+    WorldError,
+> {
     let n = scenario.drones();
     let resume = args.resume.is_some();
     let started = std::time::Instant::now();
-    let drones = match early {
+    let (drones, listeners) = match early {
         Some(d) => d,
         None => {
-            let d = create_drones(node, n, resume, &args.remote_drones)?;
-            map::publish_all(&d, &scenario, &args.run_id)?;
+            let d = create_drones(args, n)?;
+            map::publish_all(&d.0, &scenario, &args.run_id)?;
             d
         }
     };
@@ -300,7 +335,6 @@ fn start<'a>(
     // with the old world are given up after the loss timeout (their drones are lost).
     let required: Vec<bool> = (0..n).map(|i| engine.expects_command(i)).collect();
     let gave_up = connect::wait_for_agents(
-        node,
         &drones,
         run,
         &mut roster,
@@ -347,21 +381,13 @@ fn start<'a>(
         ..TickReport::default()
     };
     run.send_report(ready, &codec::encode("report", &ReportBody::Ready)?)?;
-    Ok(tick::Flight::new(
-        node,
-        run,
-        args,
-        drones,
-        engine,
-        roster,
-        lose_after_frames,
-    ))
+    let flight = tick::Flight::new(node, run, args, drones, engine, roster, lose_after_frames);
+    Ok((flight, listeners))
 }
 
 /// Re-admits lost drones whose new agent (pid from the orchestrator) is attached and owns
 /// its ports: the drone flies under commands again from this tick.
 fn reattach(
-    node: &Node<ipc::Service>,
     run: &RunPorts,
     drones: &[DronePorts],
     roster: &mut AgentRoster,
@@ -385,12 +411,12 @@ fn reattach(
     if !restoring.iter().any(|&r| r) {
         return;
     }
-    // The dead agent's ports hold the slots until its node is cleaned up.
-    let _ = node.try_cleanup_dead_nodes();
     for i in 0..restoring.len() {
         if !restoring[i] {
             continue;
         }
+        // The dead agent's ports hold the slots until its node is cleaned up.
+        let _ = drones[i].node.try_cleanup_dead_nodes();
         if engine.state().status[i] != crate::protocol::DRONE_LOST {
             restoring[i] = false;
             continue;
@@ -400,17 +426,28 @@ fn reattach(
         // run's restore wait (tick.rs, barrier) sees the HELLO within the wait whatever the
         // agent's start time. `map::refresh` updates only when the subscriber count changed,
         // which a dead subscriber replaced between two looks hides.
+        // A lost drone's map goes only to a subscriber of the process the orchestrator
+        // started for it (or a descendant): nobody else gets the drone's start and goal.
+        let expected = roster.expected_pid[i];
+        let released = expected != 0
+            && drones[i].map.release_to(|ids| {
+                let pids = connect::agent_node_pids(ids, expected);
+                ids.iter().all(|id| {
+                    pids.get(id)
+                        .is_some_and(|&p| lineage::is_self_or_descendant(p, expected))
+                })
+            });
+        if !released {
+            continue;
+        }
         drones[i].map.update();
-        match connect::try_reattach(node, run, &drones[i], i, roster) {
+        match connect::try_reattach(run, &drones[i], i, roster) {
             // The new agent waits for the map before it answers frames: re-admit it only
             // once it subscribed the map (history reaches it at the update below).
-            Ok(true)
-                if !drones[i]
-                    .map
-                    .subscribed_by(&drones[i].agent_node_ids(node.id())) => {}
+            Ok(true) if !drones[i].map.subscribed_by(&drones[i].agent_node_ids()) => {}
             Ok(true) => {
                 restoring[i] = false;
-                waiter.refresh(node, drones, i);
+                waiter.refresh(drones, i);
                 let _ = drones[i].sense.update_connections();
                 drones[i].map.update();
                 while let Ok(Some(_)) = drones[i].cmd.receive() {}

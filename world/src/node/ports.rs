@@ -13,14 +13,14 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 use crate::protocol::{self, Command, Control, SenseFrame, TickReport, MAX_DRONES};
 
+use crate::drone::Drone;
 use crate::futex::board::WorldBoard;
-use crate::futex::Fast;
 
 use super::map::MapPort;
 use super::WorldError;
 
 /// `create()` for a fresh world, `open_or_create()` for a resumed one (the agents kept
-/// the services alive while the old world died; opening cleans its dead node).
+/// the services alive while the old world died; its dead node is cleaned first).
 macro_rules! create_or_open {
     ($builder:expr, $resume:expr) => {{
         let b = $builder;
@@ -32,21 +32,31 @@ macro_rules! create_or_open {
     }};
 }
 
-/// Everything the world holds for one drone. Each service admits exactly one port besides
-/// the world's own (`max_* = 1`, `max_nodes = 2`): the slot of drone i's agent. The
-/// wake-ups go through the run-wide [`RunPorts::tick_notifier`] (world → agents) and
-/// [`RunPorts::wake_listener`] (agents → world).
+/// Everything the world holds for one drone: its own node of the [`Drone`] variant in the
+/// drone's folder (`protocol::DroneLayout`), and on it the drone's five services. Each
+/// admits exactly one port of each kind besides the world's (`max_* = 1`,
+/// `max_nodes = 2`): the slot of drone i's agent.
 pub struct DronePorts {
     /// `drone/<i>/sense` pub-sub.
-    pub sense_service: publish_subscribe::PortFactory<ipc::Service, SenseFrame, ()>,
+    pub sense_service: publish_subscribe::PortFactory<Drone, SenseFrame, ()>,
     /// `drone/<i>/cmd` pub-sub.
-    pub cmd_service: publish_subscribe::PortFactory<ipc::Service, Command, ()>,
+    pub cmd_service: publish_subscribe::PortFactory<Drone, Command, ()>,
     /// Frames out.
-    pub sense: Publisher<ipc::Service, SenseFrame, ()>,
+    pub sense: Publisher<Drone, SenseFrame, ()>,
     /// Commands in.
-    pub cmd: Subscriber<ipc::Service, Command, ()>,
+    pub cmd: Subscriber<Drone, Command, ()>,
     /// `drone/<i>/map`: this drone's own map.
     pub map: MapPort,
+    /// `drone/<i>/wake`: the agent notifies after its command, the world listens.
+    pub wake_service: event::PortFactory<Drone>,
+    /// `drone/<i>/tick`: the world notifies once the frame is out, the agent listens.
+    pub tick_service: event::PortFactory<Drone>,
+    /// The world's notifier on `drone/<i>/tick` (the only one the service admits).
+    pub tick_notifier: Notifier<Drone>,
+    /// Where the drone's files are (the world's side).
+    pub layout: protocol::DroneLayout,
+    /// The world's node in the drone's folder (last: dropped after its ports).
+    pub node: Node<Drone>,
 }
 
 /// Commands buffered per drone: enough to see (and count) a burst of stale commands.
@@ -73,19 +83,50 @@ enum CreateOrOpen<C: std::error::Error, O: std::error::Error> {
     Open(O),
 }
 
+/// Wake-up ports of drone i's agent beyond its own (a restarted agent whose predecessor's
+/// dead node is not cleaned up yet).
+pub const WAKE_SPARE_PORTS: usize = 2;
+
 impl DronePorts {
-    /// Creates drone `i`'s three services (sense, cmd, map) and attaches the world's side. A resumed world
-    /// (`resume`) opens them instead where they still exist: the agents held on to them
-    /// while the old world died (its dead node is cleaned when the service is opened).
+    /// Creates drone `i`'s node (in `layout`) and its five services (sense, cmd, map,
+    /// wake, tick) and attaches the world's side; returns the world's wake listener apart
+    /// (the flight's WaitSet borrows it, see `wait::WakeSet`). A resumed world (`resume`) opens them
+    /// instead where they still exist: the agents held on to them while the old world died
+    /// (the dead world's node in the drone's folder is cleaned first: it holds one of each
+    /// service's two node slots).
     ///
     /// `slots`: ports of each kind the agent side may hold: 1, or more for a
     /// remote drone's link (`node/remote.rs`); the node limit stays 2 either way.
     pub fn create(
-        node: &Node<ipc::Service>,
+        run_id: &str,
+        layout: protocol::DroneLayout,
         i: u32,
         resume: bool,
         slots: usize,
-    ) -> Result<Self, WorldError> {
+    ) -> Result<(Self, Listener<Drone>), WorldError> {
+        crate::futex::board::create_folder(&layout.folder())
+            .map_err(|e| drone_err(i, "create the drone's folder", e))?;
+        let alias = layout
+            .alias(run_id, i)
+            .map_err(|e| drone_err(i, "lay out the drone's folder", e))?;
+        if let Some((link, target)) = alias {
+            crate::futex::board::create_alias(&link, &target)
+                .map_err(|e| drone_err(i, "create the drone folder's alias", e))?;
+        }
+        let config = layout
+            .config(run_id)
+            .map_err(|e| drone_err(i, "configure the drone's folder", e))?;
+        let node = NodeBuilder::new()
+            .name(&NodeName::new(&format!("world-{i}")).map_err(|e| drone_err(i, "node name", e))?)
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Drone>()
+            .map_err(|e| drone_err(i, "create the world's node in the drone's folder", e))?;
+        if resume {
+            // The dead world's node of this drone still holds one of each service's two
+            // node slots (the orchestrator cleans only the run's own folder).
+            let _ = node.try_cleanup_dead_nodes();
+        }
         let sense_name =
             protocol::sense(i).map_err(|e| drone_err(i, "name the sense service", e))?;
         let cmd_name = protocol::cmd(i).map_err(|e| drone_err(i, "name the cmd service", e))?;
@@ -121,29 +162,81 @@ impl DronePorts {
             .subscriber_builder()
             .create()
             .map_err(|e| drone_err(i, "create the cmd subscriber", e))?;
-        Ok(DronePorts {
+        let event_slots = slots + WAKE_SPARE_PORTS;
+        let wake_service = create_or_open!(
+            node.service_builder(&protocol::wake(i).map_err(|e| drone_err(i, "wake name", e))?)
+                .event()
+                .max_listeners(1)
+                .max_notifiers(event_slots)
+                .max_nodes(2 + WAKE_SPARE_PORTS)
+                // Any id: the agents of protocol 3 notified with their drone id.
+                .event_id_max_value(MAX_DRONES),
+            resume
+        )
+        .map_err(|e| drone_err(i, "create the wake service", e))?;
+        let wake_listener = wake_service
+            .listener_builder()
+            .create()
+            .map_err(|e| drone_err(i, "create the wake listener", e))?;
+        let tick_service = create_or_open!(
+            node.service_builder(&protocol::tick(i).map_err(|e| drone_err(i, "tick name", e))?)
+                .event()
+                .max_notifiers(1)
+                .max_listeners(event_slots)
+                .max_nodes(2 + WAKE_SPARE_PORTS),
+            resume
+        )
+        .map_err(|e| drone_err(i, "create the tick service", e))?;
+        let tick_notifier = tick_service
+            .notifier_builder()
+            .create()
+            .map_err(|e| drone_err(i, "create the tick notifier", e))?;
+        let map = MapPort::create(&node, i, resume, slots)?;
+        let ports = DronePorts {
             sense_service,
             cmd_service,
             sense,
             cmd,
-            map: MapPort::create(node, i, resume, slots)?,
-        })
+            map,
+            wake_service,
+            tick_service,
+            tick_notifier,
+            layout,
+            node,
+        };
+        Ok((ports, wake_listener))
+    }
+
+    /// Nodes holding a notifier of this drone's wake service and a listener of its tick
+    /// service.
+    fn wake_port_nodes(&self) -> (BTreeSet<UniqueNodeId>, BTreeSet<UniqueNodeId>) {
+        let (mut notifiers, mut listeners) = (BTreeSet::new(), BTreeSet::new());
+        self.wake_service.dynamic_config().list_notifiers(|d| {
+            notifiers.insert(d.node_id);
+            CallbackProgression::Continue
+        });
+        self.tick_service.dynamic_config().list_listeners(|d| {
+            listeners.insert(d.node_id);
+            CallbackProgression::Continue
+        });
+        (notifiers, listeners)
     }
 
     /// True when the agent's ports are attached: one subscriber and one publisher besides
-    /// the world's, and on the publisher's node a notifier of `world/wake` and a listener of
-    /// `world/tick` (`shared`, from [`RunPorts::shared_port_nodes`]), or, for an agent on
-    /// the tick board (`on_board`), no listener: it waits on the board.
-    pub fn agent_attached(&self, shared: &SharedPortNodes, on_board: bool) -> bool {
+    /// the world's, and on the publisher's node a notifier of `drone/<i>/wake` and a
+    /// listener of `drone/<i>/tick`, or, for an agent on the tick board (`on_board`), no
+    /// listener: it waits on the board.
+    pub fn agent_attached(&self, on_board: bool) -> bool {
         if self.sense_service.dynamic_config().number_of_subscribers() != 1
             || self.cmd_service.dynamic_config().number_of_publishers() != 1
         {
             return false;
         }
+        let (notifiers, listeners) = self.wake_port_nodes();
         let mut attached = false;
         self.cmd_service.dynamic_config().list_publishers(|d| {
-            attached |= shared.wake_notifiers.contains(&d.node_id)
-                && (on_board || shared.listens_to_ticks(&d.node_id));
+            attached |=
+                notifiers.contains(&d.node_id) && (on_board || listeners.contains(&d.node_id));
             CallbackProgression::Continue
         });
         attached
@@ -161,10 +254,8 @@ impl DronePorts {
     }
 
     /// Node ids of the agent-side ports of drone i's own channels (subscriber, publisher).
-    pub fn agent_node_ids(
-        &self,
-        world: &iceoryx2::identifiers::UniqueNodeId,
-    ) -> Vec<iceoryx2::identifiers::UniqueNodeId> {
+    pub fn agent_node_ids(&self) -> Vec<UniqueNodeId> {
+        let world = self.node.id();
         let mut ids = Vec::with_capacity(2);
         self.sense_service.dynamic_config().list_subscribers(|d| {
             ids.push(d.node_id);
@@ -179,46 +270,12 @@ impl DronePorts {
     }
 }
 
-/// Nodes holding a port on the run-wide wake-up services (see [`DronePorts::agent_attached`]).
-#[derive(Debug, Default)]
-pub struct SharedPortNodes {
-    /// Nodes with a `world/wake` notifier.
-    pub wake_notifiers: BTreeSet<UniqueNodeId>,
-    /// Nodes with a `world/tick` listener.
-    pub tick_listeners: BTreeSet<UniqueNodeId>,
-    /// Processes with a `world/tick-fast` listener (a built-in agent listens there from its
-    /// second node, of the futex variant: same process, another node id).
-    pub tick_fast_pids: BTreeSet<libc::pid_t>,
-}
-
-impl SharedPortNodes {
-    /// True when `node` (or, for the futex variant, its process) listens to a tick service.
-    pub fn listens_to_ticks(&self, node: &UniqueNodeId) -> bool {
-        self.tick_listeners.contains(node)
-            || node
-                .pid::<ipc::Service>()
-                .is_ok_and(|p| self.tick_fast_pids.contains(&p.value()))
-    }
-}
-
 /// The world's run-wide ports.
 pub struct RunPorts {
     /// `world/report` publisher (TickReport header + bincode body).
     pub report: Publisher<ipc::Service, [u8], TickReport>,
     /// `world/control` subscriber.
     pub control: Subscriber<ipc::Service, Control, ()>,
-    /// `world/wake`: the one wake-up every agent notifies (event id = drone id).
-    pub wake_service: event::PortFactory<ipc::Service>,
-    /// The world's listener on `world/wake` (the only one the service admits).
-    pub wake_listener: Listener<ipc::Service>,
-    /// `world/tick`: the one wake-up the world notifies per tick, every agent listens.
-    pub tick_service: event::PortFactory<ipc::Service>,
-    /// The world's notifier on `world/tick` (the only one the service admits).
-    pub tick_notifier: Notifier<ipc::Service>,
-    /// `world/tick-fast`: the same wake-up in the futex variant, for built-in agents.
-    pub tick_fast_service: event::PortFactory<Fast>,
-    /// The world's notifier on `world/tick-fast` (the only one the service admits).
-    pub tick_fast_notifier: Notifier<Fast>,
     /// This world incarnation's session token, stamped on every report.
     pub token: crate::session::Token,
     /// The tick board (`crate::futex::board`): one futex wake-up per tick for the built-in
@@ -226,12 +283,7 @@ pub struct RunPorts {
     pub board: Option<WorldBoard>,
     _report_service: publish_subscribe::PortFactory<ipc::Service, [u8], TickReport>,
     _control_service: publish_subscribe::PortFactory<ipc::Service, Control, ()>,
-    /// The world's node of the futex variant (last: dropped after its ports).
-    _fast_node: Node<Fast>,
 }
-
-/// Notifier slots of `world/wake` beyond one per drone (restarts overlapping a cleanup).
-pub const WAKE_SPARE_PORTS: usize = 8;
 
 /// Publisher slots of `world/report`: the world's, plus spares so that a process squatting
 /// on a dead world's slot cannot keep the restarted world from reporting (the orchestrator
@@ -286,13 +338,12 @@ fn report_slice_estimate(drones: usize, record_frames: bool) -> usize {
 }
 
 impl RunPorts {
-    /// Creates the run-wide services: control first (the orchestrator may already publish),
-    /// then the two wake-ups and the report.
+    /// Creates the run-wide services (the orchestrator's alone): control first (the
+    /// orchestrator may already publish), then the report.
     pub fn create(
         node: &Node<ipc::Service>,
         drones: usize,
         record_frames: bool,
-        resume: bool,
         token: crate::session::Token,
     ) -> Result<Self, WorldError> {
         let control_svc = control_service(node)?;
@@ -300,56 +351,6 @@ impl RunPorts {
             .subscriber_builder()
             .create()
             .map_err(|e| ipc_err("control subscriber", e))?;
-        let wake_svc = create_or_open!(
-            node.service_builder(&protocol::wake().map_err(|e| ipc_err("wake name", e))?)
-                .event()
-                .max_listeners(1)
-                // One per agent, plus slack for restarted agents whose predecessor's dead
-                // node is not cleaned yet.
-                .max_notifiers(drones.max(1) + WAKE_SPARE_PORTS)
-                .max_nodes(drones + WAKE_SPARE_PORTS + 2)
-                .event_id_max_value(drones.max(1)),
-            resume
-        )
-        .map_err(|e| ipc_err("create wake", e))?;
-        let wake_listener = wake_svc
-            .listener_builder()
-            .create()
-            .map_err(|e| ipc_err("wake listener", e))?;
-        let tick_svc = create_or_open!(
-            node.service_builder(&protocol::tick().map_err(|e| ipc_err("tick name", e))?)
-                .event()
-                .max_notifiers(1)
-                // One per agent, plus slack for restarted agents (as for `world/wake`).
-                .max_listeners(drones.max(1) + WAKE_SPARE_PORTS)
-                .max_nodes(drones + WAKE_SPARE_PORTS + 2),
-            resume
-        )
-        .map_err(|e| ipc_err("create tick", e))?;
-        let tick_notifier = tick_svc
-            .notifier_builder()
-            .create()
-            .map_err(|e| ipc_err("tick notifier", e))?;
-        let fast_node = NodeBuilder::new()
-            .name(&NodeName::new("world-fast").map_err(|e| ipc_err("node name", e))?)
-            .config(node.config())
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<Fast>()
-            .map_err(|e| ipc_err("create the world's futex node", e))?;
-        let tick_fast_svc = create_or_open!(
-            fast_node
-                .service_builder(&protocol::tick_fast().map_err(|e| ipc_err("tick name", e))?)
-                .event()
-                .max_notifiers(1)
-                .max_listeners(drones.max(1) + WAKE_SPARE_PORTS)
-                .max_nodes(drones + WAKE_SPARE_PORTS + 2),
-            resume
-        )
-        .map_err(|e| ipc_err("create tick-fast", e))?;
-        let tick_fast_notifier = tick_fast_svc
-            .notifier_builder()
-            .create()
-            .map_err(|e| ipc_err("tick-fast notifier", e))?;
         let report_svc = report_service(node)?;
         let report = report_svc
             .publisher_builder()
@@ -361,17 +362,10 @@ impl RunPorts {
         Ok(RunPorts {
             report,
             control,
-            wake_service: wake_svc,
-            wake_listener,
-            tick_service: tick_svc,
-            tick_notifier,
-            tick_fast_service: tick_fast_svc,
-            tick_fast_notifier,
             token,
             board: None,
             _report_service: report_svc,
             _control_service: control_svc,
-            _fast_node: fast_node,
         })
     }
 
@@ -392,43 +386,17 @@ impl RunPorts {
         &self._control_service
     }
 
-    /// The id of the world's node of the futex variant (it holds the tick-fast notifier).
-    pub fn fast_node_id(&self) -> UniqueNodeId {
-        *self._fast_node.id()
-    }
-
-    /// Nodes holding a notifier of `world/wake` or a listener of `world/tick`.
-    pub fn shared_port_nodes(&self) -> SharedPortNodes {
-        let mut nodes = SharedPortNodes::default();
-        self.wake_service.dynamic_config().list_notifiers(|d| {
-            nodes.wake_notifiers.insert(d.node_id);
-            CallbackProgression::Continue
-        });
-        self.tick_service.dynamic_config().list_listeners(|d| {
-            nodes.tick_listeners.insert(d.node_id);
-            CallbackProgression::Continue
-        });
-        self.tick_fast_service.dynamic_config().list_listeners(|d| {
-            if let Ok(pid) = d.node_id.pid::<Fast>() {
-                nodes.tick_fast_pids.insert(pid.value());
-            }
-            CallbackProgression::Continue
-        });
-        nodes
-    }
-
-    /// Wakes every agent: the frames of this tick are out (or the stop frames).
-    /// The tick's wake-up, once its frames are out: the board for the agents on it,
-    /// `world/tick` for the others, and `world/tick-fast` only when `fast` (some drone's
-    /// agent is not on the board).
-    pub fn notify_tick(&self, fast: bool) {
+    /// The tick's wake-up, once the frames are out (or the stop frames): the board for
+    /// the agents on it (one `FUTEX_WAKE` for all), `drone/<i>/tick` for the others.
+    pub fn notify_tick(&self, drones: &[DronePorts]) {
         if let Some(board) = &self.board {
             board.publish_tick();
         }
-        // A failure here is a listener gone (a dead agent): the others were notified.
-        let _ = self.tick_notifier.notify();
-        if fast || self.board.is_none() {
-            let _ = self.tick_fast_notifier.notify();
+        for (i, d) in drones.iter().enumerate() {
+            if !self.on_board(i) {
+                // A failure here is a listener gone (a dead agent): the others were notified.
+                let _ = d.tick_notifier.notify();
+            }
         }
     }
 

@@ -29,24 +29,20 @@ pub const SCAN_PERIOD: Duration = Duration::from_secs(1);
 /// Where a port was found.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 enum Place {
-    /// One of drone i's services (sense, cmd, map): only its agent may be there.
+    /// One of drone i's services (sense, cmd, map, wake, tick): only its agent may be there.
     Drone(usize),
-    /// `world/wake` notifiers and `world/tick` listeners: any drone's agent may be there.
-    Shared,
     /// `world/report` or `world/control`: only the orchestrator may be there.
     Orchestrator,
-    /// The map publishers, the wake listener and the tick notifier: the world's alone.
+    /// The map publishers, the wake listeners and the tick notifiers: the world's alone.
     World,
 }
 
 /// One port of a node other than the world's.
 struct Port {
     place: Place,
-    /// `drone/3/map subscriber`, `world/wake notifier`, `drone/3/cmd publisher`, …
+    /// `drone/3/map subscriber`, `drone/3/wake notifier`, `drone/3/cmd publisher`, …
     what: String,
     node: UniqueNodeId,
-    /// An admitted agent's process may hold it from any of its nodes (`world/tick-fast`).
-    same_process: bool,
 }
 
 /// State of the scan across a run.
@@ -72,15 +68,14 @@ impl Scanner {
     /// A scanner knowing the world's own services.
     pub fn new(run: &RunPorts, drones: &[DronePorts]) -> Self {
         let mut own = BTreeSet::new();
-        own.insert(*run.wake_service.service_hash());
-        own.insert(*run.tick_service.service_hash());
-        own.insert(*run.tick_fast_service.service_hash());
         own.insert(*run.report_factory().service_hash());
         own.insert(*run.control_factory().service_hash());
         for d in drones {
             own.insert(*d.sense_service.service_hash());
             own.insert(*d.cmd_service.service_hash());
             own.insert(*d.map.service.service_hash());
+            own.insert(*d.wake_service.service_hash());
+            own.insert(*d.tick_service.service_hash());
         }
         // The single control publisher slot is the one whose authenticated messages admitted
         // the agents, and the single report subscriber reads our reports: the orchestrator's.
@@ -141,30 +136,23 @@ impl Scanner {
                 set.insert(h);
             }
         }
-        let world = *node.id();
-        let world_fast = run.fast_node_id();
-        // A built-in agent's `world/tick-fast` listener is on its second node (futex
-        // variant), known by its process: the pid is part of the node id.
-        let agent_pids: BTreeSet<i32> = self
-            .agent_nodes
-            .iter()
-            .flatten()
-            .filter_map(|n| n.pid::<ipc::Service>().ok().map(|p| p.value()))
-            .collect();
+        let mut world: BTreeSet<UniqueNodeId> = drones.iter().map(|d| *d.node.id()).collect();
+        world.insert(*node.id());
         let suspects: Vec<Port> = ports(run, drones)
             .into_iter()
-            .filter(|p| p.node != world && p.node != world_fast && !self.is_agent(p, &agent_pids))
+            .filter(|p| !world.contains(&p.node) && !self.is_agent(p))
             .collect();
         // Pids are read only when someone unknown is attached (a restarted agent before its
-        // admission, a dead node not cleaned up yet, or an intruder).
-        let pids = if suspects.is_empty() {
-            BTreeMap::new()
-        } else {
-            live_node_pids(node.config())
-        };
+        // admission, a dead node not cleaned up yet, or an intruder), in the folder of the
+        // place it is attached to.
+        let mut pids: BTreeMap<Place, BTreeMap<UniqueNodeId, u32>> = BTreeMap::new();
         for p in suspects {
+            let known = pids.entry(p.place).or_insert_with(|| match p.place {
+                Place::Drone(i) => live_node_pids(drones[i].node.config()),
+                _ => live_node_pids(node.config()),
+            });
             // A dead node's ports linger until it is cleaned up: it is nobody now.
-            let Some(&pid) = pids.get(&p.node) else {
+            let Some(&pid) = known.get(&p.node) else {
                 continue;
             };
             if self.expected(p.place, pid, roster) {
@@ -196,6 +184,9 @@ impl Scanner {
             roster.intruders.record(key, drone, detail);
         }
         self.foreign_services(node.config(), roster);
+        for d in drones {
+            self.foreign_services(d.node.config(), roster);
+        }
         let cost = started.elapsed();
         if !self.measured {
             self.measured = true;
@@ -205,14 +196,9 @@ impl Scanner {
     }
 
     /// True when the port's node is an agent admitted where the port is.
-    fn is_agent(&self, p: &Port, agent_pids: &BTreeSet<i32>) -> bool {
+    fn is_agent(&self, p: &Port) -> bool {
         match p.place {
             Place::Drone(i) => self.agent_nodes[i].contains(&p.node),
-            Place::Shared if p.same_process => p
-                .node
-                .pid::<ipc::Service>()
-                .is_ok_and(|pid| agent_pids.contains(&pid.value())),
-            Place::Shared => self.agent_nodes.iter().any(|s| s.contains(&p.node)),
             Place::Orchestrator => self.orchestrator.contains(&p.node),
             Place::World => false,
         }
@@ -226,7 +212,6 @@ impl Scanner {
         let agent = |i: usize| of(roster.expected_pid[i]) || of(roster.flying_pid[i]);
         match place {
             Place::Drone(i) => agent(i),
-            Place::Shared => (0..roster.expected_pid.len()).any(agent),
             Place::Orchestrator => pid == self.parent_pid,
             Place::World => false,
         }
@@ -305,8 +290,6 @@ impl Scanner {
     }
 }
 
-const TICK_FAST_LISTENER: &str = "world/tick-fast listener";
-
 /// Every port on the world's own services, with its node.
 fn ports(run: &RunPorts, drones: &[DronePorts]) -> Vec<Port> {
     let mut out = Vec::new();
@@ -315,7 +298,6 @@ fn ports(run: &RunPorts, drones: &[DronePorts]) -> Vec<Port> {
             place,
             what: what.to_string(),
             node,
-            same_process: what == TICK_FAST_LISTENER,
         })
     };
     for (i, d) in drones.iter().enumerate() {
@@ -358,34 +340,25 @@ fn ports(run: &RunPorts, drones: &[DronePorts]) -> Vec<Port> {
             );
             CallbackProgression::Continue
         });
+        let wake = d.wake_service.dynamic_config();
+        wake.list_notifiers(|p| {
+            add(at, &format!("drone/{i}/wake notifier"), p.node_id);
+            CallbackProgression::Continue
+        });
+        wake.list_listeners(|p| {
+            add(Place::World, &format!("drone/{i}/wake listener"), p.node_id);
+            CallbackProgression::Continue
+        });
+        let tick = d.tick_service.dynamic_config();
+        tick.list_listeners(|p| {
+            add(at, &format!("drone/{i}/tick listener"), p.node_id);
+            CallbackProgression::Continue
+        });
+        tick.list_notifiers(|p| {
+            add(Place::World, &format!("drone/{i}/tick notifier"), p.node_id);
+            CallbackProgression::Continue
+        });
     }
-    let wake = run.wake_service.dynamic_config();
-    wake.list_notifiers(|p| {
-        add(Place::Shared, "world/wake notifier", p.node_id);
-        CallbackProgression::Continue
-    });
-    wake.list_listeners(|p| {
-        add(Place::World, "world/wake listener", p.node_id);
-        CallbackProgression::Continue
-    });
-    let tick = run.tick_service.dynamic_config();
-    tick.list_listeners(|p| {
-        add(Place::Shared, "world/tick listener", p.node_id);
-        CallbackProgression::Continue
-    });
-    tick.list_notifiers(|p| {
-        add(Place::World, "world/tick notifier", p.node_id);
-        CallbackProgression::Continue
-    });
-    let tick_fast = run.tick_fast_service.dynamic_config();
-    tick_fast.list_listeners(|p| {
-        add(Place::Shared, TICK_FAST_LISTENER, p.node_id);
-        CallbackProgression::Continue
-    });
-    tick_fast.list_notifiers(|p| {
-        add(Place::World, "world/tick-fast notifier", p.node_id);
-        CallbackProgression::Continue
-    });
     let report = run.report_factory().dynamic_config();
     report.list_publishers(|p| {
         add(Place::Orchestrator, "world/report publisher", p.node_id);

@@ -9,6 +9,7 @@ use iceoryx2::prelude::*;
 use super::{connect, realtime, scan, wait, AgentRoster, DronePorts, RunPorts, WorldArgs};
 use super::{reattach, WorldError};
 use crate::clock::monotonic_ns;
+use crate::drone::Drone;
 use crate::engine::{Engine, Stamps};
 use crate::protocol::{
     codec, ReportBody, TickReport, FRAME_STOP, REPORT_CHECKPOINT, REPORT_DONE, REPORT_TICK,
@@ -61,7 +62,7 @@ impl<'a> Flight<'a> {
         let n = drones.len();
         let scenario = engine.scenario().clone();
         let resume = args.resume.is_some();
-        let mut waiter = wait::CommandWaiter::new(node, &drones);
+        let mut waiter = wait::CommandWaiter::new(&drones);
         waiter.set_yield_window_us(scenario.run.wake_yield_us);
         let schedule = args
             .realtime_hz
@@ -106,7 +107,11 @@ impl<'a> Flight<'a> {
     }
 
     /// One tick; false when the orchestrator stopped the run at the barrier.
-    pub(super) fn tick(&mut self, waitset: &WaitSet<ipc::Service>) -> Result<bool, WorldError> {
+    pub(super) fn tick(
+        &mut self,
+        waitset: &WaitSet<Drone>,
+        wakes: &super::wake_set::WakeSet,
+    ) -> Result<bool, WorldError> {
         self.housekeeping()?;
         let tick = self.engine.tick();
         self.checkpoint(tick)?;
@@ -117,7 +122,7 @@ impl<'a> Flight<'a> {
             s.sleep_until_start(tick);
         }
         let first_send_ns = self.frames_out()?;
-        let (outcome, last_in_ns) = self.gather(waitset, tick)?;
+        let (outcome, last_in_ns) = self.gather(waitset, wakes, tick)?;
         self.apply_and_report(tick, outcome, first_send_ns, last_in_ns)?;
         Ok(true)
     }
@@ -143,7 +148,6 @@ impl<'a> Flight<'a> {
 
     fn reattach(&mut self) {
         reattach(
-            self.node,
             self.run,
             &self.drones,
             &mut self.roster,
@@ -235,12 +239,9 @@ impl<'a> Flight<'a> {
                 .send()
                 .map_err(|e| crate::IpcError::drone(i as u32, "send frame", e))?;
         }
-        // One wake-up for every agent once all frames are out.
-        let off_board = |i: usize| {
-            self.engine.expects_command(i)
-                && !self.run.board.as_ref().is_some_and(|b| b.attached(i))
-        };
-        self.run.notify_tick((0..self.drones.len()).any(off_board));
+        // The wake-ups once all frames are out: one futex wake for the board, one event per
+        // other agent.
+        self.run.notify_tick(&self.drones);
         Ok(first_send_ns)
     }
 
@@ -249,7 +250,8 @@ impl<'a> Flight<'a> {
     /// them and when the last came in.
     fn gather(
         &mut self,
-        waitset: &WaitSet<ipc::Service>,
+        waitset: &WaitSet<Drone>,
+        wakes: &super::wake_set::WakeSet,
         tick: u64,
     ) -> Result<(wait::Collected, u64), WorldError> {
         let n = self.drones.len();
@@ -261,8 +263,7 @@ impl<'a> Flight<'a> {
         let resend = |i: usize| super::remote::resend_frame(&drones[i], engine.frame(i));
         let mut outcome = self.waiter.collect(
             waitset,
-            &self.run.wake_listener,
-            self.node,
+            wakes,
             &self.drones,
             tick,
             &self.expected,
@@ -392,7 +393,7 @@ impl<'a> Flight<'a> {
             frame.flags |= FRAME_STOP;
             let _ = ports.sense.send_copy(frame);
         }
-        self.run.notify_tick(true);
+        self.run.notify_tick(&self.drones);
         let done = TickReport {
             tick: self.engine.tick(),
             kind: REPORT_DONE,

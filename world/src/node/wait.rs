@@ -1,19 +1,20 @@
 //! Fan-in: wait for this tick's command of every live agent, with a loss timeout. Wake-ups
-//! come from the one shared `world/wake` event (agent i notifies with event id i; the ids
-//! coalesce in a shared-memory bit set, so one wake-up can carry many agents' answers); an
-//! agent whose process died is declared lost at once instead of after the timeout.
+//! come from each drone's own `drone/<i>/wake` event (one WaitSet over all of them, see
+//! `wake_set`) or from the tick board (`board_wait`); an agent whose process died is declared lost at
+//! once instead of after the timeout.
 use std::time::{Duration, Instant};
-
-use iceoryx2::port::listener::Listener;
 
 use iceoryx2::identifiers::UniqueNodeId;
 use iceoryx2::prelude::*;
+
+use crate::drone::Drone;
 
 use crate::clock::monotonic_ns;
 use crate::engine::Rejection;
 use crate::protocol::Command;
 use crate::session::Token;
 
+use super::board_wait::{wait_on_board, ArrivalOrder, BoardWait, BOARD_SLICE};
 use super::connect::dead_nodes;
 use super::ports::DronePorts;
 use super::WorldError;
@@ -51,8 +52,8 @@ const LIVENESS_CHECK_AFTER: Duration = Duration::from_millis(100);
 
 impl CommandWaiter {
     /// A waiter for `drones`' agents (the wake listener is attached to the caller's WaitSet).
-    pub fn new(node: &Node<ipc::Service>, drones: &[DronePorts]) -> Self {
-        let agent_nodes = drones.iter().map(|d| d.agent_node_ids(node.id())).collect();
+    pub fn new(drones: &[DronePorts]) -> Self {
+        let agent_nodes = drones.iter().map(|d| d.agent_node_ids()).collect();
         CommandWaiter {
             agent_nodes,
             yield_window: None,
@@ -69,37 +70,33 @@ impl CommandWaiter {
     /// True when drone `i`'s agent died: its node is listed `Dead`, or its ports are gone
     /// from the drone's services (another process's node creation already cleaned the dead
     /// node up; a live agent's ports are never removed by anyone else).
-    fn is_dead(
-        &self,
-        node: &Node<ipc::Service>,
-        drones: &[DronePorts],
-        i: usize,
-        dead: &std::collections::BTreeSet<UniqueNodeId>,
-    ) -> bool {
+    fn is_dead(&self, drones: &[DronePorts], i: usize) -> bool {
         let ids = &self.agent_nodes[i];
-        if ids.iter().any(|id| dead.contains(id)) {
-            return true;
+        if !ids.is_empty() {
+            let dead = dead_nodes(drones[i].node.config());
+            if ids.iter().any(|id| dead.contains(id)) {
+                return true;
+            }
         }
-        let current = drones[i].agent_node_ids(node.id());
+        let current = drones[i].agent_node_ids();
         !ids.is_empty() && ids.iter().any(|id| !current.contains(id))
     }
 
     /// Re-reads which nodes hold drone `i`'s agent-side ports (after a restart).
-    pub fn refresh(&mut self, node: &Node<ipc::Service>, drones: &[DronePorts], i: usize) {
-        self.agent_nodes[i] = drones[i].agent_node_ids(node.id());
+    pub fn refresh(&mut self, drones: &[DronePorts], i: usize) {
+        self.agent_nodes[i] = drones[i].agent_node_ids();
     }
 
     /// Collects the commands for `tick` from every drone with `expected[i]`, until all are in
     /// or `loss_timeout` passed; silent or dead agents are reported in `lost`. With
     /// `realtime_deadline`, waits only until that instant: drones without a command are
     /// `missed` (dead ones are still `lost`); the caller decides when silence means loss.
-    /// `waitset` has exactly `wake` attached.
+    /// `waitset` has exactly the listeners of `wakes` attached.
     #[allow(clippy::too_many_arguments)]
     pub fn collect(
         &mut self,
-        waitset: &WaitSet<ipc::Service>,
-        wake: &Listener<ipc::Service>,
-        node: &Node<ipc::Service>,
+        waitset: &WaitSet<Drone>,
+        wakes: &super::wake_set::WakeSet,
         drones: &[DronePorts],
         tick: u64,
         expected: &[bool],
@@ -171,21 +168,20 @@ impl CommandWaiter {
                 got = k;
             } else {
                 if on_board == BoardWait::Mixed {
-                    // A missing drone's agent answers on `world/wake` only, another on the
+                    // A missing drone's agent answers on its wake event only, another on the
                     // board: wake up at least every BOARD_SLICE to look at the latter.
                     slice = slice.min(BOARD_SLICE);
                 }
                 waitset
                     .wait_and_process_once_with_timeout(
-                        |_| {
-                            // Every pending id at once; an id names a drone whose channel
-                            // may hold a command (forged or repeated ids only cost a look).
-                            let _ = wake.try_wait(|activation| {
-                                let i = activation.id.as_value();
+                        |id| {
+                            // A fired listener names a drone whose channel may hold a
+                            // command (a repeated wake-up only costs a look).
+                            if let Some(i) = wakes.fired(&id) {
                                 if i < n && expected[i] && out.commands[i].is_none() {
                                     got += drain(drones, i, tick, tokens, &mut out);
                                 }
-                            });
+                            }
                             CallbackProgression::Continue
                         },
                         slice,
@@ -211,20 +207,16 @@ impl CommandWaiter {
                 }
                 // Only an explicit Dead state counts: a node being listed while another
                 // process creates or removes files must not look dead.
-                let dead = dead_nodes(node.config());
-                let before = out.lost.len();
                 for i in 0..n {
                     if expected[i]
                         && out.commands[i].is_none()
                         && !out.lost.iter().any(|(d, _)| *d == i)
-                        && self.is_dead(node, drones, i, &dead)
+                        && self.is_dead(drones, i)
                     {
                         out.lost.push((i, "agent process died".to_string()));
+                        let _ = drones[i].node.try_cleanup_dead_nodes();
                         missing -= 1;
                     }
-                }
-                if out.lost.len() > before {
-                    let _ = node.try_cleanup_dead_nodes();
                 }
             }
         }
@@ -232,17 +224,12 @@ impl CommandWaiter {
             let silent: Vec<usize> = (0..n)
                 .filter(|&i| expected[i] && out.commands[i].is_none())
                 .collect();
-            if !silent.is_empty() {
-                let dead = dead_nodes(node.config());
-                for i in silent {
-                    if self.is_dead(node, drones, i, &dead) {
-                        out.lost.push((i, "agent process died".to_string()));
-                    } else {
-                        out.missed.push(i);
-                    }
-                }
-                if !out.lost.is_empty() {
-                    let _ = node.try_cleanup_dead_nodes();
+            for i in silent {
+                if self.is_dead(drones, i) {
+                    out.lost.push((i, "agent process died".to_string()));
+                    let _ = drones[i].node.try_cleanup_dead_nodes();
+                } else {
+                    out.missed.push(i);
                 }
             }
             return Ok(out);
@@ -266,7 +253,7 @@ impl CommandWaiter {
 
 /// Drains the channels of the expected drones without this tick's command (and not lost)
 /// that hold samples; returns how many of this tick's commands came.
-fn sweep(
+pub(super) fn sweep(
     drones: &[DronePorts],
     expected: &[bool],
     tick: u64,
@@ -289,7 +276,7 @@ fn sweep(
 /// Takes every command waiting on drone `i`'s channel; returns 1 if this tick's arrived now.
 /// HELLOs (repeated by an idle agent) are skipped; a command without the agent's token is
 /// never applied.
-fn drain(
+pub(super) fn drain(
     drones: &[DronePorts],
     i: usize,
     tick: u64,
@@ -325,155 +312,4 @@ fn drain(
         }
     }
     got
-}
-
-/// While a board drone's command is missing along with one answering on `world/wake`, the
-/// world looks at the channels at least this often.
-const BOARD_SLICE: Duration = Duration::from_micros(500);
-
-/// How a wait for commands went on the tick board.
-#[derive(Debug, PartialEq, Eq)]
-enum BoardWait {
-    /// Every missing drone's agent is on the board: waited there; this many came.
-    Done(usize),
-    /// Some missing drones are on the board, others answer on `world/wake`.
-    Mixed,
-    /// No missing drone is on the board.
-    NoBoard,
-}
-
-/// Waits on the board when every missing drone's agent answers there. The world needs a
-/// wake-up only when the last command is in, so it sleeps on one word at a time: that of
-/// the missing drone which answered last before (the agents are woken in the order they
-/// went to sleep, so the order repeats from tick to tick), and after each wake-up it looks
-/// at the channel of every drone whose word moved. Only the drone slept on is armed: the
-/// others' answers cost no wake-up call. Until all are in or `slice` passed.
-#[allow(clippy::too_many_arguments)]
-fn wait_on_board(
-    board: &WorldBoard,
-    drones: &[DronePorts],
-    expected: &[bool],
-    tick: u64,
-    tokens: &[Token],
-    out: &mut Collected,
-    slice: Duration,
-    order: &mut ArrivalOrder,
-) -> BoardWait {
-    let pending = |i: usize, out: &Collected| {
-        expected[i] && out.commands[i].is_none() && !out.lost.iter().any(|(d, _)| *d == i)
-    };
-    let (mut on_board, mut off_board) = (0usize, 0usize);
-    for i in 0..drones.len() {
-        if pending(i, out) {
-            if board.attached(i) {
-                on_board += 1;
-            } else {
-                off_board += 1;
-            }
-        }
-    }
-    if on_board == 0 {
-        return BoardWait::NoBoard;
-    }
-    if off_board > 0 {
-        return BoardWait::Mixed;
-    }
-    let end = Instant::now() + slice;
-    // Each missing drone's word as last read: its channel is looked at when the word moved.
-    // Kept across ticks: no allocation per wait once it has grown to the swarm's size.
-    let mut seen = std::mem::take(&mut order.seen);
-    seen.clear();
-    seen.extend(
-        (0..drones.len())
-            .filter(|&i| pending(i, out))
-            .map(|i| (i, board.sequence(i))),
-    );
-    let mut got = 0;
-    for &(i, _) in &seen {
-        got += order.drained(i, drain(drones, i, tick, tokens, out));
-    }
-    loop {
-        seen.retain(|&(i, _)| pending(i, out));
-        let now = Instant::now();
-        let Some(&(target, last)) = seen.iter().max_by_key(|&&(i, _)| order.rank(i)) else {
-            break;
-        };
-        if now >= end {
-            break;
-        }
-        // Arm, then look at its channel: an answer after the arm moves the word.
-        let armed = board.arm(target);
-        if armed != last {
-            got += order.drained(target, drain(drones, target, tick, tokens, out));
-        }
-        if pending(target, out) {
-            if let Err(e) = board.wait_answer(target, armed, end - now) {
-                // Not expected; looking again after a short sleep still collects every answer.
-                static WARNED: std::sync::Once = std::sync::Once::new();
-                WARNED.call_once(|| tracing::warn!("futex wait on the answer board failed: {e}"));
-                std::thread::sleep(slice.min(BOARD_SLICE));
-            }
-        }
-        board.disarm(target);
-        got += take_moved(board, drones, &mut seen, tick, tokens, out, order, &pending);
-    }
-    order.seen = seen;
-    BoardWait::Done(got)
-}
-
-/// Drains the channel of every pending drone whose word moved since `seen`; returns how
-/// many of this tick's commands came. The word is read before the channel: an answer after
-/// the read moves it again.
-#[allow(clippy::too_many_arguments)]
-fn take_moved(
-    board: &WorldBoard,
-    drones: &[DronePorts],
-    seen: &mut [(usize, u32)],
-    tick: u64,
-    tokens: &[Token],
-    out: &mut Collected,
-    order: &mut ArrivalOrder,
-    pending: &dyn Fn(usize, &Collected) -> bool,
-) -> usize {
-    let mut got = 0;
-    for entry in seen.iter_mut() {
-        let (i, last) = *entry;
-        if !pending(i, out) {
-            continue;
-        }
-        let now_seq = board.sequence(i);
-        if now_seq != last {
-            entry.1 = now_seq;
-            got += order.drained(i, drain(drones, i, tick, tokens, out));
-        }
-    }
-    got
-}
-
-/// The order in which commands came, tick after tick: the world sleeps on the drone that
-/// came last before.
-#[derive(Debug, Default)]
-pub struct ArrivalOrder {
-    rank: Vec<u64>,
-    next: u64,
-    /// The board wait's (drone, last word) buffer.
-    seen: Vec<(usize, u32)>,
-}
-
-impl ArrivalOrder {
-    fn rank(&self, i: usize) -> u64 {
-        self.rank.get(i).copied().unwrap_or(0)
-    }
-
-    /// Notes drone i's command as the latest when `got` is 1; returns `got`.
-    fn drained(&mut self, i: usize, got: usize) -> usize {
-        if got > 0 {
-            if self.rank.len() <= i {
-                self.rank.resize(i + 1, 0);
-            }
-            self.next += 1;
-            self.rank[i] = self.next;
-        }
-        got
-    }
 }

@@ -154,7 +154,8 @@ pub fn protocol_layout() -> ProtocolLayout {
         services: BTreeMap::from([
             ("sense(0)", name(super::sense(0))),
             ("cmd(0)", name(super::cmd(0))),
-            ("wake", name(super::wake())),
+            ("wake(0)", name(super::wake(0))),
+            ("tick(0)", name(super::tick(0))),
         ]),
     }
 }

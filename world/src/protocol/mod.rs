@@ -26,7 +26,7 @@ pub use status::status_name;
 pub use wire::*;
 
 /// Version of the wire protocol; part of every service name and every `type_name`.
-pub const PROTOCOL_VERSION: u32 = 3;
+pub const PROTOCOL_VERSION: u32 = 4;
 
 /// Capacity of [`SenseFrame::neighbours`]: at most this many neighbours per frame, nearest first.
 pub const MAX_NEIGHBOURS: usize = 255;

@@ -13,6 +13,12 @@ pub enum ServiceNameError {
         /// The offending run id.
         run_id: String,
     },
+    /// A flat drone layout needs its folder under `/dev/shm` (where `shm_open` puts segments).
+    #[error("the drone folder {folder} is not under /dev/shm, which an agent without a mount namespace needs (unset SWARM_RUNS_ROOT, or fly with --isolation best)")]
+    NotUnderShm {
+        /// The drone folder.
+        folder: String,
+    },
     /// The service name was refused by iceoryx2.
     #[error("service name {name:?} refused by iceoryx2")]
     BadName {
@@ -35,26 +41,19 @@ pub fn cmd(drone: u32) -> Result<ServiceName, ServiceNameError> {
     name(format!("swarm/v{PROTOCOL_VERSION}/drone/{drone}/cmd"))
 }
 
-/// `world/wake`: every agent → world, one event service with the world as its only
-/// listener; agent i notifies with event id i after publishing its command. The ids land in
-/// a bit set in shared memory, so wake-ups of many agents coalesce into one and none is lost.
-pub fn wake() -> Result<ServiceName, ServiceNameError> {
-    name(format!("swarm/v{PROTOCOL_VERSION}/world/wake"))
+/// `drone/<i>/wake`: agent i → world, an event service with the world as its only
+/// listener; the agent notifies after publishing its command. One per drone, in the drone's
+/// own folder (see [`DroneLayout`]): a run-wide wake-up would be shared memory every agent
+/// writes, a channel between them.
+pub fn wake(drone: u32) -> Result<ServiceName, ServiceNameError> {
+    name(format!("swarm/v{PROTOCOL_VERSION}/drone/{drone}/wake"))
 }
 
-/// `world/tick`: world → every agent, one event service with the world's notifier as its
-/// only one and a listener per agent: notified once per tick after every frame is out (and
-/// after the stop frames). One service instead of an event service per drone saves the world
-/// three descriptors per agent; an agent can only listen on it, never notify.
-pub fn tick() -> Result<ServiceName, ServiceNameError> {
-    name(format!("swarm/v{PROTOCOL_VERSION}/world/tick"))
-}
-
-/// `world/tick-fast`: [`tick`] in the crate's futex service variant (`swarm_world::futex`),
-/// notified together with it; the built-in agents listen here. Not part of the external
-/// contract (an `ipc` process cannot listen on it).
-pub fn tick_fast() -> Result<ServiceName, ServiceNameError> {
-    name(format!("swarm/v{PROTOCOL_VERSION}/world/tick-fast"))
+/// `drone/<i>/tick`: world → agent i, an event service with the world's notifier as its
+/// only one: notified once per tick after the frame is out (and after the stop frame).
+/// Agents on the tick board (`crate::futex::board`) wait there instead.
+pub fn tick(drone: u32) -> Result<ServiceName, ServiceNameError> {
+    name(format!("swarm/v{PROTOCOL_VERSION}/drone/{drone}/tick"))
 }
 
 /// `drone/<i>/map`: world → agent i, drone i's own [`super::DroneMap`] as JSON bytes
@@ -135,4 +134,147 @@ pub fn run_config(run_id: &str) -> Result<Config, ServiceNameError> {
     // files when it ends.
     config.global.node.cleanup_dead_nodes_on_destruction = false;
     Ok(config)
+}
+
+/// Names the iceoryx2 root path of drone i's agent; the orchestrator sets it (with
+/// [`DRONE_DIR_ENV`]) for every agent it starts (see [`DroneLayout::agent`]).
+pub const DRONE_ROOT_ENV: &str = "SWARM_DRONE_ROOT";
+
+/// Names drone i's folder of static files, node folders and boards, relative to the root.
+pub const DRONE_DIR_ENV: &str = "SWARM_DRONE_DIR";
+
+/// The folder of a confined drone's static files, node folders and boards, inside the
+/// drone folder.
+pub const CONFINED_SUBDIR: &str = "iox";
+
+/// Where the iceoryx2 files of one drone's services live. Both sides use the same one, so
+/// what iceoryx2 records in a node's details (its config, which the cleanup of a dead node
+/// follows) is true for the other side too.
+///
+/// iceoryx2 puts a service's shared memory in its root path (the world's
+/// [`crate::drone::Drone`] variant) or in `/dev/shm` (`shm_open`, the agent's `ipc`), and its
+/// static configs, node folders and event sockets under the root path:
+/// - **confined** (the agent's mount namespace shows the drone folder `<run root>/d<i>/` as
+///   its `/dev/shm`): root `<run root>/d<i>/`, `subdir` [`CONFINED_SUBDIR`]. Inside the
+///   agent's view that path leads back to `/dev/shm` through [`DroneLayout::alias`], so the
+///   agent's segments (`/dev/shm/x`) and its root path's files are the one folder. No other
+///   drone's byte is in it.
+/// - **flat** (an agent without a mount namespace: `--isolation off`, a kernel without one,
+///   a remote drone's link): root `/dev/shm/`, `subdir` the drone folder relative to it,
+///   `ssw-<uid>/<run id>/d<i>`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DroneLayout {
+    /// The iceoryx2 root path (ends with `/`).
+    pub root: std::path::PathBuf,
+    /// The folder of static configs, node folders and boards, relative to `root`.
+    pub subdir: String,
+}
+
+const SHM: &str = "/dev/shm/";
+
+/// Drone `drone`'s folder in the run root: `<run root>/d<i>/`.
+pub fn drone_folder(run_id: &str, drone: u32) -> std::path::PathBuf {
+    run_root(run_id).join(format!("d{drone}/"))
+}
+
+impl DroneLayout {
+    /// Drone `drone`'s layout; `confined` when its agent runs in a mount namespace with the
+    /// drone folder as `/dev/shm`.
+    pub fn world(run_id: &str, drone: u32, confined: bool) -> Result<Self, ServiceNameError> {
+        let subdir = flat_subdir(run_id, drone)?;
+        if confined {
+            Ok(DroneLayout {
+                root: drone_folder(run_id, drone),
+                subdir: CONFINED_SUBDIR.to_string(),
+            })
+        } else {
+            Ok(DroneLayout {
+                root: SHM.into(),
+                subdir,
+            })
+        }
+    }
+
+    /// The agent's layout: [`DRONE_ROOT_ENV`] and [`DRONE_DIR_ENV`] as the orchestrator set
+    /// them, or, when unset, the flat one (an agent started by hand beside the run).
+    pub fn agent(run_id: &str, drone: u32) -> Result<Self, ServiceNameError> {
+        let var = |k: &str| std::env::var(k).ok().filter(|v| !v.is_empty());
+        match (var(DRONE_ROOT_ENV), var(DRONE_DIR_ENV)) {
+            (Some(root), Some(subdir)) => Ok(DroneLayout {
+                root: root.into(),
+                subdir,
+            }),
+            _ => Self::world(run_id, drone, false),
+        }
+    }
+
+    /// The folder of static files and boards: `root/subdir/`.
+    pub fn folder(&self) -> std::path::PathBuf {
+        self.root.join(&self.subdir)
+    }
+
+    /// A confined layout's alias: the relative symlink `<root>/<flat subdir>` → back to
+    /// `<root>`, created by the world in the drone folder. In the agent's view, where the
+    /// drone folder is `/dev/shm`, the root path `<run root>/d<i>/` then leads to
+    /// `/dev/shm` itself; on the host it leads to the drone folder. `None` when flat.
+    /// Returns (the link, its target).
+    pub fn alias(
+        &self,
+        run_id: &str,
+        drone: u32,
+    ) -> Result<Option<(std::path::PathBuf, String)>, ServiceNameError> {
+        if self.root == std::path::Path::new(SHM) {
+            return Ok(None);
+        }
+        let flat = flat_subdir(run_id, drone)?;
+        let up = flat.split('/').count().saturating_sub(1);
+        let target = if up == 0 {
+            ".".to_string()
+        } else {
+            vec![".."; up].join("/")
+        };
+        Ok(Some((self.root.join(flat), target)))
+    }
+
+    /// The iceoryx2 configuration of the drone's services in this layout.
+    pub fn config(&self, run_id: &str) -> Result<Config, ServiceNameError> {
+        let bad = || ServiceNameError::BadRunId {
+            run_id: run_id.to_string(),
+        };
+        let mut config = run_config(run_id)?;
+        let root = Path::new(self.root.to_string_lossy().as_bytes()).map_err(|_| bad())?;
+        config.global.set_root_path(&root);
+        let dir = |leaf: &str| Path::new(format!("{}/{leaf}", self.subdir).as_bytes());
+        config.global.service.directory = dir("services").map_err(|_| bad())?;
+        config.global.node.directory = dir("nodes").map_err(|_| bad())?;
+        Ok(config)
+    }
+
+    /// The agent's environment for this layout ([`DRONE_ROOT_ENV`], [`DRONE_DIR_ENV`]).
+    pub fn env(&self) -> [(String, String); 2] {
+        [
+            (
+                DRONE_ROOT_ENV.to_string(),
+                self.root.to_string_lossy().to_string(),
+            ),
+            (DRONE_DIR_ENV.to_string(), self.subdir.clone()),
+        ]
+    }
+}
+
+/// The flat layout's folder: the drone folder relative to `/dev/shm/`.
+fn flat_subdir(run_id: &str, drone: u32) -> Result<String, ServiceNameError> {
+    let folder = drone_folder(run_id, drone);
+    let folder = folder.to_string_lossy();
+    folder
+        .strip_prefix(SHM)
+        .map(|s| s.trim_end_matches('/').to_string())
+        .ok_or_else(|| ServiceNameError::NotUnderShm {
+            folder: folder.to_string(),
+        })
+}
+
+/// The iceoryx2 configuration of drone `drone`'s agent: [`DroneLayout::agent`]'s.
+pub fn agent_config(run_id: &str, drone: u32) -> Result<Config, ServiceNameError> {
+    DroneLayout::agent(run_id, drone)?.config(run_id)
 }

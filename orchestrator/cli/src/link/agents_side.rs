@@ -1,10 +1,11 @@
 //! `swarm agents`: on the agents' host, the other half of the remote drones' links (one
 //! per drone, `drone_links`) and the agents: each
 //! `swarm agent --run ID --id D`, with drone D's token from the token file on its stdin.
-//! `world/wake` and `world/tick` do not cross: this side creates its own. The agents notify
-//! its `world/wake` (the one listener is ours; the world's host wakes the world itself, see
-//! `world_side`), and this side notifies its `world/tick` whenever zenoh traffic came
-//! through (after the frames were published here, so an agent it wakes finds its frame).
+//! The wake-ups `drone/<i>/wake` and `drone/<i>/tick` do not cross: this side creates its own,
+//! in each drone's domain. The agents notify their `drone/<i>/wake` (the one listener is
+//! ours; the world's host wakes the world itself, see `world_side`), and each drone's link
+//! thread notifies its `drone/<i>/tick` whenever a frame came through (after it was
+//! published here, so the agent it wakes finds its frame).
 //! Ends when every agent has exited, then removes this run's files on this host.
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -13,8 +14,6 @@ use iceoryx2::prelude::*;
 use swarm_runtime::remote;
 use swarm_runtime::spawn::{self, Spawned};
 use swarm_world::protocol;
-
-use swarm_world::futex::Fast;
 
 use crate::link::drone_links::DroneLinks;
 use crate::link::runner::{ipc, LinkError};
@@ -104,7 +103,8 @@ fn fly(
     let mut all_done_at: Option<Instant> = None;
     loop {
         // The agents' wake-ups are for the world, which is not here: drop them.
-        let _ = side.wake_listener.timed_wait(|_| {}, EXIT_POLL);
+        side.drop_wakes();
+        std::thread::sleep(EXIT_POLL);
         for (k, (_, a)) in agents.iter_mut().enumerate() {
             if exits[k].is_none() {
                 if let Ok(Some(status)) = a.child.try_wait() {
@@ -130,83 +130,80 @@ fn fly(
 /// How often the agents' exits are looked at.
 const EXIT_POLL: Duration = Duration::from_millis(10);
 
-/// This host's own `world/wake` and `world/tick` (the link threads notify the latter).
+/// This host's own `drone/<i>/wake` and `drone/<i>/tick` of every remote drone (the link
+/// threads notify the latter), each on a node in the drone's domain.
 struct Side {
-    _node: Node<ipc::Service>,
-    _wake: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
-    wake_listener: iceoryx2::port::listener::Listener<ipc::Service>,
-    _tick: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
-    _fast_node: Node<Fast>,
-    _tick_fast: iceoryx2::service::port_factory::event::PortFactory<Fast>,
+    drones: Vec<SideDrone>,
 }
 
-/// This host's own `world/wake` (the agents notify it; its listener is ours) and
-/// `world/tick` and `world/tick-fast` (the agents listen; each drone's link thread notifies
-/// both, as the world does on its host).
+struct SideDrone {
+    wake_listener: iceoryx2::port::listener::Listener<ipc::Service>,
+    _wake: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+    _tick: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+    /// Last: dropped after its services.
+    _node: Node<ipc::Service>,
+}
+
+impl Side {
+    /// Consumes the agents' pending wake-ups.
+    fn drop_wakes(&self) {
+        for d in &self.drones {
+            let _ = d.wake_listener.try_wait(|_| {});
+        }
+    }
+}
+
+/// Creates this host's wake-ups of every remote drone, as the world creates them on its
+/// host (in the flat layout: these agents are not sandboxed).
 fn open_side(args: &AgentsArgs) -> Result<Side, LinkError> {
-    let config = protocol::run_config(&args.run_id).map_err(|e| LinkError::Input(e.to_string()))?;
-    let name = NodeName::new("agents-host").map_err(|e| ipc("node name", e))?;
-    let node = NodeBuilder::new()
-        .name(&name)
-        .config(&config)
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|e| ipc("create this host's node", e))?;
-    let n = args.drones.len();
-    let max_id = args.drones.iter().copied().max().unwrap_or(0) as usize;
-    let wake_name = protocol::wake().map_err(|e| ipc("wake name", e))?;
-    let wake = node
-        .service_builder(&wake_name)
-        .event()
-        .max_listeners(1)
-        .max_notifiers(n + 1)
-        .max_nodes(n + 2)
-        .event_id_max_value(protocol::MAX_DRONES.max(max_id + 1))
-        .create()
-        .map_err(|e| {
-            ipc(
-                "create world/wake on this host (is another `swarm agents` of this run running?)",
-                e,
-            )
-        })?;
-    let wake_listener = wake
-        .listener_builder()
-        .create()
-        .map_err(|e| ipc("listen on world/wake", e))?;
-    let tick_name = protocol::tick().map_err(|e| ipc("tick name", e))?;
-    // Nodes: this one, one link per drone, one agent per drone.
-    let tick = node
-        .service_builder(&tick_name)
-        .event()
-        .max_notifiers(n)
-        .max_listeners(n + 1)
-        .max_nodes(2 * n + 2)
-        .create()
-        .map_err(|e| ipc("create world/tick on this host", e))?;
-    // The built-in agents listen on `world/tick-fast` (the futex variant), on a node of it.
-    let fast_node = NodeBuilder::new()
-        .name(&NodeName::new("agents-host-fast").map_err(|e| ipc("node name", e))?)
-        .config(&config)
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<Fast>()
-        .map_err(|e| ipc("create this host's futex node", e))?;
-    let tick_fast_name = protocol::tick_fast().map_err(|e| ipc("tick name", e))?;
-    let tick_fast = fast_node
-        .service_builder(&tick_fast_name)
-        .event()
-        .max_notifiers(n)
-        .max_listeners(n + 1)
-        .max_nodes(2 * n + 2)
-        .create()
-        .map_err(|e| ipc("create world/tick-fast on this host", e))?;
-    Ok(Side {
-        _node: node,
-        _wake: wake,
-        wake_listener,
-        _tick: tick,
-        _fast_node: fast_node,
-        _tick_fast: tick_fast,
-    })
+    let mut drones = Vec::with_capacity(args.drones.len());
+    for &d in &args.drones {
+        let config = protocol::DroneLayout::world(&args.run_id, d, false)
+            .and_then(|l| l.config(&args.run_id))
+            .map_err(|e| LinkError::Input(e.to_string()))?;
+        let name = NodeName::new(&format!("agents-host-{d}")).map_err(|e| ipc("node name", e))?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| ipc("create this host's node", e))?;
+        let wake_name = protocol::wake(d).map_err(|e| ipc("wake name", e))?;
+        // Nodes: this one, the drone's link, its agent (and a restarted one's).
+        let wake = node
+            .service_builder(&wake_name)
+            .event()
+            .max_listeners(1)
+            .max_notifiers(3)
+            .max_nodes(4)
+            .create()
+            .map_err(|e| {
+                ipc(
+                    "create the drone's wake on this host (is another `swarm agents` of this run running?)",
+                    e,
+                )
+            })?;
+        let wake_listener = wake
+            .listener_builder()
+            .create()
+            .map_err(|e| ipc("listen on the drone's wake", e))?;
+        let tick_name = protocol::tick(d).map_err(|e| ipc("tick name", e))?;
+        let tick = node
+            .service_builder(&tick_name)
+            .event()
+            .max_notifiers(1)
+            .max_listeners(3)
+            .max_nodes(4)
+            .create()
+            .map_err(|e| ipc("create the drone's tick on this host", e))?;
+        drones.push(SideDrone {
+            wake_listener,
+            _wake: wake,
+            _tick: tick,
+            _node: node,
+        });
+    }
+    Ok(Side { drones })
 }
 
 /// `swarm link --connect`: the agents' half without agents (the user starts them, each
@@ -235,9 +232,8 @@ pub fn link_only(args: &AgentsArgs, endpoints: &[String]) -> Result<(), LinkErro
         endpoints.join(", ")
     );
     loop {
-        let _ = side
-            .wake_listener
-            .timed_wait(|_| {}, Duration::from_secs(1));
+        side.drop_wakes();
+        std::thread::sleep(Duration::from_millis(100));
     }
 }
 

@@ -4,15 +4,14 @@
 //! endpoint discovered the services of only one of them (tests/remote.sh, 2026-12-19).
 //!
 //! Each thread moves its drone's channels, keeps its drone's map for late subscribers
-//! (`map_keeper`) and, whenever a frame came through, notifies this host's `world/tick`
-//! and `world/tick-fast` (after the frame was published here, so the agent finds it).
+//! (`map_keeper`) and, whenever a frame came through, notifies this host's
+//! `drone/<i>/tick` (after the frame was published here, so the agent finds it).
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
 use iceoryx2::prelude::*;
-use swarm_world::futex::Fast;
 use swarm_world::protocol::{self, SenseFrame};
 
 use crate::link::filter;
@@ -28,7 +27,7 @@ pub struct DroneLinks {
 
 impl DroneLinks {
     /// Starts one link per `(drone, endpoint)` in run `run_id`; returns once every link is
-    /// up (its session open, its `world/tick` notifier made), or the first error.
+    /// up (its session open, its tick notifier made), or the first error.
     pub fn start(
         run_id: &str,
         drones: &[(u32, String)],
@@ -84,18 +83,14 @@ impl Drop for DroneLinks {
     }
 }
 
-/// This host's tick wake-ups, notified as the world notifies them on its host: `world/tick`
-/// (ipc) and `world/tick-fast` (the futex variant, where built-in agents listen).
+/// This host's tick wake-up of the drone, notified as the world notifies it on its host.
 struct Tick {
     ipc: iceoryx2::port::notifier::Notifier<ipc::Service>,
-    fast: iceoryx2::port::notifier::Notifier<Fast>,
-    _fast_node: Node<Fast>,
 }
 
 impl Tick {
     fn notify(&self) {
         let _ = self.ipc.notify();
-        let _ = self.fast.notify();
     }
 }
 
@@ -107,44 +102,23 @@ fn open(
 ) -> Result<(SwarmLink, Tick), LinkError> {
     let link = SwarmLink::open(
         run_id,
+        d,
         &format!("link-{d}"),
         &Endpoints::Connect(&[endpoint.to_string()]),
         move |n| filter::bridged(n, &[d]),
         poll,
     )?;
-    let tick_name = protocol::tick().map_err(|e| ipc("tick name", e))?;
+    let tick_name = protocol::tick(d).map_err(|e| ipc("tick name", e))?;
     let tick_ipc = link
         .node()
         .service_builder(&tick_name)
         .event()
         .open()
-        .map_err(|e| ipc("open this host's world/tick", e))?
+        .map_err(|e| ipc("open this host's drone tick", e))?
         .notifier_builder()
         .create()
-        .map_err(|e| ipc("notify this host's world/tick", e))?;
-    let fast_node = NodeBuilder::new()
-        .name(&NodeName::new(&format!("link-{d}-fast")).map_err(|e| ipc("node name", e))?)
-        .config(link.node().config())
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<Fast>()
-        .map_err(|e| ipc("create the link's futex node", e))?;
-    let tick_fast_name = protocol::tick_fast().map_err(|e| ipc("tick name", e))?;
-    let tick_fast = fast_node
-        .service_builder(&tick_fast_name)
-        .event()
-        .open()
-        .map_err(|e| ipc("open this host's world/tick-fast", e))?
-        .notifier_builder()
-        .create()
-        .map_err(|e| ipc("notify this host's world/tick-fast", e))?;
-    Ok((
-        link,
-        Tick {
-            ipc: tick_ipc,
-            fast: tick_fast,
-            _fast_node: fast_node,
-        },
-    ))
+        .map_err(|e| ipc("notify this host's drone tick", e))?;
+    Ok((link, Tick { ipc: tick_ipc }))
 }
 
 fn fly(mut link: SwarmLink, tick: Tick, d: u32, stop: &AtomicBool) {

@@ -1,6 +1,7 @@
 //! The allow-list of a link: only the named drones' own channels cross (`drone/<i>/sense`,
-//! `drone/<i>/cmd`, `drone/<i>/map`). Never another drone's channels, never `world/wake`
-//! or `world/tick` (each side wakes its own processes: see `world_side` and `agents_side`),
+//! `drone/<i>/cmd`, `drone/<i>/map`). Never another drone's channels, never the wake-ups
+//! `drone/<i>/wake` and `drone/<i>/tick` (each side wakes its own processes: see
+//! `world_side` and `agents_side`),
 //! never `world/report` or `world/control` (the orchestrator and the world share a host).
 use swarm_world::protocol;
 
@@ -33,8 +34,8 @@ mod tests {
             }
         }
         for n in [
-            protocol::wake(),
-            protocol::tick(),
+            protocol::wake(2),
+            protocol::tick(2),
             protocol::report(),
             protocol::control(),
         ] {

@@ -68,15 +68,19 @@ pub(crate) struct SwarmLink {
 }
 
 impl SwarmLink {
-    /// A link in run `run_id`'s iceoryx2 domain bridging only the channels `filter` admits.
+    /// A link in drone `drone`'s iceoryx2 domain of run `run_id` (the flat layout: a link
+    /// and the agents it serves are never sandboxed, `protocol::DroneLayout`) bridging only
+    /// the channels `filter` admits.
     pub fn open(
         run_id: &str,
+        drone: u32,
         node_name: &str,
         endpoints: &Endpoints<'_>,
         filter: impl Fn(&str) -> bool + 'static,
         poll: Duration,
     ) -> Result<SwarmLink, LinkError> {
-        let config = swarm_world::protocol::run_config(run_id)
+        let config = swarm_world::protocol::DroneLayout::world(run_id, drone, false)
+            .and_then(|l| l.config(run_id))
             .map_err(|e| LinkError::Input(e.to_string()))?;
         let name = NodeName::new(node_name).map_err(|e| ipc("node name", e))?;
         let node = NodeBuilder::new()

@@ -4,13 +4,14 @@
 //! drone's session token from stdin like an agent (the orchestrator hands one to every
 //! agent it spawns; the remote agent got the same one through the token file) and holds,
 //! on the link's node, the drone's agent-side ports the link opens, plus:
-//! - a `world/wake` notifier with the drone's id: the remote agent's own wake-up stays on
-//!   its host (`world/wake` never crosses), so this side wakes the world whenever a command
-//!   came through;
+//! - a `drone/<i>/wake` notifier: the remote agent's own wake-up stays on its host (wake-ups
+//!   never cross), so this side wakes the world whenever a command came through;
 //! - a cmd subscriber that tells it so (the world's slot limits leave room: node/remote.rs);
-//! - a `world/tick` listener, as every agent holds one (the world admits a drone only when
-//!   its cmd publisher's node listens there); it is drained, never waited on: the remote
-//!   agents' wake-up is made on their host (`agents_side`).
+//! - a `drone/<i>/tick` listener, as every agent holds one (the world admits a drone only
+//!   when its cmd publisher's node listens there); it is drained, never waited on: the
+//!   remote agent's wake-up is made on its host (`agents_side`).
+//!
+//! One drone per link: each drone is an iceoryx2 domain of its own (`protocol::DroneLayout`).
 //!
 //! It ends once the world has gone (the world's sense publisher left), after a short drain
 //! so the last frame (the stop) reaches the other host.
@@ -67,25 +68,37 @@ const DRAIN: Duration = Duration::from_millis(500);
 /// Runs the world's half until the world has gone.
 pub fn run(args: &WorldSideArgs) -> Result<(), LinkError> {
     let drones = args.drones.clone();
-    let name = format!("link-{}", filter_name(&drones));
+    let &[drone] = drones.as_slice() else {
+        return Err(LinkError::Input(format!(
+            "swarm link --listen carries one drone (each is a domain of its own), not {}",
+            filter_name(&drones)
+        )));
+    };
+    let name = format!("link-{drone}");
     let mut link = SwarmLink::open(
         &args.run_id,
+        drone,
         &name,
         &Endpoints::Listen(&args.listen),
         move |n| filter::bridged(n, &drones),
         args.poll,
     )?;
     let node = link.node();
-    let wake_name = protocol::wake().map_err(|e| ipc("wake name", e))?;
+    let wake_name = protocol::wake(drone).map_err(|e| ipc("wake name", e))?;
     let deadline = Instant::now() + ATTACH_TIMEOUT;
     let wake_service = retry(deadline, || node.service_builder(&wake_name).event().open())
-        .map_err(|e| ipc("open world/wake (is the world of this run running?)", e))?;
-    let tick_name = protocol::tick().map_err(|e| ipc("tick name", e))?;
+        .map_err(|e| {
+            ipc(
+                "open the drone's wake (is the world of this run running?)",
+                e,
+            )
+        })?;
+    let tick_name = protocol::tick(drone).map_err(|e| ipc("tick name", e))?;
     let tick = retry(deadline, || node.service_builder(&tick_name).event().open())
-        .map_err(|e| ipc("open world/tick", e))?
+        .map_err(|e| ipc("open the drone's tick", e))?
         .listener_builder()
         .create()
-        .map_err(|e| ipc("listen on world/tick", e))?;
+        .map_err(|e| ipc("listen on the drone's tick", e))?;
     let mut ports = Vec::new();
     for &d in &args.drones {
         let cmd_name = protocol::cmd(d).map_err(|e| ipc("cmd name", e))?;
@@ -107,9 +120,8 @@ pub fn run(args: &WorldSideArgs) -> Result<(), LinkError> {
         .map_err(|e| ipc(format!("open drone {d}'s sense"), e))?;
         let wake = wake_service
             .notifier_builder()
-            .default_event_id(EventId::new(d as usize))
             .create()
-            .map_err(|e| ipc("notify world/wake", e))?;
+            .map_err(|e| ipc("notify the drone's wake", e))?;
         ports.push(Drone {
             id: d,
             cmd,

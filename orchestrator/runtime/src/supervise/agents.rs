@@ -53,6 +53,7 @@ impl Supervisor<'_> {
         events: &mut Vec<Event>,
     ) -> Result<(), RunError> {
         self.kill_agent(d, why, events);
+        crate::agents::clean_dead_agent_nodes(&self.plan, &self.dir.run_id, d as u32);
         self.spawned[d] += 1;
         let log = self
             .dir

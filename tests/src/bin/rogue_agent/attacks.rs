@@ -10,12 +10,15 @@
 //!   slots, then finds the agent the orchestrator restarts for it and rewrites its own node
 //!   details file to that pid; says HELLO and flies with a guessed token.
 //! - `lurk RUN_ID`: once the agents are attached, tries drone 0's map (its one agent slot is
-//!   taken: refused), notifies `world/wake` from its own node and creates a service under the
-//!   run's prefix, then holds them a while.
+//!   taken: refused), notifies `drone/0/wake` from its own node and creates a service in
+//!   drone 0's folder, then holds them a while.
+//! - `peek-map RUN_ID DRONE RUN_DIR`: once drone DRONE's first agent is dead, subscribes
+//!   its map for a second, waiting for the map the world keeps for the drone's next agent.
 //! - `squat-control RUN_ID RUN_DIR`: once the first world is dead, cleans its node and takes
 //!   the single `world/control` subscriber slot, so the restarted world cannot start.
 //!
-//! Each prints one JSON line of what it managed.
+//! Each prints one JSON line of what it managed. The drone attacks speak the flat layout
+//! (`protocol::DroneLayout`): the runs they attack fly `--isolation off`.
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -25,11 +28,24 @@ use swarm_world::protocol::{self, codec, Command, ReportBody, SenseFrame, TickRe
 
 const GIVE_UP: Duration = Duration::from_secs(90);
 
+/// A node on the run's own services (the world's and the orchestrator's).
 fn node(run_id: &str, name: &str) -> Node<ipc::Service> {
-    let config = protocol::run_config(run_id).expect("valid run id");
+    make_node(&protocol::run_config(run_id).expect("valid run id"), name)
+}
+
+/// A node among drone `drone`'s services, in the flat layout (`protocol::DroneLayout`): the
+/// attacked runs fly `--isolation off`, where the API's checks are the only guard.
+fn drone_node(run_id: &str, drone: u32, name: &str) -> Node<ipc::Service> {
+    make_node(
+        &protocol::agent_config(run_id, drone).expect("valid run id"),
+        name,
+    )
+}
+
+fn make_node(config: &Config, name: &str) -> Node<ipc::Service> {
     NodeBuilder::new()
         .name(&NodeName::new(name).expect("name"))
-        .config(&config)
+        .config(config)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
         .expect("a node can always be created")
@@ -245,12 +261,13 @@ fn listed_pid_of(node: &Node<ipc::Service>) -> u64 {
 
 pub fn spoof_owner(run_id: &str, drone: u32, run_dir: &Path) {
     let marker = "rogue-spoofer";
-    let node = node(run_id, marker);
+    let node = drone_node(run_id, drone, marker);
+    let run_config = protocol::run_config(run_id).expect("valid run id");
     let deadline = Instant::now() + GIVE_UP;
     let sense_name = protocol::sense(drone).expect("name");
     let cmd_name = protocol::cmd(drone).expect("name");
-    let wake_name = protocol::wake().expect("name");
-    let tick_name = protocol::tick().expect("name");
+    let wake_name = protocol::wake(drone).expect("name");
+    let tick_name = protocol::tick(drone).expect("name");
     let map_name = protocol::map(drone).expect("name");
     // The attack is on a restart: strike once the drone's first agent is dead (while it
     // lives, its services admit only it and the world, so we cannot even open them).
@@ -301,15 +318,17 @@ pub fn spoof_owner(run_id: &str, drone: u32, run_dir: &Path) {
         if spoofed_pid == 0 {
             if let Some(&pid) = new_children(orchestrator, &known).first() {
                 spoofed_pid = pid;
-                let root = protocol::run_root(run_id);
-                rewritten = spoof_details(&root, marker, std::process::id(), pid);
+                let folder = protocol::DroneLayout::agent(run_id, drone)
+                    .expect("layout")
+                    .folder();
+                rewritten = spoof_details(&folder, marker, std::process::id(), pid);
                 listed_pid = listed_pid_of(&node);
             }
         }
         // The run is over once its world is gone (no stop frame reaches a lost drone's slot
         // holder when the world ended first).
         polls += 1;
-        if polls.is_multiple_of(20) && alive_named(node.config(), "world").is_empty() {
+        if polls.is_multiple_of(20) && alive_named(&run_config, "world").is_empty() {
             break;
         }
         // Say HELLO and fly drone 3 with a guessed token, as the old check would have let us.
@@ -333,9 +352,9 @@ pub fn spoof_owner(run_id: &str, drone: u32, run_dir: &Path) {
 }
 
 pub fn lurk(run_id: &str) {
-    let node = node(run_id, "rogue-lurker");
+    let node = drone_node(run_id, 0, "rogue-lurker");
     let deadline = Instant::now() + GIVE_UP;
-    let wake_name = protocol::wake().expect("name");
+    let wake_name = protocol::wake(0).expect("name");
     let map_name = protocol::map(0).expect("name");
     // Opening a drone's service before its agent would take the agent's node slot and fail
     // the run: wait (listing, which joins nothing) until drone 0's map has its two nodes.
@@ -422,4 +441,41 @@ pub fn squat_control(run_id: &str, run_dir: &Path) {
     }
     let why = squatted.as_ref().err().cloned().unwrap_or_default();
     println!("{{\"squatted\": {}, \"why\": {why:?}}}", squatted.is_ok());
+}
+
+/// `peek-map RUN_ID DRONE RUN_DIR`: once drone DRONE's first agent is dead, subscribes the
+/// drone's map (the lost agent's slot, free once its node is cleaned) and waits a second
+/// for the map the world publishes for the drone's next agent; then leaves, so the restart
+/// can attach.
+pub fn peek_map(run_id: &str, drone: u32, run_dir: &Path) {
+    let node = drone_node(run_id, drone, "rogue-peeker");
+    let name = protocol::map(drone).expect("name");
+    let first = run_info(run_dir)["agent_pids"][drone as usize]
+        .as_u64()
+        .unwrap_or(0);
+    let subscriber = wait_dead(first, "agent").and_then(|()| {
+        until(Duration::from_millis(1), || {
+            let _ = node.try_cleanup_dead_nodes();
+            let svc = tried(
+                "map open",
+                node.service_builder(&name)
+                    .publish_subscribe::<[u8]>()
+                    .open(),
+            )?;
+            tried("map sub", svc.subscriber_builder().create())
+        })
+    });
+    let mut received = false;
+    if let Ok(sub) = &subscriber {
+        let end = Instant::now() + Duration::from_secs(1);
+        while Instant::now() < end && !received {
+            received = matches!(sub.receive(), Ok(Some(_)));
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+    let why = subscriber.as_ref().err().cloned().unwrap_or_default();
+    println!(
+        "{{\"subscribed\": {}, \"map_received\": {received}, \"why\": {why:?}}}",
+        subscriber.is_ok()
+    );
 }

@@ -13,6 +13,18 @@ impl Root {
         std::fs::create_dir_all(protocol::run_root(&id)).expect("run root");
         Root(id)
     }
+
+    /// The first `n` drones' (confined) layouts.
+    fn layouts(&self, n: u32) -> Vec<protocol::DroneLayout> {
+        (0..n)
+            .map(|i| protocol::DroneLayout::world(&self.0, i, true).expect("layout"))
+            .collect()
+    }
+
+    /// Drone `i`'s folder (as the world sees it).
+    fn folder(&self, i: u32) -> PathBuf {
+        self.layouts(i + 1)[i as usize].folder()
+    }
 }
 
 impl Drop for Root {
@@ -27,8 +39,8 @@ const HANG: Duration = Duration::from_secs(20);
 #[test]
 fn an_agent_wakes_on_the_tick_and_the_world_on_its_answer() {
     let root = Root::new("wake");
-    let world = WorldBoard::create(&root.0, 3).expect("world board");
-    let agent = AgentBoard::open(&root.0, 2)
+    let world = WorldBoard::create(&root.0, &root.layouts(3)).expect("world board");
+    let agent = AgentBoard::open(&root.folder(2))
         .expect("open")
         .expect("the run has a board");
     assert!(world.attached(2));
@@ -71,8 +83,10 @@ fn an_agent_wakes_on_the_tick_and_the_world_on_its_answer() {
 #[test]
 fn an_answer_between_arm_and_wait_is_not_lost() {
     let root = Root::new("race");
-    let world = WorldBoard::create(&root.0, 1).expect("world board");
-    let agent = AgentBoard::open(&root.0, 0).expect("open").expect("board");
+    let world = WorldBoard::create(&root.0, &root.layouts(1)).expect("world board");
+    let agent = AgentBoard::open(&root.folder(0))
+        .expect("open")
+        .expect("board");
     let armed = world.arm(0);
     // The answer lands after the world armed the word but before it sleeps: the wait must
     // return at once (the word moved), not after its timeout.
@@ -91,7 +105,7 @@ fn an_answer_between_arm_and_wait_is_not_lost() {
 #[test]
 fn the_tick_board_is_read_only_and_outlives_a_world() {
     let root = Root::new("reopen");
-    let world = WorldBoard::create(&root.0, 1).expect("world board");
+    let world = WorldBoard::create(&root.0, &root.layouts(1)).expect("world board");
     world.publish_tick();
     world.publish_tick();
     let mode = std::fs::metadata(tick_path(&root.0))
@@ -99,11 +113,13 @@ fn the_tick_board_is_read_only_and_outlives_a_world() {
         .permissions()
         .mode();
     assert_eq!(mode & 0o777, 0o444, "agents can only read the tick board");
-    let agent = AgentBoard::open(&root.0, 0).expect("open").expect("board");
+    let agent = AgentBoard::open(&root.folder(0))
+        .expect("open")
+        .expect("board");
     let seen = agent.tick_sequence();
     drop(world);
     // A restarted world opens the same files: the agent's mapping stays the live one.
-    let restarted = WorldBoard::create(&root.0, 1).expect("reopened");
+    let restarted = WorldBoard::create(&root.0, &root.layouts(1)).expect("reopened");
     assert!(restarted.attached(0), "the agent's attachment survives");
     restarted.publish_tick();
     assert_eq!(agent.tick_sequence(), seen.wrapping_add(1));
@@ -117,18 +133,22 @@ fn the_tick_board_is_read_only_and_outlives_a_world() {
 #[test]
 fn no_board_means_none_and_a_foreign_file_is_refused() {
     let root = Root::new("foreign");
-    assert!(AgentBoard::open(&root.0, 0).expect("open").is_none());
+    assert!(AgentBoard::open(&root.folder(0)).expect("open").is_none());
     std::fs::write(tick_path(&root.0), vec![0u8; BOARD_BYTES]).expect("write");
-    std::fs::write(answer_path(&root.0, 0), vec![0u8; BOARD_BYTES]).expect("write");
-    let err = AgentBoard::open(&root.0, 0).expect_err("no magic");
+    create_folder(&root.folder(0)).expect("folder");
+    std::fs::write(root.folder(0).join(TICK_FILE), vec![0u8; BOARD_BYTES]).expect("write");
+    std::fs::write(root.folder(0).join(ANSWER_FILE), vec![0u8; BOARD_BYTES]).expect("write");
+    let err = AgentBoard::open(&root.folder(0)).expect_err("no magic");
     assert!(err.to_string().contains("not a tick board"), "{err}");
 }
 
 #[test]
 fn a_wait_without_an_answer_times_out() {
     let root = Root::new("timeout");
-    let world = WorldBoard::create(&root.0, 2).expect("world board");
-    let _agent = AgentBoard::open(&root.0, 1).expect("open").expect("board");
+    let world = WorldBoard::create(&root.0, &root.layouts(2)).expect("world board");
+    let _agent = AgentBoard::open(&root.folder(1))
+        .expect("open")
+        .expect("board");
     let armed = world.arm(1);
     let woken = world
         .wait_answer(1, armed, Duration::from_millis(5))
