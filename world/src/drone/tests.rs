@@ -117,3 +117,31 @@ fn events_cross_the_two_variants_both_ways() {
         assert_eq!(ids, vec![1], "the agent hears the world");
     });
 }
+
+#[test]
+fn a_confined_root_path_leads_back_to_the_drone_folder_through_its_alias() {
+    let run_id = format!("t-dv-alias-{}", std::process::id());
+    let layout = DroneLayout::world(&run_id, 3, true).expect("layout");
+    assert_eq!(layout.root, protocol::drone_folder(&run_id, 3));
+    let (link, target) = layout
+        .alias(&run_id, 3)
+        .expect("alias")
+        .expect("a confined layout has one");
+    crate::futex::board::create_alias(&link, &target).expect("create the alias");
+    // Seen from the host, the alias is the drone folder itself ...
+    let resolved = std::fs::canonicalize(&link).expect("resolve");
+    let folder = std::fs::canonicalize(&layout.root).expect("folder");
+    assert_eq!(resolved, folder);
+    // ... and it sits at the flat folder below the drone folder: in the agent's view, where
+    // the drone folder is `/dev/shm`, the root path `/dev/shm/<flat folder>/` is this link.
+    let flat = DroneLayout::world(&run_id, 3, false).expect("flat").subdir;
+    assert_eq!(link, layout.root.join(&flat));
+    // Created twice (a restarted world): kept.
+    crate::futex::board::create_alias(&link, &target).expect("again");
+    assert!(DroneLayout::world(&run_id, 3, false)
+        .expect("flat")
+        .alias(&run_id, 3)
+        .expect("alias")
+        .is_none());
+    let _ = std::fs::remove_dir_all(protocol::run_root(&run_id));
+}
