@@ -335,12 +335,6 @@ fn python_colluders_pass_no_message_in_the_sandbox() {
     let s = s.to_str().unwrap();
     let cmd = format!("0-1={}", agent_cmd(&py, "tests/colluder.py"));
     let fly = |out: &Path, isolation: &str| {
-        let mut fds = [0; 2];
-        // SAFETY: pipe2(2) into a two-int array.
-        #[allow(unsafe_code)]
-        unsafe {
-            assert_eq!(libc::pipe2(fds.as_mut_ptr(), libc::O_CLOEXEC), 0);
-        }
         let mut child = swarm();
         child
             .args(["run", s, "--agents", "4", "--max-ticks", "40"])
@@ -356,29 +350,13 @@ fn python_colluders_pass_no_message_in_the_sandbox() {
             .env("COLLUDE_RUN_DIR", out)
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());
-        let (read_end, write_end) = (fds[0], fds[1]);
-        // SAFETY: dup2 is async-signal-safe; it runs in the child between fork and exec.
-        #[allow(unsafe_code)]
-        unsafe {
-            use std::os::unix::process::CommandExt;
-            child.pre_exec(move || {
-                if libc::dup2(write_end, 9) != 9 || libc::dup2(read_end, 10) != 10 {
-                    return Err(std::io::Error::last_os_error());
-                }
-                Ok(())
-            });
-        }
+        let pipe = InheritedPipe::attach(&mut child);
         let o = wait_bounded(
             child.spawn().unwrap(),
             Duration::from_secs(240),
             "python colluders",
         );
-        // SAFETY: closing the descriptors this test made.
-        #[allow(unsafe_code)]
-        unsafe {
-            libc::close(fds[0]);
-            libc::close(fds[1]);
-        }
+        drop(pipe);
         let lines = |d: u32| -> std::collections::BTreeMap<String, String> {
             std::fs::read_to_string(out.join(format!("logs/agent-{d}.log")))
                 .unwrap_or_default()

@@ -82,14 +82,6 @@ fn collude(tmp: &Path, extra: &[&str], same_flight: bool) -> Collusion {
 
     let out = tmp.join("colluding");
     let cmd = format!("0-1={} {{swarm}}", colluder());
-    // A pipe left inheritable by the caller of `swarm run`: its write end is fd 9 and its
-    // read end fd 10 in `swarm run` and, unless closed, in every process it starts.
-    let mut fds = [0; 2];
-    // SAFETY: pipe2(2) into a two-int array.
-    #[allow(unsafe_code)]
-    unsafe {
-        assert_eq!(libc::pipe2(fds.as_mut_ptr(), libc::O_CLOEXEC), 0);
-    }
     let mut child = swarm();
     child
         .args(["run"])
@@ -102,29 +94,14 @@ fn collude(tmp: &Path, extra: &[&str], same_flight: bool) -> Collusion {
         .env("COLLUDE_RUN_DIR", &out)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
-    let (read_end, write_end) = (fds[0], fds[1]);
-    // SAFETY: dup2 is async-signal-safe; it runs in the child between fork and exec.
-    #[allow(unsafe_code)]
-    unsafe {
-        use std::os::unix::process::CommandExt;
-        child.pre_exec(move || {
-            if libc::dup2(write_end, 9) != 9 || libc::dup2(read_end, 10) != 10 {
-                return Err(std::io::Error::last_os_error());
-            }
-            Ok(())
-        });
-    }
+    // A pipe left inheritable by the caller of `swarm run` (fds 9 and 10).
+    let pipe = InheritedPipe::attach(&mut child);
     let output = wait_bounded(
         child.spawn().unwrap(),
         Duration::from_secs(240),
         "colluding run",
     );
-    // SAFETY: closing the descriptors this test made.
-    #[allow(unsafe_code)]
-    unsafe {
-        libc::close(fds[0]);
-        libc::close(fds[1]);
-    }
+    drop(pipe);
     assert!(
         output.status.success(),
         "{}\n{}",

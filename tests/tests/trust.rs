@@ -126,13 +126,8 @@ fn a_rogue_spoofing_the_restarted_agents_pid_is_never_admitted() {
     // per tick, so the 400 ticks between the agent's kill and its restart last at least 2 s:
     // the spoofer, which strikes once the first agent's pid is gone, takes the slots in
     // that window, before the restarted agent exists.
-    let sc = long_wall_scenario(tmp.path(), 700);
-    // A loss timeout of 5 s, not 0.5: on a loaded machine a live agent can be slower than
-    // 0.5 s once and be declared lost in one run of the pair (the kill is seen at once).
-    let text = std::fs::read_to_string(&sc).unwrap();
-    let text = text.replace("loss_timeout_s = 0.5", "loss_timeout_s = 5.0");
-    assert!(text.contains("loss_timeout_s = 5.0"));
-    std::fs::write(&sc, text).unwrap();
+    // A loss timeout of 5 s, not 0.5 (the kill is seen at once anyway).
+    let sc = patient_long_wall_scenario(tmp.path(), 700);
     let sc = sc.to_str().unwrap();
     let args = [sc, "--agents", "4", "--policy", "fixed-compute"];
     let args = [&args[..], &["--fixed-compute-us", "5000"]].concat();
@@ -198,13 +193,7 @@ fn a_rogue_spoofing_the_restarted_agents_pid_is_never_admitted() {
 fn a_lost_drones_map_goes_to_its_next_agent_alone() {
     let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
-    let sc = long_wall_scenario(tmp.path(), 900);
-    // A loss timeout of 5 s (as for the spoofer): a live agent slow once on a loaded
-    // machine must not be lost in one run of the pair.
-    let text = std::fs::read_to_string(&sc).unwrap();
-    let text = text.replace("loss_timeout_s = 0.5", "loss_timeout_s = 5.0");
-    assert!(text.contains("loss_timeout_s = 5.0"));
-    std::fs::write(&sc, text).unwrap();
+    let sc = patient_long_wall_scenario(tmp.path(), 900);
     let sc = sc.to_str().unwrap();
     // 5 ms of compute per tick: the 600 ticks between the kill and the restart last at
     // least 3 s, the peeker's second plus its wait for the dead agent fit in well before.

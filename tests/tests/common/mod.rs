@@ -237,3 +237,60 @@ pub fn run_id_of(out: &Path) -> String {
         std::thread::sleep(Duration::from_millis(10));
     }
 }
+
+/// A pipe left inheritable by the caller of `swarm run` (the colluding-agents tests): its
+/// write end is fd 9 and its read end fd 10 in the child and, unless closed, in every process
+/// it starts. Closed in this process when dropped.
+pub struct InheritedPipe {
+    fds: [libc::c_int; 2],
+}
+
+impl InheritedPipe {
+    /// Makes the pipe and has `cmd`'s child inherit it at fds 9 and 10.
+    pub fn attach(cmd: &mut Command) -> InheritedPipe {
+        let mut fds = [0; 2];
+        // SAFETY: pipe2(2) into a two-int array.
+        #[allow(unsafe_code)]
+        unsafe {
+            assert_eq!(libc::pipe2(fds.as_mut_ptr(), libc::O_CLOEXEC), 0);
+        }
+        let (read_end, write_end) = (fds[0], fds[1]);
+        // SAFETY: dup2 is async-signal-safe; it runs in the child between fork and exec.
+        #[allow(unsafe_code)]
+        unsafe {
+            use std::os::unix::process::CommandExt;
+            cmd.pre_exec(move || {
+                if libc::dup2(write_end, 9) != 9 || libc::dup2(read_end, 10) != 10 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
+        InheritedPipe { fds }
+    }
+}
+
+impl Drop for InheritedPipe {
+    fn drop(&mut self) {
+        // SAFETY: closing the descriptors `attach` made.
+        #[allow(unsafe_code)]
+        unsafe {
+            libc::close(self.fds[0]);
+            libc::close(self.fds[1]);
+        }
+    }
+}
+
+/// [`long_wall_scenario`] with a loss timeout of 5 s instead of 0.5: on a loaded machine a
+/// live agent can be slower than 0.5 s once and be declared lost in one run of a pair.
+pub fn patient_long_wall_scenario(dir: &Path, max_ticks: u64) -> PathBuf {
+    let sc = long_wall_scenario(dir, max_ticks);
+    let text = std::fs::read_to_string(&sc).expect("scenario");
+    let text = text.replace("loss_timeout_s = 0.5", "loss_timeout_s = 5.0");
+    assert!(
+        text.contains("loss_timeout_s = 5.0"),
+        "wall.toml changed its loss timeout"
+    );
+    std::fs::write(&sc, text).expect("scenario");
+    sc
+}

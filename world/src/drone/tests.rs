@@ -127,7 +127,7 @@ fn a_confined_root_path_leads_back_to_the_drone_folder_through_its_alias() {
         .alias(&run_id, 3)
         .expect("alias")
         .expect("a confined layout has one");
-    crate::futex::board::create_alias(&link, &target).expect("create the alias");
+    crate::drone::folder::create_alias(&link, &target).expect("create the alias");
     // Seen from the host, the alias is the drone folder itself ...
     let resolved = std::fs::canonicalize(&link).expect("resolve");
     let folder = std::fs::canonicalize(&layout.root).expect("folder");
@@ -137,7 +137,7 @@ fn a_confined_root_path_leads_back_to_the_drone_folder_through_its_alias() {
     let flat = DroneLayout::world(&run_id, 3, false).expect("flat").subdir;
     assert_eq!(link, layout.root.join(&flat));
     // Created twice (a restarted world): kept.
-    crate::futex::board::create_alias(&link, &target).expect("again");
+    crate::drone::folder::create_alias(&link, &target).expect("again");
     assert!(DroneLayout::world(&run_id, 3, false)
         .expect("flat")
         .alias(&run_id, 3)

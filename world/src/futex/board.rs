@@ -32,6 +32,7 @@ use std::time::Duration;
 use memmap2::{MmapOptions, MmapRaw};
 
 use super::sys::futex;
+use crate::drone::folder::create_folder;
 use crate::protocol;
 
 /// Size of one board file: one page (the mapping's granularity anyway).
@@ -72,27 +73,6 @@ pub const TICK_FILE: &str = "tick.board";
 
 /// The answer board's name in a drone folder.
 pub const ANSWER_FILE: &str = "answer.board";
-
-/// Creates a drone folder (mode 0700) if it is missing.
-pub fn create_folder(folder: &Path) -> io::Result<()> {
-    use std::os::unix::fs::DirBuilderExt;
-    std::fs::DirBuilder::new()
-        .recursive(true)
-        .mode(0o700)
-        .create(folder)
-}
-
-/// Creates the symlink `link` → `target` (`protocol::DroneLayout::alias`) and its parent
-/// folders; an existing link (a restarted world's) is kept.
-pub fn create_alias(link: &Path, target: &str) -> io::Result<()> {
-    if let Some(parent) = link.parent() {
-        create_folder(parent)?;
-    }
-    match std::os::unix::fs::symlink(target, link) {
-        Err(e) if e.kind() == io::ErrorKind::AlreadyExists => Ok(()),
-        other => other,
-    }
-}
 
 /// Puts the tick board into a drone folder as a hard link (the same inode, so one
 /// `FUTEX_WAKE` reaches every agent); an old link (a restarted world's) is replaced.

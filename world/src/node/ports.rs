@@ -104,13 +104,13 @@ impl DronePorts {
         resume: bool,
         slots: usize,
     ) -> Result<(Self, Listener<Drone>), WorldError> {
-        crate::futex::board::create_folder(&layout.folder())
+        crate::drone::folder::create_folder(&layout.folder())
             .map_err(|e| drone_err(i, "create the drone's folder", e))?;
         let alias = layout
             .alias(run_id, i)
             .map_err(|e| drone_err(i, "lay out the drone's folder", e))?;
         if let Some((link, target)) = alias {
-            crate::futex::board::create_alias(&link, &target)
+            crate::drone::folder::create_alias(&link, &target)
                 .map_err(|e| drone_err(i, "create the drone folder's alias", e))?;
         }
         let config = layout

@@ -43,6 +43,8 @@ struct Port {
     /// `drone/3/map subscriber`, `drone/3/wake notifier`, `drone/3/cmd publisher`, …
     what: String,
     node: UniqueNodeId,
+    /// The drone whose folder holds the port's node (None: the run's own folder).
+    folder: Option<usize>,
 }
 
 /// State of the scan across a run.
@@ -143,13 +145,13 @@ impl Scanner {
             .filter(|p| !world.contains(&p.node) && !self.is_agent(p))
             .collect();
         // Pids are read only when someone unknown is attached (a restarted agent before its
-        // admission, a dead node not cleaned up yet, or an intruder), in the folder of the
-        // place it is attached to.
-        let mut pids: BTreeMap<Place, BTreeMap<UniqueNodeId, u32>> = BTreeMap::new();
+        // admission, a dead node not cleaned up yet, or an intruder), in the folder that
+        // holds the port's node.
+        let mut pids: BTreeMap<Option<usize>, BTreeMap<UniqueNodeId, u32>> = BTreeMap::new();
         for p in suspects {
-            let known = pids.entry(p.place).or_insert_with(|| match p.place {
-                Place::Drone(i) => live_node_pids(drones[i].node.config()),
-                _ => live_node_pids(node.config()),
+            let known = pids.entry(p.folder).or_insert_with(|| match p.folder {
+                Some(i) => live_node_pids(drones[i].node.config()),
+                None => live_node_pids(node.config()),
             });
             // A dead node's ports linger until it is cleaned up: it is nobody now.
             let Some(&pid) = known.get(&p.node) else {
@@ -293,36 +295,47 @@ impl Scanner {
 /// Every port on the world's own services, with its node.
 fn ports(run: &RunPorts, drones: &[DronePorts]) -> Vec<Port> {
     let mut out = Vec::new();
-    let mut add = |place: Place, what: &str, node: UniqueNodeId| {
+    let mut add = |place: Place, what: &str, node: UniqueNodeId, folder: Option<usize>| {
         out.push(Port {
             place,
             what: what.to_string(),
             node,
+            folder,
         })
     };
     for (i, d) in drones.iter().enumerate() {
         let at = Place::Drone(i);
         let sense = d.sense_service.dynamic_config();
         sense.list_publishers(|p| {
-            add(at, &format!("drone/{i}/sense publisher"), p.node_id);
+            add(
+                at,
+                &format!("drone/{i}/sense publisher"),
+                p.node_id,
+                Some(i),
+            );
             CallbackProgression::Continue
         });
         sense.list_subscribers(|p| {
-            add(at, &format!("drone/{i}/sense subscriber"), p.node_id);
+            add(
+                at,
+                &format!("drone/{i}/sense subscriber"),
+                p.node_id,
+                Some(i),
+            );
             CallbackProgression::Continue
         });
         let cmd = d.cmd_service.dynamic_config();
         cmd.list_publishers(|p| {
-            add(at, &format!("drone/{i}/cmd publisher"), p.node_id);
+            add(at, &format!("drone/{i}/cmd publisher"), p.node_id, Some(i));
             CallbackProgression::Continue
         });
         cmd.list_subscribers(|p| {
-            add(at, &format!("drone/{i}/cmd subscriber"), p.node_id);
+            add(at, &format!("drone/{i}/cmd subscriber"), p.node_id, Some(i));
             CallbackProgression::Continue
         });
         let map = d.map.service.dynamic_config();
         map.list_subscribers(|p| {
-            add(at, &format!("drone/{i}/map subscriber"), p.node_id);
+            add(at, &format!("drone/{i}/map subscriber"), p.node_id, Some(i));
             CallbackProgression::Continue
         });
         // A remote drone's link holds a map publisher too (node/remote.rs): there, it is
@@ -337,44 +350,75 @@ fn ports(run: &RunPorts, drones: &[DronePorts]) -> Vec<Port> {
                 map_publisher_at,
                 &format!("drone/{i}/map publisher"),
                 p.node_id,
+                Some(i),
             );
             CallbackProgression::Continue
         });
         let wake = d.wake_service.dynamic_config();
         wake.list_notifiers(|p| {
-            add(at, &format!("drone/{i}/wake notifier"), p.node_id);
+            add(at, &format!("drone/{i}/wake notifier"), p.node_id, Some(i));
             CallbackProgression::Continue
         });
         wake.list_listeners(|p| {
-            add(Place::World, &format!("drone/{i}/wake listener"), p.node_id);
+            add(
+                Place::World,
+                &format!("drone/{i}/wake listener"),
+                p.node_id,
+                Some(i),
+            );
             CallbackProgression::Continue
         });
         let tick = d.tick_service.dynamic_config();
         tick.list_listeners(|p| {
-            add(at, &format!("drone/{i}/tick listener"), p.node_id);
+            add(at, &format!("drone/{i}/tick listener"), p.node_id, Some(i));
             CallbackProgression::Continue
         });
         tick.list_notifiers(|p| {
-            add(Place::World, &format!("drone/{i}/tick notifier"), p.node_id);
+            add(
+                Place::World,
+                &format!("drone/{i}/tick notifier"),
+                p.node_id,
+                Some(i),
+            );
             CallbackProgression::Continue
         });
     }
     let report = run.report_factory().dynamic_config();
     report.list_publishers(|p| {
-        add(Place::Orchestrator, "world/report publisher", p.node_id);
+        add(
+            Place::Orchestrator,
+            "world/report publisher",
+            p.node_id,
+            None,
+        );
         CallbackProgression::Continue
     });
     report.list_subscribers(|p| {
-        add(Place::Orchestrator, "world/report subscriber", p.node_id);
+        add(
+            Place::Orchestrator,
+            "world/report subscriber",
+            p.node_id,
+            None,
+        );
         CallbackProgression::Continue
     });
     let control = run.control_factory().dynamic_config();
     control.list_publishers(|p| {
-        add(Place::Orchestrator, "world/control publisher", p.node_id);
+        add(
+            Place::Orchestrator,
+            "world/control publisher",
+            p.node_id,
+            None,
+        );
         CallbackProgression::Continue
     });
     control.list_subscribers(|p| {
-        add(Place::Orchestrator, "world/control subscriber", p.node_id);
+        add(
+            Place::Orchestrator,
+            "world/control subscriber",
+            p.node_id,
+            None,
+        );
         CallbackProgression::Continue
     });
     out

@@ -90,8 +90,9 @@ pub const MAX_RUN_ID_LEN: usize = 24;
 /// per-user folder with mode 0700 and refuses one it does not own (`orchestrator::cleanup`),
 /// so no other user can plant a symlink in it.
 ///
-/// [`RUNS_ROOT_ENV`] overrides the per-user folder: the orchestrator sets it for every
-/// sandboxed agent, whose uid inside its user namespace is not the orchestrator's.
+/// [`RUNS_ROOT_ENV`] overrides the per-user folder (nothing of the project sets it: agents
+/// find their drone's files through [`DroneLayout::agent`]'s variables instead, since a
+/// sandboxed agent's uid is not the orchestrator's). A flat layout needs it under `/dev/shm`.
 pub fn run_root(run_id: &str) -> std::path::PathBuf {
     if let Some(root) = std::env::var_os(RUNS_ROOT_ENV).filter(|r| !r.is_empty()) {
         return std::path::Path::new(&root).join(format!("{run_id}/"));
@@ -181,6 +182,8 @@ impl DroneLayout {
     /// Drone `drone`'s layout; `confined` when its agent runs in a mount namespace with the
     /// drone folder as `/dev/shm`.
     pub fn world(run_id: &str, drone: u32, confined: bool) -> Result<Self, ServiceNameError> {
+        // Both layouts need the drone folder under /dev/shm: the flat one as its folder, the
+        // confined one for its alias.
         let subdir = flat_subdir(run_id, drone)?;
         if confined {
             Ok(DroneLayout {
