@@ -18,7 +18,6 @@ use swarm_agent::policy::orca_full::orca_full_solve;
 use swarm_agent::policy::vr_orca::{vr_orca_solve, VrParams};
 use swarm_agent::{make_policy, DroneContext, Observation, SensedNeighbour};
 use swarm_world::geometry::ObstacleField;
-use swarm_world::protocol::DroneMap;
 use swarm_world::scenario::{self, Arena, Dynamics, Obstacle, Overrides};
 
 fn forest(n: usize) -> Vec<Obstacle> {
@@ -335,7 +334,7 @@ fn bench_policy(c: &mut Criterion) {
         .collect();
     let mut sorted = Vec::new();
     swarm_agent::policy::common::canonical(&nbs, &mut sorted);
-    let mut policy = make_policy(DroneContext::from_map(DroneMap::for_drone(
+    let mut policy = make_policy(DroneContext::from_map(swarm_world::scenario::drone_map(
         &scenario, "bench", me as u32,
     )))
     .expect("orca-alpha");

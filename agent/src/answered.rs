@@ -7,7 +7,7 @@
 //! within `window` ticks of the newest one answered is found. Not kept: anything older (a
 //! slot is overwritten by the tick `capacity` later), which the world never re-sends since it
 //! restarts from a checkpoint at most `window` ticks back.
-use swarm_world::protocol::Command;
+use swarm_protocol::Command;
 
 /// Slots reserved up front (~400 KB); a ring larger than this grows on its first lap.
 pub const RESERVED_SLOTS: usize = 4096;

@@ -9,9 +9,9 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use nalgebra::Vector3;
-use swarm_world::clock::monotonic_ns;
-use swarm_world::futex::board::AgentBoard;
-use swarm_world::protocol::{self, Command, DroneMap, MapError, SenseFrame, FRAME_STOP};
+use swarm_protocol::board::AgentBoard;
+use swarm_protocol::clock::monotonic_ns;
+use swarm_protocol::{self as protocol, Command, DroneMap, MapError, SenseFrame, FRAME_STOP};
 
 use crate::policy::{
     DroneContext, Observation, Policy, PolicyError, PolicyRegistry, SensedNeighbour,
@@ -29,7 +29,7 @@ pub struct AgentArgs {
     /// Exit when no frame arrives for this long, seconds (the world is gone).
     pub idle_timeout_s: f64,
     /// The session token from stdin: the HELLO and every command carry it.
-    pub token: swarm_world::session::Token,
+    pub token: swarm_protocol::session::Token,
 }
 
 /// Why an agent stopped with an error.
@@ -63,7 +63,7 @@ pub enum AgentError {
     },
     /// An iceoryx2 operation failed (the error names the drone).
     #[error(transparent)]
-    Ipc(#[from] swarm_world::IpcError),
+    Ipc(#[from] swarm_protocol::IpcError),
     /// The map could not be read (or is another drone's or run's).
     #[error("drone {drone}: {source}")]
     Map {
@@ -139,7 +139,7 @@ struct Ports {
 
 /// How the agent learns that a tick's frame is out, and tells the world its command is in.
 enum TickWake {
-    /// The run's tick board (`swarm_world::futex::board`): one futex word for every agent,
+    /// The run's tick board (`swarm_protocol::board`): one futex word for every agent,
     /// one answer word of its own.
     Board(AgentBoard),
     /// No board (a remote host): the `drone/<i>/tick` listener (the wake-up is always
@@ -152,7 +152,7 @@ fn ipc(
     op: &'static str,
     e: impl std::error::Error + Send + Sync + 'static,
 ) -> AgentError {
-    AgentError::Ipc(swarm_world::IpcError::drone(drone, op, e))
+    AgentError::Ipc(swarm_protocol::IpcError::drone(drone, op, e))
 }
 
 enum OpenFailure {
@@ -341,6 +341,7 @@ fn receive_map(
             channel: "map",
             source: Box::new(e),
         })?;
+    let mut pause = Duration::from_millis(1);
     loop {
         if let Some(sample) = sub.receive().map_err(|e| ipc(i, "receive map", e))? {
             let map = DroneMap::from_json(sample.payload())
@@ -364,7 +365,10 @@ fn receive_map(
         if Instant::now() >= deadline {
             return Err(no_world("the service is there, but no map came".into()));
         }
-        std::thread::sleep(Duration::from_millis(2));
+        // The map comes at the world's next connection update: while the world makes
+        // the other drones' services, a thousand agents polling every 2 ms took its core.
+        std::thread::sleep(pause);
+        pause = (pause * 2).min(Duration::from_millis(16));
     }
 }
 

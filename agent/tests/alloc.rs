@@ -20,7 +20,7 @@ use swarm_agent::answered::Answered;
 use swarm_agent::node::command_for;
 use swarm_agent::{make_policy, DroneContext, Policy};
 use swarm_world::engine::Engine;
-use swarm_world::protocol::{Command, DroneMap, MAX_NEIGHBOURS};
+use swarm_world::protocol::{Command, MAX_NEIGHBOURS};
 use swarm_world::scenario::builtin_default;
 
 #[global_allocator]
@@ -40,7 +40,7 @@ fn frame_to_command_allocations(policy: &str, obstacles: bool) -> (u64, usize) {
     let n = engine.drones();
     let mut policies: Vec<Box<dyn Policy>> = (0..n as u32)
         .map(|drone| {
-            make_policy(DroneContext::from_map(DroneMap::for_drone(
+            make_policy(DroneContext::from_map(swarm_world::scenario::drone_map(
                 &scenario, "test", drone,
             )))
             .expect("the policy exists")

@@ -4,7 +4,7 @@
 use nalgebra::Vector3;
 use proptest::prelude::*;
 use swarm_agent::{make_policy, DroneContext, Observation, Policy, SensedNeighbour};
-use swarm_world::protocol::DroneMap;
+
 use swarm_world::scenario::{load_str, Overrides, Scenario};
 
 const R_MIN_M: f64 = 0.5;
@@ -50,7 +50,7 @@ fn fly(s: &Scenario, ticks: u64) -> (f64, usize) {
     let n = s.drones();
     let mut policies: Vec<Box<dyn Policy>> = (0..n)
         .map(|i| {
-            make_policy(DroneContext::from_map(DroneMap::for_drone(
+            make_policy(DroneContext::from_map(swarm_world::scenario::drone_map(
                 s, "t", i as u32,
             )))
             .expect("bvc")

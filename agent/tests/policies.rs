@@ -12,7 +12,7 @@ use swarm_agent::policy::orca_full::Tracker;
 use swarm_agent::policy::vr_orca::{vr_orca_solve, VrOutcome, VrParams};
 use swarm_agent::policy::{OrcaAlpha, Policy, PolicyRegistry, VrOrca};
 use swarm_agent::{make_policy, DroneContext, Observation, SensedNeighbour};
-use swarm_world::protocol::{DroneMap, STATUS_INFEASIBLE, STATUS_SLACK, STATUS_SOLVER_FAILED};
+use swarm_world::protocol::{STATUS_INFEASIBLE, STATUS_SLACK, STATUS_SOLVER_FAILED};
 use swarm_world::scenario::{builtin_default, Obstacle, Scenario};
 
 fn scenario(policy: &str) -> Scenario {
@@ -35,7 +35,7 @@ fn context(policy: &str, drone: u32) -> DroneContext {
 
 /// Drone `drone`'s context of `s`, built as the agent builds it: from its map.
 fn context_of(s: &Scenario, drone: u32) -> DroneContext {
-    DroneContext::from_map(DroneMap::for_drone(s, "test", drone))
+    DroneContext::from_map(swarm_world::scenario::drone_map(s, "test", drone))
 }
 
 fn lim() -> Limits {

@@ -68,7 +68,7 @@ SHM = "/dev/shm/"
 
 
 def run_root(run_id: str) -> str:
-    """The run's folder of the host (world/src/protocol/services.rs `run_root`)."""
+    """The run's folder of the host (world/protocol/src/services.rs `run_root`)."""
     runs = os.environ.get("SWARM_RUNS_ROOT") or f"/dev/shm/ssw-{os.geteuid()}"
     return f"{runs.rstrip('/')}/{run_id}/"
 
@@ -88,7 +88,7 @@ def drone_layout(run_id: str, drone: int) -> tuple:
 
 
 def run_config(run_id: str, drone: int) -> Any:
-    """Drone i's iceoryx2 config, as world/src/protocol/services.rs `DroneLayout::config`
+    """Drone i's iceoryx2 config, as world/protocol/src/services.rs `DroneLayout::config`
     builds it: the defaults (never a config file), prefix `swarm_<id>_`, root path and service
     and node folders of the drone's layout (`drone_layout`), and no dead-node scans on node
     creation or service open."""

@@ -1,6 +1,6 @@
 """The per-drone map (the JSON the world publishes on `drone/<i>/map`) as plain Python objects.
 
-Mirrors `DroneMap` of world/src/protocol/map.rs (format 1). Numbers arrive exactly: the world
+Mirrors `DroneMap` of world/protocol/src/map.rs (format 1). Numbers arrive exactly: the world
 writes shortest round-trip floats and Python's float parser is correctly rounded, so a value
 here is bit-identical to the Rust `f64` the built-in policies read.
 

@@ -1,4 +1,4 @@
-"""ctypes mirrors of Silent Swarm's fixed-size wire types (world/src/protocol/wire.rs).
+"""ctypes mirrors of Silent Swarm's fixed-size wire types (world/protocol/src/wire.rs).
 
 The layouts (sizes, alignments, field offsets) and the iceoryx2 type names must equal the
 Rust ones exactly, or iceoryx2 refuses to open the services. `tests/test_layout.py` compares

@@ -1,4 +1,4 @@
-"""The map JSON (format 1 of world/src/protocol/map.rs) into Python objects, and its errors."""
+"""The map JSON (format 1 of world/protocol/src/map.rs) into Python objects, and its errors."""
 
 import copy
 import json

@@ -12,9 +12,7 @@ use common::*;
 /// the three files of the world's node in the drone's folder. Static files (service
 /// configs, port tags, node details) are kept in memory, not open (`drone::lean_static`).
 /// A built-in agent on the tick board has no tick listener the world's notifier would
-/// connect to, and the board keeps no descriptor. Before: 21 (every map publisher kept, a
-/// sense event per drone), 14 (the datagram-socket `world/tick`), 13 (`world/tick-fast`),
-/// 12 (protocol 3, the tick board), 24 (protocol 4 with the static files open).
+/// connect to, and the board keeps no descriptor.
 const MAX_PER_AGENT: f64 = 14.0;
 
 /// The `fds=` of the world log's `descriptors while flying` line.

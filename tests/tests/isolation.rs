@@ -51,8 +51,8 @@ fn duplicate_agent_and_rogue_are_refused_and_the_run_is_unaffected() {
         &out,
     );
     let run_id = run_id_of(&out);
-    // Give the agents time to claim their channels (the world waits for all of them).
-    std::thread::sleep(Duration::from_millis(300));
+    // Drone 0's agent must hold its channels before the duplicate tries them.
+    wait_for_attached(&out, 0);
 
     // Even with a (made-up) token on its stdin, the drone's slots are taken.
     let mut duplicate = swarm()

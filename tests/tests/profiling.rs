@@ -68,7 +68,7 @@ fn every_stage_is_profiled_and_both_modes_compare_field_by_field() {
     );
     assert_eq!(
         multi["digest"], single["digest"],
-        "profiling changed the flight"
+        "the profiled multi-process run flew otherwise than its in-process twin"
     );
     assert_eq!(multi["deadline_misses"], 0);
     let per_drone = multi["latency_per_drone_us"].as_array().unwrap();

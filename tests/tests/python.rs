@@ -144,16 +144,7 @@ fn a_python_rogue_on_another_drones_channels_is_refused() {
     // Drone 3's agent must hold its channels before the rogue tries them: it logs
     // "attached; flying" once its ports are claimed and its map read (a fixed sleep was a
     // race under load).
-    let log = out.join("logs/agent-3.log");
-    let started = std::time::Instant::now();
-    while !std::fs::read_to_string(&log).is_ok_and(|t| t.contains("attached; flying")) {
-        assert!(
-            started.elapsed() < Duration::from_secs(120),
-            "drone 3's agent did not attach within 120 s ({})",
-            log.display()
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_for_attached(&out, 3);
     let mut rogue = std::process::Command::new(&py)
         .arg(python_dir().join("tests/rogue.py"))
         .args([&run_id, "3"])

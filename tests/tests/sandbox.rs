@@ -352,3 +352,67 @@ fn a_normal_user_gets_every_layer_in_strict() {
         .map(|mut d| d.next().is_some())
         .unwrap_or(false));
 }
+
+/// The built-in agent runs in the launcher's confined process without an exec (which is
+/// what dropped the capabilities a user namespace grants): it must drop them itself. Read
+/// from outside while it flies: every capability set of every agent process is empty.
+#[test]
+fn a_sandboxed_built_in_agent_holds_no_capability() {
+    let _shared = common::run_shared();
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = patient_long_wall_scenario(tmp.path(), 3000);
+    let out = tmp.path().join("caps");
+    let sc = sc.to_str().unwrap();
+    let run = spawn_run(
+        &[
+            sc,
+            "--agents",
+            "2",
+            "--policy",
+            "fixed-compute",
+            "--fixed-compute-us",
+            "2000",
+        ],
+        &out,
+    );
+    wait_for_attached(&out, 1);
+    let info = read_json(&out.join("run.json"));
+    if info["isolation"]["layers"]["user_namespace"] != "applied" {
+        eprintln!(
+            "skipped: no user namespace here ({})",
+            info["isolation"]["layers"]["user_namespace"]
+        );
+        let _ = wait_bounded(run, Duration::from_secs(180), "the capability run");
+        return;
+    }
+    assert!(
+        info["isolation"]["layers"]["user_namespace"] == "applied",
+        "skipped: no user namespace here ({})",
+        info["isolation"]
+    );
+    let mut seen = 0;
+    for launcher in info["agent_pids"].as_array().unwrap() {
+        let launcher = launcher.as_u64().unwrap();
+        let children =
+            std::fs::read_to_string(format!("/proc/{launcher}/task/{launcher}/children"))
+                .unwrap_or_default();
+        for pid in children.split_whitespace() {
+            let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+            for set in ["CapInh", "CapPrm", "CapEff", "CapBnd", "CapAmb"] {
+                let line = status
+                    .lines()
+                    .find(|l| l.starts_with(set))
+                    .unwrap_or_else(|| panic!("no {set} in /proc/{pid}/status"));
+                assert!(
+                    line.ends_with("0000000000000000"),
+                    "agent process {pid} (launcher {launcher}) holds capabilities: {line}"
+                );
+            }
+            seen += 1;
+        }
+    }
+    assert_eq!(seen, 2, "one confined agent process per launcher");
+    let o = wait_bounded(run, Duration::from_secs(180), "the capability run");
+    assert!(o.status.success(), "{}", logs_of(&out));
+    assert_nothing_left(&out);
+}

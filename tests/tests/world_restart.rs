@@ -2,7 +2,7 @@
 //! each combination of scheduled agent faults, the run with a `kill-world` shortly after has
 //! the same digest, the same per-tick positions and statuses, the same losses and arrivals,
 //! and every event of the run without it (the restart's own events aside). The scenario is
-//! the issue's long wall, where a drone held in place by a wrong restart shows at once.
+//! the long wall (`common::long_wall_scenario`), where a drone held in place by a wrong restart shows at once.
 use crate::common;
 
 use std::path::Path;
@@ -173,7 +173,7 @@ fn world_restart_after_an_agent_restart_is_transparent() {
     transparent_with("restart", &["restart:4@55", "kill:1@30"], &[62], true);
 }
 
-/// Every combination of the issue: `on_agent_loss` in {hover, drift, land} × the agent's
+/// Every combination: `on_agent_loss` in {hover, drift, land} × the agent's
 /// fault in {kill, kill + restart, stall + continue}, each flown with and without a
 /// `kill-world` between the agent's fault (after tick 30) and its restart or continue (after
 /// tick 60). Cheap: the fault tests' four drones (`tests/data/faults.toml`, checkpoints

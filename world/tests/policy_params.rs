@@ -45,7 +45,7 @@ fn with_params() -> Scenario {
 #[test]
 fn params_reach_the_map_with_their_types() {
     let s = with_params();
-    let map = DroneMap::from_json(&DroneMap::for_drone(&s, "r", 1).to_json()).unwrap();
+    let map = DroneMap::from_json(&swarm_world::scenario::drone_map(&s, "r", 1).to_json()).unwrap();
     let p = &map.policy.params;
     assert_eq!(p["gain"], json!(3));
     assert!(p["gain"].is_i64(), "an integer stays an integer");
@@ -72,7 +72,7 @@ fn params_reach_the_map_with_their_types() {
 fn no_params_is_an_empty_table() {
     let s = load(BASE).unwrap();
     assert!(s.policy.params.is_empty());
-    let json = String::from_utf8(DroneMap::for_drone(&s, "r", 0).to_json()).unwrap();
+    let json = String::from_utf8(swarm_world::scenario::drone_map(&s, "r", 0).to_json()).unwrap();
     assert!(json.contains(r#""params":{}"#), "{json}");
 }
 

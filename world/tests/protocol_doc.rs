@@ -76,7 +76,7 @@ fn type_size(ty: &str) -> usize {
 
 /// The `#[type_name]` of each wire struct, read from its source.
 fn source_type_name(name: &str) -> String {
-    let src = include_str!("../src/protocol/wire.rs");
+    let src = include_str!("../protocol/src/wire.rs");
     let at = src
         .find(&format!("pub struct {name} {{"))
         .expect("the struct");
@@ -222,7 +222,7 @@ fn every_map_field_is_documented_and_the_example_reads() {
     let doc = doc();
     let rows = table_after(&doc, "## 4. The map");
     let documented: BTreeSet<String> = rows.iter().map(|r| bare(&r[0]).to_string()).collect();
-    let map = DroneMap::for_drone(&builtin_default(), "r", 0);
+    let map = swarm_world::scenario::drone_map(&builtin_default(), "r", 0);
     assert_eq!(documented, map_keys(&map));
     // Obstacle kinds and dynamics models, with every field of each.
     let obstacles = [

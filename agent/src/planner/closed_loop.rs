@@ -8,7 +8,7 @@
 //! ([`tail_deviation_m`]); the bound is only used when it cannot change the plan's decision
 //! (see `predict_bound`), so plans are the same as with the full simulation.
 use nalgebra::Vector3;
-use swarm_world::scenario::Dynamics;
+use swarm_protocol::model::Dynamics;
 
 use super::{arena_clearance, leg_distances, Planner};
 

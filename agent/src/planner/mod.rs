@@ -27,8 +27,8 @@ use std::sync::Arc;
 
 use nalgebra::Vector3;
 use rand_chacha::ChaCha8Rng;
-use swarm_world::geometry::{segment_point_distance_m, ObstacleField};
-use swarm_world::scenario::Arena;
+use swarm_geometry::{segment_point_distance_m, ObstacleField};
+use swarm_protocol::model::Arena;
 
 mod closed_loop;
 mod graph;

@@ -12,13 +12,13 @@
 use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use swarm_world::scenario::Dynamics;
+use swarm_protocol::model::Dynamics;
 
 use super::graph::sampled_path;
 use super::refine_k::{path_length, refine_path, PathCtx, PathEval};
 use super::types::bend_array;
 use super::{arena_clearance, seek_velocity, step_dynamics, Plan, PlanStatus, PlanWork, Planner};
-use swarm_world::geometry::segment_point_distance_m;
+use swarm_geometry::segment_point_distance_m;
 
 /// SQP iterations of a warm k-bend re-refinement.
 const WARM_SQP_ITERATIONS: u32 = 3;

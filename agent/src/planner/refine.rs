@@ -2,8 +2,8 @@
 //! gradients, the small active-set QP, and the refinement loop (module docs of
 //! [`super`], step 3).
 use nalgebra::{Matrix3, Vector3};
-use swarm_world::geometry::ObstacleField;
-use swarm_world::scenario::Arena;
+use swarm_geometry::ObstacleField;
+use swarm_protocol::model::Arena;
 
 use super::{arena_clearance, PlanWork};
 

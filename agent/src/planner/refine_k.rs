@@ -6,8 +6,8 @@
 //! active-set QP over the near-active rows, a trust region, a second-order correction, and
 //! only feasible iterates accepted.
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
-use swarm_world::geometry::ObstacleField;
-use swarm_world::scenario::Arena;
+use swarm_geometry::ObstacleField;
+use swarm_protocol::model::Arena;
 
 use super::{arena_clearance, PlanWork};
 

@@ -5,7 +5,7 @@ use std::sync::Arc;
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use swarm_world::geometry::{segment_point_distance_m, ObstacleField};
+use swarm_geometry::{segment_point_distance_m, ObstacleField};
 use swarm_world::scenario::{Arena, Dynamics, Obstacle};
 
 use super::closed_loop::{tail_deviation_m, TAIL_ROUNDING};

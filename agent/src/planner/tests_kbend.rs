@@ -3,7 +3,7 @@
 use std::sync::Arc;
 
 use nalgebra::{Vector2, Vector3};
-use swarm_world::geometry::ObstacleField;
+use swarm_geometry::ObstacleField;
 use swarm_world::scenario::{Arena, Dynamics, Obstacle};
 
 use super::{PlanStatus, Planner, PlannerConfig};

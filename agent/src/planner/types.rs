@@ -1,7 +1,7 @@
 //! The planner's configuration and results (module docs of [`super`]).
 use nalgebra::Vector3;
-use swarm_world::protocol::DroneMap;
-use swarm_world::scenario::{Arena, Dynamics};
+use swarm_protocol::model::{Arena, Dynamics};
+use swarm_protocol::DroneMap;
 
 /// The most bends a plan can carry (the scenario validation's cap of `policy.max_bends`).
 pub const MAX_BENDS: usize = 4;

@@ -16,7 +16,7 @@
 //! is turned to the right (about the vertical) by adding a lateral component, which slides the
 //! drone along the face; stateless, so deterministic.
 use nalgebra::Vector3;
-use swarm_world::protocol::STATUS_NO_PATH;
+use swarm_protocol::STATUS_NO_PATH;
 
 use super::common::{self, Brain};
 use super::{Decision, DroneContext, Observation, Policy, SensedNeighbour};

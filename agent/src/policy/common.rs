@@ -4,8 +4,8 @@ use std::cmp::Ordering;
 use std::sync::Arc;
 
 use nalgebra::Vector3;
-use swarm_world::geometry::ObstacleField;
-use swarm_world::protocol::{
+use swarm_geometry::ObstacleField;
+use swarm_protocol::{
     STATUS_BEND, STATUS_INFEASIBLE, STATUS_NO_PATH, STATUS_SOLVER_FAILED, STATUS_STRAIGHT,
 };
 

@@ -3,9 +3,9 @@
 use std::sync::Arc;
 
 use nalgebra::Vector3;
-use swarm_world::geometry::ObstacleField;
-use swarm_world::protocol::{DroneMap, MAX_LATER_BENDS};
-use swarm_world::scenario::Obstacle;
+use swarm_geometry::ObstacleField;
+use swarm_protocol::model::Obstacle;
+use swarm_protocol::{DroneMap, MAX_LATER_BENDS};
 
 pub mod bvc;
 pub mod common;
@@ -53,7 +53,7 @@ pub struct Decision {
     pub velocity_mps: Vector3<f64>,
     /// Bend point S the drone flies toward (the goal when straight), metres.
     pub bend_m: Vector3<f64>,
-    /// `STATUS_*` bits of `swarm_world::protocol`.
+    /// `STATUS_*` bits of `swarm_protocol`.
     pub status: u32,
     /// Speed along the own direction (α), m/s; 0 where not applicable.
     pub alpha_mps: f64,
@@ -64,6 +64,50 @@ pub struct Decision {
     pub later_bends_m: [Vector3<f64>; MAX_LATER_BENDS],
     /// Bends of the planned path: 0 (straight, no path, no planner), 1 up to 4.
     pub bend_count: u32,
+}
+
+impl Decision {
+    /// Fly `velocity_mps` toward `bend_m` (the goal, for a policy without a planner), with
+    /// no status bits, no α, no slack and no planned path (`bend_count` 0); set those with
+    /// the `with_*` methods.
+    pub fn toward(velocity_mps: Vector3<f64>, bend_m: Vector3<f64>) -> Decision {
+        Decision {
+            velocity_mps,
+            bend_m,
+            status: 0,
+            alpha_mps: 0.0,
+            slack: 0.0,
+            later_bends_m: NO_LATER_BENDS,
+            bend_count: 0,
+        }
+    }
+
+    /// With these `STATUS_*` bits.
+    pub fn with_status(self, status: u32) -> Decision {
+        Decision { status, ..self }
+    }
+
+    /// With this speed along the own direction (α) and optimisation slack.
+    pub fn with_alpha(self, alpha_mps: f64, slack: f64) -> Decision {
+        Decision {
+            alpha_mps,
+            slack,
+            ..self
+        }
+    }
+
+    /// With a planned path of `bend_count` bends, `later_bends_m` after `bend_m`.
+    pub fn with_path(
+        self,
+        later_bends_m: [Vector3<f64>; MAX_LATER_BENDS],
+        bend_count: u32,
+    ) -> Decision {
+        Decision {
+            later_bends_m,
+            bend_count,
+            ..self
+        }
+    }
 }
 
 /// [`Decision::later_bends_m`] of a path with at most one bend.
@@ -148,7 +192,7 @@ pub enum PolicyError {
     },
     /// The drone's map could not be read.
     #[error("the drone's map: {0}")]
-    Map(#[from] swarm_world::protocol::MapError),
+    Map(#[from] swarm_protocol::MapError),
     /// A `[policy.params]` value has the wrong type.
     #[error("policy.params.{key} must be {expected}, found {found} (fix it in the scenario's [policy.params])")]
     Param {
@@ -178,7 +222,7 @@ mod tests {
             unreachable!("an object")
         };
         s.policy.params = params;
-        DroneContext::from_map(DroneMap::for_drone(&s, "test", 2))
+        DroneContext::from_map(swarm_world::scenario::drone_map(&s, "test", 2))
     }
 
     #[test]

@@ -8,7 +8,7 @@
 //! empty, the α with the smallest largest violation (hard rows kept) is flown and
 //! `STATUS_INFEASIBLE` is set; `slack` reports that violation.
 use nalgebra::Vector3;
-use swarm_world::protocol::{STATUS_INFEASIBLE, STATUS_NO_PATH};
+use swarm_protocol::{STATUS_INFEASIBLE, STATUS_NO_PATH};
 
 use super::common::{self, Brain, Limits};
 use super::{Decision, DroneContext, Observation, Policy, SensedNeighbour, NO_LATER_BENDS};
@@ -129,7 +129,7 @@ impl OrcaAlpha {
         OrcaAlpha {
             brain: Brain::new(&context),
             // Room for a full frame up front: deciding never allocates in steady state.
-            alpha: AlphaDecider::with_capacity(swarm_world::protocol::MAX_NEIGHBOURS),
+            alpha: AlphaDecider::with_capacity(swarm_protocol::MAX_NEIGHBOURS),
             obstacles: Vec::with_capacity(16),
             obstacle_rows: true,
         }

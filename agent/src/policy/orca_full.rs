@@ -12,7 +12,7 @@
 use std::collections::BTreeMap;
 
 use nalgebra::Vector3;
-use swarm_world::protocol::STATUS_NO_PATH;
+use swarm_protocol::STATUS_NO_PATH;
 
 use super::common::{self, Brain, Limits};
 use super::{Decision, DroneContext, Observation, Policy, SensedNeighbour};

@@ -7,8 +7,7 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::sync::Arc;
 
-use swarm_world::protocol::DroneMap;
-use swarm_world::scenario::Scenario;
+use swarm_protocol::DroneMap;
 
 use super::{
     Bvc, DroneContext, FixedCompute, OrcaAlpha, OrcaFull, Policy, PolicyError, Straight, VrOrca,
@@ -183,13 +182,12 @@ impl PolicyRegistry {
         (self.factories[factory])(context)
     }
 
-    /// Builds every drone's policy of `scenario` once and drops them: the orchestrator's
-    /// check, before any process starts, that the policy is known and accepts its
-    /// `[policy.params]` (an agent that failed to build it would only end the run).
-    pub fn check(&self, scenario: &Scenario) -> Result<(), PolicyError> {
-        self.resolve(&scenario.policy.name)?;
-        for drone in 0..scenario.drones() as u32 {
-            let map = DroneMap::for_drone(scenario, "check", drone);
+    /// Builds the policy of every drone's map once (the maps of a scenario, in drone order)
+    /// and drops them: the orchestrator's check, before any process starts, that the policy
+    /// is known and accepts its `[policy.params]` (an agent that failed to build it would
+    /// only end the run).
+    pub fn check(&self, maps: impl IntoIterator<Item = DroneMap>) -> Result<(), PolicyError> {
+        for map in maps {
             self.build(DroneContext::from_map(map))?;
         }
         Ok(())

@@ -1,7 +1,7 @@
 //! `straight`: fly toward the goal at the preferred speed, ignoring everyone. The spine's
 //! smoke-test policy and the lower bound of every comparison.
 use nalgebra::Vector3;
-use swarm_world::protocol::STATUS_STRAIGHT;
+use swarm_protocol::STATUS_STRAIGHT;
 
 use super::{Decision, DroneContext, Observation, Policy, NO_LATER_BENDS};
 

@@ -17,7 +17,7 @@ use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT,
 };
 use nalgebra::Vector3;
-use swarm_world::protocol::{STATUS_NO_PATH, STATUS_SLACK, STATUS_SOLVER_FAILED};
+use swarm_protocol::{STATUS_NO_PATH, STATUS_SLACK, STATUS_SOLVER_FAILED};
 
 use super::common::{self, Brain, Limits};
 use super::orca_alpha::AlphaDecider;

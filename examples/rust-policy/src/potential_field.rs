@@ -18,7 +18,7 @@
 //! No guarantee of separation: a potential field can deadlock or be pushed through another
 //! drone's safety distance; it is an example, not a safe controller.
 use swarm_agent::nalgebra::Vector3;
-use swarm_agent::{Decision, DroneContext, Observation, Policy, PolicyError, NO_LATER_BENDS};
+use swarm_agent::{Decision, DroneContext, Observation, Policy, PolicyError};
 
 /// The policy's name in the registry.
 pub const NAME: &str = "potential-field";
@@ -119,16 +119,7 @@ impl Policy for PotentialField {
         if speed_mps > self.v_max_mps {
             velocity_mps *= self.v_max_mps / speed_mps;
         }
-        Decision {
-            velocity_mps,
-            bend_m: self.goal_m,
-            // No planner, so none of the planner's status bits.
-            status: 0,
-            alpha_mps: 0.0,
-            slack: 0.0,
-            // No planner: no path to report beyond the goal as the bend.
-            later_bends_m: NO_LATER_BENDS,
-            bend_count: 0,
-        }
+        // No planner: no status bits, no path beyond the goal as the bend.
+        Decision::toward(velocity_mps, self.goal_m)
     }
 }

@@ -122,8 +122,9 @@ pub fn check_policy(
         location: None,
     };
     if registry.contains(&s.policy.name) {
+        let maps = (0..s.drones() as u32).map(|i| scenario::drone_map(s, "check", i));
         return registry
-            .check(s)
+            .check(maps)
             .map_err(|e| scenario::ScenarioError::Invalid {
                 place: place(),
                 field: "policy.params".into(),

@@ -35,8 +35,15 @@ pub fn entry() -> std::process::ExitCode {
 /// every binary that embeds the CLI; a user's binary passes the built-in registry plus its
 /// own policies. Every role gets `registry`: `run` (both modes), `validate`, `sweep`,
 /// `bench`, and the `agent` processes, which re-execute this same binary.
-/// The hidden `swarm sandbox` role (docs/isolation.md).
-fn sandbox_role(spec: &str, probe: bool, command: &[std::ffi::OsString]) -> i32 {
+/// The hidden `swarm sandbox` role (docs/isolation.md). The built-in agent (this
+/// executable's `agent` role) runs in the confined process itself, without a second exec;
+/// any other command is exec'd there.
+fn sandbox_role(
+    spec: &str,
+    probe: bool,
+    command: &[std::ffi::OsString],
+    registry: PolicyRegistry,
+) -> i32 {
     swarm_world::session::die_with_parent();
     let spec: swarm_sandbox::SandboxSpec = match serde_json::from_str(spec) {
         Ok(s) => s,
@@ -46,9 +53,64 @@ fn sandbox_role(spec: &str, probe: bool, command: &[std::ffi::OsString]) -> i32 
         }
     };
     if probe {
-        swarm_sandbox::launch::probe(&spec)
+        return swarm_sandbox::launch::probe(&spec);
+    }
+    match builtin_agent(command) {
+        Some(agent) => swarm_sandbox::launch::run_in_place(&spec, move || {
+            start_logging(true);
+            exit_code(commands::dispatch(agent, &std::sync::Arc::new(registry)))
+        }),
+        None => swarm_sandbox::launch::run(&spec, command),
+    }
+}
+
+/// `command` parsed when it is this executable's own `agent` role.
+fn builtin_agent(command: &[std::ffi::OsString]) -> Option<cli::Cli> {
+    use clap::Parser;
+    let exe = std::env::current_exe().ok()?;
+    let program = std::path::Path::new(command.first()?);
+    if program != exe || command.get(1).is_none_or(|r| r != "agent") {
+        return None;
+    }
+    cli::Cli::try_parse_from(command)
+        .ok()
+        .filter(|c| matches!(c.command, cli::Cmd::Agent { .. }))
+}
+
+/// Logging to stderr (the process's log): tracing at info for the world and agents (warn
+/// for the rest), and iceoryx2's own messages.
+fn start_logging(child_role: bool) {
+    let default_level = if child_role { "info" } else { "warn" };
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default_level)),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    // iceoryx2 logs to stderr on its own, in several lines per expected failure (a service
+    // that exists, a spawn that failed); our errors say what failed. The orchestrator shows
+    // only its fatal messages on the terminal; the world and agents write theirs to their
+    // logs. IOX2_LOG_LEVEL overrides both.
+    let iox_level = if child_role {
+        iceoryx2::prelude::LogLevel::Warn
     } else {
-        swarm_sandbox::launch::run(&spec, command)
+        iceoryx2::prelude::LogLevel::Fatal
+    };
+    iceoryx2::prelude::set_log_level_from_env_or(iox_level);
+}
+
+/// A command's outcome as the process's exit code (0 ok, 2 bad input, 3 run failure).
+fn exit_code(result: Result<(), commands::CommandError>) -> i32 {
+    match result {
+        Ok(()) => 0,
+        Err(e) => {
+            // A closed or full stderr (a world whose log cannot be written) must not turn
+            // the error into a panic: the exit code still says what happened.
+            use std::io::Write;
+            let _ = writeln!(std::io::stderr(), "swarm: error: {e}");
+            i32::from(e.exit_code())
+        }
     }
 }
 
@@ -69,35 +131,9 @@ pub fn main_with(registry: PolicyRegistry) -> std::process::ExitCode {
     {
         // Before anything else runs in this process: the launcher must stay single-threaded
         // and hold no descriptor but stdio.
-        return std::process::ExitCode::from(sandbox_role(spec, *probe, command) as u8);
+        return std::process::ExitCode::from(sandbox_role(spec, *probe, command, registry) as u8);
     }
-    let child_role = cli.command.is_child_role();
-    let default_level = if child_role { "info" } else { "warn" };
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default_level)),
-        )
-        .with_writer(std::io::stderr)
-        .init();
-    // iceoryx2 logs to stderr on its own, in several lines per expected failure (a service
-    // that exists, a spawn that failed); our errors say what failed. The orchestrator shows
-    // only its fatal messages on the terminal; the world and agents write theirs to their
-    // logs. IOX2_LOG_LEVEL overrides both.
-    let iox_level = if child_role {
-        iceoryx2::prelude::LogLevel::Warn
-    } else {
-        iceoryx2::prelude::LogLevel::Fatal
-    };
-    iceoryx2::prelude::set_log_level_from_env_or(iox_level);
-    match commands::dispatch(cli, &std::sync::Arc::new(registry)) {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            // A closed or full stderr (a world whose log cannot be written) must not turn
-            // the error into a panic: the exit code still says what happened.
-            use std::io::Write;
-            let _ = writeln!(std::io::stderr(), "swarm: error: {e}");
-            std::process::ExitCode::from(e.exit_code())
-        }
-    }
+    start_logging(cli.command.is_child_role());
+    let code = exit_code(commands::dispatch(cli, &std::sync::Arc::new(registry)));
+    std::process::ExitCode::from(code as u8)
 }

@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use crate::run::RunError;
+use crate::error::RunError;
 use crate::spawn::{self, Spawned};
 
 mod report;

@@ -18,7 +18,7 @@ use swarm_world::sensing::SensorFault;
 pub fn contexts(scenario: &Scenario) -> Result<Vec<DroneContext>, PolicyError> {
     let mut out: Vec<DroneContext> = Vec::with_capacity(scenario.drones());
     for drone in 0..scenario.drones() as u32 {
-        let json = DroneMap::for_drone(scenario, IN_PROCESS_RUN_ID, drone).to_json();
+        let json = swarm_world::scenario::drone_map(scenario, IN_PROCESS_RUN_ID, drone).to_json();
         let map = DroneMap::from_json(&json)?;
         let context = match out.first() {
             Some(first) if first.map.obstacles == map.obstacles => DroneContext {

@@ -5,6 +5,7 @@
 
 pub mod agents;
 pub mod cleanup;
+pub mod error;
 pub mod faults;
 pub mod gate;
 pub mod inprocess;
@@ -24,3 +25,4 @@ pub mod spawn;
 pub mod summary;
 pub mod supervise;
 pub mod timing;
+mod world_port;

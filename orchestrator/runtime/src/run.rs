@@ -4,19 +4,18 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
-use iceoryx2::prelude::*;
-use swarm_world::node::{control_service, report_service};
-use swarm_world::protocol::{self, codec, Control, TickReport, CONTROL_AGENT_PID};
+use swarm_world::protocol::{Control, CONTROL_AGENT_PID};
 use swarm_world::scenario::Scenario;
 
 use crate::cleanup;
+pub(crate) use crate::error::ipc;
+pub use crate::error::RunError;
 use crate::metrics::Metrics;
 use crate::rundir::{RunDir, RunInfo};
-use crate::sink::{SinkError, SinkOptions, TickSink};
+use crate::sink::{SinkOptions, TickSink};
 use crate::spawn::{self, Spawned};
+use crate::world_port::{open_ports, wait_for_control, world_log};
 
 /// How to run.
 #[derive(Debug, Clone)]
@@ -67,98 +66,6 @@ pub struct RunOutcome {
     /// One message per drone whose agent crashed, stopped answering or sent rejected
     /// commands: the drone, the command, the last lines of its log (multi-process only).
     pub agent_problems: Vec<String>,
-}
-
-/// Why a run failed.
-#[derive(Debug, thiserror::Error)]
-pub enum RunError {
-    /// The run folder could not be written.
-    #[error("cannot write the run folder {path}: {source}")]
-    Folder {
-        /// Folder.
-        path: PathBuf,
-        /// Cause.
-        #[source]
-        source: std::io::Error,
-    },
-    /// The run folder is refused (busy, unwritable).
-    #[error(transparent)]
-    Dir(#[from] crate::rundir::RunDirError),
-    /// The per-user iceoryx2 runs root is refused (not ours, not 0700, a symlink).
-    #[error(transparent)]
-    Root(#[from] cleanup::RootError),
-    /// A process could not be started.
-    #[error("cannot start {role} ({exe}): {source}")]
-    Spawn {
-        /// Role.
-        role: String,
-        /// Executable.
-        exe: PathBuf,
-        /// Cause.
-        #[source]
-        source: std::io::Error,
-    },
-    /// iceoryx2 failed in the orchestrator.
-    #[error(transparent)]
-    Ipc(#[from] swarm_world::IpcError),
-    /// The run's services could not be opened.
-    #[error("cannot open the run's services: {0}")]
-    Services(#[source] Box<swarm_world::node::WorldError>),
-    /// The world reported a failure.
-    #[error("the world failed: {0} (see {1})")]
-    World(String, String),
-    /// The world exited before the run ended.
-    #[error("the world exited ({status}) before the run ended (see {log})")]
-    WorldExited {
-        /// Exit status.
-        status: String,
-        /// The log of the world incarnation that exited.
-        log: String,
-    },
-    /// Every agent exited before the run started (the first one is named).
-    #[error("every agent exited before the run started; {role} {detail}")]
-    AgentExited {
-        /// Role.
-        role: String,
-        /// Its command, exit status and the last lines of its log.
-        detail: String,
-    },
-    /// Writing outputs failed.
-    #[error(transparent)]
-    Sink(#[from] SinkError),
-    /// A policy could not be built (in-process).
-    #[error(transparent)]
-    Policy(#[from] swarm_agent::PolicyError),
-    /// A report could not be decoded.
-    #[error(transparent)]
-    Codec(#[from] codec::CodecError),
-    /// The agent sandbox cannot be what `--isolation` asks.
-    #[error(transparent)]
-    Sandbox(#[from] crate::sandbox::SandboxError),
-}
-
-/// The log of world incarnation `restarts` (0 = the first world).
-pub(crate) fn world_log(dir: &RunDir, restarts: u32) -> PathBuf {
-    match restarts {
-        0 => dir.file("logs/world.log"),
-        n => dir.file(&format!("logs/world-restart{n}.log")),
-    }
-}
-
-pub(crate) fn last_line(log: &std::path::Path) -> String {
-    std::fs::read_to_string(log)
-        .ok()
-        .and_then(|t| {
-            t.lines()
-                .rev()
-                .find(|l| !l.trim().is_empty())
-                .map(str::to_string)
-        })
-        .unwrap_or_else(|| format!("no output (see {})", log.display()))
-}
-
-pub(crate) fn ipc(op: &'static str, e: impl std::error::Error + Send + Sync + 'static) -> RunError {
-    RunError::Ipc(swarm_world::IpcError::new(op, e))
 }
 
 /// Runs `scenario` per `opts`.
@@ -243,60 +150,6 @@ fn run_info(
     }
 }
 
-/// iceoryx2 creates the run's node counter (`<prefix>…global_mgmt` in /dev/shm, made by
-/// the orchestrator's node, the run's first) with mode 0666; every process of the run has
-/// the orchestrator's uid, so 0600 is enough and no other user can write it.
-fn restrict_node_counter(run_id: &str) {
-    use std::os::unix::fs::PermissionsExt;
-    let prefix = protocol::run_prefix(run_id);
-    for entry in std::fs::read_dir("/dev/shm")
-        .into_iter()
-        .flatten()
-        .flatten()
-    {
-        let name = entry.file_name();
-        let name = name.to_string_lossy();
-        if name.starts_with(&prefix) && name.ends_with(".global_mgmt") {
-            let _ = std::fs::set_permissions(entry.path(), std::fs::Permissions::from_mode(0o600));
-        }
-    }
-}
-
-pub(crate) struct OrchestratorPorts {
-    _control_service:
-        iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, Control, ()>,
-    pub(crate) control: Publisher<ipc::Service, Control, ()>,
-    pub(crate) report: Subscriber<ipc::Service, [u8], TickReport>,
-    pub(crate) node: Node<ipc::Service>,
-}
-
-fn open_ports(run_id: &str) -> Result<OrchestratorPorts, RunError> {
-    let config = protocol::run_config(run_id).map_err(|e| ipc("run config", e))?;
-    let node = NodeBuilder::new()
-        .name(&NodeName::new("orchestrator").map_err(|e| ipc("node name", e))?)
-        .config(&config)
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|e| ipc("create orchestrator node", e))?;
-    let world_err = |e| RunError::Services(Box::new(e));
-    let control_service = control_service(&node).map_err(world_err)?;
-    let control = control_service
-        .publisher_builder()
-        .create()
-        .map_err(|e| ipc("control publisher", e))?;
-    let report = report_service(&node)
-        .map_err(world_err)?
-        .subscriber_builder()
-        .create()
-        .map_err(|e| ipc("report subscriber", e))?;
-    Ok(OrchestratorPorts {
-        _control_service: control_service,
-        control,
-        report,
-        node,
-    })
-}
-
 fn multi_process(
     scenario: &Arc<Scenario>,
     dir: &RunDir,
@@ -327,11 +180,16 @@ fn fly_processes(
         exe: PathBuf::from("swarm"),
         source,
     })?;
+    let started = Instant::now();
     let (agent_sandbox, isolation) = crate::sandbox::prepare(&exe, &sup.sandbox)?;
+    tracing::info!(
+        ms = started.elapsed().as_millis() as u64,
+        "sandbox prepared"
+    );
     let mut plan = sup.agents.clone();
     plan.sandbox = agent_sandbox;
     let ports = open_ports(&dir.run_id)?;
-    restrict_node_counter(&dir.run_id);
+    crate::world_port::restrict_node_counter(&dir.run_id);
     let spawn_role = |exe: &PathBuf, role: String, args: Vec<String>| {
         spawn::spawn(exe, &args, &role, &dir.file(&format!("logs/{role}.log"))).map_err(|source| {
             RunError::Spawn {
@@ -386,8 +244,17 @@ fn fly_processes(
         &mut gate,
     )?;
     let _ = ports.control.update_connections();
+    tracing::info!(ms = started.elapsed().as_millis() as u64, "world ready");
     let mut agents: Vec<Spawned> = Vec::with_capacity(n);
+    let services_deadline = Instant::now() + Duration::from_secs_f64(connect_timeout_s);
     for i in 0..n {
+        crate::world_port::wait_for_drone(
+            &dir.run_id,
+            i as u32,
+            &mut world,
+            &world_log(dir, 0),
+            services_deadline,
+        )?;
         let agent = crate::agents::spawn_agent(
             &plan,
             &exe,
@@ -409,6 +276,7 @@ fn fly_processes(
             .map_err(|e| ipc("send agent pid", e))?;
         agents.push(agent);
     }
+    tracing::info!(ms = started.elapsed().as_millis() as u64, "agents spawned");
     if let Some(remote) = &sup.remote {
         announce_remote(remote, dir, &agents, connect_timeout_s)?;
     }
@@ -491,46 +359,4 @@ fn announce_remote(
         remote.agents_command(&dir.run_id)
     );
     Ok(())
-}
-
-/// Waits until the (new) world reports, with its session token, that it holds the single
-/// control subscriber slot: control messages have no history, and none may reach anyone
-/// but that world. Reports without the token are dropped (and recorded by `gate`).
-pub(crate) fn wait_for_control(
-    ports: &OrchestratorPorts,
-    world: &mut Spawned,
-    log: &std::path::Path,
-    connect_timeout_s: f64,
-    gate: &mut crate::gate::ReportGate,
-) -> Result<(), RunError> {
-    let deadline = Instant::now() + Duration::from_secs_f64(connect_timeout_s);
-    loop {
-        while let Some(sample) = ports
-            .report
-            .receive()
-            .map_err(|e| ipc("receive report", e))?
-        {
-            let publisher = format!("{:?}", sample.header().publisher_id());
-            if gate.admit(sample.user_header(), publisher, world.token)
-                && sample.user_header().kind == protocol::REPORT_LISTENING
-            {
-                return Ok(());
-            }
-        }
-        if let Ok(Some(status)) = world.child.try_wait() {
-            // A world that fails this early has no report channel yet: its log's last line
-            // (its `swarm: error: …`) names the cause.
-            return Err(RunError::WorldExited {
-                status: format!("{status}: {}", last_line(log)),
-                log: log.display().to_string(),
-            });
-        }
-        if Instant::now() > deadline {
-            return Err(RunError::World(
-                "did not open its control channel".into(),
-                log.display().to_string(),
-            ));
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
 }

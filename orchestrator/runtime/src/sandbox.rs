@@ -77,7 +77,7 @@ impl AgentSandbox {
         let tick_board = format!(
             "{}/{}",
             swarm_world::protocol::CONFINED_SUBDIR,
-            swarm_world::futex::board::TICK_FILE
+            swarm_world::protocol::board::TICK_FILE
         );
         binds.extend(plan::shared_memory(folder.as_deref(), &[&tick_board]));
         SandboxSpec {

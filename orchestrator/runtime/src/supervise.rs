@@ -12,10 +12,11 @@ use swarm_world::protocol::{
 };
 use swarm_world::scenario::Scenario;
 
+use crate::error::RunError;
 use crate::faults::{kill_draw, Fault};
-use crate::run::{OrchestratorPorts, RunError};
 use crate::rundir::RunDir;
 use crate::spawn::Spawned;
+use crate::world_port::OrchestratorPorts;
 
 mod agents;
 mod reports;
@@ -153,7 +154,7 @@ impl<'a> Supervisor<'a> {
                 ..c
             })
             .map(|_| ())
-            .map_err(|e| crate::run::ipc("send control", e))
+            .map_err(|e| crate::error::ipc("send control", e))
     }
 
     fn send_pid(&self, drone: u32, pid: u32) -> Result<(), RunError> {

@@ -30,7 +30,7 @@ fn symlinks_in_the_runs_root_never_empty_their_targets() {
     let (root_path, shm) = (tmp.path().join("ssw"), tmp.path().join("shm"));
     std::fs::create_dir(&shm).unwrap();
     let root = RunsRoot::open(&root_path, &shm).expect("fresh root");
-    // The attack of the issue: a link to a folder that looks like a dead run.
+    // The attack: a link to a folder that looks like a dead run.
     let outside = tmp.path().join("v");
     victim(&outside);
     symlink(&outside, root_path.join("x")).unwrap();

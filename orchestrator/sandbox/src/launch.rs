@@ -197,6 +197,15 @@ fn set_up(spec: &SandboxSpec, probe: bool) -> ProbeStates {
     s.apply(Layer::Landlock, || {
         crate::fs_rules::restrict(&rules).map(|_| ())
     });
+    // Whatever runs next holds no capability, exec'd or not (a user namespace gives every
+    // one of them until an exec as a non-root uid).
+    if let Err(e) = crate::ns::drop_capabilities() {
+        if !probe {
+            fail(spec.drone, Layer::UserNamespace, &e);
+        }
+        s.states
+            .insert(Layer::UserNamespace.key().into(), LayerState::Refused(e));
+    }
     s.apply(Layer::Seccomp, crate::filter::apply);
     s.states
 }
@@ -232,6 +241,22 @@ pub fn run(spec: &SandboxSpec, command: &[OsString]) -> i32 {
         }
     );
     127
+}
+
+/// Confines this process per `spec` as [`run`] does, then runs `agent` in it instead of
+/// exec'ing a program: the built-in agent, which is this executable's own `agent` role.
+/// It saves the second exec of a large binary per drone (about 2 ms of CPU, which at 1024
+/// agents on 2 cores is a second of startup); the agent is confined the same way.
+pub fn run_in_place(spec: &SandboxSpec, agent: impl FnOnce() -> i32) -> i32 {
+    set_up(spec, false);
+    if spec.has(Layer::PidNamespace) {
+        // As in `run`: the agent's parent is outside its namespace.
+        std::env::remove_var(crate::PARENT_PID_ENV);
+    }
+    if std::env::set_current_dir(&spec.cwd).is_err() {
+        let _ = std::env::set_current_dir("/");
+    }
+    agent()
 }
 
 /// Tries every layer of `spec` (the real view of a run's agent) in a throwaway process

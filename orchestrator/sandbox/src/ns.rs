@@ -71,3 +71,67 @@ pub fn check_network_is_empty() -> Result<(), String> {
         Err(format!("interfaces other than lo: {}", names.join(", ")))
     }
 }
+
+/// Drops every capability: the bounding and ambient sets, then the effective, permitted
+/// and inheritable ones. A process that made a user namespace holds every capability in it
+/// until it execs as a non-root uid; the built-in agent runs in the launcher's process
+/// without that exec (`launch::run_in_place`), so it drops them here. Needs
+/// `PR_SET_NO_NEW_PRIVS` beforehand only for Landlock, not for this.
+pub fn drop_capabilities() -> Result<(), String> {
+    let last = std::fs::read_to_string("/proc/sys/kernel/cap_last_cap")
+        .ok()
+        .and_then(|s| s.trim().parse::<libc::c_ulong>().ok())
+        .unwrap_or(63);
+    // SAFETY: prctl and capset only change this process's capability sets; the header and
+    // data outlive the call.
+    #[allow(unsafe_code)]
+    unsafe {
+        for cap in 0..=last {
+            // EINVAL for a capability this kernel does not know; anything else is real.
+            if libc::prctl(libc::PR_CAPBSET_DROP, cap, 0, 0, 0) != 0
+                && std::io::Error::last_os_error().raw_os_error() != Some(libc::EINVAL)
+            {
+                return Err(format!(
+                    "cannot drop capability {cap} from the bounding set: {}",
+                    std::io::Error::last_os_error()
+                ));
+            }
+        }
+        libc::prctl(
+            libc::PR_CAP_AMBIENT,
+            libc::PR_CAP_AMBIENT_CLEAR_ALL,
+            0,
+            0,
+            0,
+        );
+        #[repr(C)]
+        struct Header {
+            version: u32,
+            pid: i32,
+        }
+        #[repr(C)]
+        #[derive(Clone, Copy)]
+        struct Data {
+            effective: u32,
+            permitted: u32,
+            inheritable: u32,
+        }
+        const LINUX_CAPABILITY_VERSION_3: u32 = 0x2008_0522;
+        let mut header = Header {
+            version: LINUX_CAPABILITY_VERSION_3,
+            pid: 0,
+        };
+        let data = [Data {
+            effective: 0,
+            permitted: 0,
+            inheritable: 0,
+        }; 2];
+        if libc::syscall(libc::SYS_capset, &mut header, data.as_ptr()) != 0 {
+            return Err(format!(
+                "cannot clear the capability sets: {}",
+                std::io::Error::last_os_error()
+            ));
+        }
+    }
+    Ok(())
+}

@@ -294,3 +294,18 @@ pub fn patient_long_wall_scenario(dir: &Path, max_ticks: u64) -> PathBuf {
     std::fs::write(&sc, text).expect("scenario");
     sc
 }
+
+/// Waits (at most 120 s) until drone `drone`'s agent of the run in `out` logs "attached;
+/// flying": its ports are claimed and its map read (a fixed sleep was a race under load).
+pub fn wait_for_attached(out: &Path, drone: u32) {
+    let log = out.join(format!("logs/agent-{drone}.log"));
+    let started = std::time::Instant::now();
+    while !std::fs::read_to_string(&log).is_ok_and(|t| t.contains("attached; flying")) {
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "drone {drone}'s agent did not attach within 120 s ({})",
+            log.display()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}

@@ -33,9 +33,19 @@ pub struct LeanStatic {
 }
 
 /// The contents of a [`LeanStatic`].
-#[derive(Debug)]
 pub struct View {
     contents: Vec<u8>,
+}
+
+// iceoryx2 formats every builder and port with `{:?}` when it creates one (its error
+// origin), and that Debug holds the node's static storage: printing the contents byte by
+// byte was a large share of the world's CPU while it created the drones' services.
+impl std::fmt::Debug for View {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("View")
+            .field("len", &self.contents.len())
+            .finish()
+    }
 }
 
 impl Abandonable for View {

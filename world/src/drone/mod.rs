@@ -1,6 +1,6 @@
 //! A drone's own iceoryx2 domain on the world's side: the [`Drone`] service variant, whose
 //! shared memory lives in the drone's folder (see `protocol::DroneLayout`).
-pub mod folder;
+pub use swarm_protocol::folder;
 pub mod lean_static;
 pub mod variant;
 

@@ -1,11 +1,11 @@
-//! The world's wait on the tick board (`crate::futex::board`): when every missing drone's
+//! The world's wait on the tick board (`crate::protocol::board`): when every missing drone's
 //! agent answers there, the world sleeps on one futex word at a time instead of its
 //! WaitSet (see [`wait_on_board`]).
 use std::time::{Duration, Instant};
 
 use super::ports::DronePorts;
 use super::wait::{drain, Collected};
-use crate::futex::board::WorldBoard;
+use crate::protocol::board::WorldBoard;
 use crate::session::Token;
 
 /// While a board drone's command is missing along with one answering on its wake event, the

@@ -1,4 +1,4 @@
-//! Each drone's own map on `drone/<i>/map`: the JSON of [`DroneMap::for_drone`], published
+//! Each drone's own map on `drone/<i>/map`: the JSON of [`crate::scenario::drone_map`], published
 //! once before tick 0 (and again by a restarted world) with history 1, so an agent that
 //! subscribes later still gets it. Like drone i's other channels the service has one slot
 //! besides the world's: agent i's subscriber, which the agent keeps for the whole run.
@@ -20,7 +20,6 @@ use iceoryx2::service::port_factory::publish_subscribe;
 
 use crate::drone::Drone;
 use crate::protocol::{self, DroneMap};
-use crate::scenario::Scenario;
 
 use super::ports::DronePorts;
 use super::WorldError;
@@ -219,18 +218,6 @@ fn send(publisher: &Publisher<Drone, [u8], ()>, drone: u32, json: &[u8]) -> Resu
         .write_from_slice(json)
         .send()
         .map_err(|e| ipc_err(drone, "send the map", e))?;
-    Ok(())
-}
-
-pub fn publish_all(
-    drones: &[DronePorts],
-    scenario: &Scenario,
-    run_id: &str,
-) -> Result<(), WorldError> {
-    for (i, d) in drones.iter().enumerate() {
-        d.map
-            .publish(&DroneMap::for_drone(scenario, run_id, i as u32))?;
-    }
     Ok(())
 }
 

@@ -155,25 +155,48 @@ fn drone_layouts(
     (0..n as u32).map(|i| drone_layout(args, i)).collect()
 }
 
+/// While creating the drones' services, the maps already out are refreshed after every
+/// this many drones (an agent started meanwhile waits that long for its map).
+const MAP_REFRESH_EVERY: usize = 8;
+
 /// Creates (or, resumed, opens) every drone's node and services and the world's ports on
-/// them, each in the drone's own folder.
-fn create_drones(args: &WorldArgs, n: usize) -> Result<Drones, WorldError> {
+/// them, each in the drone's own folder, and publishes each drone's map. After drone i's,
+/// its [`drone_ready_marker`](crate::protocol::drone_ready_marker) exists: the orchestrator
+/// starts agent i then, while the next drones' services are made.
+fn create_drones(args: &WorldArgs, scenario: &Scenario, n: usize) -> Result<Drones, WorldError> {
     let started = std::time::Instant::now();
     let resume = args.resume.is_some();
-    let drones = (0..n as u32)
-        .map(|i| {
-            let slots = remote::port_slots(&args.remote_drones, i);
-            DronePorts::create(&args.run_id, drone_layout(args, i)?, i, resume, slots)
-        })
-        .collect::<Result<Vec<_>, _>>()?
-        .into_iter()
-        .unzip();
+    let mut ports = Vec::with_capacity(n);
+    let mut listeners = Vec::with_capacity(n);
+    for i in 0..n as u32 {
+        let slots = remote::port_slots(&args.remote_drones, i);
+        let (drone, listener) =
+            DronePorts::create(&args.run_id, drone_layout(args, i)?, i, resume, slots)?;
+        drone
+            .map
+            .publish(&crate::scenario::drone_map(scenario, &args.run_id, i))?;
+        let marker = crate::protocol::drone_ready_marker(&args.run_id, i);
+        std::fs::File::create(&marker).map_err(|e| {
+            WorldError::Ipc(crate::IpcError::drone(
+                i,
+                "mark the drone's services ready",
+                e,
+            ))
+        })?;
+        ports.push(drone);
+        listeners.push(listener);
+        // The agents of the drones made so far subscribe their maps meanwhile; the history
+        // reaches them only at a connection update (cheap when nobody new subscribed).
+        if ports.len() % MAP_REFRESH_EVERY == 0 {
+            map::refresh_all(&ports);
+        }
+    }
     tracing::info!(
         ms = started.elapsed().as_millis() as u64,
         resume,
         "drone services ready"
     );
-    Ok(drones)
+    Ok((ports, listeners))
 }
 
 /// Every drone's ports and, apart, the world's wake listener of each (in drone order).
@@ -201,7 +224,7 @@ pub fn run(args: &WorldArgs) -> Result<(), WorldError> {
     // Before any agent starts (a restarted world opens the boards its agents hold).
     let board = drone_layouts(args, n)
         .map_err(|e| std::io::Error::other(e.to_string()))
-        .and_then(|layouts| crate::futex::board::WorldBoard::create(&args.run_id, &layouts));
+        .and_then(|layouts| crate::protocol::board::WorldBoard::create(&args.run_id, &layouts));
     run.board = match board {
         Ok(board) => Some(board),
         Err(e) => {
@@ -209,16 +232,20 @@ pub fn run(args: &WorldArgs) -> Result<(), WorldError> {
             None
         }
     };
-    // A fresh world creates every drone's services before it says LISTENING, so the
-    // orchestrator starts the agents only once their channels exist: 1024 agents starting
-    // meanwhile took the world's cores (35 s to create the services instead of 1.3 s) and
-    // many gave up waiting. A resumed world opens them later, as before (its agents live).
+    // We hold the single control subscriber slot now: the orchestrator may talk to us. A
+    // fresh world says so before it makes the drones' services: the orchestrator starts
+    // agent i once drone i's marker exists (its services and map are out), so the agents
+    // start on the other core while the world makes the rest, and none polls for a
+    // service that is not there yet. A resumed world opens them later (its agents live).
+    run.send_report(
+        TickReport {
+            kind: crate::protocol::REPORT_LISTENING,
+            ..TickReport::default()
+        },
+        &codec::encode("report", &ReportBody::Listening)?,
+    )?;
     let early = if args.resume.is_none() {
-        // The maps too: an agent then always subscribes after its map is out, and the
-        // history reaches it at the world's next connection update (see `map::refresh`).
-        let created = create_drones(args, n)
-            .and_then(|d| map::publish_all(&d.0, &scenario, &args.run_id).map(|()| d));
-        match created {
+        match create_drones(args, &scenario, n) {
             Ok(d) => Some(d),
             Err(e) => {
                 report_failure(&run, &e);
@@ -228,14 +255,6 @@ pub fn run(args: &WorldArgs) -> Result<(), WorldError> {
     } else {
         None
     };
-    // We hold the single control subscriber slot now: the orchestrator may talk to us.
-    run.send_report(
-        TickReport {
-            kind: crate::protocol::REPORT_LISTENING,
-            ..TickReport::default()
-        },
-        &codec::encode("report", &ReportBody::Listening)?,
-    )?;
     let result = fly(&node, &run, scenario, args, early);
     if let Err(e) = &result {
         report_failure(&run, e);
@@ -298,11 +317,7 @@ fn start<'a>(
     let started = std::time::Instant::now();
     let (drones, listeners) = match early {
         Some(d) => d,
-        None => {
-            let d = create_drones(args, n)?;
-            map::publish_all(&d.0, &scenario, &args.run_id)?;
-            d
-        }
+        None => create_drones(args, &scenario, n)?,
     };
 
     let mut engine = match &args.resume {

@@ -14,7 +14,7 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 use crate::protocol::{self, Command, Control, SenseFrame, TickReport, MAX_DRONES};
 
 use crate::drone::Drone;
-use crate::futex::board::WorldBoard;
+use crate::protocol::board::WorldBoard;
 
 use super::map::MapPort;
 use super::WorldError;
@@ -278,7 +278,7 @@ pub struct RunPorts {
     pub control: Subscriber<ipc::Service, Control, ()>,
     /// This world incarnation's session token, stamped on every report.
     pub token: crate::session::Token,
-    /// The tick board (`crate::futex::board`): one futex wake-up per tick for the built-in
+    /// The tick board (`crate::protocol::board`): one futex wake-up per tick for the built-in
     /// agents and their answers. None when it could not be made (they use the events).
     pub board: Option<WorldBoard>,
     _report_service: publish_subscribe::PortFactory<ipc::Service, [u8], TickReport>,

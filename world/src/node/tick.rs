@@ -318,11 +318,8 @@ impl<'a> Flight<'a> {
             self.engine.mark_lost(*i, reason);
             // The next agent needs the map: publish it while the lost agent's node still
             // holds the service's other slot (world/src/node/map.rs).
-            let map = crate::protocol::DroneMap::for_drone(
-                self.engine.scenario(),
-                &self.args.run_id,
-                *i as u32,
-            );
+            let map =
+                crate::scenario::drone_map(self.engine.scenario(), &self.args.run_id, *i as u32);
             if let Err(e) = self.drones[*i].map.rejoin(&map) {
                 tracing::warn!(drone = i, "cannot publish the map again: {e}");
             }

@@ -18,7 +18,7 @@ use super::board_wait::{wait_on_board, ArrivalOrder, BoardWait, BOARD_SLICE};
 use super::connect::dead_nodes;
 use super::ports::DronePorts;
 use super::WorldError;
-use crate::futex::board::WorldBoard;
+use crate::protocol::board::WorldBoard;
 
 /// The commands of one tick.
 #[derive(Debug, Default)]

@@ -1,151 +1,53 @@
-//! From the resolved scenario to one drone's [`DroneMap`], and back from the map's shapes to
-//! the simulation's types (the agent builds its obstacle field and planner from them). Kept
-//! here so that the protocol module does not depend on the simulation.
+//! From the resolved scenario to one drone's [`DroneMap`]. Kept here so that the protocol
+//! crate does not depend on the scenario (the conversions between the map's shapes and
+//! the model types are in `swarm_protocol::map`).
 use crate::protocol::{
     DroneMap, MapArena, MapDynamics, MapGoal, MapObstacle, MapPolicy, MAP_FORMAT,
 };
 
-use super::types::{Arena, Dynamics, Obstacle, Scenario};
+use super::types::Scenario;
 
-impl DroneMap {
-    /// Drone `drone`'s map of `scenario` in run `run_id`: its own start only. A drone id
-    /// outside the scenario gets the origin as its start (the world never asks for one).
-    pub fn for_drone(scenario: &Scenario, run_id: &str, drone: u32) -> DroneMap {
-        let s = scenario;
-        DroneMap {
-            format: MAP_FORMAT,
-            run_id: run_id.to_string(),
-            drone,
-            start_m: s.starts_m.get(drone as usize).copied().unwrap_or_default(),
-            goal: MapGoal {
-                centre_m: s.goal.centre_m,
-                radius_m: s.goal.radius_m,
-                land_on_arrival: s.goal.land_on_arrival,
-            },
-            arena: MapArena::from(&s.arena),
-            obstacles: s.obstacles.iter().map(MapObstacle::from).collect(),
-            dt_s: s.dt_s,
-            r_min_m: s.r_min_m,
-            v_max_mps: s.v_max_mps,
-            preferred_speed_mps: s.preferred_speed_mps,
-            sensing_range_m: s.sensing_range_m,
-            dynamics: MapDynamics::from(s.dynamics),
-            policy: MapPolicy {
-                name: s.policy.name.clone(),
-                time_horizon_s: s.policy.time_horizon_s,
-                tracking_margin_m: s.policy.tracking_margin_m,
-                planner_samples: s.policy.planner_samples,
-                max_bends: s.policy.max_bends,
-                fixed_compute_us: s.policy.fixed_compute_us,
-                params: s.policy.params.clone(),
-            },
-            seed: s.seed,
-            max_ticks: s.max_ticks,
-            checkpoint_every_ticks: s.run.checkpoint_every_ticks,
-            wake_yield_us: s.run.wake_yield_us,
-        }
-    }
-}
-
-impl From<&Arena> for MapArena {
-    fn from(a: &Arena) -> Self {
-        MapArena {
-            min_m: a.min_m,
-            max_m: a.max_m,
-        }
-    }
-}
-
-impl From<&MapArena> for Arena {
-    fn from(a: &MapArena) -> Self {
-        Arena {
-            min_m: a.min_m,
-            max_m: a.max_m,
-        }
-    }
-}
-
-impl From<&Obstacle> for MapObstacle {
-    fn from(o: &Obstacle) -> Self {
-        match *o {
-            Obstacle::Sphere { centre_m, radius_m } => MapObstacle::Sphere { centre_m, radius_m },
-            Obstacle::Box {
-                centre_m,
-                half_extents_m,
-            } => MapObstacle::Box {
-                centre_m,
-                half_extents_m,
-            },
-            Obstacle::Cylinder {
-                base_m,
-                radius_m,
-                height_m,
-            } => MapObstacle::Cylinder {
-                base_m,
-                radius_m,
-                height_m,
-            },
-        }
-    }
-}
-
-impl From<&MapObstacle> for Obstacle {
-    fn from(o: &MapObstacle) -> Self {
-        match *o {
-            MapObstacle::Sphere { centre_m, radius_m } => Obstacle::Sphere { centre_m, radius_m },
-            MapObstacle::Box {
-                centre_m,
-                half_extents_m,
-            } => Obstacle::Box {
-                centre_m,
-                half_extents_m,
-            },
-            MapObstacle::Cylinder {
-                base_m,
-                radius_m,
-                height_m,
-            } => Obstacle::Cylinder {
-                base_m,
-                radius_m,
-                height_m,
-            },
-        }
-    }
-}
-
-impl From<Dynamics> for MapDynamics {
-    fn from(d: Dynamics) -> Self {
-        match d {
-            Dynamics::Ideal => MapDynamics::Ideal,
-            Dynamics::FirstOrderLag {
-                time_constant_s,
-                accel_limit_mps2,
-            } => MapDynamics::FirstOrderLag {
-                time_constant_s,
-                accel_limit_mps2,
-            },
-        }
-    }
-}
-
-impl From<MapDynamics> for Dynamics {
-    fn from(d: MapDynamics) -> Self {
-        match d {
-            MapDynamics::Ideal => Dynamics::Ideal,
-            MapDynamics::FirstOrderLag {
-                time_constant_s,
-                accel_limit_mps2,
-            } => Dynamics::FirstOrderLag {
-                time_constant_s,
-                accel_limit_mps2,
-            },
-        }
+/// Drone `drone`'s map of `scenario` in run `run_id`: its own start only. A drone id
+/// outside the scenario gets the origin as its start (the world never asks for one).
+pub fn drone_map(scenario: &Scenario, run_id: &str, drone: u32) -> DroneMap {
+    let s = scenario;
+    DroneMap {
+        format: MAP_FORMAT,
+        run_id: run_id.to_string(),
+        drone,
+        start_m: s.starts_m.get(drone as usize).copied().unwrap_or_default(),
+        goal: MapGoal {
+            centre_m: s.goal.centre_m,
+            radius_m: s.goal.radius_m,
+            land_on_arrival: s.goal.land_on_arrival,
+        },
+        arena: MapArena::from(&s.arena),
+        obstacles: s.obstacles.iter().map(MapObstacle::from).collect(),
+        dt_s: s.dt_s,
+        r_min_m: s.r_min_m,
+        v_max_mps: s.v_max_mps,
+        preferred_speed_mps: s.preferred_speed_mps,
+        sensing_range_m: s.sensing_range_m,
+        dynamics: MapDynamics::from(s.dynamics),
+        policy: MapPolicy {
+            name: s.policy.name.clone(),
+            time_horizon_s: s.policy.time_horizon_s,
+            tracking_margin_m: s.policy.tracking_margin_m,
+            planner_samples: s.policy.planner_samples,
+            max_bends: s.policy.max_bends,
+            fixed_compute_us: s.policy.fixed_compute_us,
+            params: s.policy.params.clone(),
+        },
+        seed: s.seed,
+        max_ticks: s.max_ticks,
+        checkpoint_every_ticks: s.run.checkpoint_every_ticks,
+        wake_yield_us: s.run.wake_yield_us,
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::super::{load_str, Overrides};
+    use super::super::{load_str, Arena, Dynamics, Obstacle, Overrides};
     use super::*;
 
     fn sixteen() -> Scenario {
@@ -184,7 +86,7 @@ depth = -4
     fn a_map_holds_only_its_own_start() {
         let s = sixteen();
         let me = 3;
-        let map = DroneMap::for_drone(&s, "run", me);
+        let map = drone_map(&s, "run", me);
         assert_eq!(map.start_m, s.starts_m[me as usize]);
         let json = String::from_utf8(map.to_json()).unwrap();
         for (j, start) in s.starts_m.iter().enumerate() {
@@ -202,7 +104,7 @@ depth = -4
 
     #[test]
     fn policy_params_reach_the_map_unchanged() {
-        let map = DroneMap::for_drone(&sixteen(), "run", 0);
+        let map = drone_map(&sixteen(), "run", 0);
         let back = DroneMap::from_json(&map.to_json()).unwrap();
         let p = &back.policy.params;
         assert_eq!(p["gain"], serde_json::json!(3));
@@ -220,7 +122,7 @@ depth = -4
     #[test]
     fn the_map_carries_the_scenario_values_bit_for_bit() {
         let s = sixteen();
-        let map = DroneMap::from_json(&DroneMap::for_drone(&s, "r", 5).to_json()).unwrap();
+        let map = DroneMap::from_json(&drone_map(&s, "r", 5).to_json()).unwrap();
         assert_eq!(Arena::from(&map.arena), s.arena);
         let obstacles: Vec<Obstacle> = map.obstacles.iter().map(Obstacle::from).collect();
         assert_eq!(obstacles, s.obstacles);

@@ -9,7 +9,6 @@ mod file;
 pub mod generate;
 pub mod generators;
 mod map;
-mod queries;
 mod resolve;
 mod resolve_layout;
 mod resolve_params;
@@ -21,6 +20,7 @@ use std::path::Path;
 
 pub use error::{Location, Place, ScenarioError};
 pub use generate::{seeded_rng, PURPOSE_FOREST, PURPOSE_STARTS};
+pub use map::drone_map;
 pub use types::*;
 pub use validate::{DT_S_RANGE, FIXED_COMPUTE_US_LIMIT, V_MAX_MPS_LIMIT};
 pub use write::to_toml;

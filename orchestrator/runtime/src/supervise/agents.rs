@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 use swarm_world::protocol::Event;
 
 use super::Supervisor;
-use crate::run::RunError;
+use crate::error::RunError;
 
 impl Supervisor<'_> {
     pub(super) fn agent_alive(&mut self, d: usize) -> bool {

@@ -8,7 +8,7 @@ use swarm_world::protocol::CONTROL_AGENT_KILLED;
 use swarm_world::protocol::{codec, Control, ReportBody, TickRecord, TickReport};
 
 use super::Supervisor;
-use crate::run::RunError;
+use crate::error::RunError;
 use crate::sink::TickSink;
 
 impl Supervisor<'_> {
@@ -16,13 +16,14 @@ impl Supervisor<'_> {
     pub fn pump(&mut self, sink: &mut TickSink) -> Result<(), RunError> {
         let mut started = false;
         let mut last_new = Instant::now();
+        let mut next_exit_check = Instant::now();
         loop {
             let mut idle = true;
             while let Some(sample) = self
                 .ports
                 .report
                 .receive()
-                .map_err(|e| crate::run::ipc("receive report", e))?
+                .map_err(|e| crate::error::ipc("receive report", e))?
             {
                 idle = false;
                 let Some((header_tick, body)) = self.open(sample)? else {
@@ -42,7 +43,7 @@ impl Supervisor<'_> {
                     }
                     ReportBody::Done(_) => return Ok(()),
                     ReportBody::Failed(msg) => {
-                        let log = crate::run::world_log(self.dir, self.world_restarts);
+                        let log = crate::world_port::world_log(self.dir, self.world_restarts);
                         return Err(RunError::World(msg, log.display().to_string()));
                     }
                 }
@@ -76,8 +77,11 @@ impl Supervisor<'_> {
                 self.restarting = true;
                 continue;
             }
-            if !started {
+            // A waitpid per agent every 10 ms, not at every pass: at 1024 agents the checks
+            // alone took a core while the world admitted them.
+            if !started && Instant::now() >= next_exit_check {
                 self.agents_exited_before_start()?;
+                next_exit_check = Instant::now() + Duration::from_millis(10);
             }
             // A paced world is waiting on us at every tick: answer fast.
             std::thread::sleep(Duration::from_micros(if self.paced { 20 } else { 500 }));

@@ -7,7 +7,7 @@ use swarm_world::protocol::TickRecord;
 use swarm_world::resume::catch_up;
 use swarm_world::scenario::Scenario;
 
-use crate::run::RunError;
+use crate::error::RunError;
 
 /// The last checkpoint and the records of the ticks flown since.
 #[derive(Debug, Default)]

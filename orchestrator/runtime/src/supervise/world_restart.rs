@@ -9,7 +9,7 @@ use swarm_world::protocol::{
 };
 
 use super::{Supervisor, MAX_WORLD_RESTARTS};
-use crate::run::RunError;
+use crate::error::RunError;
 use crate::spawn;
 
 impl Supervisor<'_> {
@@ -24,7 +24,7 @@ impl Supervisor<'_> {
             .flatten()
             .map(|s| s.to_string())
             .unwrap_or_else(|| "killed".into());
-        let dead_log = crate::run::world_log(self.dir, self.world_restarts);
+        let dead_log = crate::world_port::world_log(self.dir, self.world_restarts);
         let dead_log = dead_log.display().to_string();
         let Some(resumed) = self.resume.resume(&self.scenario, &dead_log)? else {
             return Err(RunError::WorldExited {
@@ -51,7 +51,7 @@ impl Supervisor<'_> {
         let mut args = self.world_args.clone();
         args.push("--resume".into());
         args.push(path.to_string_lossy().to_string());
-        let log = crate::run::world_log(self.dir, self.world_restarts);
+        let log = crate::world_port::world_log(self.dir, self.world_restarts);
         let world =
             spawn::spawn(&self.exe, &args, "world", &log).map_err(|source| RunError::Spawn {
                 role: "world".into(),
@@ -60,7 +60,7 @@ impl Supervisor<'_> {
             })?;
         self.pids.world.push(world.pid());
         self.world = world;
-        crate::run::wait_for_control(
+        crate::world_port::wait_for_control(
             self.ports,
             &mut self.world,
             &log,

@@ -1,8 +1,8 @@
-//! Small queries on scenario types: the arena's margins (walls, ground, ceiling) and obstacle
-//! names. The obstacle distance queries live in [`crate::geometry`].
+//! Small queries on the model types: the arena's margins (walls, ground, ceiling) and obstacle
+//! names. The obstacle distance queries live in `swarm-geometry`.
 use nalgebra::Vector3;
 
-use super::types::{Arena, Obstacle};
+use super::{Arena, Obstacle};
 
 impl Arena {
     /// Signed clearance of `p` to the arena's walls, ground and ceiling, metres: the distance

@@ -31,9 +31,9 @@ use std::time::Duration;
 
 use memmap2::{MmapOptions, MmapRaw};
 
-use super::sys::futex;
-use crate::drone::folder::create_folder;
-use crate::protocol;
+use crate as protocol;
+use crate::folder::create_folder;
+use crate::futex::futex;
 
 /// Size of one board file: one page (the mapping's granularity anyway).
 const BOARD_BYTES: usize = 4096;

@@ -3,7 +3,7 @@ use std::sync::atomic::AtomicU32;
 use std::time::Duration;
 
 /// `futex(2)` on a word shared between processes (no `FUTEX_PRIVATE_FLAG`).
-pub(super) fn futex(
+pub(crate) fn futex(
     word: &AtomicU32,
     op: libc::c_int,
     value: u32,

@@ -4,9 +4,11 @@
 //! read it without this project's code. Every field is documented in `docs/protocol.md`.
 //!
 //! This module does not depend on the simulation: the conversion from a resolved scenario,
-//! [`DroneMap::for_drone`], lives in `crate::scenario::map`.
+//! `swarm_world::scenario::drone_map`, lives in `swarm_world::scenario::map`.
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
+
+use crate::model::{Arena, Dynamics, Obstacle};
 
 /// Version of the map's JSON layout; a reader refuses any other.
 pub const MAP_FORMAT: u32 = 1;
@@ -240,6 +242,103 @@ impl DroneMap {
             });
         }
         Ok(map)
+    }
+}
+
+// The map's JSON shapes and the model types the scenario and the agent work with.
+impl From<&Arena> for MapArena {
+    fn from(a: &Arena) -> Self {
+        MapArena {
+            min_m: a.min_m,
+            max_m: a.max_m,
+        }
+    }
+}
+
+impl From<&MapArena> for Arena {
+    fn from(a: &MapArena) -> Self {
+        Arena {
+            min_m: a.min_m,
+            max_m: a.max_m,
+        }
+    }
+}
+
+impl From<&Obstacle> for MapObstacle {
+    fn from(o: &Obstacle) -> Self {
+        match *o {
+            Obstacle::Sphere { centre_m, radius_m } => MapObstacle::Sphere { centre_m, radius_m },
+            Obstacle::Box {
+                centre_m,
+                half_extents_m,
+            } => MapObstacle::Box {
+                centre_m,
+                half_extents_m,
+            },
+            Obstacle::Cylinder {
+                base_m,
+                radius_m,
+                height_m,
+            } => MapObstacle::Cylinder {
+                base_m,
+                radius_m,
+                height_m,
+            },
+        }
+    }
+}
+
+impl From<&MapObstacle> for Obstacle {
+    fn from(o: &MapObstacle) -> Self {
+        match *o {
+            MapObstacle::Sphere { centre_m, radius_m } => Obstacle::Sphere { centre_m, radius_m },
+            MapObstacle::Box {
+                centre_m,
+                half_extents_m,
+            } => Obstacle::Box {
+                centre_m,
+                half_extents_m,
+            },
+            MapObstacle::Cylinder {
+                base_m,
+                radius_m,
+                height_m,
+            } => Obstacle::Cylinder {
+                base_m,
+                radius_m,
+                height_m,
+            },
+        }
+    }
+}
+
+impl From<Dynamics> for MapDynamics {
+    fn from(d: Dynamics) -> Self {
+        match d {
+            Dynamics::Ideal => MapDynamics::Ideal,
+            Dynamics::FirstOrderLag {
+                time_constant_s,
+                accel_limit_mps2,
+            } => MapDynamics::FirstOrderLag {
+                time_constant_s,
+                accel_limit_mps2,
+            },
+        }
+    }
+}
+
+impl From<MapDynamics> for Dynamics {
+    fn from(d: MapDynamics) -> Self {
+        match d {
+            MapDynamics::Ideal => Dynamics::Ideal,
+            MapDynamics::FirstOrderLag {
+                time_constant_s,
+                accel_limit_mps2,
+            } => Dynamics::FirstOrderLag {
+                time_constant_s,
+                accel_limit_mps2,
+            },
+        }
     }
 }
 

@@ -51,7 +51,7 @@ pub fn wake(drone: u32) -> Result<ServiceName, ServiceNameError> {
 
 /// `drone/<i>/tick`: world → agent i, an event service with the world's notifier as its
 /// only one: notified once per tick after the frame is out (and after the stop frame).
-/// Agents on the tick board (`crate::futex::board`) wait there instead.
+/// Agents on the tick board (`crate::board`) wait there instead.
 pub fn tick(drone: u32) -> Result<ServiceName, ServiceNameError> {
     name(format!("swarm/v{PROTOCOL_VERSION}/drone/{drone}/tick"))
 }
@@ -176,6 +176,13 @@ const SHM: &str = "/dev/shm/";
 /// Drone `drone`'s folder in the run root: `<run root>/d<i>/`.
 pub fn drone_folder(run_id: &str, drone: u32) -> std::path::PathBuf {
     run_root(run_id).join(format!("d{drone}/"))
+}
+
+/// The file the world creates in drone `drone`'s folder once the drone's services and map
+/// exist: the orchestrator starts the drone's first agent then, while the world goes on
+/// creating the next drones' (a fresh run only; restarted agents find their services).
+pub fn drone_ready_marker(run_id: &str, drone: u32) -> std::path::PathBuf {
+    drone_folder(run_id, drone).join("ready")
 }
 
 impl DroneLayout {

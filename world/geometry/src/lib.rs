@@ -13,7 +13,7 @@ use parry3d_f64::math::{Pose, Vector};
 use parry3d_f64::query::PointQuery;
 use parry3d_f64::shape::{Ball, Cuboid, Cylinder};
 
-use crate::scenario::Obstacle;
+use swarm_protocol::model::Obstacle;
 
 /// Golden-section iterations: 0.618^70 ≈ 2e-15 of the segment length.
 const GOLDEN_ITERS: usize = 70;
