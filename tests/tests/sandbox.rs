@@ -274,15 +274,20 @@ fn isolation_off_is_warned_and_recorded() {
     assert_eq!(m["isolation"]["layers"]["seccomp"], "off");
 }
 
-/// CI runs as root; users usually do not. As root, fly once more as an unprivileged uid
-/// (`setpriv`): every layer must hold without privileges.
-#[test]
-fn a_normal_user_gets_every_layer_in_strict() {
+/// As root, flies `open.toml` (2 drones, 20 ticks) as the unprivileged uid 54321
+/// (`setpriv`) with `isolation` and `env`, from copies in a folder that uid may enter.
+/// Asserts that it succeeds and returns its folder, or `None` (printing why) when this is not root or
+/// `setpriv` is missing: the other tests already run as that normal user then.
+fn run_as_normal_user(
+    tmp: &Path,
+    isolation: &str,
+    env: &[(&str, &str)],
+) -> Option<std::path::PathBuf> {
     // SAFETY: geteuid cannot fail.
     #[allow(unsafe_code)]
     if unsafe { libc::geteuid() } != 0 {
         eprintln!("skipped: not root; the other sandbox tests already run as this normal user");
-        return;
+        return None;
     }
     if std::process::Command::new("setpriv")
         .arg("--version")
@@ -290,14 +295,12 @@ fn a_normal_user_gets_every_layer_in_strict() {
         .is_err()
     {
         eprintln!("skipped: setpriv (util-linux) is not installed");
-        return;
+        return None;
     }
-    let _shared = common::run_shared();
-    let tmp = tempfile::tempdir().unwrap();
     let uid = "54321";
-    let home = tmp.path().join("home");
+    let home = tmp.join("home");
     std::fs::create_dir(&home).unwrap();
-    for p in [tmp.path(), &home] {
+    for p in [tmp, &home] {
         std::os::unix::fs::chown(p, Some(54321), Some(54321)).unwrap();
     }
     let out = home.join("run");
@@ -307,7 +310,7 @@ fn a_normal_user_gets_every_layer_in_strict() {
     let s = home.join("open.toml");
     std::fs::copy(scenario("open.toml"), &s).unwrap();
     use std::os::unix::fs::PermissionsExt;
-    std::fs::set_permissions(tmp.path(), std::fs::Permissions::from_mode(0o755)).unwrap();
+    std::fs::set_permissions(tmp, std::fs::Permissions::from_mode(0o755)).unwrap();
     for p in [&exe, &s] {
         std::os::unix::fs::chown(p, Some(54321), Some(54321)).unwrap();
     }
@@ -327,9 +330,10 @@ fn a_normal_user_gets_every_layer_in_strict() {
             "--max-ticks",
             "20",
         ])
-        .args(["--isolation", "strict", "--quiet", "--out"])
+        .args(["--isolation", isolation, "--quiet", "--out"])
         .arg(&out)
         .env("HOME", &home)
+        .envs(env.iter().copied())
         .env_remove("SWARM_RUNS_ROOT")
         .current_dir(&home)
         .stdout(Stdio::piped())
@@ -343,6 +347,18 @@ fn a_normal_user_gets_every_layer_in_strict() {
         String::from_utf8_lossy(&o.stderr),
         logs_of(&out)
     );
+    Some(out)
+}
+
+/// CI runs as root; users usually do not. As root, fly once more as an unprivileged uid
+/// (`setpriv`): every layer must hold without privileges.
+#[test]
+fn a_normal_user_gets_every_layer_in_strict() {
+    let _shared = common::run_shared();
+    let tmp = tempfile::tempdir().unwrap();
+    let Some(out) = run_as_normal_user(tmp.path(), "strict", &[]) else {
+        return;
+    };
     let m = read_json(&out.join("metrics.json"));
     let layers = m["isolation"]["layers"].as_object().unwrap();
     assert_eq!(layers.len(), 9);
@@ -351,6 +367,27 @@ fn a_normal_user_gets_every_layer_in_strict() {
         .read_dir()
         .map(|mut d| d.next().is_some())
         .unwrap_or(false));
+}
+
+/// A normal user whose machine refuses user namespaces (AppArmor's restriction) still flies
+/// in `best`, without the namespace layers: the launcher holds no capability to drop then,
+/// and must not fail trying to.
+#[test]
+fn a_normal_user_without_a_user_namespace_flies_in_best() {
+    let _shared = common::run_shared();
+    let tmp = tempfile::tempdir().unwrap();
+    let refuse = [("SWARM_SANDBOX_REFUSE", "user_namespace")];
+    let Some(out) = run_as_normal_user(tmp.path(), "best", &refuse) else {
+        return;
+    };
+    let m = read_json(&out.join("metrics.json"));
+    let layers = &m["isolation"]["layers"];
+    assert_eq!(
+        layers["user_namespace"],
+        "refused (SWARM_SANDBOX_REFUSE names it)"
+    );
+    assert_eq!(layers["landlock"], "applied", "{layers}");
+    assert_eq!(layers["seccomp"], "applied", "{layers}");
 }
 
 /// The built-in agent runs in the launcher's confined process without an exec (which is

@@ -198,8 +198,14 @@ fn set_up(spec: &SandboxSpec, probe: bool) -> ProbeStates {
         crate::fs_rules::restrict(&rules).map(|_| ())
     });
     // Whatever runs next holds no capability, exec'd or not (a user namespace gives every
-    // one of them until an exec as a non-root uid).
-    if let Err(e) = crate::ns::drop_capabilities() {
+    // one of them until an exec as a non-root uid). Without a user namespace only root has
+    // any; a normal user's process has none, and may not touch its bounding set.
+    let drop = if user || root {
+        crate::ns::drop_capabilities()
+    } else {
+        Ok(())
+    };
+    if let Err(e) = drop {
         if !probe {
             fail(spec.drone, Layer::UserNamespace, &e);
         }

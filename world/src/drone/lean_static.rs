@@ -39,7 +39,7 @@ pub struct View {
 
 // iceoryx2 formats every builder and port with `{:?}` when it creates one (its error
 // origin), and that Debug holds the node's static storage: printing the contents byte by
-// byte was a large share of the world's CPU while it created the drones' services.
+// byte was about an eighth of the world's CPU while it created the drones' services.
 impl std::fmt::Debug for View {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("View")
