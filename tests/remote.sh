@@ -61,7 +61,8 @@ echo "remote digest $GOT = twin"
 check_clean lockstep
 
 echo "== 3. faults: kill:4@40 cuts drone 4's link on host A; drone 5's agent is killed on host B"
-start_a faults --fault kill:4@40
+# The kill on host B is no fault of the plan: the run keeps it as a result only when allowed.
+start_a faults --fault kill:4@40 --allow-lost-agents
 start_b faults
 for _ in $(seq 600); do grep -q "attached; flying" "$W/faults-b-logs/agent-5.log" 2>/dev/null && break; sleep 0.1; done
 sleep 0.5
@@ -74,6 +75,8 @@ wait "$BPID" || true # drone 5's agent died by SIGKILL: swarm agents reports it
 cat "$W/faults-b.out"
 LOST=$(metric "$W/faults" lost_agents)
 [ "$LOST" = 2 ] || { echo "lost_agents = $LOST, expected 2 (drones 4 and 5)"; exit 1; }
+OUTCOME=$(metric "$W/faults" outcome)
+[ "$OUTCOME" = agents_lost ] || { echo "outcome = $OUTCOME, expected agents_lost (drone 5 was not the plan's)"; exit 1; }
 echo "drones 4 and 5 lost, run completed ($(metric "$W/faults" ticks) ticks)"
 check_clean faults
 echo "remote.sh: ok"

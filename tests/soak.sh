@@ -5,7 +5,7 @@
 #     and longest world restart: death → first new tick of the restarted world),
 #   - no missing tick (ticks.csv is 0..ticks, each once),
 #   - no orphan process (every world and agent pid the run started is gone),
-#   - no leftover /dev/shm/swarm_<run>_* file and no /tmp/ssw-<uid>/<run> root.
+#   - no leftover /dev/shm/swarm_<run>_* file and no /dev/shm/ssw-<euid>/<run> root.
 # Usage: tests/soak.sh [MIN_EVENTS=100] [SWARM=target/release/swarm]
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -13,8 +13,8 @@ use swarm_agent::lp::{AlphaRow, Plane};
 use swarm_agent::orca::orca_pair;
 use swarm_agent::planner::{PlanStatus, Planner, PlannerConfig};
 use swarm_agent::policy::common::Limits;
-use swarm_agent::policy::orca_alpha::orca_alpha_solve;
-use swarm_agent::policy::orca_full::orca_full_solve;
+use swarm_agent::policy::orca_alpha::{orca_alpha_solve, AlphaProblem};
+use swarm_agent::policy::orca_full::{orca_full_solve, FullProblem};
 use swarm_agent::policy::vr_orca::{vr_orca_solve, VrParams};
 use swarm_agent::{make_policy, DroneContext, Observation, SensedNeighbour};
 use swarm_world::geometry::ObstacleField;
@@ -159,16 +159,15 @@ fn bench_orca(c: &mut Criterion) {
         let mut rows: Vec<AlphaRow> = Vec::new();
         g.bench_with_input(BenchmarkId::new("orca_alpha", k), &k, |b, _| {
             b.iter(|| {
-                black_box(orca_alpha_solve(
-                    0,
-                    &own,
-                    &bend,
-                    &goal,
-                    black_box(&nbs),
-                    &[],
-                    &lim(),
-                    &mut rows,
-                ))
+                let problem = AlphaProblem {
+                    own_id: 0,
+                    own,
+                    bend,
+                    goal,
+                    neighbours: black_box(&nbs),
+                    obstacles: &[],
+                };
+                black_box(orca_alpha_solve(&problem, &lim(), &mut rows))
             })
         });
         let refs: Vec<Vector3<f64>> = (0..k)
@@ -179,16 +178,15 @@ fn bench_orca(c: &mut Criterion) {
         let pref = Vector3::new(2.0, 0.0, 0.0);
         g.bench_with_input(BenchmarkId::new("orca_tracked", k), &k, |b, _| {
             b.iter(|| {
-                black_box(orca_full_solve(
-                    0,
-                    &own_ref,
-                    &pref,
-                    black_box(&nbs),
-                    &refs,
-                    &[],
-                    &lim(),
-                    &mut planes,
-                ))
+                let problem = FullProblem {
+                    own_id: 0,
+                    own_ref,
+                    pref,
+                    neighbours: black_box(&nbs),
+                    refs: &refs,
+                    obstacles: &[],
+                };
+                black_box(orca_full_solve(&problem, &lim(), &mut planes))
             })
         });
     }

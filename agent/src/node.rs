@@ -16,11 +16,11 @@ use swarm_protocol::{self as protocol, Command, DroneMap, MapError, SenseFrame, 
 use crate::policy::{
     DroneContext, Observation, Policy, PolicyError, PolicyRegistry, SensedNeighbour,
 };
+use swarm_protocol::IpcContext;
 
 /// Arguments of `swarm agent`.
 #[derive(Debug, Clone)]
 pub struct AgentArgs {
-    /// Run id.
     pub run_id: String,
     /// Drone id.
     pub drone: u32,
@@ -30,6 +30,20 @@ pub struct AgentArgs {
     pub idle_timeout_s: f64,
     /// The session token from stdin: the HELLO and every command carry it.
     pub token: swarm_protocol::session::Token,
+}
+
+impl AgentArgs {
+    /// Drone `drone`'s agent of run `run_id` with `token`, waiting the protocol's default
+    /// times ([`swarm_protocol::ATTACH_TIMEOUT_S`], [`swarm_protocol::IDLE_TIMEOUT_S`]).
+    pub fn new(run_id: String, drone: u32, token: swarm_protocol::session::Token) -> Self {
+        AgentArgs {
+            run_id,
+            drone,
+            attach_timeout_s: swarm_protocol::ATTACH_TIMEOUT_S,
+            idle_timeout_s: swarm_protocol::IDLE_TIMEOUT_S,
+            token,
+        }
+    }
 }
 
 /// Why an agent stopped with an error.
@@ -56,9 +70,7 @@ pub enum AgentError {
         channel: &'static str,
         /// iceoryx2's last answer when opening it.
         last: String,
-        /// Run id.
         run_id: String,
-        /// Waited.
         waited_s: f64,
     },
     /// An iceoryx2 operation failed (the error names the drone).
@@ -147,14 +159,6 @@ enum TickWake {
     Listener(Box<Listener<ipc::Service>>),
 }
 
-fn ipc(
-    drone: u32,
-    op: &'static str,
-    e: impl std::error::Error + Send + Sync + 'static,
-) -> AgentError {
-    AgentError::Ipc(swarm_protocol::IpcError::drone(drone, op, e))
-}
-
 enum OpenFailure {
     /// Still missing at the deadline (iceoryx2's last answer).
     Timeout(String),
@@ -240,13 +244,13 @@ fn tick_wake(
             "cannot use the tick board ({e}); waiting on drone/{i}/tick"
         ),
     }
-    let tick_name = protocol::tick(i).map_err(|e| ipc(i, "tick name", e))?;
+    let tick_name = protocol::tick(i).ipc_for(i, "tick name")?;
     let tick_event = retry(deadline, || node.service_builder(&tick_name).event().open())
         .map_err(open_failed(args, "tick event"))?;
     let listener = tick_event
         .listener_builder()
         .create()
-        .map_err(|e| ipc(i, "tick listener", e))?;
+        .ipc_for(i, "tick listener")?;
     Ok(TickWake::Listener(Box::new(listener)))
 }
 
@@ -263,8 +267,8 @@ fn open_ports(
             source: e,
         }
     };
-    let sense_name = protocol::sense(i).map_err(|e| ipc(i, "sense name", e))?;
-    let cmd_name = protocol::cmd(i).map_err(|e| ipc(i, "cmd name", e))?;
+    let sense_name = protocol::sense(i).ipc_for(i, "sense name")?;
+    let cmd_name = protocol::cmd(i).ipc_for(i, "cmd name")?;
     // A refusal at open() because the node limit is reached also means the slot is taken.
     let sense_svc = retry(deadline, || {
         node.service_builder(&sense_name)
@@ -287,14 +291,14 @@ fn open_ports(
         .create()
         .map_err(|e| taken("cmd")(e.into()))?;
     // The drone's wake-up: this agent notifies it, only the world listens.
-    let wake_name = protocol::wake(i).map_err(|e| ipc(i, "wake name", e))?;
+    let wake_name = protocol::wake(i).ipc_for(i, "wake name")?;
     let wake_event = retry(deadline, || node.service_builder(&wake_name).event().open())
         .map_err(open_failed(args, "wake event"))?;
     let wake_notifier = wake_event
         .notifier_builder()
         .default_event_id(EventId::new(i as usize))
         .create()
-        .map_err(|e| ipc(i, "wake notifier", e))?;
+        .ipc_for(i, "wake notifier")?;
     Ok(Ports {
         sense,
         cmd,
@@ -311,7 +315,7 @@ fn receive_map(
     deadline: Instant,
 ) -> Result<(DroneMap, MapSubscriber), AgentError> {
     let i = args.drone;
-    let name = protocol::map(i).map_err(|e| ipc(i, "map name", e))?;
+    let name = protocol::map(i).ipc_for(i, "map name")?;
     let no_world = |last| AgentError::NoWorld {
         drone: i,
         channel: "map",
@@ -343,7 +347,7 @@ fn receive_map(
         })?;
     let mut pause = Duration::from_millis(1);
     loop {
-        if let Some(sample) = sub.receive().map_err(|e| ipc(i, "receive map", e))? {
+        if let Some(sample) = sub.receive().ipc_for(i, "receive map")? {
             let map = DroneMap::from_json(sample.payload())
                 .map_err(|source| AgentError::Map { drone: i, source })?;
             drop(sample);
@@ -396,18 +400,15 @@ const HELLO_EVERY: Duration = Duration::from_millis(100);
 /// names from `registry` (the binary's own, so a user's binary flies the user's policies).
 pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError> {
     let i = args.drone;
-    let layout =
-        protocol::DroneLayout::agent(&args.run_id, i).map_err(|e| ipc(i, "drone folder", e))?;
-    let config = layout
-        .config(&args.run_id)
-        .map_err(|e| ipc(i, "run config", e))?;
-    let node_name = NodeName::new(&format!("agent-{i}")).map_err(|e| ipc(i, "node name", e))?;
+    let layout = protocol::DroneLayout::agent(&args.run_id, i).ipc_for(i, "drone folder")?;
+    let config = layout.config(&args.run_id).ipc_for(i, "run config")?;
+    let node_name = NodeName::new(&format!("agent-{i}")).ipc_for(i, "node name")?;
     let node = NodeBuilder::new()
         .name(&node_name)
         .config(&config)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
-        .map_err(|e| ipc(i, "create node", e))?;
+        .ipc_for(i, "create node")?;
     let deadline = Instant::now() + Duration::from_secs_f64(args.attach_timeout_s);
     // Claim the drone's own channels first: a second agent for the same id fails here.
     let ports = open_ports(&node, args, deadline)?;
@@ -447,7 +448,7 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
     loop {
         if let (Some(seen), TickWake::Board(board)) = (answered_at.take(), &wake) {
             if let Err(e) = board.wait_tick(seen, yield_window, HELLO_EVERY) {
-                return Err(ipc(i, "wait for the tick", e));
+                return Err(swarm_protocol::IpcError::drone(i, "wait for the tick", e).into());
             }
         }
         // Read before looking for a frame: a tick published after this read moves the word,
@@ -459,11 +460,7 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
         // Drain first, then sleep: a notification that lands in between is kept by the listener.
         // The newest frame is read in place in shared memory (older ones are released).
         let mut latest = None;
-        while let Some(sample) = ports
-            .sense
-            .receive()
-            .map_err(|e| ipc(i, "receive frame", e))?
-        {
+        while let Some(sample) = ports.sense.receive().ipc_for(i, "receive frame")? {
             latest = Some((sample, monotonic_ns()));
         }
         if let Some((sample, receive_ns)) = latest {
@@ -485,10 +482,7 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
             cmd.token = args.token;
             cmd.agent_receive_ns = receive_ns;
             cmd.agent_done_ns = monotonic_ns();
-            ports
-                .cmd
-                .send_copy(cmd)
-                .map_err(|e| ipc(i, "send command", e))?;
+            ports.cmd.send_copy(cmd).ipc_for(i, "send command")?;
             match &wake {
                 TickWake::Board(board) => {
                     board.answered();
@@ -518,7 +512,7 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
         match &wake {
             TickWake::Board(board) => {
                 if let Err(e) = board.wait_tick(tick_seen, yield_window, HELLO_EVERY) {
-                    return Err(ipc(i, "wait for the tick", e));
+                    return Err(swarm_protocol::IpcError::drone(i, "wait for the tick", e).into());
                 }
             }
             TickWake::Listener(listener) => {
@@ -530,7 +524,9 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
                 match listener.timed_wait(|_| {}, HELLO_EVERY) {
                     // SIGCONT after a stall (fault injection) interrupts the wait: go on.
                     Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
-                    Err(e) => return Err(ipc(i, "wait for frame", e)),
+                    Err(e) => {
+                        return Err(swarm_protocol::IpcError::drone(i, "wait for frame", e).into())
+                    }
                 }
             }
         }

@@ -262,20 +262,24 @@ fn same_seed_same_plan_and_warm_is_stable() {
     }
 }
 
+/// A planned flight: from `start` at `v0` over `bend` to `goal`.
+struct Flight {
+    start: Vector3<f64>,
+    v0: Vector3<f64>,
+    bend: Vector3<f64>,
+    goal: Vector3<f64>,
+}
+
 /// Exact check of a predicted trajectory: every step segment against every obstacle, every
 /// point against the arena.
-#[allow(clippy::too_many_arguments)]
 fn check_closed_loop(
     planner: &Planner,
     field: &ObstacleField,
     arena: &Arena,
-    d: &Vector3<f64>,
-    v0: &Vector3<f64>,
-    plan_bend: &Vector3<f64>,
-    g: &Vector3<f64>,
+    flight: &Flight,
     need: f64,
 ) -> Result<(), String> {
-    let pred = planner.predict(d, v0, plan_bend, g);
+    let pred = planner.predict(&flight.start, &flight.v0, &flight.bend, &flight.goal);
     for w in pred.points.windows(2) {
         if let Some(sc) = field.segment_clearance(&w[0], &w[1]) {
             if sc.distance_m < need - 1e-7 {
@@ -320,7 +324,8 @@ proptest! {
         let plan = planner.plan(seed, &d, &v0, &g);
         if plan.status != PlanStatus::NoPath {
             prop_assert!(plan.predicted_clearance_m >= 0.7 - 1e-9);
-            let r = check_closed_loop(&planner, &field, &arena, &d, &v0, &plan.bend_m, &g, 0.7);
+            let flight = Flight { start: d, v0, bend: plan.bend_m, goal: g };
+            let r = check_closed_loop(&planner, &field, &arena, &flight, 0.7);
             prop_assert!(r.is_ok(), "{:?} plan {:?}", r, plan);
         } else {
             prop_assert_eq!(plan.bend_m, d);
@@ -350,7 +355,13 @@ fn lagged_drones_get_verified_bends_not_just_no_path() {
         let plan = planner.plan(seed, &d, &v0, &g);
         if plan.status == PlanStatus::Bend {
             bends += 1;
-            check_closed_loop(&planner, &field, &arena, &d, &v0, &plan.bend_m, &g, 0.7).unwrap();
+            let flight = Flight {
+                start: d,
+                v0,
+                bend: plan.bend_m,
+                goal: g,
+            };
+            check_closed_loop(&planner, &field, &arena, &flight, 0.7).unwrap();
         }
     }
     assert!(bends >= 8, "only {bends} bends");

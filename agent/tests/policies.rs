@@ -7,7 +7,7 @@ use proptest::prelude::*;
 use swarm_agent::lp::AlphaRow;
 use swarm_agent::orca::{closest_approach, orca_pair};
 use swarm_agent::policy::common::Limits;
-use swarm_agent::policy::orca_alpha::orca_alpha_solve;
+use swarm_agent::policy::orca_alpha::{orca_alpha_solve, AlphaProblem};
 use swarm_agent::policy::orca_full::Tracker;
 use swarm_agent::policy::vr_orca::{vr_orca_solve, VrOutcome, VrParams};
 use swarm_agent::policy::{OrcaAlpha, Policy, PolicyRegistry, VrOrca};
@@ -105,14 +105,16 @@ proptest! {
         let nbs: Vec<SensedNeighbour> = rel.iter().enumerate()
             .map(|(i, r)| SensedNeighbour { id: i as u32 + 1, relative_position_m: *r }).collect();
         let l = lim();
-        let pairs = common::paper_orca::alpha_rows(
-            &own, &bend, &goal, &rel, l.r_min_m, l.alpha0_mps, l.tau_s, l.dt_s,
-        );
+        let constants = common::paper_orca::PairConstants {
+            r_min: l.r_min_m, alpha0: l.alpha0_mps, tau: l.tau_s, dt: l.dt_s,
+        };
+        let pairs = common::paper_orca::alpha_rows(&own, &bend, &goal, &rel, &constants);
         // Exactly head-on on a cone leg (n undefined): measure zero, skipped.
         prop_assume!(pairs.is_some());
         let pairs = pairs.unwrap_or_default();
         let mut rows: Vec<AlphaRow> = Vec::new();
-        let (_r, sol) = orca_alpha_solve(0, &own, &bend, &goal, &nbs, &[], &l, &mut rows);
+        let problem = AlphaProblem { own_id: 0, own, bend, goal, neighbours: &nbs, obstacles: &[] };
+        let (_r, sol) = orca_alpha_solve(&problem, &l, &mut rows);
         prop_assert_eq!(rows.len(), pairs.len());
         let delta = common::clarabel_alpha_min_max(&pairs, 2.0).unwrap();
         if delta < -1e-6 {
@@ -175,7 +177,15 @@ fn obstacle_rows_are_hard_in_orca_alpha() {
         relative_position_m: Vector3::new(-0.7, 0.0, 0.0),
     }];
     let mut rows = Vec::new();
-    let (r, sol) = orca_alpha_solve(0, &own, &bend, &bend, &nbs, &obstacles, &lim(), &mut rows);
+    let problem = AlphaProblem {
+        own_id: 0,
+        own,
+        bend,
+        goal: bend,
+        neighbours: &nbs,
+        obstacles: &obstacles,
+    };
+    let (r, sol) = orca_alpha_solve(&problem, &lim(), &mut rows);
     assert!((r.x - 1.0).abs() < 1e-12);
     assert!(sol.alpha <= 0.1 + 1e-12, "{sol:?}");
 }

@@ -30,7 +30,7 @@ answer = Command(velocity_mps=(1.0, 0.5, 0.0), bend_m=GOAL, status=STATUS_STRAIG
 
 
 def decode():
-    return _observation(ptr, _header(ptr), 3, None)
+    return _observation(ptr, _header(ptr), 3, None, None)
 
 
 def check_and_pack():

@@ -11,6 +11,7 @@ See python/README.md for the contract.
 """
 
 from .agent import BadInput, SwarmError, fly, run, run_config
+from .field import ObstacleField, SegmentClearance
 from .map import (
     Box,
     Cylinder,
@@ -47,7 +48,9 @@ __all__ = [
     "MapGoal",
     "MapPolicy",
     "Observation",
+    "ObstacleField",
     "PolicyFailed",
+    "SegmentClearance",
     "Sphere",
     "SwarmError",
     "STATUS_BEND",

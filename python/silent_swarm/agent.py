@@ -21,6 +21,7 @@ import numpy as np
 import iceoryx2 as iox2
 
 from . import wire
+from .field import ObstacleField
 from .map import DroneMap, MapError, decode_map
 from .policy import Observation, PolicyFailed, to_wire_fields
 
@@ -313,7 +314,7 @@ def _header(ptr: int) -> tuple:
     return wire.FRAME_HEADER.unpack(ctypes.string_at(ptr, wire.FRAME_HEADER.size))
 
 
-def _observation(ptr: int, header: tuple, drone: int, drone_map: DroneMap) -> Observation:
+def _observation(ptr: int, header: tuple, drone: int, drone_map: DroneMap, field: ObstacleField) -> Observation:
     """The frame at `ptr` decoded: two copies out of shared memory (header, the k neighbours
     in use), then numpy arrays the policy owns. About 5 µs, a third of the ctypes field reads."""
     tick, sim_time_s, _send_ns, px, py, pz, _drone, count, dropped, flags = header
@@ -330,6 +331,7 @@ def _observation(ptr: int, header: tuple, drone: int, drone_map: DroneMap) -> Ob
         arrived=bool(flags & wire.FRAME_ARRIVED),
         drone=drone,
         map=drone_map,
+        field=field,
     )
 
 
@@ -395,6 +397,7 @@ def fly(
     answered = _Answered(2 * checkpoint_every + 16, drone_map.max_ticks)
     yield_s = drone_map.wake_yield_us / 1e6
     goal_m = drone_map.goal.centre_m
+    obstacle_field = ObstacleField.from_map(drone_map)
     sender = _CommandSender(ports.cmd, i, token)
     wait = iox2.Duration.from_millis(int(HELLO_EVERY_S * 1000))
     last_frame = time.monotonic()
@@ -419,7 +422,7 @@ def fly(
                 return
             fields = answered.get(tick)
             if fields is None:
-                obs = _observation(ptr, header, i, drone_map)
+                obs = _observation(ptr, header, i, drone_map, obstacle_field)
                 latest.delete()
                 try:
                     decision = policy(obs)

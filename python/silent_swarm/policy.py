@@ -8,6 +8,7 @@ from typing import Any, Optional, Sequence
 
 import numpy as np
 
+from .field import ObstacleField
 from .map import DroneMap
 
 
@@ -31,6 +32,8 @@ class Observation:
     drone: int
     #: This drone's map (the same object every tick).
     map: DroneMap
+    #: The map's obstacles as queryable shapes, Rust's `context.field` (the same object every tick).
+    field: ObstacleField
 
 
 @dataclass

@@ -29,9 +29,13 @@ TOKEN_LINE = "0123456789abcdeffedcba9876543210\n"
 POLICY = """
 import sys, silent_swarm
 calls = 0
+fields = set()
 def policy(obs):
     global calls
     calls += 1
+    # The obstacle field: built from this map once, the same object every tick.
+    fields.add(id(obs.field))
+    assert len(fields) == 1 and obs.field.obstacles == obs.map.obstacles, "obs.field"
     if obs.tick == 66:
         return [float("nan"), 0.0, 0.0]
     v = obs.own_position_m + obs.neighbour_relative_m.sum(axis=0)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from silent_swarm import Command, PolicyFailed, wire
+from silent_swarm import Command, ObstacleField, PolicyFailed, wire
 from silent_swarm.agent import _header, _observation
 from silent_swarm.wire import COMMAND_PACK, FRAME_HEADER as _HEADER
 from silent_swarm.policy import to_wire_fields
@@ -52,7 +52,9 @@ def frame_with(k: int, rng: np.random.Generator) -> wire.SenseFrame:
 def test_the_observation_equals_a_field_by_field_ctypes_decode(k):
     f = frame_with(k, np.random.default_rng(k))
     ptr = ctypes.addressof(f)
-    obs = _observation(ptr, _header(ptr), 7, None)
+    field = ObstacleField([])
+    obs = _observation(ptr, _header(ptr), 7, None, field)
+    assert obs.field is field  # built once per agent, not per tick
     assert (obs.tick, obs.sim_time_s, obs.neighbours_dropped, obs.arrived) == (f.tick, f.sim_time_s, 3, True)
     assert obs.own_position_m.tolist() == list(f.own_position_m)
     assert obs.neighbour_ids.tolist() == [f.neighbours[j].id for j in range(k)]

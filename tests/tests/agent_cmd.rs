@@ -19,10 +19,6 @@ fn scenario_with(dir: &Path, extra: &str) -> PathBuf {
     write_scenario(dir, "agents.toml", FAULTS_SCENARIO, extra)
 }
 
-fn digest(m: &Value) -> String {
-    m["digest"].as_str().expect("digest").to_string()
-}
-
 /// `swarm run ARGS --out OUT --quiet --no-report`, bounded: (exit code, stderr).
 fn run_raw(args: &[&str], out: &Path) -> (Option<i32>, String) {
     let child = swarm()
@@ -69,20 +65,6 @@ fn assert_pids_gone(file: &Path) {
             "a wrapper's child outlived the run: {living:?}"
         );
         std::thread::sleep(Duration::from_millis(50));
-    }
-}
-
-/// No process and no file of the run, and no process of `pids.json`.
-fn assert_all_gone(out: &Path) {
-    assert_nothing_left(out);
-    let pids = read_json(&out.join("pids.json"));
-    for p in pids["agents"].as_array().expect("agents") {
-        let p = p.as_u64().expect("pid");
-        let deadline = Instant::now() + Duration::from_secs(10);
-        while alive(p) {
-            assert!(Instant::now() < deadline, "agent process {p} left");
-            std::thread::sleep(Duration::from_millis(50));
-        }
     }
 }
 
@@ -269,8 +251,25 @@ fn bad_external_agents_are_lost_counted_and_named_with_command_and_log() {
             format!("1=SWARM_FIXTURE={mode} exec '{bad}' agent --run {{run}} --id {{id}}")
         };
         let out = tmp.path().join(mode.replace(':', "-"));
-        let (m, stderr) = run_ok(&[sc, "--agent-cmd", &cmd, "--max-ticks", "40"], &out);
-        assert_eq!(m["ticks"], 40, "{mode}: the run completes");
+        let args = [sc, "--agent-cmd", &cmd, "--max-ticks", "40"];
+        let (m, stderr) = if lost {
+            // Lost without an injected fault: not a result (exit 4).
+            let (m, stderr) = common::run_swarm_lost(&args, &out);
+            assert!(
+                stderr.contains("drone 1: agent lost at tick"),
+                "{mode}: {stderr}"
+            );
+            assert_eq!(m["agents_failed"][0]["drone"], 1, "{mode}: {m}");
+            (m, stderr)
+        } else {
+            let (m, stderr) = run_ok(&args, &out);
+            assert_eq!(
+                m["outcome"], "completed",
+                "{mode}: rejected commands lose no agent"
+            );
+            (m, stderr)
+        };
+        assert_eq!(m["ticks"], 40, "{mode}: the run flies to its end");
         assert_eq!(m["lost_agents"], u64::from(lost), "{mode}: {stderr}");
         if !lost {
             assert!(m["rejected_by_drone"]["1"].as_u64() > Some(0), "{mode}");
@@ -480,4 +479,61 @@ fn a_sweep_flies_the_scenarios_user_agents_and_gets_the_built_in_results() {
             run.display()
         );
     }
+}
+
+/// `swarm sweep FILE --out OUT --quiet --processes ARGS`, bounded: exit code, stderr.
+fn sweep_raw(file: &Path, out: &Path, args: &[&str]) -> (Option<i32>, String) {
+    let child = swarm()
+        .arg("sweep")
+        .arg(file)
+        .arg("--out")
+        .arg(out)
+        .args(["--quiet", "--processes"])
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn swarm sweep");
+    let o = wait_bounded(child, Duration::from_secs(300), "swarm sweep");
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr).to_string(),
+    )
+}
+
+#[test]
+fn a_sweep_case_whose_agent_crashes_fails_the_sweep_unless_lost_agents_are_allowed() {
+    let _shared = common::run_shared();
+    let tmp = tempfile::tempdir().unwrap();
+    let bad = env!("CARGO_BIN_EXE_bad-agent");
+    let crashing = format!(
+        "\n[[agents]]\ndrones = \"1\"\ncmd = \"SWARM_FIXTURE=crash exec '{bad}' agent --run {{run}} --id {{id}}\"\n"
+    );
+    let sc = write_scenario(tmp.path(), "crash.toml", FAULTS_SCENARIO, &crashing);
+    let file = tmp.path().join("sweep-crash.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "name = \"crash\"\npolicies = [\"orca-alpha\"]\nseeds = 1\nmax_ticks = 30\n\
+             [[families]]\nname = \"open\"\nscenario = {:?}\n",
+            sc.display().to_string()
+        ),
+    )
+    .unwrap();
+    let out = tmp.path().join("failed");
+    let (code, err) = sweep_raw(&file, &out, &[]);
+    assert_eq!(code, Some(3), "a sweep with a failed case fails: {err}");
+    assert!(
+        err.contains("outcome agents_lost") && err.contains("drone 1: agent lost at tick"),
+        "names the case's lost drone: {err}"
+    );
+    assert!(err.contains("1 of 1 cases failed"), "{err}");
+    assert!(
+        sweep_digests(&out).is_empty(),
+        "no result row for a failed case"
+    );
+    let kept = tmp.path().join("kept");
+    let (code, err) = sweep_raw(&file, &kept, &["--allow-lost-agents"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(sweep_digests(&kept).len(), 1, "the case is a row");
 }

@@ -3,12 +3,14 @@
 //! in-process twins, and `--realtime-hz` counts misses. No timing is asserted.
 use crate::common;
 
+use std::path::Path;
 use std::process::Stdio;
 use std::time::Duration;
 
 use common::*;
+use serde_json::Value;
 
-fn bench(args: &[&str], out: &std::path::Path) -> Vec<serde_json::Value> {
+fn bench(args: &[&str], out: &Path) -> Vec<Value> {
     let child = swarm()
         .arg("bench")
         .args(args)
@@ -34,10 +36,100 @@ fn bench(args: &[&str], out: &std::path::Path) -> Vec<serde_json::Value> {
         .as_array()
         .expect("bench.json has a list of rows")
         .clone();
-    // Header, separator, one line per case.
+    // Header, separator, one line per case, each naming its row's case.
     assert_eq!(table.lines().count(), 2 + rows.len(), "{table}");
     assert!(table.lines().next().unwrap().contains("overhead ratio"));
+    for (line, r) in table.lines().skip(2).zip(&rows) {
+        let case = format!(
+            "| {} | {} | {} |",
+            r["policy"].as_str().unwrap(),
+            r["wake_yield_us"],
+            r["agents"]
+        );
+        assert!(line.starts_with(&case), "{line} is not {case}");
+    }
     rows
+}
+
+/// The metrics of a case's run folder (`swarm bench` names them
+/// `POLICY<µs>-N-y<wake>-multi` and `…-in`).
+fn case_metrics(out: &Path, policy: &str, agents: u64, tag: &str) -> Value {
+    read_json(&out.join(format!("{policy}0-{agents}-y0-{tag}/metrics.json")))
+}
+
+/// (tick, misses) of every row of a run folder's ticks.csv.
+fn tick_misses(dir: &Path) -> Vec<(u64, u64)> {
+    let text = std::fs::read_to_string(dir.join("ticks.csv")).expect("ticks.csv");
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let col = |name: &str| header.iter().position(|c| *c == name).expect(name);
+    let (tick, misses) = (col("tick"), col("misses"));
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[tick].parse().unwrap(), f[misses].parse().unwrap())
+        })
+        .collect()
+}
+
+fn assert_close(a: f64, b: f64, what: &str) {
+    assert!(
+        (a - b).abs() <= 1e-9 * a.abs().max(b.abs()),
+        "{what}: {a} vs {b}"
+    );
+}
+
+/// A row against the two run folders it was measured from: `policy` (the scenario's policy
+/// name) flew `agents` drones for `ticks` ticks in both; the row's counts are the
+/// multi-process run's, its percentiles the runs' tick latencies, and its derived figures
+/// follow from its measured ones.
+fn assert_row_is_its_runs(out: &Path, r: &Value, policy: &str, agents: u64, ticks: u64) {
+    assert_eq!(r["agents"], agents, "{r}");
+    assert_eq!(r["wake_yield_us"], 0, "the default wake-up: {r}");
+    let multi = case_metrics(out, policy, agents, "multi");
+    let inproc = case_metrics(out, policy, agents, "in");
+    for m in [&multi, &inproc] {
+        assert_eq!(m["drones"], agents, "{m}");
+        assert_eq!(m["ticks"], ticks, "{m}");
+        assert_eq!(m["provenance"]["policy"], policy, "{m}");
+        // The goal is out of reach and the space open.
+        assert_eq!(m["arrived"], 0, "{m}");
+        assert_eq!(m["collisions_drone_drone"], 0, "{m}");
+    }
+    assert_eq!(inproc["deadline_misses"], 0, "the twin is lockstep");
+    assert_eq!(r["deadline_misses"], multi["deadline_misses"], "{r}");
+    assert_eq!(r["lost_agents"], multi["lost_agents"], "{r}");
+    assert_eq!(
+        r["digests_equal"],
+        multi["digest"] == inproc["digest"],
+        "{r}"
+    );
+    let per_tick = tick_misses(&out.join(format!("{policy}0-{agents}-y0-multi")));
+    let listed: Vec<u64> = per_tick.iter().map(|&(t, _)| t).collect();
+    assert_eq!(listed, (0..ticks).collect::<Vec<_>>(), "ticks.csv");
+    let misses: u64 = per_tick.iter().map(|&(_, m)| m).sum();
+    assert_eq!(r["deadline_misses"], misses, "ticks.csv's misses: {r}");
+    let with_misses = per_tick.iter().filter(|&&(_, m)| m > 0).count() as u64;
+    assert_eq!(r["ticks_with_misses"], with_misses, "{r}");
+    let f = |v: &Value, k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{k}: {v}"));
+    let tick = |m: &Value, q: &str| f(&m["latency_us"]["tick"], q) / 1000.0;
+    assert_close(f(r, "tick_p50_ms"), tick(&multi, "p50"), "tick p50");
+    assert_close(f(r, "tick_p99_ms"), tick(&multi, "p99"), "tick p99");
+    assert_close(
+        f(r, "inproc_tick_p50_ms"),
+        tick(&inproc, "p50"),
+        "in-process p50",
+    );
+    assert_close(
+        f(r, "overhead_ratio"),
+        f(r, "inproc_ticks_per_s") / f(r, "ticks_per_s"),
+        "overhead ratio",
+    );
+    assert_close(
+        f(r, "transport_us_per_agent"),
+        (f(r, "tick_p50_ms") - f(r, "inproc_tick_p50_ms")) * 1000.0 / agents as f64,
+        "transport per agent",
+    );
 }
 
 #[test]
@@ -83,6 +175,11 @@ fn bench_writes_one_row_per_case_and_every_flight_matches_its_twin() {
         assert!(r["ticks_per_s"].as_f64().unwrap() > 0.0, "{r}");
         assert!(r["inproc_ticks_per_s"].as_f64().unwrap() > 0.0, "{r}");
         assert!(r["tick_p50_ms"].as_f64().unwrap() <= r["tick_p99_ms"].as_f64().unwrap());
+        let policy = match r["policy"].as_str().unwrap() {
+            "fixed 0 µs" => "fixed-compute",
+            other => other,
+        };
+        assert_row_is_its_runs(&out, r, policy, r["agents"].as_u64().unwrap(), 30);
     }
     // Every case left its run folders beside the table, and nothing behind in the system.
     let folders = std::fs::read_dir(&out)
@@ -124,6 +221,8 @@ fn realtime_bench_counts_misses_per_tick() {
     );
     assert_eq!(rows.len(), 1);
     let r = &rows[0];
+    assert_eq!(r["policy"], "fixed 0 µs", "{r}");
+    assert_row_is_its_runs(&out, r, "fixed-compute", 2, 40);
     let misses = r["deadline_misses"].as_u64().unwrap();
     let ticks = r["ticks_with_misses"].as_u64().unwrap();
     // A tick with a miss has between one and two (drones) of them.
@@ -173,6 +272,29 @@ fn realtime_bench_counts_misses_per_tick() {
     // Every miss tick is listed with its class, and the classes add up to the row's counts.
     let listed = probe["miss_ticks"].as_array().expect("miss ticks");
     assert_eq!(listed.len() as u64, ticks, "{probe}");
+    let from_probe: Vec<(u64, u64)> = listed
+        .iter()
+        .map(|t| (t["tick"].as_u64().unwrap(), t["misses"].as_u64().unwrap()))
+        .collect();
+    let from_csv: Vec<(u64, u64)> = tick_misses(&multi.path())
+        .into_iter()
+        .filter(|&(_, m)| m > 0)
+        .collect();
+    assert_eq!(
+        from_probe, from_csv,
+        "the probe's miss ticks are ticks.csv's"
+    );
+    let emulator_ticks: Vec<u64> = listed
+        .iter()
+        .filter(|t| t["class"] == "emulator")
+        .map(|t| t["tick"].as_u64().unwrap())
+        .take(32)
+        .collect();
+    assert_eq!(
+        r["emulator_miss_ticks"],
+        serde_json::json!(emulator_ticks),
+        "{r}"
+    );
     let sum = |pred: &dyn Fn(&str) -> bool| -> u64 {
         listed
             .iter()

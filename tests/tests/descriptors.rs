@@ -6,8 +6,8 @@ use crate::common;
 
 use common::*;
 
-/// Measured: 14 per agent since protocol 4 gave every drone its own domain
-/// (docs/performance.md, "Descriptors"): the five services' dynamic configs, the frame
+/// 14 per agent, with every drone in its own domain (docs/performance.md, *Transport:
+/// descriptors and wake-ups*): the five services' dynamic configs, the frame
 /// segment and its pool, the two connections, the wake listener's socket and bit set, and
 /// the three files of the world's node in the drone's folder. Static files (service
 /// configs, port tags, node details) are kept in memory, not open (`drone::lean_static`).

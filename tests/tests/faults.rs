@@ -16,10 +16,6 @@ fn write_faults_scenario(dir: &Path, extra: &str) -> PathBuf {
     write_scenario(dir, "faults.toml", FAULTS_SCENARIO, extra)
 }
 
-fn digest(m: &Value) -> String {
-    m["digest"].as_str().expect("digest").to_string()
-}
-
 fn bad_agent() -> &'static str {
     env!("CARGO_BIN_EXE_bad-agent")
 }
@@ -69,28 +65,6 @@ fn assert_no_missing_tick(out: &Path, m: &Value) {
         (0..n).collect::<Vec<_>>(),
         "ticks.csv is 0..{n} once each"
     );
-}
-
-/// No process of `pids.json` (every world and agent ever started) and no file of the run.
-fn assert_all_gone(out: &Path) {
-    assert_nothing_left(out);
-    let pids = read_json(&out.join("pids.json"));
-    let mut all: Vec<u64> = Vec::new();
-    for k in ["world", "agents"] {
-        all.extend(pids[k].as_array().unwrap().iter().filter_map(Value::as_u64));
-    }
-    let deadline = std::time::Instant::now() + Duration::from_secs(10);
-    loop {
-        let living: Vec<u64> = all.iter().copied().filter(|&p| alive(p)).collect();
-        if living.is_empty() {
-            return;
-        }
-        assert!(
-            std::time::Instant::now() < deadline,
-            "processes left: {living:?}"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
 }
 
 /// The shared scenarios load, the soak's too (`tests/soak.sh` is not run by `cargo test`, so
@@ -381,8 +355,16 @@ fn misbehaving_agents_hurt_only_themselves() {
         "flood",
     ] {
         let out = tmp.path().join(mode.replace(':', "-"));
+        // Lost agents are what this study looks at: kept, not failed (exit 0).
         let m = run_env(
-            &[sc, "--agent-exe", &exe, "--max-ticks", "40"],
+            &[
+                sc,
+                "--agent-exe",
+                &exe,
+                "--max-ticks",
+                "40",
+                "--allow-lost-agents",
+            ],
             &out,
             &[("SWARM_FIXTURE", mode)],
         );
@@ -398,6 +380,7 @@ fn misbehaving_agents_hurt_only_themselves() {
         match mode {
             "crash" | "hang" | "silent-after:10" => {
                 assert_eq!(m["lost_agents"], 1, "{mode}: drone 1 lost");
+                assert_eq!(m["outcome"], "agents_lost", "{mode}: not injected");
             }
             "wrong-tick" | "flood" => {
                 assert!(

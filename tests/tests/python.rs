@@ -1,19 +1,21 @@
 //! The Python SDK (`python/`) against the real stack: Python agents launched with
 //! `swarm run --agent-cmd` fly bit for bit like the built-in ones (a cross-language
 //! determinism test), mix with them, fly an avoidance policy, are refused on another drone's
-//! channels, and a failing Python policy costs only its own drone.
+//! channels, and a failing Python policy costs only its own drone. `field` compares the SDK's
+//! obstacle field with Rust's.
 //!
 //! They need a Python with `pip install ./python` done: `SWARM_PYTHON` names its interpreter
 //! (`.ci/run` makes the venv and runs these with `--ignored`). Ignored in a plain
 //! `cargo test`; run with `--ignored` but without a working `SWARM_PYTHON` they fail.
 use crate::common;
 
+mod field;
+
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::Duration;
 
 use common::*;
-use serde_json::Value;
 
 /// The venv interpreter; panics (the test fails) when it is unset or cannot import the SDK.
 fn python() -> String {
@@ -40,10 +42,6 @@ fn python_dir() -> PathBuf {
 fn agent_cmd(py: &str, script: &str) -> String {
     let path = python_dir().join(script);
     format!("{py} {} --run {{run}} --id {{id}}", path.display())
-}
-
-fn digest(m: &Value) -> &str {
-    m["digest"].as_str().expect("digest")
 }
 
 fn default_scenario() -> String {
@@ -142,8 +140,8 @@ fn a_python_rogue_on_another_drones_channels_is_refused() {
     let run = spawn_run(&[&base[..], &["--isolation", "off"]].concat(), &out);
     let run_id = run_id_of(&out);
     // Drone 3's agent must hold its channels before the rogue tries them: it logs
-    // "attached; flying" once its ports are claimed and its map read (a fixed sleep was a
-    // race under load).
+    // "attached; flying" once its ports are claimed and its map read (a fixed sleep would
+    // race it under load).
     wait_for_attached(&out, 3);
     let mut rogue = std::process::Command::new(&py)
         .arg(python_dir().join("tests/rogue.py"))
@@ -196,18 +194,25 @@ fn a_python_policy_that_raises_loses_only_its_drone() {
     let s = scenario("open.toml");
     let cmd = format!("2={}", agent_cmd(&py, "tests/raising_policy.py"));
     let out = tmp.path().join("raising");
-    let m = run_swarm(
-        &[
-            s.to_str().unwrap(),
-            "--max-ticks",
-            "60",
-            "--agent-cmd",
-            &cmd,
-        ],
-        &out,
-    );
-    assert_eq!(m["ticks"], 60, "the run completes");
+    let args = [
+        s.to_str().unwrap(),
+        "--max-ticks",
+        "60",
+        "--agent-cmd",
+        &cmd,
+    ];
+    // Not a result: exit 4, naming the drone, the tick and the world's reason.
+    let (m, stderr) = common::run_swarm_lost(&args, &out);
+    assert_eq!(m["ticks"], 60, "the run flies to its end");
     assert_eq!(m["lost_agents"], 1, "drone 2 is lost: {m}");
+    let failed = m["agents_failed"].as_array().unwrap();
+    assert_eq!(failed.len(), 1, "{m}");
+    assert_eq!(failed[0]["drone"], 2, "{m}");
+    assert!(stderr.contains("drone 2: agent lost at tick"), "{stderr}");
+    assert!(
+        stderr.contains("RuntimeError: boom"),
+        "the agent's own error: {stderr}"
+    );
     let faults = m["faults"].as_array().unwrap();
     assert!(
         faults.iter().all(|f| f["drone"] == 2),
@@ -221,6 +226,13 @@ fn a_python_policy_that_raises_loses_only_its_drone() {
         "the agent's log names the drone, the tick and the error:\n{log}"
     );
     assert_nothing_left(&out);
+    // A study that wants such runs keeps them: exit 0, the same outcome recorded.
+    let kept = tmp.path().join("raising-kept");
+    let mut allowed = args.to_vec();
+    allowed.push("--allow-lost-agents");
+    let m = run_swarm(&allowed, &kept);
+    assert_eq!(m["outcome"], "agents_lost", "{m}");
+    assert_nothing_left(&kept);
 }
 
 #[test]

@@ -1,7 +1,8 @@
 //! Realtime mode end to end (`swarm run --mode realtime --hz H`): the world ticks on its
 //! own schedule; a drone whose command is not in by the tick's deadline misses it (counted
-//! per drone, the drone keeps its last command), a late command is stale. No wall-time
-//! assertion: a fixture agent answers later than a whole tick, the others at a low rate.
+//! per drone, the drone keeps its last command), a late command is stale. Margins, not
+//! timing bounds: the late fixture agent answers 800 ms after its frame, more than a whole
+//! tick at 3 Hz, and the others, answering at once, have 333–500 ms per tick.
 use crate::common;
 
 use std::process::Stdio;

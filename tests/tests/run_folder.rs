@@ -1,6 +1,6 @@
 //! A run folder belongs to one run at a time: a second run on a busy `--out` is refused
 //! (exit 2, naming the folder) without touching it, and the first run's recording still
-//! replays.
+//! replays. Its logs are plain text.
 use crate::common;
 
 use std::process::{Command, Stdio};
@@ -95,4 +95,47 @@ fn a_second_run_on_a_busy_out_folder_exits_2_and_the_first_still_replays() {
         String::from_utf8_lossy(&replay.stderr)
     );
     assert_nothing_left(&out);
+}
+
+/// The world's and the agents' logs are files in the run folder: tracing writes no colour
+/// codes there (only a terminal gets them), even with colour allowed (no `NO_COLOR`).
+#[test]
+fn the_run_s_log_files_hold_no_colour_codes() {
+    let _shared = common::run_shared();
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let s = scenario("default.toml");
+    let child = swarm()
+        .arg("run")
+        .args([s.to_str().unwrap(), "--agents", "4", "--max-ticks", "20"])
+        .arg("--out")
+        .arg(&out)
+        .arg("--quiet")
+        .env_remove("NO_COLOR")
+        .env("RUST_LOG", "info")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn swarm run");
+    let o = wait_bounded(child, Duration::from_secs(240), "swarm run");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut logs = Vec::new();
+    let mut info_lines = 0;
+    for e in std::fs::read_dir(out.join("logs"))
+        .expect("logs/")
+        .flatten()
+    {
+        let bytes = std::fs::read(e.path()).expect("read a log");
+        let text = String::from_utf8_lossy(&bytes);
+        assert!(
+            !bytes.contains(&0x1b),
+            "{} holds an ESC byte:\n{text}",
+            e.path().display()
+        );
+        info_lines += text.lines().filter(|l| l.contains("INFO")).count();
+        logs.push(e.file_name().to_string_lossy().into_owned());
+    }
+    assert!(logs.len() >= 5, "the world's and 4 agents' logs: {logs:?}");
+    // Tracing lines were written (the ones colour codes would mark).
+    assert!(info_lines > 0, "no INFO line in {logs:?}");
 }

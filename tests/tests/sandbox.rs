@@ -88,6 +88,9 @@ fn collude(tmp: &Path, extra: &[&str], same_flight: bool) -> Collusion {
         .args(base)
         .args(["--agent-cmd", &cmd])
         .args(extra)
+        // Unconfined, a colluder's signal can kill the other: a lost agent is part of what
+        // this study records, not a failed run (the confined flights are checked below).
+        .arg("--allow-lost-agents")
         .arg("--out")
         .arg(&out)
         .arg("--quiet")
@@ -113,6 +116,10 @@ fn collude(tmp: &Path, extra: &[&str], same_flight: bool) -> Collusion {
         assert_eq!(
             metrics["digest"], twin["digest"],
             "the colluders' run flew differently"
+        );
+        assert_eq!(
+            metrics["outcome"], "completed",
+            "no confined agent was lost"
         );
     }
     let sent = outcomes(&std::fs::read_to_string(out.join("logs/agent-0.log")).unwrap());

@@ -7,10 +7,6 @@ use common::*;
 
 const TICKS: &str = "120";
 
-fn digest(m: &serde_json::Value) -> String {
-    m["digest"].as_str().expect("digest").to_string()
-}
-
 #[test]
 fn multi_process_digest_equals_in_process_on_every_shipped_scenario() {
     let _shared = common::run_shared();
@@ -186,6 +182,10 @@ fn a_closed_stdout_is_a_normal_end_not_a_panic() {
     assert!(!err.contains("panicked"), "{err}");
 }
 
+/// `swarm world`'s arguments line for a run folder that does not exist.
+const WORLD_ARGS: &str = r#"{"run_id":"no-such-run","run_dir":"/nonexistent/run","record_frames":false,"connect_timeout_s":30.0,"resume":null,"sensor_faults":[],"realtime_hz":null,"paced":false,"remote_drones":[],"confined":false}
+"#;
+
 #[test]
 fn an_unwritable_log_is_not_a_panic() {
     let _shared = common::run_shared();
@@ -196,25 +196,20 @@ fn an_unwritable_log_is_not_a_panic() {
         .unwrap();
     let out = wait_bounded(
         swarm()
-            .args([
-                "world",
-                "--run",
-                "no-such-run",
-                "--run-dir",
-                "/nonexistent/run",
-            ])
+            .arg("world")
             .stdin(std::process::Stdio::piped())
             .stdout(std::process::Stdio::null())
             .stderr(full)
             .spawn()
             .map(|mut child| {
-                // A session token as the orchestrator would pipe it, so the world gets as far
-                // as its (failing) start rather than stopping at the token check.
+                // A session token and arguments as the orchestrator would pipe them, so the
+                // world gets as far as its (failing) start rather than stopping at the token.
                 use std::io::Write;
                 let mut stdin = child.stdin.take().unwrap();
                 stdin
                     .write_all(b"0123456789abcdef0123456789abcdef\n")
                     .unwrap();
+                stdin.write_all(WORLD_ARGS.as_bytes()).unwrap();
                 child
             })
             .unwrap(),

@@ -11,7 +11,7 @@ use std::time::Duration;
 
 use common::*;
 use serde_json::Value;
-use swarm_world::protocol::{Event, TickRecord};
+use swarm_world::protocol::{Event, FaultKind, TickRecord};
 
 const AGENTS: &str = "8";
 const MAX_TICKS: u64 = 150;
@@ -64,7 +64,7 @@ fn events(r: &TickRecord) -> Vec<String> {
         .iter()
         .filter(|e| match e {
             Event::WorldResumed { .. } => false,
-            Event::FaultInjected { fault, .. } => fault != "kill_world",
+            Event::FaultInjected { fault, .. } => *fault != FaultKind::KillWorld,
             _ => true,
         })
         .map(|e| match e {
@@ -138,8 +138,8 @@ fn same_flight(
 #[test]
 fn world_restart_after_an_agent_kill_is_transparent() {
     let _shared = common::run_shared();
-    // The issue: drone 3 is lost at tick 61, the world dies after tick 70 and resumes from
-    // its checkpoint of tick 50, where drone 3 still flew.
+    // Drone 3 is lost at tick 61; the world dies after tick 70 and resumes from its
+    // checkpoint of tick 50, where drone 3 still flew.
     transparent("kill", &["kill:3@60"], &[70]);
 }
 

@@ -22,4 +22,4 @@ pub mod sim;
 
 pub use swarm_geometry as geometry;
 pub use swarm_protocol as protocol;
-pub use swarm_protocol::{clock, ipc_error, session, IpcError};
+pub use swarm_protocol::{clock, ipc_error, session, IpcContext, IpcError};

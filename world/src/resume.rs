@@ -34,7 +34,6 @@ pub enum CatchUpError {
     /// Re-applying a record did not reproduce it: the replay is not faithful.
     #[error("replaying tick {tick} diverges from its record at drone {drone} ({what})")]
     Diverged {
-        /// The tick.
         tick: u64,
         /// The first drone that differs.
         drone: usize,

@@ -4,7 +4,7 @@
 use std::sync::Arc;
 
 use swarm_world::engine::{Engine, Stamps};
-use swarm_world::protocol::{Command, Event};
+use swarm_world::protocol::{Command, Event, Rejection};
 use swarm_world::scenario::{load_str, Overrides};
 
 fn engine(starts: &str) -> Engine {
@@ -46,7 +46,7 @@ fn a_command_naming_another_drone_is_dropped_and_counted() {
     let rejected: Vec<u32> = events
         .iter()
         .filter_map(|ev| match ev {
-            Event::CommandRejected { drone, reason } if reason.contains("another drone") => {
+            Event::CommandRejected { drone, reason } if *reason == Rejection::WrongDrone => {
                 Some(*drone)
             }
             _ => None,
@@ -120,18 +120,18 @@ fn a_non_finite_later_bend_or_too_many_bends_drops_the_command_naming_the_drone(
             Some(with_bends(2, [12.0, 3.0, 5.0], 5)),
         ],
     );
-    let rejected: Vec<(u32, &str)> = events
+    let rejected: Vec<(u32, String)> = events
         .iter()
         .filter_map(|ev| match ev {
-            Event::CommandRejected { drone, reason } => Some((*drone, reason.as_str())),
+            Event::CommandRejected { drone, reason } => Some((*drone, reason.to_string())),
             _ => None,
         })
         .collect();
     assert_eq!(
         rejected,
         vec![
-            (0, "non-finite bend: dropped"),
-            (2, "bend_count over 4: dropped")
+            (0, "non-finite bend: dropped".to_string()),
+            (2, "bend_count over 4: dropped".to_string())
         ],
         "{events:?}"
     );

@@ -202,6 +202,94 @@ fn unknown_key_names_line_col_table_and_expected_keys() {
     assert!(msg.contains("top level"), "{msg}");
 }
 
+/// The 1-based line of the first `needle` in `text`.
+fn line_of(text: &str, needle: &str) -> usize {
+    text[..text.find(needle).expect(needle)]
+        .matches('\n')
+        .count()
+        + 1
+}
+
+#[test]
+fn an_unknown_table_is_reported_at_the_top_level_with_the_closest_key() {
+    let text = format!("{BASE}\n[forrest]\ndensity = 0.1\n");
+    let msg = err(&text);
+    let line = line_of(&text, "[forrest]");
+    assert!(
+        msg.starts_with(&format!(
+            "x.toml:{line}:2: unknown key `forrest` at the top level (expected one of `name`"
+        )),
+        "{msg}"
+    );
+    assert!(
+        msg.ends_with("did you mean `forest`? (docs/scenario-format.md)"),
+        "{msg}"
+    );
+    assert!(!msg.contains("[goal]"), "{msg}");
+    // The last part of a dotted header belongs to the table before the dot.
+    let msg = err(&BASE.replace(
+        "[goal]",
+        "[drones.start_regoin]\nmin_m = [1.0, 1.0, 1.0]\n[goal]",
+    ));
+    assert!(
+        msg.contains("unknown key `start_regoin` in [drones] ("),
+        "{msg}"
+    );
+    assert!(msg.contains("did you mean `start_region`?"), "{msg}");
+    // A key inside a table keeps its table, and one like no known key gets no guess.
+    let msg = err(&format!("{BASE}zzzzzzz = 1\n"));
+    assert!(msg.contains("unknown key `zzzzzzz` in [goal] ("), "{msg}");
+    assert!(
+        msg.ends_with("check the spelling against docs/scenario-format.md")
+            && !msg.contains("did you mean"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn a_value_of_the_wrong_type_names_its_key_and_what_is_expected() {
+    let forest = "[forest]\nregion_min_m = [5.0, 2.0]\nregion_max_m = [15.0, 18.0]\n";
+    let text = format!("{BASE}\n{forest}density = \"dense\"\n");
+    let line = line_of(&text, "density");
+    assert_eq!(
+        err(&text),
+        format!(
+            "x.toml:{line}:11: forest.density: invalid type: string \"dense\", expected a \
+             number: fix the value (docs/scenario-format.md)"
+        )
+    );
+    let text = format!(
+        "{BASE}\n[[obstacles]]\nkind = \"sphere\"\n[[obstacles]]\nkind = \"sphere\"\nradius_m = true\n"
+    );
+    let msg = err(&text);
+    assert!(
+        msg.starts_with(&format!(
+            "x.toml:{}:12: obstacles[1].radius_m: invalid type: boolean `true`, expected a number",
+            line_of(&text, "radius_m")
+        )),
+        "{msg}"
+    );
+    // A missing key names the table it belongs in.
+    let text = format!("{BASE}\n{forest}");
+    assert_eq!(
+        err(&text),
+        format!(
+            "x.toml:{}:1: missing key `density` in [forest]: add it (docs/scenario-format.md)",
+            line_of(&text, "[forest]")
+        )
+    );
+    let msg = err(&BASE.replace("[drones]", "[drones]\ncount = 2.5"));
+    assert!(
+        msg.contains(": drones.count: invalid type: floating point `2.5`, expected an integer"),
+        "{msg}"
+    );
+    let msg = err(&BASE.replace("name = \"t\"", "name = 3"));
+    assert!(
+        msg.starts_with("x.toml:2:8: name: invalid type: integer `3`, expected a string"),
+        "{msg}"
+    );
+}
+
 #[test]
 fn syntax_and_type_errors_have_line_col() {
     let msg = err(&BASE.replace("r_min_m = 0.5", "r_min_m = \"half\""));

@@ -12,14 +12,14 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 use super::arena_clearance;
-use super::refine_k::PathCtx;
+use super::ctx::Ctx;
 
 /// Rounds of the node set: each adds twice the previous count (the total stays ≤ 7×).
 const NODE_ROUNDS: u32 = 3;
 
 /// Memoised leg checks between nodes (index `usize::MAX` is the goal).
 struct Legs<'c, 'a> {
-    ctx: &'c mut PathCtx<'a>,
+    ctx: &'c mut Ctx<'a>,
     cache: HashMap<(usize, usize), bool>,
 }
 
@@ -47,7 +47,7 @@ impl Legs<'_, '_> {
 /// The shortest sampled path with the fewest bends (2 ≤ bends ≤ `max_bends`; one bend only
 /// when the samples happen to hold one), or None when the samples hold no path.
 pub(super) fn sampled_path(
-    ctx: &mut PathCtx<'_>,
+    ctx: &mut Ctx<'_>,
     rng: &mut ChaCha8Rng,
     max_bends: usize,
     nodes_per_round: u32,
@@ -83,7 +83,7 @@ pub(super) fn sampled_path(
 
 /// The layered search over `nodes` (node 0 = D).
 fn layered(
-    ctx: &mut PathCtx<'_>,
+    ctx: &mut Ctx<'_>,
     nodes: &[Vector3<f64>],
     max_bends: usize,
 ) -> Option<Vec<Vector3<f64>>> {

@@ -31,16 +31,20 @@ use swarm_geometry::{segment_point_distance_m, ObstacleField};
 use swarm_protocol::model::Arena;
 
 mod closed_loop;
+mod ctx;
 mod graph;
 mod multi;
 mod refine;
 mod refine_k;
 mod sampling;
+mod sqp;
 mod types;
 pub use closed_loop::{seek_velocity, step_dynamics, Prediction, PredictionBound};
-use refine::{refine, Ctx, Eval};
+use ctx::Ctx;
+use refine::Eval;
 pub use sampling::plan_rng;
 use sampling::Spheroid;
+use sqp::{refine, Path as _};
 use types::bend_array;
 pub use types::{Plan, PlanStatus, PlanWork, PlannerConfig, MAX_BENDS};
 

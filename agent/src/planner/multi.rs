@@ -14,8 +14,10 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use swarm_protocol::model::Dynamics;
 
+use super::ctx::Ctx;
 use super::graph::sampled_path;
-use super::refine_k::{path_length, refine_path, PathCtx, PathEval};
+use super::refine_k::{path_length, refine_path, PathEval};
+use super::sqp::Path as _;
 use super::types::bend_array;
 use super::{arena_clearance, seek_velocity, step_dynamics, Plan, PlanStatus, PlanWork, Planner};
 use swarm_geometry::segment_point_distance_m;
@@ -39,6 +41,13 @@ struct PolyBound {
     tube_m: f64,
     arena_clearance_m: f64,
     steps: u32,
+}
+
+/// Where one call flies from, at which velocity, and to where.
+struct Trip {
+    start: Vector3<f64>,
+    v0: Vector3<f64>,
+    goal: Vector3<f64>,
 }
 
 /// Clearances of one call (as in the one-bend planner).
@@ -67,6 +76,11 @@ impl Planner {
             *start_velocity
         } else {
             Vector3::zeros()
+        };
+        let trip = Trip {
+            start: *start,
+            v0,
+            goal: *goal,
         };
         let m = self.margins(start, goal);
         let need = m.nominal.min(m.floor);
@@ -105,7 +119,7 @@ impl Planner {
             }
             let mut ctx = self.ctx(start, goal, need, m);
             ctx.work = work;
-            let e = ctx.eval(rest);
+            let e = ctx.eval_path(rest);
             if e.feasible() {
                 let on_leg = self.multi_start.is_some_and(|d0| {
                     first == 0
@@ -118,7 +132,7 @@ impl Planner {
                     refine_path(&mut ctx, e, WARM_SQP_ITERATIONS)
                 };
                 work = ctx.work;
-                if let Some(plan) = self.verify(start, &v0, goal, &e, need, m, &mut work) {
+                if let Some(plan) = self.verify(&trip, &e, need, m, &mut work) {
                     return plan;
                 }
             } else {
@@ -135,7 +149,7 @@ impl Planner {
             }
         }
         work.cold = true;
-        self.cold_multi(tick, start, &v0, goal, m, work)
+        self.cold_multi(tick, &trip, m, work)
     }
 
     fn margins(&self, start: &Vector3<f64>, goal: &Vector3<f64>) -> Margins {
@@ -153,14 +167,8 @@ impl Planner {
         }
     }
 
-    fn ctx<'a>(
-        &'a self,
-        start: &Vector3<f64>,
-        goal: &Vector3<f64>,
-        c: f64,
-        m: Margins,
-    ) -> PathCtx<'a> {
-        PathCtx {
+    fn ctx<'a>(&'a self, start: &Vector3<f64>, goal: &Vector3<f64>, c: f64, m: Margins) -> Ctx<'a> {
+        Ctx {
             field: &self.field,
             arena: &self.config.arena,
             d: *start,
@@ -172,15 +180,8 @@ impl Planner {
     }
 
     /// The cold k-bend search, with the closed-loop widening rounds.
-    fn cold_multi(
-        &mut self,
-        tick: u64,
-        start: &Vector3<f64>,
-        v0: &Vector3<f64>,
-        goal: &Vector3<f64>,
-        m: Margins,
-        mut work: PlanWork,
-    ) -> Plan {
+    fn cold_multi(&mut self, tick: u64, trip: &Trip, m: Margins, mut work: PlanWork) -> Plan {
+        let (start, goal) = (&trip.start, &trip.goal);
         let cfg = self.config.clone();
         let mut rng = kbend_rng(cfg.seed, cfg.drone, tick);
         let mut c_round = m.nominal;
@@ -193,14 +194,14 @@ impl Planner {
                 work = ctx.work;
                 break;
             };
-            let e = ctx.eval(&bends);
+            let e = ctx.eval_path(&bends);
             let e = refine_path(&mut ctx, e, cfg.max_sqp_iterations);
             let c = ctx.c;
             work = ctx.work;
-            if let Some(plan) = self.verify(start, v0, goal, &e, c, m, &mut work) {
+            if let Some(plan) = self.verify(trip, &e, c, m, &mut work) {
                 return plan;
             }
-            let pred = self.predict_polyline(start, v0, &e.bends, goal);
+            let pred = self.predict_polyline(trip, &e.bends);
             let arena_gap = (m.arena - pred.arena_clearance_m).max(0.0);
             c_round = c_round.max(c) + 1.1 * pred.tube_m.max(arena_gap) + 1e-6 * (1.0 + c_round);
             if c_round > m.floor {
@@ -214,23 +215,21 @@ impl Planner {
 
     /// The closed-loop check of a refined k-bend path (as the one-bend planner's): Some(plan)
     /// when the predicted trajectory keeps `need` from the obstacles and the arena margin.
-    #[allow(clippy::too_many_arguments)]
     fn verify(
         &mut self,
-        start: &Vector3<f64>,
-        v0: &Vector3<f64>,
-        goal: &Vector3<f64>,
+        trip: &Trip,
         e: &PathEval,
         c_search: f64,
         m: Margins,
         work: &mut PlanWork,
     ) -> Option<Plan> {
+        let (start, goal) = (&trip.start, &trip.goal);
         let need = m.nominal.min(m.floor);
         if !e.feasible() || e.bends.is_empty() || e.bends.len() > super::types::MAX_BENDS {
             return None;
         }
         let tol = 1e-9 * (1.0 + need);
-        let pred = self.predict_polyline(start, v0, &e.bends, goal);
+        let pred = self.predict_polyline(trip, &e.bends);
         work.closed_loop_steps += pred.steps;
         let arena_ok = pred.arena_clearance_m >= m.arena - tol;
         let check = (need + pred.tube_m - tol).max(0.0);
@@ -265,13 +264,8 @@ impl Planner {
     /// The drone's controller and dynamics flown along `start → bends → goal`, bend by bend
     /// (the switch rule of the one-bend prediction at every bend); every step is bounded by
     /// its distance to the nearest leg (convex along the step, as in `closed_loop`).
-    fn predict_polyline(
-        &self,
-        start: &Vector3<f64>,
-        v0: &Vector3<f64>,
-        bends: &[Vector3<f64>],
-        goal: &Vector3<f64>,
-    ) -> PolyBound {
+    fn predict_polyline(&self, trip: &Trip, bends: &[Vector3<f64>]) -> PolyBound {
+        let (start, v0, goal) = (&trip.start, &trip.v0, &trip.goal);
         let cfg = &self.config;
         let dt = cfg.dt_s.max(1e-6);
         let speed = cfg.speed_mps.max(1e-6);

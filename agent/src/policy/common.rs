@@ -18,7 +18,6 @@ pub const OBSTACLE_HORIZON_S: f64 = 1.0;
 /// Scalar parameters of a drone's controller, from its map.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Limits {
-    /// This drone.
     pub drone: u32,
     /// Safety distance (centre to centre between drones, centre to surface to obstacles).
     pub r_min_m: f64,
@@ -137,7 +136,6 @@ pub struct Brain {
     pub lim: Limits,
     /// Goal G.
     pub goal: Vector3<f64>,
-    /// The planner.
     pub planner: Planner,
     /// Obstacles.
     pub field: Arc<ObstacleField>,

@@ -36,7 +36,6 @@ pub struct SensedNeighbour {
 /// What a policy gets each tick: its sense frame, decoded. Nothing else.
 #[derive(Debug, Clone, Copy)]
 pub struct Observation<'a> {
-    /// Tick.
     pub tick: u64,
     /// Simulated time, seconds.
     pub sim_time_s: f64,
@@ -169,12 +168,14 @@ pub trait Policy: Send {
 #[derive(Debug, thiserror::Error)]
 pub enum PolicyError {
     /// The name is not in the binary's registry.
-    #[error("unknown policy {name:?}; choose one of: {known}")]
+    #[error("unknown policy {name:?}; {}choose one of: {known}", registry::did_you_mean_text(.suggestion))]
     Unknown {
         /// The name given.
         name: String,
         /// The registry's names, sorted, comma-separated.
         known: String,
+        /// The registered name closest to `name`, when it looks like a typo of it.
+        suggestion: Option<String>,
     },
     /// A second policy under a registered name.
     #[error("policy {name:?} is already registered: give the new policy another name")]

@@ -15,20 +15,38 @@ use super::{Decision, DroneContext, Observation, Policy, SensedNeighbour, NO_LAT
 use crate::lp::{solve_alpha, AlphaRow, AlphaSolution};
 use crate::orca::orca_pair;
 
-/// The ORCA-α core for one drone: rows for every neighbour (canonical order expected) and
-/// obstacle half-space, then the closed-form LP. Pure; reuses `rows`.
-#[allow(clippy::too_many_arguments)]
+/// What ORCA-α solves for one drone: where it is and flies to, and what it senses.
+#[derive(Debug, Clone, Copy)]
+pub struct AlphaProblem<'a> {
+    /// The drone's id (orders coincident neighbours, [`common::separated`]).
+    pub own_id: u32,
+    /// The drone's position.
+    pub own: Vector3<f64>,
+    /// Its planned bend, which every neighbour is assumed to fly toward too.
+    pub bend: Vector3<f64>,
+    pub goal: Vector3<f64>,
+    /// Canonical order expected.
+    pub neighbours: &'a [SensedNeighbour],
+    /// Obstacle half-spaces `(m, rhs)`: hard rows.
+    pub obstacles: &'a [(Vector3<f64>, f64)],
+}
+
+/// The ORCA-α core for one drone: rows for every neighbour and obstacle half-space, then
+/// the closed-form LP. Pure; reuses `rows`.
 pub fn orca_alpha_solve(
-    own_id: u32,
-    own: &Vector3<f64>,
-    bend: &Vector3<f64>,
-    goal: &Vector3<f64>,
-    neighbours: &[SensedNeighbour],
-    obstacles: &[(Vector3<f64>, f64)],
+    problem: &AlphaProblem,
     lim: &Limits,
     rows: &mut Vec<AlphaRow>,
 ) -> (Vector3<f64>, AlphaSolution) {
-    let (r_k, speed_k) = common::direction(own, bend, goal, lim);
+    let AlphaProblem {
+        own_id,
+        own,
+        bend,
+        goal,
+        neighbours,
+        obstacles,
+    } = *problem;
+    let (r_k, speed_k) = common::direction(&own, &bend, &goal, lim);
     let v_k = r_k * speed_k;
     rows.clear();
     for (m, rhs) in obstacles {
@@ -41,7 +59,7 @@ pub fn orca_alpha_solve(
     for nb in neighbours {
         let p = common::separated(&nb.relative_position_m, own_id, nb.id);
         let d_j = own + p;
-        let (r_j, speed_j) = common::direction(&d_j, bend, goal, lim);
+        let (r_j, speed_j) = common::direction(&d_j, &bend, &goal, lim);
         let v = v_k - r_j * speed_j;
         let pair = orca_pair(&p, &v, lim.r_min_m, lim.tau_s, lim.dt_s);
         rows.push(AlphaRow {
@@ -84,16 +102,15 @@ impl AlphaDecider {
         mut status: u32,
     ) -> Decision {
         common::canonical(obs.neighbours, &mut self.sorted);
-        let (r, sol) = orca_alpha_solve(
-            brain.lim.drone,
-            &obs.own_position_m,
-            bend,
-            &brain.goal,
-            &self.sorted,
+        let problem = AlphaProblem {
+            own_id: brain.lim.drone,
+            own: obs.own_position_m,
+            bend: *bend,
+            goal: brain.goal,
+            neighbours: &self.sorted,
             obstacles,
-            &brain.lim,
-            &mut self.rows,
-        );
+        };
+        let (r, sol) = orca_alpha_solve(&problem, &brain.lim, &mut self.rows);
         if !sol.feasible {
             status |= STATUS_INFEASIBLE;
         }

@@ -60,19 +60,38 @@ impl Tracker {
     }
 }
 
+/// What full-3-D ORCA solves for one drone: its reference and preferred velocities, and
+/// what it senses with each neighbour's reference velocity.
+#[derive(Debug, Clone, Copy)]
+pub struct FullProblem<'a> {
+    /// The drone's id (orders coincident neighbours, [`common::separated`]).
+    pub own_id: u32,
+    /// The own reference velocity.
+    pub own_ref: Vector3<f64>,
+    /// The velocity the LP steers toward.
+    pub pref: Vector3<f64>,
+    pub neighbours: &'a [SensedNeighbour],
+    /// `refs[j]`: neighbour j's reference velocity.
+    pub refs: &'a [Vector3<f64>],
+    /// Obstacle half-spaces `(m, rhs)`: hard planes.
+    pub obstacles: &'a [(Vector3<f64>, f64)],
+}
+
 /// The full-3-D ORCA core: planes from (own reference, neighbour references), obstacle planes
-/// hard, LP toward `pref`. `refs[j]` is neighbour j's reference velocity; `own_ref` the own.
-#[allow(clippy::too_many_arguments)]
+/// hard, LP toward the preferred velocity. Pure; reuses `planes`.
 pub fn orca_full_solve(
-    own_id: u32,
-    own_ref: &Vector3<f64>,
-    pref: &Vector3<f64>,
-    neighbours: &[SensedNeighbour],
-    refs: &[Vector3<f64>],
-    obstacles: &[(Vector3<f64>, f64)],
+    problem: &FullProblem,
     lim: &Limits,
     planes: &mut Vec<Plane>,
 ) -> VelocitySolution {
+    let FullProblem {
+        own_id,
+        own_ref,
+        pref,
+        neighbours,
+        refs,
+        obstacles,
+    } = *problem;
     planes.clear();
     for (m, rhs) in obstacles {
         planes.push(Plane {
@@ -84,9 +103,9 @@ pub fn orca_full_solve(
     for (nb, v_j) in neighbours.iter().zip(refs) {
         let p = common::separated(&nb.relative_position_m, own_id, nb.id);
         let pair = orca_pair(&p, &(own_ref - v_j), lim.r_min_m, lim.tau_s, lim.dt_s);
-        planes.push(pair.half_plane(own_ref));
+        planes.push(pair.half_plane(&own_ref));
     }
-    solve_velocity(planes, num_hard, lim.v_max_mps, pref)
+    solve_velocity(planes, num_hard, lim.v_max_mps, &pref)
 }
 
 /// `orca-tracked` (`zero_reference = false`) or `orca-zero` (`true`).
@@ -169,16 +188,15 @@ impl Policy for OrcaFull {
             &self.brain.lim,
             &mut self.obstacles,
         );
-        let sol = orca_full_solve(
-            self.brain.lim.drone,
-            &own_ref,
-            &pref,
-            &self.sorted,
-            &self.refs,
-            &self.obstacles,
-            &self.brain.lim,
-            &mut self.planes,
-        );
+        let problem = FullProblem {
+            own_id: self.brain.lim.drone,
+            own_ref,
+            pref,
+            neighbours: &self.sorted,
+            refs: &self.refs,
+            obstacles: &self.obstacles,
+        };
+        let sol = orca_full_solve(&problem, &self.brain.lim, &mut self.planes);
         let d = common::velocity_decision(&sol, plan.bend_m, status, self.brain.lim.v_max_mps);
         common::with_path(d, &plan)
     }

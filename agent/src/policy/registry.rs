@@ -172,7 +172,19 @@ impl PolicyRegistry {
         PolicyError::Unknown {
             name: name.to_string(),
             known: self.names().join(", "),
+            suggestion: self.suggest(name).map(str::to_string),
         }
+    }
+
+    /// The registered name closest to `name` when `name` looks like a typo of it (at most a
+    /// third of its letters changed, and at least one), for "did you mean".
+    pub fn suggest(&self, name: &str) -> Option<&str> {
+        self.names()
+            .into_iter()
+            .map(|k| (strsim::levenshtein(name, k), k))
+            .filter(|(d, k)| *d <= (k.len() / 3).max(1))
+            .min_by_key(|(d, _)| *d)
+            .map(|(_, k)| k)
     }
 
     /// Builds the policy the context's scenario names, for the context's drone.
@@ -192,6 +204,13 @@ impl PolicyRegistry {
         }
         Ok(())
     }
+}
+
+/// `did you mean `x`? ` for [`PolicyError::Unknown`]'s message, or nothing.
+pub(super) fn did_you_mean_text(suggestion: &Option<String>) -> String {
+    suggestion
+        .as_deref()
+        .map_or(String::new(), |s| format!("did you mean `{s}`? "))
 }
 
 /// The policy a drone's context asks for (the scenario's `[policy] name`).
@@ -264,5 +283,23 @@ mod tests {
             "{e}"
         );
         assert!(r.contains("mine") && !PolicyRegistry::builtin().contains("mine"));
+        assert!(!e.contains("did you mean"), "{e}");
+    }
+
+    #[test]
+    fn a_misspelt_name_gets_the_closest_registered_one() {
+        let r = PolicyRegistry::builtin();
+        let e = r.resolve("orca-alfa").expect_err("misspelt").to_string();
+        assert!(
+            e.starts_with(
+                "unknown policy \"orca-alfa\"; did you mean `orca-alpha`? choose one of: bvc,"
+            ),
+            "{e}"
+        );
+        assert_eq!(r.suggest("vr-orka"), Some("vr-orca"));
+        assert_eq!(r.suggest("straigth"), Some("straight"));
+        // Too far from every name (or a name of one's own, not a typo): no guess.
+        assert_eq!(r.suggest("potential-field"), None);
+        assert_eq!(r.suggest("nope"), None);
     }
 }

@@ -68,7 +68,6 @@ pub struct VrSolution {
     pub directions: Vec<Vector3<f64>>,
     /// Sum of all slacks.
     pub slack: f64,
-    /// Outcome.
     pub outcome: VrOutcome,
     /// Pair rows built.
     pub pairs: usize,

@@ -74,26 +74,31 @@ pub fn heading(
     (Vector3::zeros(), 0.0)
 }
 
+/// The constants of every pair's row: combined radius, preferred speed α0, horizon τ, step.
+#[derive(Debug, Clone, Copy)]
+pub struct PairConstants {
+    pub r_min: f64,
+    pub alpha0: f64,
+    pub tau: f64,
+    pub dt: f64,
+}
+
 /// The rows `a α ≥ b` of drone k at `own` with bend `s` for neighbours at relative
 /// positions `rel`: a = r_k·n, b = (v_k + u/2)·n with v_k = α0 r_k and every neighbour
 /// assumed at α0 toward k's bend (the paper's intention model). None if any n is undefined.
-#[allow(clippy::too_many_arguments)]
 pub fn alpha_rows(
     own: &Vector3<f64>,
     s: &Vector3<f64>,
     goal: &Vector3<f64>,
     rel: &[Vector3<f64>],
-    r_min: f64,
-    alpha0: f64,
-    tau: f64,
-    dt: f64,
+    k: &PairConstants,
 ) -> Option<Vec<(f64, f64)>> {
-    let (r_k, speed_k) = heading(own, s, goal, alpha0, dt);
+    let (r_k, speed_k) = heading(own, s, goal, k.alpha0, k.dt);
     let v_k = r_k * speed_k;
     rel.iter()
         .map(|p| {
-            let (r_j, speed_j) = heading(&(own + p), s, goal, alpha0, dt);
-            let (u, n) = u_and_n(p, &(v_k - r_j * speed_j), r_min, tau, dt)?;
+            let (r_j, speed_j) = heading(&(own + p), s, goal, k.alpha0, k.dt);
+            let (u, n) = u_and_n(p, &(v_k - r_j * speed_j), k.r_min, k.tau, k.dt)?;
             Some((r_k.dot(&n), (v_k + u * 0.5).dot(&n)))
         })
         .collect()

@@ -1,8 +1,8 @@
 //! `my-swarm`, a user's binary, end to end: it flies `potential-field` multi-process (its
 //! spawned agents re-execute `my-swarm agent`, which knows the policy) with the digest of its
-//! in-process twin, validates it, and refuses a bad `[policy.params]` value as bad input.
-//! (That the built-in `swarm` refuses it is a test of swarm-cli's `commands`.) The crate's
-//! only test binary.
+//! in-process twin, validates it, and refuses a bad `[policy.params]` value as bad input
+//! (that the built-in `swarm` refuses it is a test of swarm-cli's `commands`); it calls
+//! itself `my-swarm`. The crate's only test binary.
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -193,6 +193,33 @@ fn my_swarm_validates_potential_field() {
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(stdout.contains("policy potential-field"), "{stdout}");
+}
+
+/// A user's binary calls itself by its own name, not `swarm`: in `--version`, usage and
+/// error messages.
+#[test]
+fn my_swarm_names_itself() {
+    let mut cmd = my_swarm();
+    cmd.arg("--version");
+    let o = finish(cmd, Duration::from_secs(60), "my-swarm --version");
+    assert_eq!(
+        String::from_utf8_lossy(&o.stdout),
+        format!("my-swarm (Silent Swarm {})\n", env!("CARGO_PKG_VERSION"))
+    );
+    let mut cmd = my_swarm();
+    cmd.arg("--help");
+    let o = finish(cmd, Duration::from_secs(60), "my-swarm --help");
+    let help = String::from_utf8_lossy(&o.stdout);
+    assert!(help.contains("Usage: my-swarm <COMMAND>"), "{help}");
+    let mut cmd = my_swarm();
+    cmd.args(["validate", "/nonexistent.toml"]);
+    let o = finish(cmd, Duration::from_secs(60), "my-swarm validate");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.starts_with("my-swarm: error: /nonexistent.toml"),
+        "{err}"
+    );
 }
 
 #[test]

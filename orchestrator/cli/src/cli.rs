@@ -32,35 +32,7 @@ pub enum Cmd {
         agents: Option<usize>,
     },
     /// The scale benchmark: multi-process against the all-core in-process twin, per N.
-    Bench {
-        /// Agent counts, comma-separated.
-        #[arg(long, value_delimiter = ',', default_value = "1,4,16,64,256,1024")]
-        agents: Vec<usize>,
-        /// Ticks per case.
-        #[arg(long, default_value_t = 200)]
-        ticks: u64,
-        /// Policies, comma-separated; `fixed-compute:US` spins US microseconds.
-        #[arg(
-            long,
-            value_delimiter = ',',
-            default_value = "fixed-compute:0,fixed-compute:50,orca-alpha"
-        )]
-        policies: Vec<String>,
-        /// Wake-up yield windows to compare, µs, comma-separated (0 = pure event wait).
-        #[arg(long, value_delimiter = ',', default_value = "0")]
-        wake_yield_us: Vec<u32>,
-        /// Fly the multi-process runs in realtime mode at this rate (Hz) and count deadline
-        /// misses; the in-process twin stays lockstep (equal digests = no miss changed a thing).
-        #[arg(long)]
-        realtime_hz: Option<f64>,
-        /// Output folder (default runs/bench-<time>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Fly the multi-process runs with this agent command, as `swarm run --agent-cmd`
-        /// (repeatable; the in-process twin keeps the built-in policy).
-        #[arg(long = "agent-cmd", value_name = "[RANGE=]CMD")]
-        agent_cmd: Vec<String>,
-    },
+    Bench(BenchArgs),
     /// Remove the iceoryx2 files of runs whose orchestrator died (never of live runs).
     Clean,
     /// Describe the wire protocol (for agents written in other languages).
@@ -81,39 +53,8 @@ pub enum Cmd {
         /// Run folder.
         run_dir: PathBuf,
     },
-    /// The world process (spawned by `swarm run`).
-    World {
-        /// Run id.
-        #[arg(long)]
-        run: String,
-        /// Run folder holding the resolved scenario.toml.
-        #[arg(long)]
-        run_dir: PathBuf,
-        /// Record each drone's sensed neighbours in the tick records.
-        #[arg(long)]
-        record_frames: bool,
-        /// How long to wait for every agent to attach, seconds.
-        #[arg(long, default_value_t = 30.0)]
-        connect_timeout_s: f64,
-        /// Resume from this checkpoint (a world restarted by the orchestrator).
-        #[arg(long)]
-        resume: Option<PathBuf>,
-        /// A sensor fault burst (repeatable): noise:SIGMA_M, dropout:P, delay:TICKS[@FROM..TO].
-        #[arg(long = "sensor-fault")]
-        sensor_faults: Vec<String>,
-        /// Realtime mode: tick at this rate (Hz).
-        #[arg(long)]
-        realtime_hz: Option<f64>,
-        /// Wait for the orchestrator's go before every tick (process faults land exactly).
-        #[arg(long)]
-        paced: bool,
-        /// Drones whose agents attach from another host through a link (comma-separated ids).
-        #[arg(long, value_delimiter = ',')]
-        remote_drones: Vec<u32>,
-        /// The local agents see their drone's folder as /dev/shm (a mount namespace each).
-        #[arg(long)]
-        confined: bool,
-    },
+    /// The world process (spawned by `swarm run`; its arguments come on stdin).
+    World,
     /// One half of remote drones' links over Zenoh (`--listen`: the world's half, spawned by
     /// `swarm run --remote-drones`; `--connect`: the agents' half without agents). Only the
     /// named drones' own channels cross. See docs/remote.md.
@@ -191,7 +132,7 @@ impl Cmd {
         if matches!(self, Cmd::Link { .. }) {
             return true;
         }
-        matches!(self, Cmd::World { .. } | Cmd::Agent { .. })
+        matches!(self, Cmd::World | Cmd::Agent { .. })
     }
 }
 
@@ -233,14 +174,15 @@ pub struct RunArgs {
     /// Write no report.html.
     #[arg(long)]
     pub no_report: bool,
+    /// Exit 0 even when an agent was lost for a reason the fault plan did not inject
+    /// (otherwise exit 4, outcome `agents_lost`).
+    #[arg(long)]
+    pub allow_lost_agents: bool,
     /// Do not record the drones' sensed neighbours (smaller records for large swarms).
     #[arg(long)]
     pub no_frames: bool,
-    /// Inject a fault (repeatable; added to the scenario's [[faults]]): kill:DRONE@TICK,
-    /// stall:DRONE@TICK+TICKS, restart:DRONE@TICK, kill-world@TICK[+SECONDSs],
-    /// random-kill:RATE[,restart-after:TICKS], noise:SIGMA_M[@FROM..TO], dropout:P[@FROM..TO],
-    /// delay:TICKS[@FROM..TO]. See docs/faults.md.
-    #[arg(long = "fault", value_name = "SPEC")]
+    // Help from the grammar itself (one definition).
+    #[arg(long = "fault", value_name = "SPEC", help = fault_help())]
     pub faults: Vec<String>,
     /// Tick mode: `lockstep` (default: wait for every live agent) or `realtime` (tick at --hz).
     #[arg(long, value_enum, default_value_t = TickMode::Lockstep)]
@@ -280,7 +222,7 @@ pub struct RunArgs {
     pub link_listen: String,
     /// How long the run waits for the remote agents to attach, seconds.
     #[cfg(feature = "zenoh")]
-    #[arg(long, default_value_t = swarm_runtime::remote::DEFAULT_WAIT_S)]
+    #[arg(long, default_value_t = swarm_runtime::plan::remote::DEFAULT_WAIT_S)]
     pub remote_wait_s: f64,
     /// Tests only: run PATH as drone DRONE's agent (`PATH agent --run ID --id DRONE`).
     #[arg(long = "agent-exe", value_name = "DRONE=PATH", hide = true)]
@@ -311,4 +253,44 @@ pub enum TickMode {
 fn parse_isolation(text: &str) -> Result<swarm_runtime::sandbox::Isolation, String> {
     text.parse()
         .map_err(|e: swarm_runtime::sandbox::IsolationParseError| e.to_string())
+}
+
+/// `--fault`'s help: the grammar the parser quotes in its refusals.
+fn fault_help() -> String {
+    format!(
+        "Inject a fault (repeatable; added to the scenario's [[faults]]): {}. See docs/faults.md",
+        swarm_runtime::plan::grammar().replace(" | ", ", ")
+    )
+}
+
+/// Arguments of `swarm bench`.
+#[derive(Debug, Args, Clone)]
+pub struct BenchArgs {
+    /// Agent counts, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "1,4,16,64,256,1024")]
+    pub agents: Vec<usize>,
+    /// Ticks per case.
+    #[arg(long, default_value_t = 200)]
+    pub ticks: u64,
+    /// Policies, comma-separated; `fixed-compute:US` spins US microseconds.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "fixed-compute:0,fixed-compute:50,orca-alpha"
+    )]
+    pub policies: Vec<String>,
+    /// Wake-up yield windows to compare, µs, comma-separated (0 = pure event wait).
+    #[arg(long, value_delimiter = ',', default_value = "0")]
+    pub wake_yield_us: Vec<u32>,
+    /// Fly the multi-process runs in realtime mode at this rate (Hz) and count deadline
+    /// misses; the in-process twin stays lockstep (equal digests = no miss changed a thing).
+    #[arg(long)]
+    pub realtime_hz: Option<f64>,
+    /// Output folder (default runs/bench-<time>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Fly the multi-process runs with this agent command, as `swarm run --agent-cmd`
+    /// (repeatable; the in-process twin keeps the built-in policy).
+    #[arg(long = "agent-cmd", value_name = "[RANGE=]CMD")]
+    pub agent_cmd: Vec<String>,
 }

@@ -4,6 +4,7 @@
 
 pub mod cli;
 pub mod commands;
+pub mod error;
 #[cfg(feature = "zenoh")]
 mod link;
 #[cfg(feature = "zenoh")]
@@ -25,16 +26,13 @@ pub fn code_version() -> swarm_runtime::provenance::CodeVersion {
 }
 
 /// The whole `swarm` command with the built-in policies: [`main_with`] of
-/// [`PolicyRegistry::builtin`].
+/// [`PolicyRegistry::builtin`], called `swarm` whatever its file is named (the test
+/// packages build it under other names).
 pub fn entry() -> std::process::ExitCode {
+    swarm_runtime::provenance::install_program("swarm");
     main_with(PolicyRegistry::builtin())
 }
 
-/// The whole `swarm` command flying the policies of `registry`: parse, set up logging,
-/// dispatch, map the outcome to an exit code (0 ok, 2 bad input, 3 run failure). Shared by
-/// every binary that embeds the CLI; a user's binary passes the built-in registry plus its
-/// own policies. Every role gets `registry`: `run` (both modes), `validate`, `sweep`,
-/// `bench`, and the `agent` processes, which re-execute this same binary.
 /// The hidden `swarm sandbox` role (docs/isolation.md). The built-in agent (this
 /// executable's `agent` role) runs in the confined process itself, without a second exec;
 /// any other command is exec'd there.
@@ -48,7 +46,7 @@ fn sandbox_role(
     let spec: swarm_sandbox::SandboxSpec = match serde_json::from_str(spec) {
         Ok(s) => s,
         Err(e) => {
-            eprintln!("swarm sandbox: bad --spec: {e}");
+            eprintln!("{} sandbox: bad --spec: {e}", program());
             return 2;
         }
     };
@@ -78,14 +76,17 @@ fn builtin_agent(command: &[std::ffi::OsString]) -> Option<cli::Cli> {
 }
 
 /// Logging to stderr (the process's log): tracing at info for the world and agents (warn
-/// for the rest), and iceoryx2's own messages.
+/// for the rest), and iceoryx2's own messages. Colour codes only on a terminal: the world's
+/// and agents' stderr is a file in the run folder.
 fn start_logging(child_role: bool) {
+    use std::io::IsTerminal;
     let default_level = if child_role { "info" } else { "warn" };
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default_level)),
         )
+        .with_ansi(std::io::stderr().is_terminal())
         .with_writer(std::io::stderr)
         .init();
     // iceoryx2 logs to stderr on its own, in several lines per expected failure (a service
@@ -100,6 +101,23 @@ fn start_logging(child_role: bool) {
     iceoryx2::prelude::set_log_level_from_env_or(iox_level);
 }
 
+/// The binary's name, as messages give it ([`swarm_runtime::provenance::program`]).
+fn program() -> &'static str {
+    swarm_runtime::provenance::program()
+}
+
+/// `command` under this binary's name; a binary other than `swarm` gives the Silent Swarm
+/// version it is built on as its version, since its own is not known here.
+fn named(command: clap::Command) -> clap::Command {
+    static VERSION: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    let name = program();
+    if name == "swarm" {
+        return command;
+    }
+    let version = VERSION.get_or_init(|| format!("(Silent Swarm {})", code_version().version));
+    command.name(name).bin_name(name).version(version.as_str())
+}
+
 /// A command's outcome as the process's exit code (0 ok, 2 bad input, 3 run failure).
 fn exit_code(result: Result<(), commands::CommandError>) -> i32 {
     match result {
@@ -108,18 +126,27 @@ fn exit_code(result: Result<(), commands::CommandError>) -> i32 {
             // A closed or full stderr (a world whose log cannot be written) must not turn
             // the error into a panic: the exit code still says what happened.
             use std::io::Write;
-            let _ = writeln!(std::io::stderr(), "swarm: error: {e}");
+            let _ = writeln!(std::io::stderr(), "{}: error: {e}", program());
             i32::from(e.exit_code())
         }
     }
 }
 
+/// The whole `swarm` command flying the policies of `registry`: parse, set up logging,
+/// dispatch, map the outcome to an exit code (0 ok, 2 bad input, 3 run failure). Shared by
+/// every binary that embeds the CLI; a user's binary passes the built-in registry plus its
+/// own policies. Every role gets `registry`: `run` (both modes), `validate`, `sweep`,
+/// `bench`, and the `agent` processes, which re-execute this same binary. The binary is
+/// named after its own file in its usage, `--version` and messages.
 pub fn main_with(registry: PolicyRegistry) -> std::process::ExitCode {
     use clap::{CommandFactory, FromArgMatches};
     swarm_runtime::provenance::install_code(code_version());
+    swarm_runtime::provenance::install_program(&swarm_runtime::provenance::program_of(
+        std::env::args_os().next().as_deref(),
+    ));
     // `--policy`'s help lists this binary's names, not the built-in ones.
     let policy_help = format!("Policy: {}", registry.names().join(", "));
-    let matches = cli::Cli::command()
+    let matches = named(cli::Cli::command())
         .mut_subcommand("run", |run| run.mut_arg("policy", |a| a.help(policy_help)))
         .get_matches();
     let cli = cli::Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());

@@ -2,11 +2,11 @@
 //! (docs/remote.md). The link itself is the swarm-link crate.
 use std::time::Duration;
 
-use swarm_runtime::remote::RemotePlan;
+use swarm_runtime::plan::remote::RemotePlan;
 use swarm_world::scenario::Scenario;
 
 use crate::cli::RunArgs;
-use crate::commands::CommandError;
+use crate::error::CommandError;
 
 fn bad(e: impl std::fmt::Display) -> CommandError {
     CommandError::BadArgs(e.to_string())
@@ -18,7 +18,7 @@ fn bad(e: impl std::fmt::Display) -> CommandError {
 pub fn apply(
     args: &RunArgs,
     scenario: &Scenario,
-    sup: &mut swarm_runtime::run::Supervision,
+    sup: &mut swarm_runtime::plan::Supervision,
 ) -> Result<(), CommandError> {
     let Some(range) = &args.remote_drones else {
         return Ok(());
@@ -28,10 +28,10 @@ pub fn apply(
             "--remote-drones with --in-process: the in-process twin has no agents to place elsewhere (drop one of them)",
         ));
     }
-    let drones = swarm_runtime::agents::parse_range(range, scenario.drones(), "--remote-drones")
+    let drones = swarm_runtime::plan::parse_range(range, scenario.drones(), "--remote-drones")
         .map_err(bad)?;
     let plan = RemotePlan::new(drones, &args.link_listen, args.remote_wait_s).map_err(bad)?;
-    swarm_runtime::remote::check_faults(&plan, &sup.faults).map_err(bad)?;
+    swarm_runtime::plan::remote::check_faults(&plan, &sup.faults).map_err(bad)?;
     for &d in &plan.drones {
         if let Some(l) = sup.agents.launchers.get(&d) {
             return Err(bad(format!(
@@ -105,7 +105,10 @@ pub fn agents(
     })
     .map_err(link_err)?;
     for (d, e) in exits {
-        eprintln!("swarm: drone {d}'s agent {e}");
+        eprintln!(
+            "{}: drone {d}'s agent {e}",
+            swarm_runtime::provenance::program()
+        );
     }
     Ok(())
 }
@@ -113,7 +116,7 @@ pub fn agents(
 /// A range of drone ids without a drone count to check against (the other host's run has
 /// it; an id it does not fly never gets a channel).
 fn parse_ids(text: &str, flag: &str) -> Result<Vec<u32>, CommandError> {
-    swarm_runtime::agents::parse_range(text, swarm_world::protocol::MAX_DRONES, flag).map_err(bad)
+    swarm_runtime::plan::parse_range(text, swarm_world::protocol::MAX_DRONES, flag).map_err(bad)
 }
 
 fn link_err(e: crate::link::LinkError) -> CommandError {

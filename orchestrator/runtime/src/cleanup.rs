@@ -15,10 +15,11 @@
 //! open (ELOOP/ENOTDIR) and is unlinked instead. So renaming or exchanging entries under a
 //! run while it is removed (`renameat2(RENAME_EXCHANGE)` of a folder and a link) can at worst
 //! leave some of the run's files behind, never reach outside the tree. It removes only
-//! entries owned by the current user, and in `/dev/shm` only regular files with the run's
-//! prefix. Not guaranteed: a process of the same user can still race the owner checks of
-//! non-directories inside a run (an entry of another user swapped in after its `fstatat` is
-//! unlinked from the run's folder; the 0700 root keeps every other user out).
+//! entries owned by the current user, and in `/dev/shm` only regular files and sockets (a
+//! flat drone layout's event sockets) with the run's prefix. Not guaranteed: a process of the
+//! same user can still race the owner checks of non-directories inside a run (an entry of
+//! another user swapped in after its `fstatat` is unlinked from the run's folder; the 0700
+//! root keeps every other user out).
 mod fdwalk;
 #[cfg(test)]
 mod tests;

@@ -27,7 +27,6 @@ pub enum RunError {
     /// A process could not be started.
     #[error("cannot start {role} ({exe}): {source}")]
     Spawn {
-        /// Role.
         role: String,
         /// Executable.
         exe: PathBuf,
@@ -55,7 +54,6 @@ pub enum RunError {
     /// Every agent exited before the run started (the first one is named).
     #[error("every agent exited before the run started; {role} {detail}")]
     AgentExited {
-        /// Role.
         role: String,
         /// Its command, exit status and the last lines of its log.
         detail: String,
@@ -72,8 +70,4 @@ pub enum RunError {
     /// The agent sandbox cannot be what `--isolation` asks.
     #[error(transparent)]
     Sandbox(#[from] crate::sandbox::SandboxError),
-}
-
-pub(crate) fn ipc(op: &'static str, e: impl std::error::Error + Send + Sync + 'static) -> RunError {
-    RunError::Ipc(swarm_world::IpcError::new(op, e))
 }

@@ -50,6 +50,30 @@ pub fn code() -> CodeVersion {
     })
 }
 
+static PROGRAM: OnceLock<String> = OnceLock::new();
+
+/// Installs the name the binary calls itself in messages (first call wins): a user's binary
+/// built on swarm-cli (`my-swarm`) is not `swarm`.
+pub fn install_program(name: &str) {
+    let _ = PROGRAM.set(name.to_string());
+}
+
+/// The installed program name, or `swarm`.
+pub fn program() -> &'static str {
+    PROGRAM.get().map_or("swarm", String::as_str)
+}
+
+/// The program name of a process started as `argv0`: its file name (`/x/my-swarm` →
+/// `my-swarm`), or `swarm` when there is none.
+pub fn program_of(argv0: Option<&std::ffi::OsStr>) -> String {
+    argv0
+        .map(std::path::Path::new)
+        .and_then(std::path::Path::file_name)
+        .map(|n| n.to_string_lossy().into_owned())
+        .filter(|n| !n.is_empty())
+        .unwrap_or_else(|| "swarm".to_string())
+}
+
 /// The exact command line of this process, each argument quoted when it needs to be.
 pub fn command_line() -> String {
     std::env::args()
@@ -78,7 +102,6 @@ pub fn sha256_hex(text: &str) -> String {
 /// Provenance of one run: written as the `provenance` field of its metrics.json.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Provenance {
-    /// The code.
     pub code: CodeVersion,
     /// The command line that started the run (for a sweep case: the sweep's).
     pub command: String,
@@ -86,9 +109,7 @@ pub struct Provenance {
     pub scenario: String,
     /// SHA-256 of the resolved scenario (every default and override applied), hex.
     pub scenario_sha256: String,
-    /// Policy.
     pub policy: String,
-    /// Seed.
     pub seed: u64,
 }
 
@@ -114,6 +135,19 @@ pub fn scenario_hash(s: &swarm_world::scenario::Scenario) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_program_is_named_from_its_own_file() {
+        use std::ffi::OsStr;
+        assert_eq!(
+            program_of(Some(OsStr::new("/opt/bin/my-swarm"))),
+            "my-swarm"
+        );
+        assert_eq!(program_of(Some(OsStr::new("my-swarm"))), "my-swarm");
+        assert_eq!(program_of(Some(OsStr::new("/"))), "swarm");
+        assert_eq!(program_of(Some(OsStr::new(""))), "swarm");
+        assert_eq!(program_of(None), "swarm");
+    }
 
     #[test]
     fn hashes_labels_and_quoting() {

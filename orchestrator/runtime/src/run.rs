@@ -9,13 +9,14 @@ use swarm_world::protocol::{Control, CONTROL_AGENT_PID};
 use swarm_world::scenario::Scenario;
 
 use crate::cleanup;
-pub(crate) use crate::error::ipc;
 pub use crate::error::RunError;
 use crate::metrics::Metrics;
-use crate::rundir::{RunDir, RunInfo};
+use crate::plan::Supervision;
+use crate::rundir::{RunDir, RunInfo, RunMode};
 use crate::sink::{SinkOptions, TickSink};
 use crate::spawn::{self, Spawned};
-use crate::world_port::{open_ports, wait_for_control, world_log};
+use crate::world_port::{open_ports, spawn_world, wait_for_control, world_log};
+use swarm_world::IpcContext;
 
 /// How to run.
 #[derive(Debug, Clone)]
@@ -31,23 +32,6 @@ pub struct RunOptions {
     /// The policies the run may fly: the in-process twin builds from it; spawned agents
     /// re-execute this binary, whose own registry must be the same.
     pub registry: Arc<swarm_agent::PolicyRegistry>,
-}
-
-/// What a run does beyond flying: the fault plan, realtime mode, fixture agents. The
-/// default is a plain lockstep run.
-#[derive(Debug, Clone, Default)]
-pub struct Supervision {
-    /// The fault plan (process faults are executed by the orchestrator, sensor faults by
-    /// the world's engine).
-    pub faults: Vec<crate::faults::Fault>,
-    /// Realtime mode at this rate (Hz); None = lockstep.
-    pub realtime_hz: Option<f64>,
-    /// Who runs each drone's agent (default: the built-in `swarm agent` for every drone).
-    pub agents: crate::agents::AgentPlan,
-    /// Drones whose agents attach from another host (their launchers are local links).
-    pub remote: Option<crate::remote::RemotePlan>,
-    /// The agent sandbox (docs/isolation.md).
-    pub sandbox: crate::sandbox::SandboxOptions,
 }
 
 /// A finished run.
@@ -86,7 +70,7 @@ pub fn run_with(
     let mut sink = TickSink::new(&dir, &scenario, opts.sink)?;
     let mut agent_problems = Vec::new();
     let info = if opts.in_process {
-        let info = run_info(&dir, &scenario, "in-process", None, vec![]);
+        let info = run_info(&dir, &scenario, RunMode::InProcess, None, vec![]);
         dir.write_json("run.json", &info)
             .map_err(folder_err(dir.path.clone()))?;
         let sensor = sup.faults.iter().filter_map(|f| f.sensor()).collect();
@@ -132,13 +116,13 @@ fn read_priorities(dir: &RunDir) -> std::collections::BTreeMap<String, String> {
 fn run_info(
     dir: &RunDir,
     s: &Scenario,
-    mode: &str,
+    mode: RunMode,
     world: Option<u32>,
     agents: Vec<u32>,
 ) -> RunInfo {
     RunInfo {
         run_id: dir.run_id.clone(),
-        mode: mode.to_string(),
+        mode,
         scenario: s.name.clone(),
         policy: s.policy.name.clone(),
         drones: s.drones(),
@@ -190,51 +174,22 @@ fn fly_processes(
     plan.sandbox = agent_sandbox;
     let ports = open_ports(&dir.run_id)?;
     crate::world_port::restrict_node_counter(&dir.run_id);
-    let spawn_role = |exe: &PathBuf, role: String, args: Vec<String>| {
-        spawn::spawn(exe, &args, &role, &dir.file(&format!("logs/{role}.log"))).map_err(|source| {
-            RunError::Spawn {
-                role: role.clone(),
-                exe: exe.clone(),
-                source,
-            }
-        })
-    };
     let n = scenario.drones();
     let connect_timeout_s = 30.0 + 0.05 * n as f64 + sup.remote.as_ref().map_or(0.0, |r| r.wait_s);
-    let mut world_args = vec![
-        "world".to_string(),
-        "--run".into(),
-        dir.run_id.clone(),
-        "--run-dir".into(),
-        dir.path.to_string_lossy().to_string(),
-        "--connect-timeout-s".into(),
-        format!("{connect_timeout_s}"),
-    ];
-    if opts.record_frames {
-        world_args.push("--record-frames".into());
-    }
-    for f in &sup.faults {
-        if let Some(s) = f.sensor() {
-            world_args.push("--sensor-fault".into());
-            world_args.push(s.spec());
-        }
-    }
-    if sup.faults.iter().any(crate::faults::Fault::is_process) {
-        world_args.push("--paced".into());
-    }
-    if let Some(remote) = &sup.remote {
-        world_args.push("--remote-drones".into());
-        let ids: Vec<String> = remote.drones.iter().map(u32::to_string).collect();
-        world_args.push(ids.join(","));
-    }
-    if plan.sandbox.as_ref().is_some_and(|s| s.confined()) {
-        world_args.push("--confined".into());
-    }
-    if let Some(hz) = sup.realtime_hz {
-        world_args.push("--realtime-hz".into());
-        world_args.push(format!("{hz}"));
-    }
-    let mut world = spawn_role(&exe, "world".into(), world_args.clone())?;
+    let world_args = swarm_world::node::WorldArgs {
+        run_id: dir.run_id.clone(),
+        run_dir: dir.path.clone(),
+        record_frames: opts.record_frames,
+        connect_timeout_s,
+        resume: None,
+        sensor_faults: sup.faults.iter().filter_map(|f| f.sensor()).collect(),
+        realtime_hz: sup.realtime_hz,
+        paced: sup.faults.iter().any(crate::plan::Fault::is_process),
+        token: Default::default(),
+        remote_drones: sup.remote.as_ref().map_or(Vec::new(), |r| r.drones.clone()),
+        confined: plan.sandbox.as_ref().is_some_and(|s| s.confined()),
+    };
+    let mut world = spawn_world(&exe, dir, 0, &world_args)?;
     let mut gate = crate::gate::ReportGate::default();
     wait_for_control(
         &ports,
@@ -270,10 +225,7 @@ fn fly_processes(
             agent_token: agent.token,
             ..Control::default()
         };
-        ports
-            .control
-            .send_copy(control)
-            .map_err(|e| ipc("send agent pid", e))?;
+        ports.control.send_copy(control).ipc("send agent pid")?;
         agents.push(agent);
     }
     tracing::info!(ms = started.elapsed().as_millis() as u64, "agents spawned");
@@ -283,7 +235,7 @@ fn fly_processes(
     let mut info = run_info(
         dir,
         scenario,
-        "multi-process",
+        RunMode::MultiProcess,
         Some(world.pid()),
         agents.iter().map(Spawned::pid).collect(),
     );
@@ -293,19 +245,16 @@ fn fly_processes(
             path: dir.path.clone(),
             source,
         })?;
-    let mut supervisor = crate::supervise::Supervisor::new(
-        exe.clone(),
+    let ctx = crate::supervise::RunContext {
+        exe: exe.clone(),
         dir,
-        scenario.clone(),
-        &ports,
-        world_args,
-        world,
-        agents,
-        plan.clone(),
-        sup.faults.clone(),
+        scenario: scenario.clone(),
+        ports: &ports,
         connect_timeout_s,
-        gate,
-    );
+        plan: plan.clone(),
+    };
+    let world = crate::supervise::World::new(world_args, world, gate);
+    let mut supervisor = crate::supervise::Supervisor::new(ctx, world, agents, sup.faults.clone());
     let outcome = supervisor.pump(sink);
     supervisor.send_stop();
     supervisor.end();
@@ -315,13 +264,13 @@ fn fly_processes(
         .collect();
     let problems = supervisor
         .watch
-        .problems(&plan, &supervisor.exits, &dir.path, &logs);
+        .problems(&plan, &supervisor.exits(), &dir.path, &logs);
     let _ = dir.write_json(
         "supervision.json",
         &serde_json::json!({
-            "longest_tick_gap_s": supervisor.longest_gap_s,
-            "longest_tick_gap_ends_at_tick": supervisor.longest_gap_tick,
-            "longest_world_restart_s": supervisor.longest_restart_s,
+            "longest_tick_gap_s": supervisor.gaps.longest_gap_s,
+            "longest_tick_gap_ends_at_tick": supervisor.gaps.longest_gap_tick,
+            "longest_world_restart_s": supervisor.gaps.longest_restart_s,
             "faults": sup.faults.iter().map(|f| f.to_string()).collect::<Vec<_>>(),
             "realtime_hz": sup.realtime_hz,
             "agent_problems": problems,
@@ -336,7 +285,7 @@ fn fly_processes(
 /// agents must say HELLO with) into the run folder and tells the user what to run on the
 /// other host.
 fn announce_remote(
-    remote: &crate::remote::RemotePlan,
+    remote: &crate::plan::remote::RemotePlan,
     dir: &RunDir,
     agents: &[Spawned],
     wait_s: f64,
@@ -346,8 +295,8 @@ fn announce_remote(
         .iter()
         .map(|&d| (d, agents[d as usize].token))
         .collect();
-    let path = dir.file(crate::remote::TOKENS_FILE);
-    crate::remote::write_tokens(&path, &tokens).map_err(|e| RunError::Folder {
+    let path = dir.file(crate::plan::remote::TOKENS_FILE);
+    crate::token_file::write_tokens(&path, &tokens).map_err(|e| RunError::Folder {
         path: path.clone(),
         source: std::io::Error::other(e.to_string()),
     })?;

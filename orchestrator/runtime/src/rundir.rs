@@ -157,22 +157,27 @@ fn sanitize(name: &str) -> String {
         .collect()
 }
 
+/// How a run flew (`run.json`'s `mode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RunMode {
+    /// World and agents in separate processes over iceoryx2.
+    MultiProcess,
+    /// World and policies in one process, without IPC (the determinism oracle).
+    InProcess,
+}
+
 /// `run.json`, written when the processes have started.
 #[derive(Debug, Clone, Serialize)]
 pub struct RunInfo {
-    /// Run id.
     pub run_id: String,
-    /// `multi-process` or `in-process`.
-    pub mode: String,
+    /// How it flew.
+    pub mode: RunMode,
     /// Scenario name.
     pub scenario: String,
-    /// Policy.
     pub policy: String,
-    /// Drones.
     pub drones: usize,
-    /// Seed.
     pub seed: u64,
-    /// The orchestrator's pid.
     pub orchestrator_pid: u32,
     /// The world's pid (multi-process).
     pub world_pid: Option<u32>,
@@ -209,8 +214,12 @@ impl TicksCsv {
                 misses += 1;
             }
             // A stage that was not measured counts as 0 here (the CSV has no empty cells).
-            let [o, c, b, _] =
-                crate::timing::stages_ns(&d.timestamps_ns).map(Option::unwrap_or_default);
+            let st = crate::metrics::timing::stages_ns(&d.timestamps_ns);
+            let (o, c, b) = (
+                st.transport_out.unwrap_or_default(),
+                st.compute.unwrap_or_default(),
+                st.transport_back.unwrap_or_default(),
+            );
             out_max = out_max.max(o);
             compute_max = compute_max.max(c);
             back_max = back_max.max(b);

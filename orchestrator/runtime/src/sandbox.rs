@@ -48,7 +48,6 @@ impl Default for SandboxOptions {
 pub struct AgentSandbox {
     /// Layers to apply.
     pub layers: BTreeSet<Layer>,
-    /// Limits.
     pub limits: Limits,
     /// Extra read-only paths.
     pub expose: Vec<PathBuf>,
@@ -104,7 +103,6 @@ pub enum SandboxError {
     Missing {
         /// The first missing layer.
         layer: &'static str,
-        /// Its state.
         state: String,
     },
     /// The probe itself failed.

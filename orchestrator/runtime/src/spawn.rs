@@ -8,8 +8,8 @@ use std::path::Path;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
-/// Creates a child's log file; a failure names the log, not the executable (a read-only
-/// `logs/` used to read "cannot start world (…/swarm): Permission denied").
+/// Creates a child's log file; a failure names the log, not the executable (which would make
+/// a read-only `logs/` read as "cannot start world (…/swarm): Permission denied").
 fn create_log(log: &Path) -> std::io::Result<File> {
     File::create(log).map_err(|e| {
         std::io::Error::new(
@@ -103,136 +103,125 @@ impl Drop for Spawned {
     }
 }
 
-/// Spawns `exe args…` as role `name`, output to `log`, dying with this process. A fresh
-/// session token is written to its stdin (one line, then the pipe is closed): only the
-/// child can know it (see `swarm_world::session`).
-pub fn spawn(exe: &Path, args: &[String], name: &str, log: &Path) -> std::io::Result<Spawned> {
-    spawn_swarm(exe, args, name, log)
-}
-
 /// The environment variable naming the orchestrator's pid to a `swarm` child, which then
 /// arranges to die with it itself (`swarm_world::session::take_token`).
 pub const PARENT_PID_ENV: &str = swarm_world::session::PARENT_PID_ENV;
 
-/// [`spawn`] for this `swarm` executable's own roles (world, built-in agent): no code runs
-/// between fork and exec, so the standard library uses `posix_spawn` (a vfork that does not
-/// copy this process's page tables: with the bench's twin in memory a fork cost tens of
-/// milliseconds, 1024 of them most of the 1024-agent startup). The child sets
-/// `PR_SET_PDEATHSIG` itself, told the parent's pid by [`PARENT_PID_ENV`].
-pub fn spawn_swarm(
-    exe: &Path,
-    args: &[String],
-    name: &str,
-    log: &Path,
-) -> std::io::Result<Spawned> {
-    spawn_own(exe, args, &[], false, name, log)
-}
-
-/// Spawns one of this executable's roles by posix_spawn, `env` added, with `group` in a
-/// process group of its own (set by posix_spawn itself: the group exists before the first
-/// signal can be sent to it).
-fn spawn_own(
-    exe: &Path,
-    args: &[String],
-    env: &[(String, String)],
-    group: bool,
-    name: &str,
-    log: &Path,
-) -> std::io::Result<Spawned> {
-    let out = create_log(log)?;
-    let err = out.try_clone()?;
-    let mut command = Command::new(exe);
-    command
-        .args(args)
-        .envs(env.iter().map(|(k, v)| (k, v)))
-        .env(PARENT_PID_ENV, std::process::id().to_string())
-        .stdin(Stdio::piped())
-        .stdout(out)
-        .stderr(err);
-    if group {
-        command.process_group(0);
-    }
-    let child = command.spawn()?;
-    Ok(hand_token(
-        child,
-        name,
-        group,
-        swarm_world::session::new_token(),
-    ))
-}
-
-/// [`spawn_swarm`] for the agent sandbox's launcher (`swarm sandbox … -- CMD`) with `env`
-/// added: it makes itself the leader of its own process group (signals go to the group,
-/// which its pid namespace's processes share) and sets its own parent-death signal.
-pub fn spawn_launcher(
-    exe: &Path,
-    args: &[String],
-    env: &[(String, String)],
-    name: &str,
-    log: &Path,
-) -> std::io::Result<Spawned> {
-    spawn_own(exe, args, env, true, name, log)
-}
-
-/// Writes a fresh session token to the child's stdin and wraps it.
-fn hand_token(
-    mut child: std::process::Child,
-    name: &str,
-    group: bool,
-    token: swarm_world::session::Token,
-) -> Spawned {
-    if let Some(mut stdin) = child.stdin.take() {
-        use std::io::Write;
-        // 33 bytes fit in the pipe buffer: this never blocks. A child that died already
-        // (a bad build) gives EPIPE, which its exit status reports better.
-        let _ = writeln!(stdin, "{}", swarm_world::session::format_token(token));
-    }
-    Spawned {
-        name: name.to_string(),
-        child,
-        token,
-        group,
-    }
-}
-
-/// [`spawn`] with `env` added to the child's environment and, with `own_group`, the child
-/// made the leader of a new process group (signalled as a group by [`Spawned`]).
-pub fn spawn_with(
-    exe: &Path,
-    args: &[String],
-    env: &[(String, String)],
+/// One process to start for the run, as role `role` with its output in `log`: it dies with
+/// this process, and reads a session token on its stdin (one line, then what
+/// [`Launch::input`] adds, then the pipe is closed): only the child can know it (see
+/// `swarm_world::session`).
+#[derive(Debug, Clone)]
+pub struct Launch<'a> {
+    exe: &'a Path,
+    args: &'a [String],
+    role: &'a str,
+    log: &'a Path,
+    env: &'a [(String, String)],
     own_group: bool,
-    name: &str,
-    log: &Path,
-) -> std::io::Result<Spawned> {
-    let token = swarm_world::session::new_token();
-    spawn_with_token(exe, args, env, own_group, name, log, token)
+    own_exe: bool,
+    token: Option<swarm_world::session::Token>,
+    input: Option<&'a str>,
 }
 
-/// [`spawn_with`] handing the child `token` instead of a fresh one: a remote drone's agent
-/// (`swarm agents`) gets the token its drone's link got on the world's host.
-#[allow(clippy::too_many_arguments)]
-pub fn spawn_with_token(
-    exe: &Path,
-    args: &[String],
-    env: &[(String, String)],
-    own_group: bool,
-    name: &str,
-    log: &Path,
-    token: swarm_world::session::Token,
-) -> std::io::Result<Spawned> {
-    let out = create_log(log)?;
-    let err = out.try_clone()?;
+impl<'a> Launch<'a> {
+    /// One of this `swarm` executable's own roles (world, built-in agent, the sandbox
+    /// launcher). No code runs between fork and exec, so the standard library uses
+    /// `posix_spawn` (a vfork that does not copy this process's page tables: with the
+    /// bench's twin in memory a fork cost tens of milliseconds, 1024 of them most of the
+    /// 1024-agent startup); the child sets `PR_SET_PDEATHSIG` itself, told the parent's pid
+    /// by [`PARENT_PID_ENV`].
+    pub fn swarm(exe: &'a Path, args: &'a [String], role: &'a str, log: &'a Path) -> Self {
+        Launch {
+            exe,
+            args,
+            role,
+            log,
+            env: &[],
+            own_group: false,
+            own_exe: true,
+            token: None,
+            input: None,
+        }
+    }
+
+    /// Any other executable (a user's agent command, a test fixture): `PR_SET_PDEATHSIG`
+    /// is set between fork and exec.
+    pub fn foreign(exe: &'a Path, args: &'a [String], role: &'a str, log: &'a Path) -> Self {
+        Launch {
+            own_exe: false,
+            ..Launch::swarm(exe, args, role, log)
+        }
+    }
+
+    /// `env` added to the child's environment.
+    pub fn env(self, env: &'a [(String, String)]) -> Self {
+        Launch { env, ..self }
+    }
+
+    /// The child leads a new process group (signalled as a group by [`Spawned`]); set by
+    /// the spawn itself, so the group exists before the first signal can be sent to it.
+    pub fn own_group(self) -> Self {
+        Launch {
+            own_group: true,
+            ..self
+        }
+    }
+
+    /// Hands the child `token` instead of a fresh one: a remote drone's agent
+    /// (`swarm agents`) gets the token its drone's link got on the world's host.
+    pub fn token(self, token: swarm_world::session::Token) -> Self {
+        Launch {
+            token: Some(token),
+            ..self
+        }
+    }
+
+    /// One more line on the child's stdin after the token (the world's arguments).
+    pub fn input(self, line: &'a str) -> Self {
+        Launch {
+            input: Some(line),
+            ..self
+        }
+    }
+
+    /// Starts it.
+    pub fn spawn(self) -> std::io::Result<Spawned> {
+        let out = create_log(self.log)?;
+        let err = out.try_clone()?;
+        let mut command = Command::new(self.exe);
+        command
+            .args(self.args)
+            .envs(self.env.iter().map(|(k, v)| (k, v)))
+            .stdin(Stdio::piped())
+            .stdout(out)
+            .stderr(err);
+        if self.own_exe {
+            command.env(PARENT_PID_ENV, std::process::id().to_string());
+            if self.own_group {
+                command.process_group(0);
+            }
+        } else {
+            die_with_parent_at_exec(&mut command, self.own_group);
+        }
+        let child = command.spawn()?;
+        let token = self.token.unwrap_or_else(swarm_world::session::new_token);
+        Ok(hand_token(
+            child,
+            self.role,
+            self.own_group,
+            token,
+            self.input,
+        ))
+    }
+}
+
+/// Makes a foreign child set its process group (with `own_group`) and its parent-death
+/// signal between fork and exec.
+fn die_with_parent_at_exec(command: &mut Command, own_group: bool) {
     // SAFETY: getpid is async-signal-safe and runs before fork in the parent.
     #[allow(unsafe_code)]
     let parent = unsafe { libc::getpid() };
-    let mut command = Command::new(exe);
-    command
-        .args(args)
-        .envs(env.iter().map(|(k, v)| (k, v)))
-        .stdin(Stdio::piped())
-        .stdout(out)
-        .stderr(err);
     // SAFETY: the closure runs in the forked child before exec and only calls the
     // async-signal-safe setpgid, prctl, getppid and _exit.
     #[allow(unsafe_code)]
@@ -251,8 +240,32 @@ pub fn spawn_with_token(
             Ok(())
         });
     }
-    let child = command.spawn()?;
-    Ok(hand_token(child, name, own_group, token))
+}
+
+/// Writes the session token (and `input`) to the child's stdin and wraps it.
+fn hand_token(
+    mut child: std::process::Child,
+    name: &str,
+    group: bool,
+    token: swarm_world::session::Token,
+    input: Option<&str>,
+) -> Spawned {
+    if let Some(mut stdin) = child.stdin.take() {
+        use std::io::Write;
+        // The token's 33 bytes and the world's arguments (well under a kilobyte) fit in the
+        // pipe buffer: this never blocks. A child that died already (a bad build) gives
+        // EPIPE, which its exit status reports better.
+        let _ = writeln!(stdin, "{}", swarm_world::session::format_token(token));
+        if let Some(line) = input {
+            let _ = writeln!(stdin, "{line}");
+        }
+    }
+    Spawned {
+        name: name.to_string(),
+        child,
+        token,
+        group,
+    }
 }
 
 /// Raises this process's soft `RLIMIT_NOFILE` to the hard limit (children inherit it): the

@@ -10,7 +10,16 @@ pub fn text(o: &RunOutcome, policy: &str, mode: &str, r_min_m: f64, dt_s: f64) -
     let clear = m
         .min_obstacle_clearance_m
         .map_or("n/a".to_string(), |v| format!("{v:.3} m"));
-    let faults = if m.faults.is_empty() && m.deadline_misses == 0 {
+    let injected = m
+        .faults
+        .iter()
+        .filter(|f| f.event == crate::metrics::FaultLogEvent::FaultInjected)
+        .count();
+    let faults = if injected == 0
+        && m.restarts == 0
+        && m.world_restarts == 0
+        && m.deadline_misses == 0
+    {
         String::new()
     } else {
         let by_drone: Vec<String> = m
@@ -19,8 +28,8 @@ pub fn text(o: &RunOutcome, policy: &str, mode: &str, r_min_m: f64, dt_s: f64) -
             .map(|(d, n)| format!("{d}: {n}"))
             .collect();
         format!(
-            "fault events {}, agent restarts {}, world restarts {}, deadline misses {} (by drone: {})\n",
-            m.faults.len(),
+            "faults injected {}, agent restarts {}, world restarts {}, deadline misses {} (by drone: {})\n",
+            injected,
             m.restarts,
             m.world_restarts,
             m.deadline_misses,
@@ -48,6 +57,17 @@ pub fn text(o: &RunOutcome, policy: &str, mode: &str, r_min_m: f64, dt_s: f64) -
             .collect();
         format!("realtime priorities of the world: {}\n", each.join(", "))
     };
+    let failed = if m.agents_failed.is_empty() {
+        String::new()
+    } else {
+        let each: Vec<String> = m.agents_failed.iter().map(|f| format!("  {f}\n")).collect();
+        format!(
+            "outcome {}: {} agent(s) lost without an injected fault (their logs are named above)\n{}",
+            m.outcome.name(),
+            m.agents_failed.len(),
+            each.concat()
+        )
+    };
     let isolation = m
         .isolation
         .as_ref()
@@ -57,7 +77,7 @@ pub fn text(o: &RunOutcome, policy: &str, mode: &str, r_min_m: f64, dt_s: f64) -
          arrived {arrived}/{drones}, separation losses drone-drone {dd}, drone-obstacle {dobs}, arena contacts {darena}, lost agents {lost}\n\
          {losses}min separation {sep} (r_min {r_min_m:.2} m), min obstacle clearance {clear}, rejected commands {rej}\n\
          avoidance: infeasible commands {infeasible}, commands with slack {slack}\n\
-         {faults}{priorities}{isolation}digest {digest}\n\
+         {faults}{failed}{priorities}{isolation}digest {digest}\n\
          run folder {dir}",
         drones = m.drones,
         ticks = m.ticks,

@@ -9,9 +9,30 @@ use iceoryx2::prelude::*;
 use swarm_world::node::{control_service, report_service};
 use swarm_world::protocol::{self, Control, TickReport};
 
-use crate::error::{ipc, RunError};
+use crate::error::RunError;
 use crate::rundir::RunDir;
 use crate::spawn::Spawned;
+use swarm_world::IpcContext;
+
+/// Starts incarnation `restarts` of the world (`swarm world`, its arguments on stdin).
+pub(crate) fn spawn_world(
+    exe: &std::path::Path,
+    dir: &RunDir,
+    restarts: u32,
+    args: &swarm_world::node::WorldArgs,
+) -> Result<Spawned, RunError> {
+    let line = args.to_line();
+    let role_args = ["world".to_string()];
+    let log = world_log(dir, restarts);
+    crate::spawn::Launch::swarm(exe, &role_args, "world", &log)
+        .input(&line)
+        .spawn()
+        .map_err(|source| RunError::Spawn {
+            role: "world".into(),
+            exe: exe.to_path_buf(),
+            source,
+        })
+}
 
 /// The log of world incarnation `restarts` (0 = the first world).
 pub(crate) fn world_log(dir: &RunDir, restarts: u32) -> PathBuf {
@@ -64,24 +85,24 @@ pub(crate) struct OrchestratorPorts {
 
 /// Creates the orchestrator's node (the run's first) and its control and report ports.
 pub(crate) fn open_ports(run_id: &str) -> Result<OrchestratorPorts, RunError> {
-    let config = protocol::run_config(run_id).map_err(|e| ipc("run config", e))?;
+    let config = protocol::run_config(run_id).ipc("run config")?;
     let node = NodeBuilder::new()
-        .name(&NodeName::new("orchestrator").map_err(|e| ipc("node name", e))?)
+        .name(&NodeName::new("orchestrator").ipc("node name")?)
         .config(&config)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
-        .map_err(|e| ipc("create orchestrator node", e))?;
+        .ipc("create orchestrator node")?;
     let world_err = |e| RunError::Services(Box::new(e));
     let control_service = control_service(&node).map_err(world_err)?;
     let control = control_service
         .publisher_builder()
         .create()
-        .map_err(|e| ipc("control publisher", e))?;
+        .ipc("control publisher")?;
     let report = report_service(&node)
         .map_err(world_err)?
         .subscriber_builder()
         .create()
-        .map_err(|e| ipc("report subscriber", e))?;
+        .ipc("report subscriber")?;
     Ok(OrchestratorPorts {
         _control_service: control_service,
         control,
@@ -102,11 +123,7 @@ pub(crate) fn wait_for_control(
 ) -> Result<(), RunError> {
     let deadline = Instant::now() + Duration::from_secs_f64(connect_timeout_s);
     loop {
-        while let Some(sample) = ports
-            .report
-            .receive()
-            .map_err(|e| ipc("receive report", e))?
-        {
+        while let Some(sample) = ports.report.receive().ipc("receive report")? {
             let publisher = format!("{:?}", sample.header().publisher_id());
             if gate.admit(sample.user_header(), publisher, world.token)
                 && sample.user_header().kind == protocol::REPORT_LISTENING

@@ -59,6 +59,24 @@ pub fn run_swarm_env(args: &[&str], out: &Path, env: &[(&str, &str)]) -> serde_j
     read_json(&out.join("metrics.json"))
 }
 
+/// `swarm run ARGS` whose agents are lost without an injected fault: it exits 4 with
+/// outcome `agents_lost` in its metrics (which it returns, with its stderr).
+pub fn run_swarm_lost(args: &[&str], out: &Path) -> (serde_json::Value, String) {
+    let child = run_command(args, out).spawn().expect("spawn swarm run");
+    let output = wait_bounded(child, Duration::from_secs(240), "swarm run");
+    let stderr = String::from_utf8_lossy(&output.stderr).to_string();
+    assert_eq!(
+        output.status.code(),
+        Some(4),
+        "swarm run {args:?}: {stderr}\n{}",
+        logs_of(out)
+    );
+    let m = read_json(&out.join("metrics.json"));
+    assert_eq!(m["outcome"], "agents_lost", "{m}");
+    assert!(stderr.contains("outcome agents_lost"), "{stderr}");
+    (m, stderr)
+}
+
 /// Starts `swarm run ARGS --out OUT --quiet` without waiting.
 pub fn spawn_run(args: &[&str], out: &Path) -> Child {
     run_command(args, out).spawn().expect("spawn swarm run")
@@ -160,7 +178,35 @@ pub fn assert_nothing_left(out: &Path) {
     }
 }
 
-/// The issue's long wall (`scenarios/wall.toml` with the arena widened to 200 m in x, the goal
+/// Asserts [`assert_nothing_left`] and that no process of `pids.json` (every world and agent
+/// the run ever started, restarted ones included) remains.
+pub fn assert_all_gone(out: &Path) {
+    assert_nothing_left(out);
+    let pids = read_json(&out.join("pids.json"));
+    let mut all: Vec<u64> = Vec::new();
+    for k in ["world", "agents"] {
+        let list = pids[k]
+            .as_array()
+            .unwrap_or_else(|| panic!("pids.json has no {k:?} list: {pids}"));
+        all.extend(list.iter().filter_map(serde_json::Value::as_u64));
+    }
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        let living: Vec<u64> = all.iter().copied().filter(|&p| alive(p)).collect();
+        if living.is_empty() {
+            return;
+        }
+        assert!(Instant::now() < deadline, "processes left: {living:?}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// The run digest of a metrics.json.
+pub fn digest(m: &serde_json::Value) -> String {
+    m["digest"].as_str().expect("digest").to_string()
+}
+
+/// A long wall (`scenarios/wall.toml` with the arena widened to 200 m in x, the goal
 /// at x = 195, `v_max_mps = 0.7`): drones fly slowly and far, so a drone held in place by a
 /// wrong restart shows at once. `max_ticks` short enough for CI; loss timeout 0.5 s, a
 /// checkpoint every 50 ticks. Written into `dir`; its path.
@@ -296,7 +342,7 @@ pub fn patient_long_wall_scenario(dir: &Path, max_ticks: u64) -> PathBuf {
 }
 
 /// Waits (at most 120 s) until drone `drone`'s agent of the run in `out` logs "attached;
-/// flying": its ports are claimed and its map read (a fixed sleep was a race under load).
+/// flying": its ports are claimed and its map read (a fixed sleep would race it under load).
 pub fn wait_for_attached(out: &Path, drone: u32) {
     let log = out.join(format!("logs/agent-{drone}.log"));
     let started = std::time::Instant::now();

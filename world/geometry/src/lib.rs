@@ -8,6 +8,9 @@
 //! true minimum (≈1e-12 m), where GJK on a curved cylinder stops at a relative gap of ≈1e-8
 //! and asserts on non-finite input. `segment_is_clear` and `segment_clearance` share that
 //! code, so they agree at the boundary.
+//!
+//! The Python SDK repeats these queries float for float (python/silent_swarm/shapes.py and
+//! field.py; tests/tests/python/field.rs compares them): a change here is a change there.
 use nalgebra::Vector3;
 use parry3d_f64::math::{Pose, Vector};
 use parry3d_f64::query::PointQuery;

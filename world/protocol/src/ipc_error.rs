@@ -56,6 +56,25 @@ impl Error for IpcError {
     }
 }
 
+/// `.ipc("open the sense service")?` on any library result: the one way every process
+/// names a failed iceoryx2 operation (each error type converts from [`IpcError`]).
+pub trait IpcContext<T> {
+    /// The error as an [`IpcError`] of `op`.
+    fn ipc(self, op: &'static str) -> Result<T, IpcError>;
+    /// The error as an [`IpcError`] of `op` on drone `drone`'s channels.
+    fn ipc_for(self, drone: u32, op: &'static str) -> Result<T, IpcError>;
+}
+
+impl<T, E: Error + Send + Sync + 'static> IpcContext<T> for Result<T, E> {
+    fn ipc(self, op: &'static str) -> Result<T, IpcError> {
+        self.map_err(|e| IpcError::new(op, e))
+    }
+
+    fn ipc_for(self, drone: u32, op: &'static str) -> Result<T, IpcError> {
+        self.map_err(|e| IpcError::drone(drone, op, e))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -46,7 +46,7 @@ pub struct TypeLayout {
 /// Everything `swarm protocol --layout` prints.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ProtocolLayout {
-    /// [`PROTOCOL_VERSION`].
+    /// The protocol these layouts belong to ([`PROTOCOL_VERSION`]).
     pub protocol_version: u32,
     /// The wire types.
     pub types: Vec<TypeLayout>,

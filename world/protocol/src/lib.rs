@@ -35,7 +35,7 @@ mod status;
 // derive(ZeroCopySend) expands to `unsafe impl`; contract: repr(C), no pointers.
 mod wire;
 
-pub use ipc_error::IpcError;
+pub use ipc_error::{IpcContext, IpcError};
 pub use map::*;
 pub use report::*;
 pub use services::*;
@@ -50,3 +50,11 @@ pub const MAX_NEIGHBOURS: usize = 255;
 
 /// The largest swarm the protocol holds (drone ids are `0..MAX_DRONES`).
 pub const MAX_DRONES: usize = 4096;
+
+/// How long an agent waits for its drone's channels to appear, seconds (the Rust agent;
+/// the Python SDK's `attach_timeout_s` default is the same).
+pub const ATTACH_TIMEOUT_S: f64 = 30.0;
+
+/// An agent that gets no frame for this long exits: its world is gone, seconds (the Python
+/// SDK's `idle_timeout_s` default is the same).
+pub const IDLE_TIMEOUT_S: f64 = 120.0;

@@ -37,7 +37,7 @@ pub struct MapArena {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum MapObstacle {
-    /// A sphere.
+    /// A ball: every point within `radius_m` of `centre_m` (`"kind": "sphere"`).
     Sphere {
         /// Centre, metres.
         centre_m: [f64; 3],
@@ -160,13 +160,13 @@ pub enum MapError {
     /// A field is missing.
     #[error("the map has no field {field:?}")]
     Missing {
-        /// The field.
+        /// Its name, as in the JSON.
         field: &'static str,
     },
     /// A field has the wrong type or value.
     #[error("the map's field {field:?} is malformed: {detail}")]
     Field {
-        /// The field.
+        /// Its name, as in the JSON.
         field: &'static str,
         /// What is wrong.
         detail: String,
@@ -174,7 +174,7 @@ pub enum MapError {
     /// A field this format does not have.
     #[error("the map has an unknown field {field:?} (map format {MAP_FORMAT})")]
     Unknown {
-        /// The field.
+        /// Its name, as in the JSON.
         field: String,
     },
     /// Another layout version.

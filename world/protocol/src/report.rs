@@ -33,7 +33,7 @@ pub struct CommandRecord {
     pub status: u32,
     /// α, m/s.
     pub alpha_mps: f64,
-    /// Slack.
+    /// Total slack the policy's optimisation used (0 when none was needed; `Command::slack`).
     pub slack: f64,
     /// The bends after `bend_m` of a k-bend path, metres; the first `bend_count - 1` are
     /// meaningful, the rest 0 (absent in recordings before protocol 3).
@@ -80,7 +80,7 @@ pub enum Event {
     },
     /// A drone came closer than `r_min` to an obstacle (once per contact start).
     ObstacleContact {
-        /// Drone.
+        /// The drone it concerns (id, 0-based).
         drone: u32,
         /// Obstacle index.
         obstacle: u32,
@@ -89,22 +89,22 @@ pub enum Event {
     },
     /// A drone arrived.
     Arrived {
-        /// Drone.
+        /// The drone it concerns (id, 0-based).
         drone: u32,
     },
     /// An agent was declared lost.
     AgentLost {
-        /// Drone.
+        /// The drone it concerns (id, 0-based).
         drone: u32,
         /// Why.
         reason: String,
     },
     /// A command was not applied as sent.
     CommandRejected {
-        /// Drone.
+        /// The drone it concerns (id, 0-based).
         drone: u32,
-        /// Why (stale tick, non-finite, over limit).
-        reason: String,
+        /// Why.
+        reason: Rejection,
     },
     /// A foreign participant, recorded once per (node, service): a port on a drone's
     /// channel that is not its verified agent's, a command or HELLO with a wrong token, a
@@ -119,9 +119,8 @@ pub enum Event {
     /// A fault of the fault plan was injected (kill, stall, restart, kill-world, sensor
     /// bursts beginning and ending).
     FaultInjected {
-        /// The fault's kind: `kill`, `stall`, `continue`, `restart`, `kill_world`, `noise`,
-        /// `dropout`, `delay`.
-        fault: String,
+        /// What it did.
+        fault: FaultKind,
         /// The drone it hits ([`NO_DRONE`] for world-wide faults).
         drone: u32,
         /// The spec and what happened.
@@ -130,14 +129,14 @@ pub enum Event {
     /// A lost drone's agent is back (restarted, or continued after a stall) and verified:
     /// the drone flies under its commands again.
     AgentRestored {
-        /// Drone.
+        /// The drone it concerns (id, 0-based).
         drone: u32,
         /// The agent's process id.
         pid: u32,
     },
     /// Realtime mode: the drone's command for this tick was not in by the tick's deadline.
     DeadlineMiss {
-        /// Drone.
+        /// The drone it concerns (id, 0-based).
         drone: u32,
     },
     /// The world was restarted from its last checkpoint caught up to this tick (the first
@@ -180,11 +179,96 @@ pub enum Event {
     /// A drone's step would have taken it out of the arena (through a wall, the ground or
     /// the ceiling): it is held on the boundary (once per contact start).
     ArenaContact {
-        /// Drone.
+        /// The drone it concerns (id, 0-based).
         drone: u32,
         /// The face: `x_min`, `x_max`, `y_min`, `y_max`, `ground` or `ceiling`.
         face: String,
     },
+}
+
+/// Why the world did not apply a command as sent (`reason` of
+/// [`Event::CommandRejected`]; its JSON is the snake_case name, its text the message).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Rejection {
+    /// The command answered another tick.
+    Stale,
+    /// NaN or infinite velocity: dropped.
+    NonFinite,
+    /// Over `v_max`: clamped.
+    OverLimit,
+    /// The command's `drone` field names another drone: dropped (the drone holds its last
+    /// command), counted against the drone whose channel carried it.
+    WrongDrone,
+    /// A non-finite reported bend (first or later): dropped.
+    NonFiniteBend,
+    /// `bend_count` above 4: dropped.
+    TooManyBends,
+}
+
+impl std::fmt::Display for Rejection {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Rejection::Stale => "stale: command for another tick",
+            Rejection::NonFinite => "non-finite velocity: dropped",
+            Rejection::OverLimit => "over speed limit: clamped",
+            Rejection::WrongDrone => "names another drone: dropped",
+            Rejection::NonFiniteBend => "non-finite bend: dropped",
+            Rejection::TooManyBends => "bend_count over 4: dropped",
+        })
+    }
+}
+
+/// What an [`Event::FaultInjected`] did (its JSON is the snake_case name). Process faults
+/// are the orchestrator's (`random-kill` shows as the kills and restarts it makes); the
+/// sensor kinds are the world's, at a burst's first and last tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FaultKind {
+    /// SIGKILL of an agent.
+    Kill,
+    /// SIGSTOP of an agent.
+    Stall,
+    /// SIGCONT of a stalled agent.
+    Continue,
+    /// A fresh agent for the drone.
+    Restart,
+    /// SIGKILL of the world (restarted from its checkpoint).
+    KillWorld,
+    /// A sensing-noise burst begins or ends.
+    Noise,
+    /// A dropout burst begins or ends.
+    Dropout,
+    /// A sensing-delay burst begins or ends.
+    Delay,
+}
+
+impl FaultKind {
+    /// The JSON name (`kill_world`).
+    pub fn name(self) -> &'static str {
+        match self {
+            FaultKind::Kill => "kill",
+            FaultKind::Stall => "stall",
+            FaultKind::Continue => "continue",
+            FaultKind::Restart => "restart",
+            FaultKind::KillWorld => "kill_world",
+            FaultKind::Noise => "noise",
+            FaultKind::Dropout => "dropout",
+            FaultKind::Delay => "delay",
+        }
+    }
+
+    /// True for the process faults that take a drone's agent away (a loss they cause is
+    /// injected, not the agent's failure).
+    pub fn takes_the_agent(self) -> bool {
+        matches!(self, FaultKind::Kill | FaultKind::Stall)
+    }
+}
+
+impl std::fmt::Display for FaultKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 /// `drone` of an [`Event::FaultInjected`] that hits no single drone.
@@ -214,7 +298,7 @@ impl Event {
 /// Everything the world knows about one tick; the recording is made from these.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TickRecord {
-    /// Tick.
+    /// The tick this record is of (0-based).
     pub tick: u64,
     /// Simulated time at the start of the tick, seconds.
     pub sim_time_s: f64,

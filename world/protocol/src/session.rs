@@ -4,7 +4,7 @@
 //! processes of the same user can read `/proc/<pid>/cmdline` and `environ`. The child first
 //! makes itself non-dumpable (its `/proc/<pid>/fd`, `mem`, `environ` become unreadable and
 //! ptrace is refused to other same-uid processes), then reads the line.
-use std::io::Read;
+use std::io::{BufRead, Read};
 
 /// A session token (128 random bits).
 pub type Token = [u64; 2];
@@ -124,6 +124,20 @@ pub fn take_token(role: &'static str) -> Result<Token, TokenError> {
             format!("expected 32 lowercase hex digits, read {} bytes", buf.len())
         })
     })
+}
+
+/// The next line of stdin after the token (the world's arguments), at most 1 MiB.
+pub fn take_line(role: &'static str) -> Result<String, TokenError> {
+    let mut line = String::new();
+    std::io::stdin()
+        .lock()
+        .take(1 << 20)
+        .read_line(&mut line)
+        .map_err(|e| TokenError::Missing {
+            role,
+            detail: e.to_string(),
+        })?;
+    Ok(line)
 }
 
 #[cfg(test)]

@@ -3,7 +3,7 @@
 use std::sync::Arc;
 
 use super::Engine;
-use crate::protocol::Event;
+use crate::protocol::{Event, FaultKind};
 use crate::scenario::Scenario;
 use crate::sensing::SensorFault;
 use crate::sim::SimState;
@@ -35,12 +35,12 @@ impl Engine {
                 continue;
             };
             let fault = match f.kind {
-                crate::sensing::SensorFaultKind::Noise(_) => "noise",
-                crate::sensing::SensorFaultKind::Dropout(_) => "dropout",
-                crate::sensing::SensorFaultKind::Delay(_) => "delay",
+                crate::sensing::SensorFaultKind::Noise(_) => FaultKind::Noise,
+                crate::sensing::SensorFaultKind::Dropout(_) => FaultKind::Dropout,
+                crate::sensing::SensorFaultKind::Delay(_) => FaultKind::Delay,
             };
             self.pending_events.push(Event::FaultInjected {
-                fault: fault.to_string(),
+                fault,
                 drone: crate::protocol::NO_DRONE,
                 detail: format!("{} {edge}", f.spec()),
             });

@@ -20,23 +20,7 @@ mod watch;
 
 use watch::{check_bends, command_record, WatchScratch};
 
-/// Why a command was not applied as sent.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Rejection {
-    /// The command answered another tick.
-    Stale,
-    /// NaN or infinite velocity: dropped.
-    NonFinite,
-    /// Over `v_max`: clamped.
-    OverLimit,
-    /// The command's `drone` field names another drone: dropped (the drone holds its last
-    /// command), counted against the drone whose channel carried it.
-    WrongDrone,
-    /// A non-finite reported bend (first or later): dropped.
-    NonFiniteBend,
-    /// `bend_count` above 4: dropped.
-    TooManyBends,
-}
+pub use crate::protocol::Rejection;
 
 /// Latency stamps of one drone for one tick (monotonic ns, 0 = none).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -109,7 +93,6 @@ impl Engine {
         }
     }
 
-    /// The scenario.
     pub fn scenario(&self) -> &Arc<Scenario> {
         &self.scenario
     }
@@ -360,17 +343,6 @@ impl Engine {
     }
 }
 
-fn rejected(drone: u32, why: Rejection) -> Event {
-    let reason = match why {
-        Rejection::Stale => "stale: command for another tick",
-        Rejection::NonFinite => "non-finite velocity: dropped",
-        Rejection::OverLimit => "over speed limit: clamped",
-        Rejection::WrongDrone => "names another drone: dropped",
-        Rejection::NonFiniteBend => "non-finite bend: dropped",
-        Rejection::TooManyBends => "bend_count over 4: dropped",
-    };
-    Event::CommandRejected {
-        drone,
-        reason: reason.to_string(),
-    }
+fn rejected(drone: u32, reason: Rejection) -> Event {
+    Event::CommandRejected { drone, reason }
 }

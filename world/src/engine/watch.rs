@@ -22,7 +22,7 @@ pub(super) fn check_bends(c: &Command) -> Result<(), Rejection> {
     }
 }
 
-/// The part of `c` the record keeps (non-finite α and slack as 0, as before protocol 3).
+/// The part of `c` the record keeps (a non-finite α or slack is recorded as 0).
 pub(super) fn command_record(c: &Command) -> CommandRecord {
     CommandRecord {
         velocity_mps: c.velocity_mps,

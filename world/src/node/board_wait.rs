@@ -3,10 +3,8 @@
 //! WaitSet (see [`wait_on_board`]).
 use std::time::{Duration, Instant};
 
-use super::ports::DronePorts;
-use super::wait::{drain, Collected};
+use super::wait::{Collected, Due};
 use crate::protocol::board::WorldBoard;
-use crate::session::Token;
 
 /// While a board drone's command is missing along with one answering on its wake event, the
 /// world looks at the channels at least this often.
@@ -29,23 +27,17 @@ pub(super) enum BoardWait {
 /// went to sleep, so the order repeats from tick to tick), and after each wake-up it looks
 /// at the channel of every drone whose word moved. Only the drone slept on is armed: the
 /// others' answers cost no wake-up call. Until all are in or `slice` passed.
-#[allow(clippy::too_many_arguments)]
 pub(super) fn wait_on_board(
     board: &WorldBoard,
-    drones: &[DronePorts],
-    expected: &[bool],
-    tick: u64,
-    tokens: &[Token],
+    due: &Due,
     out: &mut Collected,
     slice: Duration,
     order: &mut ArrivalOrder,
 ) -> BoardWait {
-    let pending = |i: usize, out: &Collected| {
-        expected[i] && out.commands[i].is_none() && !out.lost.iter().any(|(d, _)| *d == i)
-    };
+    let n = due.drones.len();
     let (mut on_board, mut off_board) = (0usize, 0usize);
-    for i in 0..drones.len() {
-        if pending(i, out) {
+    for i in 0..n {
+        if due.pending(i, out) {
             if board.attached(i) {
                 on_board += 1;
             } else {
@@ -65,16 +57,16 @@ pub(super) fn wait_on_board(
     let mut seen = std::mem::take(&mut order.seen);
     seen.clear();
     seen.extend(
-        (0..drones.len())
-            .filter(|&i| pending(i, out))
+        (0..n)
+            .filter(|&i| due.pending(i, out))
             .map(|i| (i, board.sequence(i))),
     );
     let mut got = 0;
     for &(i, _) in &seen {
-        got += order.drained(i, drain(drones, i, tick, tokens, out));
+        got += order.drained(i, due.drain(i, out));
     }
     loop {
-        seen.retain(|&(i, _)| pending(i, out));
+        seen.retain(|&(i, _)| due.pending(i, out));
         let now = Instant::now();
         let Some(&(target, last)) = seen.iter().max_by_key(|&&(i, _)| order.rank(i)) else {
             break;
@@ -85,9 +77,9 @@ pub(super) fn wait_on_board(
         // Arm, then look at its channel: an answer after the arm moves the word.
         let armed = board.arm(target);
         if armed != last {
-            got += order.drained(target, drain(drones, target, tick, tokens, out));
+            got += order.drained(target, due.drain(target, out));
         }
-        if pending(target, out) {
+        if due.pending(target, out) {
             if let Err(e) = board.wait_answer(target, armed, end - now) {
                 // Not expected; looking again after a short sleep still collects every answer.
                 static WARNED: std::sync::Once = std::sync::Once::new();
@@ -96,7 +88,7 @@ pub(super) fn wait_on_board(
             }
         }
         board.disarm(target);
-        got += take_moved(board, drones, &mut seen, tick, tokens, out, order, &pending);
+        got += take_moved(board, due, &mut seen, out, order);
     }
     order.seen = seen;
     BoardWait::Done(got)
@@ -105,27 +97,23 @@ pub(super) fn wait_on_board(
 /// Drains the channel of every pending drone whose word moved since `seen`; returns how
 /// many of this tick's commands came. The word is read before the channel: an answer after
 /// the read moves it again.
-#[allow(clippy::too_many_arguments)]
 fn take_moved(
     board: &WorldBoard,
-    drones: &[DronePorts],
+    due: &Due,
     seen: &mut [(usize, u32)],
-    tick: u64,
-    tokens: &[Token],
     out: &mut Collected,
     order: &mut ArrivalOrder,
-    pending: &dyn Fn(usize, &Collected) -> bool,
 ) -> usize {
     let mut got = 0;
     for entry in seen.iter_mut() {
         let (i, last) = *entry;
-        if !pending(i, out) {
+        if !due.pending(i, out) {
             continue;
         }
         let now_seq = board.sequence(i);
         if now_seq != last {
             entry.1 = now_seq;
-            got += order.drained(i, drain(drones, i, tick, tokens, out));
+            got += order.drained(i, due.drain(i, out));
         }
     }
     got

@@ -246,20 +246,34 @@ pub fn verify_owner(
     Ok(!ids.is_empty() && hello_node.is_some_and(|h| ids.iter().all(|id| id == h)))
 }
 
-/// Waits until every `required` drone's agent is attached, verified and subscribed to its
+/// Which agents the start waits for, and how long.
+#[derive(Clone, Copy)]
+pub struct Admission<'a> {
+    /// The drones whose agent must attach.
+    pub required: &'a [bool],
+    /// The run fails when they are not all in by then.
+    pub timeout: Duration,
+    /// A resumed world: drones still unverified after this long are given up, not a failure.
+    pub give_up: Option<Duration>,
+}
+
+/// Waits until every required drone's agent is attached, verified and subscribed to its
 /// map, connecting the maps to their subscribers meanwhile. Intruders are reported as
-/// events (the run waits for the rightful agent). With `give_up` (a resumed world), drones still unverified after that long are returned
-/// instead of failing the run: their agents died with the old world and they are lost.
-#[allow(clippy::too_many_arguments)]
+/// events (the run waits for the rightful agent). With `give_up` (a resumed world), drones
+/// still unverified after that long are returned instead of failing the run: their agents
+/// died with the old world and they are lost.
 pub fn wait_for_agents(
     drones: &[DronePorts],
     run: &RunPorts,
     roster: &mut AgentRoster,
-    required: &[bool],
-    timeout: Duration,
-    give_up: Option<Duration>,
+    admission: &Admission,
     events: &mut Vec<Event>,
 ) -> Result<Vec<usize>, WorldError> {
+    let Admission {
+        required,
+        timeout,
+        give_up,
+    } = *admission;
     let started = Instant::now();
     let mut resent = Instant::now();
     loop {
@@ -276,7 +290,7 @@ pub fn wait_for_agents(
             .map(|i| required[i] && !roster.gone[i])
             .collect();
         let wanted = required.iter().filter(|&&r| r).count();
-        super::map::refresh_all(drones);
+        super::ports::refresh_all(drones);
         let pending: Vec<usize> = (0..drones.len())
             .filter(|&i| {
                 required[i] && !roster.verified[i] && drones[i].agent_attached(run.on_board(i))
@@ -318,12 +332,12 @@ pub fn wait_for_agents(
         let gone: Vec<usize> = (0..drones.len()).filter(|&i| roster.gone[i]).collect();
         events.extend(roster.intruders.take_events());
         if unverified.is_empty() && map_subscribers >= wanted {
-            super::map::refresh_all(drones);
+            super::ports::refresh_all(drones);
             return Ok(gone);
         }
         if let Some(limit) = give_up {
             if started.elapsed() > limit {
-                super::map::refresh_all(drones);
+                super::ports::refresh_all(drones);
                 return Ok(unverified.into_iter().chain(gone).collect());
             }
         }

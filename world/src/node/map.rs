@@ -21,8 +21,8 @@ use iceoryx2::service::port_factory::publish_subscribe;
 use crate::drone::Drone;
 use crate::protocol::{self, DroneMap};
 
-use super::ports::DronePorts;
 use super::WorldError;
+use crate::IpcContext;
 
 /// The world's side of `drone/<i>/map`.
 pub struct MapPort {
@@ -39,14 +39,6 @@ pub struct MapPort {
     pending: Mutex<Option<DroneMap>>,
 }
 
-fn ipc_err(
-    drone: u32,
-    op: &'static str,
-    e: impl std::error::Error + Send + Sync + 'static,
-) -> WorldError {
-    WorldError::Ipc(crate::IpcError::drone(drone, op, e))
-}
-
 impl MapPort {
     /// Creates drone `i`'s map service and the world's publisher; a resumed world opens the
     /// service where agent i kept it alive.
@@ -56,7 +48,7 @@ impl MapPort {
         resume: bool,
         slots: usize,
     ) -> Result<Self, WorldError> {
-        let name = protocol::map(i).map_err(|e| ipc_err(i, "map name", e))?;
+        let name = protocol::map(i).ipc_for(i, "map name")?;
         let builder = node
             .service_builder(&name)
             .publish_subscribe::<[u8]>()
@@ -68,11 +60,9 @@ impl MapPort {
         let service = if resume {
             builder
                 .open_or_create()
-                .map_err(|e| ipc_err(i, "open or create the map service", e))?
+                .ipc_for(i, "open or create the map service")?
         } else {
-            builder
-                .create()
-                .map_err(|e| ipc_err(i, "create the map service", e))?
+            builder.create().ipc_for(i, "create the map service")?
         };
         let publisher = Self::publisher(&service, i)?;
         Ok(MapPort {
@@ -88,12 +78,12 @@ impl MapPort {
         service: &publish_subscribe::PortFactory<Drone, [u8], ()>,
         i: u32,
     ) -> Result<Publisher<Drone, [u8], ()>, WorldError> {
-        service
+        Ok(service
             .publisher_builder()
             .initial_max_slice_len(4096)
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .create()
-            .map_err(|e| ipc_err(i, "create the map publisher", e))
+            .ipc_for(i, "create the map publisher")?)
     }
 
     /// Drops the publisher: agent i has its map (see the module doc).
@@ -213,17 +203,10 @@ impl MapPort {
 fn send(publisher: &Publisher<Drone, [u8], ()>, drone: u32, json: &[u8]) -> Result<(), WorldError> {
     let sample = publisher
         .loan_slice_uninit(json.len())
-        .map_err(|e| ipc_err(drone, "loan the map sample", e))?;
+        .ipc_for(drone, "loan the map sample")?;
     sample
         .write_from_slice(json)
         .send()
-        .map_err(|e| ipc_err(drone, "send the map", e))?;
+        .ipc_for(drone, "send the map")?;
     Ok(())
-}
-
-/// [`MapPort::refresh`] for every drone.
-pub fn refresh_all(drones: &[DronePorts]) {
-    for d in drones {
-        d.map.refresh();
-    }
 }

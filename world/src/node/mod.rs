@@ -1,6 +1,7 @@
 //! `swarm world`: the ground-truth process. Creates every channel, waits for the agents,
 //! then runs the tick protocol (DESIGN §2) over iceoryx2 and reports each tick to the
 //! orchestrator. The only module of the crate that does I/O.
+mod args;
 mod board_wait;
 mod connect;
 mod intruders;
@@ -15,7 +16,6 @@ mod tick;
 mod wait;
 mod wake_set;
 
-use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -26,39 +26,11 @@ use crate::engine::Engine;
 use crate::protocol::{codec, ReportBody, TickReport, REPORT_FAILED, REPORT_READY};
 use crate::scenario::{self, Scenario};
 
+use crate::IpcContext;
+pub use args::WorldArgs;
 pub use connect::AgentRoster;
 pub use ports::{control_service, report_service, DronePorts, RunPorts};
 pub use priority::FILE as PRIORITIES_FILE;
-
-/// Arguments of `swarm world`.
-#[derive(Debug, Clone)]
-pub struct WorldArgs {
-    /// Run id (iceoryx2 prefix and root path).
-    pub run_id: String,
-    /// Run folder; `scenario.toml` in it is the resolved scenario.
-    pub run_dir: PathBuf,
-    /// Record every drone's sensed neighbours in the tick records.
-    pub record_frames: bool,
-    /// How long to wait for all agents to attach, seconds.
-    pub connect_timeout_s: f64,
-    /// Resume from this checkpoint file (a world restarted after its death).
-    pub resume: Option<PathBuf>,
-    /// Sensor fault specs (`noise:0.05@100..200`, `dropout:P`, `delay:TICKS`).
-    pub sensor_faults: Vec<String>,
-    /// Realtime mode: tick at this rate (Hz) on an absolute schedule instead of lockstep.
-    pub realtime_hz: Option<f64>,
-    /// Paced: before every tick, report a barrier and wait for the orchestrator's go, so
-    /// process faults (kills, stalls, restarts) land exactly between two ticks.
-    pub paced: bool,
-    /// This incarnation's session token (from stdin): every report carries it, and only
-    /// control messages carrying it are obeyed.
-    pub token: crate::session::Token,
-    /// Drones whose agents attach from another host through a link (`node/remote.rs`).
-    pub remote_drones: Vec<u32>,
-    /// The local agents run in a mount namespace whose `/dev/shm` is their drone's folder
-    /// (`protocol::DroneLayout`); remote drones' links are never confined.
-    pub confined: bool,
-}
 
 /// Why the world could not run.
 #[derive(Debug, thiserror::Error)]
@@ -96,24 +68,13 @@ pub enum WorldError {
         /// What is wrong.
         detail: String,
     },
-    /// A sensor fault spec is malformed.
-    #[error("bad sensor fault: {0}")]
-    SensorFault(#[from] crate::sensing::SensorFaultError),
-    /// A `--sensor-fault` that is no sensor fault at all.
-    #[error(
-        "bad sensor fault: {spec:?} is not one of {}",
-        crate::sensing::SENSOR_FAULT_GRAMMAR
-    )]
-    NotASensorFault {
-        /// The spec as given.
-        spec: String,
+    /// The arguments line on stdin is not a [`WorldArgs`] (a `swarm world` started by
+    /// hand, or by an orchestrator of another build).
+    #[error("bad world arguments on stdin: {detail} (`swarm world` is started by `swarm run`)")]
+    BadArgs {
+        /// What is wrong.
+        detail: String,
     },
-}
-
-impl WorldError {
-    fn ipc(op: &'static str, e: impl std::error::Error + Send + Sync + 'static) -> Self {
-        WorldError::Ipc(crate::IpcError::new(op, e))
-    }
 }
 
 /// The run's ports. A restarted world retries for a while, cleaning dead nodes between
@@ -143,8 +104,10 @@ fn create_run_ports(
 /// Where drone `i`'s files are, seen from the world.
 fn drone_layout(args: &WorldArgs, i: u32) -> Result<crate::protocol::DroneLayout, WorldError> {
     let confined = args.confined && !args.remote_drones.contains(&i);
-    crate::protocol::DroneLayout::world(&args.run_id, i, confined)
-        .map_err(|e| WorldError::Ipc(crate::IpcError::drone(i, "lay out the drone's folder", e)))
+    Ok(
+        crate::protocol::DroneLayout::world(&args.run_id, i, confined)
+            .ipc_for(i, "lay out the drone's folder")?,
+    )
 }
 
 /// The drones' layouts (in drone order).
@@ -176,19 +139,13 @@ fn create_drones(args: &WorldArgs, scenario: &Scenario, n: usize) -> Result<Dron
             .map
             .publish(&crate::scenario::drone_map(scenario, &args.run_id, i))?;
         let marker = crate::protocol::drone_ready_marker(&args.run_id, i);
-        std::fs::File::create(&marker).map_err(|e| {
-            WorldError::Ipc(crate::IpcError::drone(
-                i,
-                "mark the drone's services ready",
-                e,
-            ))
-        })?;
+        std::fs::File::create(&marker).ipc_for(i, "mark the drone's services ready")?;
         ports.push(drone);
         listeners.push(listener);
         // The agents of the drones made so far subscribe their maps meanwhile; the history
         // reaches them only at a connection update (cheap when nobody new subscribed).
         if ports.len() % MAP_REFRESH_EVERY == 0 {
-            map::refresh_all(&ports);
+            ports::refresh_all(&ports);
         }
     }
     tracing::info!(
@@ -211,14 +168,13 @@ pub fn run(args: &WorldArgs) -> Result<(), WorldError> {
         &args.run_dir.join("scenario.toml"),
         &scenario::Overrides::default(),
     )?);
-    let config =
-        crate::protocol::run_config(&args.run_id).map_err(|e| WorldError::ipc("run config", e))?;
+    let config = crate::protocol::run_config(&args.run_id).ipc("run config")?;
     let node = NodeBuilder::new()
-        .name(&NodeName::new("world").map_err(|e| WorldError::ipc("node name", e))?)
+        .name(&NodeName::new("world").ipc("node name")?)
         .config(&config)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
-        .map_err(|e| WorldError::ipc("create world node", e))?;
+        .ipc("create world node")?;
     let n = scenario.drones();
     let mut run = create_run_ports(&node, n, args)?;
     // Before any agent starts (a restarted world opens the boards its agents hold).
@@ -287,10 +243,10 @@ fn fly(
     let waitset = WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<crate::drone::Drone>()
-        .map_err(|e| WorldError::ipc("create waitset", e))?;
+        .ipc("create waitset")?;
     let wakes = wake_set::WakeSet::attach(&waitset, &listeners)?;
     while !flight.engine.is_finished() && !flight.roster.stop_requested {
-        if !flight.tick(&waitset, &wakes)? {
+        if !flight.tick(&wakes)? {
             break;
         }
     }
@@ -333,15 +289,7 @@ fn start<'a>(
         }
     };
     if !resume {
-        let mut faults = Vec::new();
-        for spec in &args.sensor_faults {
-            match crate::sensing::SensorFault::parse(spec) {
-                Ok(Some(f)) => faults.push(f),
-                Ok(None) => return Err(WorldError::NotASensorFault { spec: spec.clone() }),
-                Err(e) => return Err(WorldError::SensorFault(e)),
-            }
-        }
-        engine.set_sensor_faults(faults);
+        engine.set_sensor_faults(args.sensor_faults.clone());
     }
     let loss_timeout = Duration::from_secs_f64(scenario.run.loss_timeout_s);
     let mut roster = AgentRoster::new(n, args.token);
@@ -349,15 +297,12 @@ fn start<'a>(
     // A resumed world waits for the drones still flying in the checkpoint; agents that died
     // with the old world are given up after the loss timeout (their drones are lost).
     let required: Vec<bool> = (0..n).map(|i| engine.expects_command(i)).collect();
-    let gave_up = connect::wait_for_agents(
-        &drones,
-        run,
-        &mut roster,
-        &required,
-        Duration::from_secs_f64(args.connect_timeout_s),
-        resume.then_some(loss_timeout.max(Duration::from_secs(1))),
-        &mut events,
-    )?;
+    let admission = connect::Admission {
+        required: &required,
+        timeout: Duration::from_secs_f64(args.connect_timeout_s),
+        give_up: resume.then_some(loss_timeout.max(Duration::from_secs(1))),
+    };
+    let gave_up = connect::wait_for_agents(&drones, run, &mut roster, &admission, &mut events)?;
     for e in events {
         engine.push_event(e);
     }
@@ -387,7 +332,7 @@ fn start<'a>(
     for d in &drones {
         d.sense
             .update_connections()
-            .map_err(|e| WorldError::ipc("connect sense publisher", e))?;
+            .ipc("connect sense publisher")?;
     }
     let ready = TickReport {
         kind: REPORT_READY,

@@ -18,6 +18,7 @@ use crate::protocol::board::WorldBoard;
 
 use super::map::MapPort;
 use super::WorldError;
+use crate::IpcContext;
 
 /// `create()` for a fresh world, `open_or_create()` for a resumed one (the agents kept
 /// the services alive while the old world died; its dead node is cleaned first).
@@ -62,10 +63,6 @@ pub struct DronePorts {
 /// Commands buffered per drone: enough to see (and count) a burst of stale commands.
 pub const CMD_BUFFER: usize = 8;
 
-fn ipc_err(op: &'static str, e: impl std::error::Error + Send + Sync + 'static) -> WorldError {
-    WorldError::Ipc(crate::IpcError::new(op, e))
-}
-
 fn drone_err(
     drone: u32,
     op: &'static str,
@@ -90,7 +87,7 @@ pub const WAKE_SPARE_PORTS: usize = 2;
 impl DronePorts {
     /// Creates drone `i`'s node (in `layout`) and its five services (sense, cmd, map,
     /// wake, tick) and attaches the world's side; returns the world's wake listener apart
-    /// (the flight's WaitSet borrows it, see `wait::WakeSet`). A resumed world (`resume`) opens them
+    /// (the flight's WaitSet borrows it, see `wake_set::WakeSet`). A resumed world (`resume`) opens them
     /// instead where they still exist: the agents held on to them while the old world died
     /// (the dead world's node in the drone's folder is cleaned first: it holds one of each
     /// service's two node slots).
@@ -298,21 +295,23 @@ pub const REPORT_BUFFER: usize = 16;
 pub fn control_service(
     node: &Node<ipc::Service>,
 ) -> Result<publish_subscribe::PortFactory<ipc::Service, Control, ()>, WorldError> {
-    node.service_builder(&protocol::control().map_err(|e| ipc_err("control name", e))?)
+    Ok(node
+        .service_builder(&protocol::control().ipc("control name")?)
         .publish_subscribe::<Control>()
         .max_publishers(1)
         .max_subscribers(1)
         .subscriber_max_buffer_size(2 * MAX_DRONES)
         .enable_safe_overflow(false)
         .open_or_create()
-        .map_err(|e| ipc_err("open control", e))
+        .ipc("open control")?)
 }
 
 /// Opens or creates the report service with the QoS both sides agree on.
 pub fn report_service(
     node: &Node<ipc::Service>,
 ) -> Result<publish_subscribe::PortFactory<ipc::Service, [u8], TickReport>, WorldError> {
-    node.service_builder(&protocol::report().map_err(|e| ipc_err("report name", e))?)
+    Ok(node
+        .service_builder(&protocol::report().ipc("report name")?)
         .publish_subscribe::<[u8]>()
         .user_header::<TickReport>()
         .max_publishers(REPORT_PUBLISHERS)
@@ -320,7 +319,7 @@ pub fn report_service(
         .subscriber_max_buffer_size(REPORT_BUFFER)
         .enable_safe_overflow(false)
         .open_or_create()
-        .map_err(|e| ipc_err("open report", e))
+        .ipc("open report")?)
 }
 
 /// A tick record's encoded size, generously: sized up front because a growing segment can
@@ -337,6 +336,13 @@ fn report_slice_estimate(drones: usize, record_frames: bool) -> usize {
     16 * 1024 + drones * (160 + neighbours * per_neighbour)
 }
 
+/// [`MapPort::refresh`] for every drone.
+pub fn refresh_all(drones: &[DronePorts]) {
+    for d in drones {
+        d.map.refresh();
+    }
+}
+
 impl RunPorts {
     /// Creates the run-wide services (the orchestrator's alone): control first (the
     /// orchestrator may already publish), then the report.
@@ -350,7 +356,7 @@ impl RunPorts {
         let control = control_svc
             .subscriber_builder()
             .create()
-            .map_err(|e| ipc_err("control subscriber", e))?;
+            .ipc("control subscriber")?;
         let report_svc = report_service(node)?;
         let report = report_svc
             .publisher_builder()
@@ -358,7 +364,7 @@ impl RunPorts {
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
             .create()
-            .map_err(|e| ipc_err("report publisher", e))?;
+            .ipc("report publisher")?;
         Ok(RunPorts {
             report,
             control,
@@ -405,13 +411,13 @@ impl RunPorts {
         let mut sample = self
             .report
             .loan_slice_uninit(body.len())
-            .map_err(|e| ipc_err("loan report", e))?;
+            .ipc("loan report")?;
         *sample.user_header_mut() = TickReport {
             token: self.token,
             ..header
         };
         let sample = sample.write_from_slice(body);
-        sample.send().map_err(|e| ipc_err("send report", e))?;
+        sample.send().ipc("send report")?;
         Ok(())
     }
 }

@@ -44,7 +44,7 @@ fn sched_fifo() -> String {
 }
 
 /// Pins the calling thread to the last CPU it may run on (agents keep every CPU: the
-/// world's thread no longer migrates, its cache stays warm).
+/// world's thread does not migrate, so its cache stays warm).
 fn affinity() -> String {
     // SAFETY: a zeroed cpu_set_t is a valid empty set; the calls only read/write it.
     #[allow(unsafe_code)]

@@ -6,14 +6,15 @@ use std::time::{Duration, Instant};
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
+use super::wake_set::WakeSet;
 use super::{connect, realtime, scan, wait, AgentRoster, DronePorts, RunPorts, WorldArgs};
 use super::{reattach, WorldError};
 use crate::clock::monotonic_ns;
-use crate::drone::Drone;
 use crate::engine::{Engine, Stamps};
 use crate::protocol::{
     codec, ReportBody, TickReport, FRAME_STOP, REPORT_CHECKPOINT, REPORT_DONE, REPORT_TICK,
 };
+use crate::IpcContext;
 
 /// Everything the tick loop carries from one tick to the next.
 pub(super) struct Flight<'a> {
@@ -62,7 +63,8 @@ impl<'a> Flight<'a> {
         let n = drones.len();
         let scenario = engine.scenario().clone();
         let resume = args.resume.is_some();
-        let mut waiter = wait::CommandWaiter::new(&drones);
+        let loss_timeout = Duration::from_secs_f64(scenario.run.loss_timeout_s);
+        let mut waiter = wait::CommandWaiter::new(&drones, loss_timeout);
         waiter.set_yield_window_us(scenario.run.wake_yield_us);
         let schedule = args
             .realtime_hz
@@ -82,7 +84,6 @@ impl<'a> Flight<'a> {
                     && roster.expected_pid[i] != 0
             })
             .collect();
-        let loss_timeout = Duration::from_secs_f64(scenario.run.loss_timeout_s);
         Flight {
             waiter,
             schedule,
@@ -107,11 +108,7 @@ impl<'a> Flight<'a> {
     }
 
     /// One tick; false when the orchestrator stopped the run at the barrier.
-    pub(super) fn tick(
-        &mut self,
-        waitset: &WaitSet<Drone>,
-        wakes: &super::wake_set::WakeSet,
-    ) -> Result<bool, WorldError> {
+    pub(super) fn tick(&mut self, wakes: &WakeSet) -> Result<bool, WorldError> {
         self.housekeeping()?;
         let tick = self.engine.tick();
         self.checkpoint(tick)?;
@@ -122,7 +119,7 @@ impl<'a> Flight<'a> {
             s.sleep_until_start(tick);
         }
         let first_send_ns = self.frames_out()?;
-        let (outcome, last_in_ns) = self.gather(waitset, wakes, tick)?;
+        let (outcome, last_in_ns) = self.gather(wakes, tick)?;
         self.apply_and_report(tick, outcome, first_send_ns, last_in_ns)?;
         Ok(true)
     }
@@ -142,7 +139,7 @@ impl<'a> Flight<'a> {
             self.engine.push_event(e);
         }
         // A restarted agent subscribes its map late: history reaches it at the next update.
-        super::map::refresh_all(&self.drones);
+        super::ports::refresh_all(&self.drones);
         Ok(())
     }
 
@@ -230,14 +227,11 @@ impl<'a> Flight<'a> {
             frame.world_send_ns = monotonic_ns();
             self.stamps[i].world_send_ns = frame.world_send_ns;
             // Written once, straight into the shared-memory sample the agent will read.
-            let sample = ports
-                .sense
-                .loan_uninit()
-                .map_err(|e| crate::IpcError::drone(i as u32, "loan frame", e))?;
+            let sample = ports.sense.loan_uninit().ipc_for(i as u32, "loan frame")?;
             sample
                 .write_payload(*self.engine.frame(i))
                 .send()
-                .map_err(|e| crate::IpcError::drone(i as u32, "send frame", e))?;
+                .ipc_for(i as u32, "send frame")?;
         }
         // The wake-ups once all frames are out: one futex wake for the board, one event per
         // other agent.
@@ -248,12 +242,7 @@ impl<'a> Flight<'a> {
     /// Waits for this tick's commands (or the loss timeout / the realtime deadline) and
     /// sorts the realtime misses into held commands, zero commands and losses; returns
     /// them and when the last came in.
-    fn gather(
-        &mut self,
-        waitset: &WaitSet<Drone>,
-        wakes: &super::wake_set::WakeSet,
-        tick: u64,
-    ) -> Result<(wait::Collected, u64), WorldError> {
+    fn gather(&mut self, wakes: &WakeSet, tick: u64) -> Result<(wait::Collected, u64), WorldError> {
         let n = self.drones.len();
         self.expected.clear();
         self.expected
@@ -261,18 +250,20 @@ impl<'a> Flight<'a> {
         let deadline = self.schedule.as_ref().map(|s| s.deadline(tick));
         let (drones, engine) = (&self.drones, &self.engine);
         let resend = |i: usize| super::remote::resend_frame(&drones[i], engine.frame(i));
-        let mut outcome = self.waiter.collect(
-            waitset,
+        let inbox = wait::Inbox {
             wakes,
-            &self.drones,
+            drones: &self.drones,
+            board: self.run.board.as_ref(),
+        };
+        let wanted = wait::TickWait {
             tick,
-            &self.expected,
-            &self.roster.flying_token,
-            self.loss_timeout,
+            expected: &self.expected,
+            tokens: &self.roster.flying_token,
             deadline,
-            &resend,
-            self.run.board.as_ref(),
-        )?;
+            // A silent remote drone may have lost its frame on the link.
+            resend: &resend,
+        };
+        let mut outcome = self.waiter.collect(&inbox, &wanted)?;
         for (d, key, detail) in std::mem::take(&mut outcome.forged) {
             self.roster.intruders.record(key, d, detail);
         }

@@ -5,9 +5,6 @@
 use std::time::{Duration, Instant};
 
 use iceoryx2::identifiers::UniqueNodeId;
-use iceoryx2::prelude::*;
-
-use crate::drone::Drone;
 
 use crate::clock::monotonic_ns;
 use crate::engine::Rejection;
@@ -17,6 +14,7 @@ use crate::session::Token;
 use super::board_wait::{wait_on_board, ArrivalOrder, BoardWait, BOARD_SLICE};
 use super::connect::dead_nodes;
 use super::ports::DronePorts;
+use super::wake_set::WakeSet;
 use super::WorldError;
 use crate::protocol::board::WorldBoard;
 
@@ -37,10 +35,43 @@ pub struct Collected {
     pub forged: Vec<(u32, String, String)>,
 }
 
+/// Where the commands come in, the same every tick of the flight.
+#[derive(Clone, Copy)]
+pub struct Inbox<'a, 'w, 'l> {
+    /// The flight's WaitSet over every drone's wake listener.
+    pub wakes: &'a WakeSet<'w, 'l>,
+    pub drones: &'a [DronePorts],
+    /// The tick board, where the built-in agents answer.
+    pub board: Option<&'a WorldBoard>,
+}
+
+/// What one tick waits for, and until when.
+#[derive(Clone, Copy)]
+pub struct TickWait<'a> {
+    pub tick: u64,
+    /// The drones whose command is due.
+    pub expected: &'a [bool],
+    /// Each drone's agent token: a command without it is refused.
+    pub tokens: &'a [Token],
+    /// Realtime: the tick's deadline; lockstep (None): the loss timeout.
+    pub deadline: Option<Instant>,
+    /// Sends drone i's frame again.
+    pub resend: &'a dyn Fn(usize),
+}
+
+/// The commands due this tick, as the channel readers need them.
+pub(super) struct Due<'a> {
+    pub(super) drones: &'a [DronePorts],
+    pub(super) expected: &'a [bool],
+    pub(super) tick: u64,
+    pub(super) tokens: &'a [Token],
+}
+
 /// Waits for commands on every drone's `cmd` channel.
 pub struct CommandWaiter {
     agent_nodes: Vec<Vec<UniqueNodeId>>,
     yield_window: Option<Duration>,
+    loss_timeout: Duration,
     order: ArrivalOrder,
 }
 
@@ -51,12 +82,14 @@ const DRAIN_LIMIT: usize = 4 * super::ports::CMD_BUFFER;
 const LIVENESS_CHECK_AFTER: Duration = Duration::from_millis(100);
 
 impl CommandWaiter {
-    /// A waiter for `drones`' agents (the wake listener is attached to the caller's WaitSet).
-    pub fn new(drones: &[DronePorts]) -> Self {
+    /// A waiter for `drones`' agents (the wake listener is attached to the caller's WaitSet)
+    /// that declares a lockstep agent lost after `loss_timeout` of silence.
+    pub fn new(drones: &[DronePorts], loss_timeout: Duration) -> Self {
         let agent_nodes = drones.iter().map(|d| d.agent_node_ids()).collect();
         CommandWaiter {
             agent_nodes,
             yield_window: None,
+            loss_timeout,
             order: ArrivalOrder::default(),
         }
     }
@@ -87,25 +120,26 @@ impl CommandWaiter {
         self.agent_nodes[i] = drones[i].agent_node_ids();
     }
 
-    /// Collects the commands for `tick` from every drone with `expected[i]`, until all are in
-    /// or `loss_timeout` passed; silent or dead agents are reported in `lost`. With
-    /// `realtime_deadline`, waits only until that instant: drones without a command are
-    /// `missed` (dead ones are still `lost`); the caller decides when silence means loss.
-    /// `waitset` has exactly the listeners of `wakes` attached.
-    #[allow(clippy::too_many_arguments)]
-    pub fn collect(
-        &mut self,
-        waitset: &WaitSet<Drone>,
-        wakes: &super::wake_set::WakeSet,
-        drones: &[DronePorts],
-        tick: u64,
-        expected: &[bool],
-        tokens: &[Token],
-        loss_timeout: Duration,
-        realtime_deadline: Option<Instant>,
-        resend: &dyn Fn(usize),
-        board: Option<&WorldBoard>,
-    ) -> Result<Collected, WorldError> {
+    /// Collects the commands of `wanted.tick` from every drone with `wanted.expected[i]`,
+    /// until all are in or the loss timeout passed; silent or dead agents are reported in
+    /// `lost`. With `wanted.deadline`, waits only until that instant: drones without a
+    /// command are `missed` (dead ones are still `lost`); the caller decides when silence
+    /// means loss.
+    pub fn collect(&mut self, inbox: &Inbox, wanted: &TickWait) -> Result<Collected, WorldError> {
+        let Inbox {
+            wakes,
+            drones,
+            board,
+        } = *inbox;
+        let expected = wanted.expected;
+        let realtime_deadline = wanted.deadline;
+        let loss_timeout = self.loss_timeout;
+        let due = Due {
+            drones,
+            expected,
+            tick: wanted.tick,
+            tokens: wanted.tokens,
+        };
         let n = drones.len();
         let mut out = Collected {
             commands: vec![None; n],
@@ -116,7 +150,7 @@ impl CommandWaiter {
         // Commands may already be waiting (a fast agent answered before we started waiting).
         for i in 0..n {
             if expected[i] {
-                missing -= drain(drones, i, tick, tokens, &mut out);
+                missing -= due.drain(i, &mut out);
             }
         }
         if let Some(window) = self.yield_window {
@@ -125,7 +159,7 @@ impl CommandWaiter {
             // finds those channels already drained.
             let poll_start = Instant::now();
             while missing > 0 && poll_start.elapsed() < window {
-                missing -= sweep(drones, expected, tick, tokens, &mut out);
+                missing -= due.sweep(&mut out);
                 if missing > 0 {
                     std::thread::yield_now();
                 }
@@ -153,16 +187,7 @@ impl CommandWaiter {
             }
             let mut got = 0usize;
             let on_board = board.map_or(BoardWait::NoBoard, |b| {
-                wait_on_board(
-                    b,
-                    drones,
-                    expected,
-                    tick,
-                    tokens,
-                    &mut out,
-                    slice,
-                    &mut self.order,
-                )
+                wait_on_board(b, &due, &mut out, slice, &mut self.order)
             });
             if let BoardWait::Done(k) = on_board {
                 got = k;
@@ -172,23 +197,15 @@ impl CommandWaiter {
                     // board: wake up at least every BOARD_SLICE to look at the latter.
                     slice = slice.min(BOARD_SLICE);
                 }
-                waitset
-                    .wait_and_process_once_with_timeout(
-                        |id| {
-                            // A fired listener names a drone whose channel may hold a
-                            // command (a repeated wake-up only costs a look).
-                            if let Some(i) = wakes.fired(&id) {
-                                if i < n && expected[i] && out.commands[i].is_none() {
-                                    got += drain(drones, i, tick, tokens, &mut out);
-                                }
-                            }
-                            CallbackProgression::Continue
-                        },
-                        slice,
-                    )
-                    .map_err(|e| WorldError::ipc("wait for commands", e))?;
+                wakes.wait(slice, |i| {
+                    // A fired listener names a drone whose channel may hold a command (a
+                    // repeated wake-up only costs a look).
+                    if i < n && expected[i] && out.commands[i].is_none() {
+                        got += due.drain(i, &mut out);
+                    }
+                })?;
                 if on_board == BoardWait::Mixed {
-                    got += sweep(drones, expected, tick, tokens, &mut out);
+                    got += due.sweep(&mut out);
                 }
             }
             missing -= got;
@@ -196,23 +213,19 @@ impl CommandWaiter {
                 next_check = Instant::now() + LIVENESS_CHECK_AFTER;
                 // A command whose wake-up the WaitSet did not deliver (e.g. the world was
                 // not scheduled for a while) is still in its channel: look before judging.
-                missing -= sweep(drones, expected, tick, tokens, &mut out);
+                missing -= due.sweep(&mut out);
                 // A silent remote drone may have lost its frame or its command on the link:
                 // its frame goes again (its agent answers a tick it answered with the same
                 // command; node/remote.rs).
                 for i in 0..n {
                     if expected[i] && out.commands[i].is_none() {
-                        resend(i);
+                        (wanted.resend)(i);
                     }
                 }
                 // Only an explicit Dead state counts: a node being listed while another
                 // process creates or removes files must not look dead.
                 for i in 0..n {
-                    if expected[i]
-                        && out.commands[i].is_none()
-                        && !out.lost.iter().any(|(d, _)| *d == i)
-                        && self.is_dead(drones, i)
-                    {
+                    if due.pending(i, &out) && self.is_dead(drones, i) {
                         out.lost.push((i, "agent process died".to_string()));
                         let _ = drones[i].node.try_cleanup_dead_nodes();
                         missing -= 1;
@@ -235,9 +248,9 @@ impl CommandWaiter {
             return Ok(out);
         }
         // The same before declaring anyone silent: "no command" means none in the channel.
-        sweep(drones, expected, tick, tokens, &mut out);
+        due.sweep(&mut out);
         for i in 0..n {
-            if expected[i] && out.commands[i].is_none() && !out.lost.iter().any(|(d, _)| *d == i) {
+            if due.pending(i, &out) {
                 out.lost.push((
                     i,
                     format!(
@@ -251,65 +264,59 @@ impl CommandWaiter {
     }
 }
 
-/// Drains the channels of the expected drones without this tick's command (and not lost)
-/// that hold samples; returns how many of this tick's commands came.
-pub(super) fn sweep(
-    drones: &[DronePorts],
-    expected: &[bool],
-    tick: u64,
-    tokens: &[Token],
-    out: &mut Collected,
-) -> usize {
-    let mut got = 0;
-    for i in 0..drones.len() {
-        if expected[i]
-            && out.commands[i].is_none()
-            && !out.lost.iter().any(|(d, _)| *d == i)
-            && drones[i].cmd.has_samples().unwrap_or(false)
-        {
-            got += drain(drones, i, tick, tokens, out);
-        }
+impl Due<'_> {
+    /// True while drone `i`'s command is due, not in, and its agent not lost.
+    pub(super) fn pending(&self, i: usize, out: &Collected) -> bool {
+        self.expected[i] && out.commands[i].is_none() && !out.lost.iter().any(|(d, _)| *d == i)
     }
-    got
-}
 
-/// Takes every command waiting on drone `i`'s channel; returns 1 if this tick's arrived now.
-/// HELLOs (repeated by an idle agent) are skipped; a command without the agent's token is
-/// never applied.
-pub(super) fn drain(
-    drones: &[DronePorts],
-    i: usize,
-    tick: u64,
-    tokens: &[Token],
-    out: &mut Collected,
-) -> usize {
-    let mut got = 0;
-    // Bounded: an agent flooding its channel cannot keep the world in this loop.
-    for _ in 0..DRAIN_LIMIT {
-        let Ok(Some(sample)) = drones[i].cmd.receive() else {
-            break;
-        };
-        let c = *sample.payload();
-        if tokens.get(i) != Some(&c.token) {
-            let node = drones[i].cmd_publisher_node();
-            let node = super::connect::node_text(node.as_ref());
-            out.forged.push((
-                i as u32,
-                format!("drone/{i}/{node}/token"),
-                format!("a command without drone {i}'s session token (node {node}) was refused"),
-            ));
-            continue;
+    /// Drains the channels of the pending drones that hold samples; returns how many of
+    /// this tick's commands came.
+    pub(super) fn sweep(&self, out: &mut Collected) -> usize {
+        let mut got = 0;
+        for i in 0..self.drones.len() {
+            if self.pending(i, out) && self.drones[i].cmd.has_samples().unwrap_or(false) {
+                got += self.drain(i, out);
+            }
         }
-        if c.is_hello() {
-            continue;
-        }
-        if c.tick == tick && out.commands[i].is_none() {
-            out.commands[i] = Some(c);
-            out.received_ns[i] = monotonic_ns();
-            got = 1;
-        } else {
-            out.rejections.push((i as u32, Rejection::Stale));
-        }
+        got
     }
-    got
+
+    /// Takes every command waiting on drone `i`'s channel; returns 1 if this tick's arrived
+    /// now. HELLOs (repeated by an idle agent) are skipped; a command without the agent's
+    /// token is never applied.
+    pub(super) fn drain(&self, i: usize, out: &mut Collected) -> usize {
+        let drones = self.drones;
+        let mut got = 0;
+        // Bounded: an agent flooding its channel cannot keep the world in this loop.
+        for _ in 0..DRAIN_LIMIT {
+            let Ok(Some(sample)) = drones[i].cmd.receive() else {
+                break;
+            };
+            let c = *sample.payload();
+            if self.tokens.get(i) != Some(&c.token) {
+                let node = drones[i].cmd_publisher_node();
+                let node = super::connect::node_text(node.as_ref());
+                out.forged.push((
+                    i as u32,
+                    format!("drone/{i}/{node}/token"),
+                    format!(
+                        "a command without drone {i}'s session token (node {node}) was refused"
+                    ),
+                ));
+                continue;
+            }
+            if c.is_hello() {
+                continue;
+            }
+            if c.tick == self.tick && out.commands[i].is_none() {
+                out.commands[i] = Some(c);
+                out.received_ns[i] = monotonic_ns();
+                got = 1;
+            } else {
+                out.rejections.push((i as u32, Rejection::Stale));
+            }
+        }
+        got
+    }
 }

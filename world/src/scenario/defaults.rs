@@ -1,11 +1,11 @@
 //! Default values of the optional scenario keys (documented in docs/scenario-format.md; keep
 //! the two in step).
 
-/// `seed`.
+/// `seed`: the run's random seed (every draw is keyed by it).
 pub const SEED: u64 = 0;
 /// `dt_s`, seconds.
 pub const DT_S: f64 = 0.1;
-/// `max_ticks`.
+/// `max_ticks`: the run ends after this many ticks at the latest.
 pub const MAX_TICKS: u64 = 1000;
 /// `r_min_m`, metres.
 pub const R_MIN_M: f64 = 0.5;

@@ -8,6 +8,7 @@ mod error;
 mod file;
 pub mod generate;
 pub mod generators;
+mod key_path;
 mod map;
 mod resolve;
 mod resolve_layout;

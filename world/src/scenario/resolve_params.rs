@@ -8,7 +8,7 @@ use super::resolve::{choice, non_negative_int, take, u32_key, Ctx, Spans};
 use super::types::*;
 use super::Overrides;
 
-/// `[dynamics]`.
+/// Resolves the `[dynamics]` table (defaults filled in, values checked).
 pub(super) fn dynamics(
     ctx: &Ctx,
     spans: &mut Spans,
@@ -157,7 +157,7 @@ fn param_to_json(v: toml::Value, key: &str) -> Result<serde_json::Value, (String
     })
 }
 
-/// `[run]`.
+/// Resolves the `[run]` table (defaults filled in, values checked).
 pub(super) fn run(
     ctx: &Ctx,
     spans: &mut Spans,

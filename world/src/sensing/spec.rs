@@ -25,12 +25,7 @@ pub enum SensorFaultProblem {
     To(String),
     /// TO <= FROM.
     #[error("the tick range {from}..{to} is empty")]
-    Empty {
-        /// FROM.
-        from: u64,
-        /// TO.
-        to: u64,
-    },
+    Empty { from: u64, to: u64 },
     /// The value (named) is not a number.
     #[error("{0} {1:?} is not a number")]
     NotANumber(&'static str, String),

@@ -14,7 +14,7 @@ const FACES: [[&str; 2]; 3] = [
 
 /// Clamps `p` into `arena` and zeroes the outward components of `v`. Returns the first face
 /// the drone was held at (None when it stayed inside: `p` and `v` are then untouched, bit
-/// for bit, so runs that never reach the boundary fly exactly as before).
+/// for bit, so containment changes nothing in a run that never reaches the boundary).
 pub(super) fn contain(
     arena: &Arena,
     p: &mut Vector3<f64>,

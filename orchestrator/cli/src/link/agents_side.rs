@@ -11,12 +11,13 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
-use swarm_runtime::remote;
 use swarm_runtime::spawn::{self, Spawned};
+use swarm_runtime::{plan::remote, token_file};
 use swarm_world::protocol;
+use swarm_world::IpcContext;
 
 use crate::link::drone_links::DroneLinks;
-use crate::link::runner::{ipc, LinkError};
+use crate::link::runner::LinkError;
 
 /// Arguments of `swarm agents`.
 #[derive(Debug, Clone)]
@@ -40,7 +41,7 @@ const DRAIN: Duration = Duration::from_millis(300);
 
 /// Runs the agents' half until every agent has exited; returns each drone's exit text.
 pub fn run(args: &AgentsArgs) -> Result<Vec<(u32, String)>, LinkError> {
-    let tokens = remote::read_tokens(&args.tokens, &args.drones)
+    let tokens = token_file::read_tokens(&args.tokens, &args.drones)
         .map_err(|e| LinkError::Input(e.to_string()))?;
     let plan = remote::RemotePlan::new(args.drones.clone(), &args.link, 0.0)
         .map_err(|e| LinkError::Input(e.to_string().replace("--link-listen", "--link")))?;
@@ -84,17 +85,19 @@ fn fly(
             d.to_string(),
         ];
         let role = format!("agent-{d}");
-        let a = spawn::spawn_with_token(&exe, &argv, &[], false, &role, &log, token).map_err(
-            |source| swarm_runtime::run::RunError::Spawn {
+        let a = spawn::Launch::foreign(&exe, &argv, &role, &log)
+            .token(token)
+            .spawn()
+            .map_err(|source| swarm_runtime::run::RunError::Spawn {
                 role,
                 exe: exe.clone(),
                 source,
-            },
-        )?;
+            })?;
         agents.push((d, a));
     }
     eprintln!(
-        "swarm: agents of drones {} started (logs in {}); linking to {}",
+        "{}: agents of drones {} started (logs in {}); linking to {}",
+        swarm_runtime::provenance::program(),
         remote::range_text(&args.drones),
         args.log_dir.display(),
         endpoints.join(", ")
@@ -161,14 +164,14 @@ fn open_side(args: &AgentsArgs) -> Result<Side, LinkError> {
         let config = protocol::DroneLayout::world(&args.run_id, d, false)
             .and_then(|l| l.config(&args.run_id))
             .map_err(|e| LinkError::Input(e.to_string()))?;
-        let name = NodeName::new(&format!("agents-host-{d}")).map_err(|e| ipc("node name", e))?;
+        let name = NodeName::new(&format!("agents-host-{d}")).ipc("node name")?;
         let node = NodeBuilder::new()
             .name(&name)
             .config(&config)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
-            .map_err(|e| ipc("create this host's node", e))?;
-        let wake_name = protocol::wake(d).map_err(|e| ipc("wake name", e))?;
+            .ipc("create this host's node")?;
+        let wake_name = protocol::wake(d).ipc("wake name")?;
         // Nodes: this one, the drone's link, its agent (and a restarted one's).
         let wake = node
             .service_builder(&wake_name)
@@ -177,17 +180,12 @@ fn open_side(args: &AgentsArgs) -> Result<Side, LinkError> {
             .max_notifiers(3)
             .max_nodes(4)
             .create()
-            .map_err(|e| {
-                ipc(
-                    "create the drone's wake on this host (is another `swarm agents` of this run running?)",
-                    e,
-                )
-            })?;
+            .ipc("create the drone's wake on this host (is another `swarm agents` of this run running?)")?;
         let wake_listener = wake
             .listener_builder()
             .create()
-            .map_err(|e| ipc("listen on the drone's wake", e))?;
-        let tick_name = protocol::tick(d).map_err(|e| ipc("tick name", e))?;
+            .ipc("listen on the drone's wake")?;
+        let tick_name = protocol::tick(d).ipc("tick name")?;
         let tick = node
             .service_builder(&tick_name)
             .event()
@@ -195,7 +193,7 @@ fn open_side(args: &AgentsArgs) -> Result<Side, LinkError> {
             .max_listeners(3)
             .max_nodes(4)
             .create()
-            .map_err(|e| ipc("create the drone's tick on this host", e))?;
+            .ipc("create the drone's tick on this host")?;
         drones.push(SideDrone {
             wake_listener,
             _wake: wake,
@@ -227,7 +225,8 @@ pub fn link_only(args: &AgentsArgs, endpoints: &[String]) -> Result<(), LinkErro
         .collect();
     let _links = DroneLinks::start(&args.run_id, &pairs, args.poll)?;
     eprintln!(
-        "swarm: linking drones {} to {}",
+        "{}: linking drones {} to {}",
+        swarm_runtime::provenance::program(),
         remote::range_text(&args.drones),
         endpoints.join(", ")
     );

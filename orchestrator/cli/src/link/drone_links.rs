@@ -16,8 +16,9 @@ use swarm_world::protocol::{self, SenseFrame};
 
 use crate::link::filter;
 use crate::link::map_keeper::MapKeeper;
-use crate::link::runner::{ipc, LinkError, SwarmLink};
+use crate::link::runner::{LinkError, SwarmLink};
 use crate::link::zconfig::Endpoints;
+use swarm_world::IpcContext;
 
 /// The running link threads of the remote drones.
 pub struct DroneLinks {
@@ -108,16 +109,16 @@ fn open(
         move |n| filter::bridged(n, &[d]),
         poll,
     )?;
-    let tick_name = protocol::tick(d).map_err(|e| ipc("tick name", e))?;
+    let tick_name = protocol::tick(d).ipc("tick name")?;
     let tick_ipc = link
         .node()
         .service_builder(&tick_name)
         .event()
         .open()
-        .map_err(|e| ipc("open this host's drone tick", e))?
+        .ipc("open this host's drone tick")?
         .notifier_builder()
         .create()
-        .map_err(|e| ipc("notify this host's drone tick", e))?;
+        .ipc("notify this host's drone tick")?;
     Ok((link, Tick { ipc: tick_ipc }))
 }
 

@@ -10,10 +10,11 @@
 
 pub mod agents_side;
 mod drone_links;
+mod error;
 pub mod filter;
 mod map_keeper;
 mod runner;
 pub mod world_side;
 mod zconfig;
 
-pub use runner::LinkError;
+pub use error::LinkError;

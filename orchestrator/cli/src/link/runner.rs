@@ -9,47 +9,10 @@ use iceoryx2_link::Link;
 use iceoryx2_link_backend::WakeService;
 use iceoryx2_link_tunnel::Tunnel;
 
+pub use crate::link::error::LinkError;
+use swarm_world::IpcContext;
+
 use crate::link::zconfig::{self, Endpoints};
-
-/// A link that failed.
-#[derive(Debug, thiserror::Error)]
-pub enum LinkError {
-    /// An iceoryx2 operation failed.
-    #[error("{what}: {detail}")]
-    Ipc {
-        /// What was done.
-        what: String,
-        /// iceoryx2's error.
-        detail: String,
-    },
-    /// zenoh refused its configuration or session.
-    #[error("zenoh: {what}: {detail}")]
-    Zenoh {
-        /// What was done.
-        what: String,
-        /// zenoh's error.
-        detail: String,
-    },
-    /// An endpoint is not `tcp/HOST:PORT`.
-    #[error("link endpoint {endpoint:?} is not tcp/HOST:PORT")]
-    BadEndpoint {
-        /// The endpoint.
-        endpoint: String,
-    },
-    /// Bad input (a token file, a range, a run id).
-    #[error("{0}")]
-    Input(String),
-    /// Spawning or reaping an agent failed.
-    #[error(transparent)]
-    Run(#[from] swarm_runtime::run::RunError),
-}
-
-pub(crate) fn ipc(what: impl Into<String>, e: impl std::fmt::Debug) -> LinkError {
-    LinkError::Ipc {
-        what: what.into(),
-        detail: format!("{e:?}"),
-    }
-}
 
 /// Discovery lists every service of the run: often while the link comes up, then rarely.
 const DISCOVER_FAST: Duration = Duration::from_millis(20);
@@ -82,13 +45,13 @@ impl SwarmLink {
         let config = swarm_world::protocol::DroneLayout::world(run_id, drone, false)
             .and_then(|l| l.config(run_id))
             .map_err(|e| LinkError::Input(e.to_string()))?;
-        let name = NodeName::new(node_name).map_err(|e| ipc("node name", e))?;
+        let name = NodeName::new(node_name).ipc("node name")?;
         let node = NodeBuilder::new()
             .name(&name)
             .config(&config)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
-            .map_err(|e| ipc("create the link's node", e))?;
+            .ipc("create the link's node")?;
         let zc = zconfig::config(endpoints)?;
         let carrier = ZenohCarrier::create(zc).map_err(|e| LinkError::Zenoh {
             what: "open the session".into(),
@@ -100,9 +63,7 @@ impl SwarmLink {
         if std::env::var_os("SWARM_LINK_MONITOR").is_some() {
             link = link.with_monitoring();
         }
-        let wake = link
-            .listener()
-            .map_err(|e| ipc("create the link's wake", e))?;
+        let wake = link.listener().ipc("create the link's wake")?;
         Ok(SwarmLink {
             link,
             wake,

@@ -24,13 +24,13 @@ use iceoryx2::service::port_factory::publish_subscribe;
 use swarm_world::protocol::{self, Command, SenseFrame};
 
 use crate::link::filter;
-use crate::link::runner::{ipc, LinkError, SwarmLink};
+use crate::link::runner::{LinkError, SwarmLink};
 use crate::link::zconfig::Endpoints;
+use swarm_world::IpcContext;
 
 /// Arguments of `swarm link --listen`.
 #[derive(Debug, Clone)]
 pub struct WorldSideArgs {
-    /// Run id.
     pub run_id: String,
     /// The remote drones this link carries (one, as `swarm run` spawns it).
     pub drones: Vec<u32>,
@@ -84,44 +84,39 @@ pub fn run(args: &WorldSideArgs) -> Result<(), LinkError> {
         args.poll,
     )?;
     let node = link.node();
-    let wake_name = protocol::wake(drone).map_err(|e| ipc("wake name", e))?;
+    let wake_name = protocol::wake(drone).ipc("wake name")?;
     let deadline = Instant::now() + ATTACH_TIMEOUT;
     let wake_service = retry(deadline, || node.service_builder(&wake_name).event().open())
-        .map_err(|e| {
-            ipc(
-                "open the drone's wake (is the world of this run running?)",
-                e,
-            )
-        })?;
-    let tick_name = protocol::tick(drone).map_err(|e| ipc("tick name", e))?;
+        .ipc("open the drone's wake (is the world of this run running?)")?;
+    let tick_name = protocol::tick(drone).ipc("tick name")?;
     let tick = retry(deadline, || node.service_builder(&tick_name).event().open())
-        .map_err(|e| ipc("open the drone's tick", e))?
+        .ipc("open the drone's tick")?
         .listener_builder()
         .create()
-        .map_err(|e| ipc("listen on the drone's tick", e))?;
+        .ipc("listen on the drone's tick")?;
     let mut ports = Vec::new();
     for &d in &args.drones {
-        let cmd_name = protocol::cmd(d).map_err(|e| ipc("cmd name", e))?;
-        let sense_name = protocol::sense(d).map_err(|e| ipc("sense name", e))?;
+        let cmd_name = protocol::cmd(d).ipc("cmd name")?;
+        let sense_name = protocol::sense(d).ipc("sense name")?;
         let cmd = retry(deadline, || {
             node.service_builder(&cmd_name)
                 .publish_subscribe::<Command>()
                 .open()
         })
-        .map_err(|e| ipc(format!("open drone {d}'s cmd"), e))?
+        .ipc_for(d, "open cmd")?
         .subscriber_builder()
         .create()
-        .map_err(|e| ipc(format!("subscribe drone {d}'s cmd"), e))?;
+        .ipc_for(d, "subscribe cmd")?;
         let sense = retry(deadline, || {
             node.service_builder(&sense_name)
                 .publish_subscribe::<SenseFrame>()
                 .open()
         })
-        .map_err(|e| ipc(format!("open drone {d}'s sense"), e))?;
+        .ipc_for(d, "open sense")?;
         let wake = wake_service
             .notifier_builder()
             .create()
-            .map_err(|e| ipc("notify the drone's wake", e))?;
+            .ipc("notify the drone's wake")?;
         ports.push(Drone {
             id: d,
             cmd,
@@ -163,5 +158,5 @@ pub fn run(args: &WorldSideArgs) -> Result<(), LinkError> {
 
 /// `3`, or `3-5` for several: the link node's name.
 fn filter_name(drones: &[u32]) -> String {
-    swarm_runtime::remote::range_text(drones)
+    swarm_runtime::plan::remote::range_text(drones)
 }

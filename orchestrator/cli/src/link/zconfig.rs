@@ -1,7 +1,7 @@
 //! The zenoh session of a link: a peer that only listens (the world's host) or only
 //! connects (the agents' host) to the endpoints given, with multicast and gossip scouting
 //! off, so it meets no session but its counterpart's.
-use crate::link::runner::LinkError;
+use crate::link::error::LinkError;
 
 /// Where the session goes.
 pub enum Endpoints<'a> {

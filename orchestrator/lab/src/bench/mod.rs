@@ -82,7 +82,6 @@ pub struct BenchPlan {
     pub agents: Vec<usize>,
     /// Ticks per case.
     pub ticks: u64,
-    /// Policies.
     pub policies: Vec<BenchPolicy>,
     /// Wake-up strategies (yield window µs; 0 = pure event wait).
     pub wake_yield_us: Vec<u32>,
@@ -103,7 +102,6 @@ pub struct BenchRow {
     pub policy: String,
     /// Wake-up yield window, µs.
     pub wake_yield_us: u32,
-    /// Agents.
     pub agents: usize,
     /// Multi-process tick p50, ms (first frame out → last command in).
     pub tick_p50_ms: f64,
@@ -163,15 +161,11 @@ pub struct BenchRow {
 /// A case failed.
 #[derive(Debug, thiserror::Error)]
 pub enum BenchError {
-    /// Scenario.
     #[error(transparent)]
     Scenario(#[from] swarm_world::scenario::ScenarioError),
-    /// Run.
     #[error("{policy} with {agents} agents: {source}")]
     Run {
-        /// Policy.
         policy: String,
-        /// Agents.
         agents: usize,
         /// Cause.
         #[source]
@@ -180,11 +174,10 @@ pub enum BenchError {
     /// A refused `--agent-cmd` for this N.
     #[error("with {agents} agents: {source}")]
     AgentCmd {
-        /// Agents.
         agents: usize,
         /// Cause.
         #[source]
-        source: swarm_runtime::agents::AgentCmdError,
+        source: swarm_runtime::plan::AgentCmdError,
     },
     /// Output.
     #[error("writing {path}: {source}")]
@@ -241,13 +234,13 @@ fn fly(
     let agents = if in_process {
         Default::default()
     } else {
-        swarm_runtime::faults::agent_plan(None, &plan.agent_cmd, n)
+        swarm_runtime::plan::agent_plan(None, &plan.agent_cmd, n)
             .map_err(|source| BenchError::AgentCmd { agents: n, source })?
     };
-    let sup = run::Supervision {
+    let sup = swarm_runtime::plan::Supervision {
         realtime_hz: plan.realtime_hz.filter(|_| !in_process),
         agents,
-        ..run::Supervision::default()
+        ..swarm_runtime::plan::Supervision::default()
     };
     let tag = if in_process { "in" } else { "multi" };
     let opts = RunOptions {
@@ -311,7 +304,11 @@ fn write_probe(
         .map_err(std::io::Error::other)
         .and_then(|bytes| std::fs::write(&file, bytes))
     {
-        eprintln!("swarm bench: cannot write {}: {e}", file.display());
+        eprintln!(
+            "{} bench: cannot write {}: {e}",
+            swarm_runtime::provenance::program(),
+            file.display()
+        );
     }
 }
 

@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 
 use hdrhistogram::Histogram;
 use serde_json::Value;
+use swarm_runtime::metrics::timing::Stage;
 use swarm_world::protocol::report::{Event, TickRecord, DRONE_ARRIVED, DRONE_LOST, DRONE_REMOVED};
 use swarm_world::scenario::Scenario;
 
@@ -86,7 +87,7 @@ pub(crate) struct RecData {
     pub series: Vec<TickPoint>,
     pub t_end_s: f64,
     /// Latency per stage, ns.
-    pub latency: BTreeMap<&'static str, Histogram<u64>>,
+    pub latency: BTreeMap<Stage, Histogram<u64>>,
     pub events: Vec<RecordedEvent>,
     pub events_total: u64,
     pub event_counts: BTreeMap<String, u64>,
@@ -168,7 +169,7 @@ fn collect_recording(path: &Path, expected_ticks: u64, dt_s: f64) -> Result<RecD
         dt_s,
         ..RecData::default()
     };
-    for s in plots::LATENCY_STAGES {
+    for s in Stage::ALL {
         d.latency.insert(s, histogram());
     }
     let mut traj_stride = 1u64;
@@ -214,14 +215,9 @@ fn collect_recording(path: &Path, expected_ticks: u64, dt_s: f64) -> Result<RecD
             if matches!(dr.status, DRONE_LOST | DRONE_REMOVED) {
                 lost += 1;
             }
-            let [out, compute, back, round_trip] = record::stages_ns(&dr.timestamps_ns);
-            for (stage, v) in [
-                ("transport_out", out),
-                ("compute", compute),
-                ("transport_back", back),
-                ("round_trip", round_trip),
-            ] {
-                if let (Some(v), Some(h)) = (v, d.latency.get_mut(stage)) {
+            let stages = record::stages_ns(&dr.timestamps_ns);
+            for stage in Stage::ALL {
+                if let (Some(v), Some(h)) = (stages.get(stage), d.latency.get_mut(&stage)) {
                     let _ = h.record(v.max(1));
                 }
             }
@@ -229,11 +225,14 @@ fn collect_recording(path: &Path, expected_ticks: u64, dt_s: f64) -> Result<RecD
         if t.world_step_ns > 0 {
             let _ = d
                 .latency
-                .get_mut("world_step")
+                .get_mut(&Stage::WorldStep)
                 .map(|h| h.record(t.world_step_ns));
         }
         if t.makespan_ns > 0 {
-            let _ = d.latency.get_mut("tick").map(|h| h.record(t.makespan_ns));
+            let _ = d
+                .latency
+                .get_mut(&Stage::Tick)
+                .map(|h| h.record(t.makespan_ns));
         }
         for e in &t.events {
             match e {

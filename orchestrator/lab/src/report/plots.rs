@@ -3,6 +3,7 @@ use std::collections::BTreeMap;
 
 use hdrhistogram::Histogram;
 use plotters::prelude::*;
+use swarm_runtime::metrics::timing::Stage;
 use swarm_world::protocol::report::{DRONE_ARRIVED, DRONE_LOST, DRONE_REMOVED};
 use swarm_world::scenario::{Obstacle, Scenario};
 
@@ -490,29 +491,14 @@ pub(super) fn stage_color(stage: &str) -> RGBColor {
     }
 }
 
-/// The latency stages the report shows, in their order (the pipeline's, then the world's).
-pub(super) const LATENCY_STAGES: [&str; 6] = [
-    "transport_out",
-    "compute",
-    "transport_back",
-    "round_trip",
-    "world_step",
-    "tick",
-];
-
 /// Latency distributions per stage: share of samples per log-spaced bin (µs).
-pub(super) fn latency(stages: &BTreeMap<&'static str, Histogram<u64>>, width: u32) -> Plot {
-    let mut present: Vec<(&str, &Histogram<u64>)> = stages
+/// Stages in [`Stage::ALL`]'s order (the map's own).
+pub(super) fn latency(stages: &BTreeMap<Stage, Histogram<u64>>, width: u32) -> Plot {
+    let present: Vec<(&str, &Histogram<u64>)> = stages
         .iter()
         .filter(|(_, h)| !h.is_empty())
-        .map(|(k, h)| (*k, h))
+        .map(|(k, h)| (k.name(), h))
         .collect();
-    present.sort_by_key(|(k, _)| {
-        LATENCY_STAGES
-            .iter()
-            .position(|o| o == k)
-            .unwrap_or(LATENCY_STAGES.len())
-    });
     if present.is_empty() {
         return Err("not profiled".into());
     }

@@ -1,5 +1,6 @@
 use std::path::Path;
 
+use super::html::{num, us};
 use super::*;
 use swarm_runtime::metrics::MetricsAccumulator;
 use swarm_runtime::record::synthetic::{synthetic_scenario, synthetic_ticks};
@@ -73,6 +74,78 @@ fn assert_self_contained(html: &str) {
     assert!(!html.contains("url("), "external CSS resource");
 }
 
+/// The value of the card titled `key`.
+fn card_value<'h>(html: &'h str, key: &str) -> &'h str {
+    let title = format!("<div class=\"k\">{key}</div><div class=\"v");
+    let at = html.find(&title).unwrap_or_else(|| panic!("no {key} card"));
+    let value = &html[at + title.len()..];
+    let value = &value[value.find('>').expect("value") + 1..];
+    &value[..value.find("</div>").expect("value end")]
+}
+
+/// The header, cards, metrics table and percentiles show `m`'s figures.
+fn assert_shows_metrics(html: &str, m: &Value) {
+    let u = |k: &str| m[k].as_u64().unwrap_or_else(|| panic!("{k} in {m}"));
+    let (drones, arrived, ticks) = (u("drones"), u("arrived"), u("ticks"));
+    assert!(
+        html.contains(&format!("Silent Swarm run report · {drones} drones · ")),
+        "drone count in the facts"
+    );
+    assert!(html.contains(&format!("<b>{arrived}/{drones}</b> arrived")));
+    assert_eq!(card_value(html, "Arrived"), format!("{arrived} / {drones}"));
+    assert_eq!(card_value(html, "Ticks"), ticks.to_string());
+    let lost = u("lost_agents");
+    assert_eq!(card_value(html, "Lost agents"), lost.to_string());
+    let min_sep = m["min_separation_m"].as_f64().expect("a pair flew");
+    let min_sep = format!("{} m", num(min_sep));
+    assert!(html.contains(&format!("min separation <b>{min_sep}</b>")));
+    assert_eq!(card_value(html, "Min separation"), min_sep);
+    let digest = m["digest"].as_str().unwrap();
+    assert!(html.contains(&format!(
+        "digest <code title=\"{digest}\">{}</code>",
+        &digest[..16]
+    )));
+    for key in [
+        "drones",
+        "ticks",
+        "arrived",
+        "collisions_drone_drone",
+        "lost_agents",
+    ] {
+        let row = format!(
+            "<td class=\"key\">{key}</td><td class=\"n\">{}</td>",
+            m[key]
+        );
+        assert!(html.contains(&row), "metrics row {row}");
+    }
+    let row = format!("<td class=\"key\">digest</td><td class=\"wrap\">{digest}</td>");
+    assert!(html.contains(&row), "metrics row {row}");
+    let stages = m["latency_us"].as_object().expect("latency_us");
+    assert!(stages.contains_key("tick"), "{stages:?}");
+    for (stage, p) in stages {
+        let f = |k: &str| p[k].as_f64().unwrap();
+        let row = format!(
+            " {}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td>",
+            stage.replace('_', " "),
+            p["count"],
+            us(f("p50")),
+            us(f("p90")),
+            us(f("p99"))
+        );
+        assert!(html.contains(&row), "percentiles row {row}");
+    }
+}
+
+/// Each plot is drawn (an inline SVG, not a "none" box) under its title.
+fn assert_plots_drawn(html: &str, titles: &[&str]) {
+    for t in titles {
+        assert!(
+            html.contains(&format!("<h3>{t}</h3><figure><svg")),
+            "no {t} plot"
+        );
+    }
+}
+
 #[test]
 fn report_is_self_contained_and_complete() {
     let dir = tempfile::tempdir().unwrap();
@@ -96,6 +169,51 @@ fn report_is_self_contained_and_complete() {
     assert!(html.contains("&lt;script&gt;alert(1)&lt;/script&gt; &amp; co"));
     // Six SVGs: two views, separation, arrivals, latency, timeline.
     assert_eq!(html.matches("<svg").count(), 6, "{}", html.len());
+    assert_plots_drawn(
+        &html,
+        &[
+            "From above (x–y)",
+            "From the side (x–z)",
+            "Minimum distances",
+            "Arrivals and losses",
+            "Distribution",
+        ],
+    );
+    let m: Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("metrics.json")).unwrap()).unwrap();
+    let events = &html[html.find("<h2>Faults and events</h2>").expect("events")..];
+    let events = &events[..events.find("</section>").unwrap()];
+    assert!(events.contains("<figure><svg"), "no timeline");
+    let arrived = m["arrived"].as_u64().unwrap();
+    assert!(arrived > 0, "the synthetic drones arrive");
+    for count in [
+        format!("arrived × {arrived}"),
+        "fault.kill × 1".into(),
+        "fault.stall × 1".into(),
+    ] {
+        assert!(events.contains(&count), "{count}");
+    }
+    assert!(
+        events.contains("<td class=\"n\">12</td>"),
+        "the stall's tick"
+    );
+    assert!(events.contains("fault.stall</td><td>drone=2, ticks=15</td>"));
+    assert!(events.contains("fault.kill</td><td>drone=1, signal=SIGKILL</td>"));
+    assert_eq!(m["drones"], 6);
+    assert_eq!(m["ticks"], 260);
+    assert_shows_metrics(&html, &m);
+    // One legend entry per drone of the run, and no other; as many arrived as counted.
+    for i in 0..6 {
+        assert!(html.contains(&format!("</span>drone {i} · ")), "drone {i}");
+    }
+    assert!(!html.contains("</span>drone 6 · "));
+    let arrived_in_legend = html.matches(" · arrived</span>").count() as u64;
+    assert_eq!(arrived_in_legend, arrived);
+    let obstacles = synthetic_scenario(6).obstacles.len();
+    assert!(obstacles > 0);
+    assert!(html.contains(&format!(
+        "<p class=\"cap\">6 drones · {obstacles} obstacles"
+    )));
 }
 
 #[test]
@@ -149,8 +267,15 @@ fn report_of_a_cut_recording_says_so() {
     let bytes = std::fs::read(&p).unwrap();
     std::fs::write(&p, &bytes[..bytes.len() / 2]).unwrap();
     let html = render_report(dir.path()).unwrap();
-    assert!(html.contains("The recording is incomplete"));
-    assert!(html.contains("<svg"));
+    let note = "The recording is incomplete (the run was cut short or the file truncated): ";
+    let at = html.find(note).expect("the incomplete note") + note.len();
+    let read: u64 = html[at..].split(' ').next().unwrap().parse().unwrap();
+    assert!(0 < read && read < 300, "{read} of 300 ticks read");
+    assert!(html.contains(&format!("<td class=\"key\">ticks</td><td>{read}</td>")));
+    assert!(html.contains("<span class=\"bad\">incomplete</span>"));
+    // The metrics are whole: the figures are the run's, the plots those of what was read.
+    assert_eq!(card_value(&html, "Ticks"), "300");
+    assert_plots_drawn(&html, &["From above (x–y)", "Minimum distances"]);
 }
 
 #[test]

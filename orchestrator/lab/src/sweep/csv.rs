@@ -3,16 +3,54 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use swarm_runtime::metrics::monitor::{IntentionStats, LossRecord};
 use swarm_runtime::metrics::{Metrics, Percentiles};
-use swarm_runtime::monitor_metrics::IntentionStats;
 use swarm_runtime::provenance::Provenance;
 
 use super::grid::Case;
 use super::{io, SweepError};
 
+/// A column of losses.csv after `case`: its name and its text for one loss.
+type LossColumn = (&'static str, fn(&LossRecord) -> String);
+
+fn opt<T: ToString>(v: Option<T>) -> String {
+    v.map_or(String::new(), |x| x.to_string())
+}
+
+/// losses.csv's columns after `case`, defined once for its header and its rows.
+const LOSS_COLUMNS: &[LossColumn] = &[
+    ("tick", |l| l.tick.to_string()),
+    ("a", |l| l.a.to_string()),
+    ("b", |l| l.b.to_string()),
+    ("distance_m", |l| l.distance_m.to_string()),
+    ("violated_at_loss", |l| l.violated_at_loss.to_string()),
+    ("last_violation_tick", |l| opt(l.last_violation_tick)),
+    ("conditions_held", |l| l.conditions_held.to_string()),
+    ("min_legs_distance_m", |l| opt(l.min_legs_distance_m)),
+    ("class", |l| l.class.name().to_string()),
+    ("onset_tick", |l| opt(l.onset_tick)),
+    ("episode_ticks", |l| l.episode_ticks.to_string()),
+    ("episode_min_distance_m", |l| {
+        l.episode_min_distance_m.to_string()
+    }),
+    ("clearance_violation", |l| l.clearance_violation.to_string()),
+];
+
 /// The header of losses.csv.
-pub(super) const LOSSES_HEADER: &str =
-    "case,tick,a,b,distance_m,violated_at_loss,last_violation_tick,conditions_held,min_legs_distance_m,class,onset_tick,episode_ticks,episode_min_distance_m,clearance_violation";
+pub(super) fn losses_header() -> String {
+    std::iter::once("case")
+        .chain(LOSS_COLUMNS.iter().map(|c| c.0))
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+/// One line of losses.csv: case `case`'s loss `l`.
+pub(super) fn loss_line(case: &str, l: &LossRecord) -> String {
+    std::iter::once(csv_field(case))
+        .chain(LOSS_COLUMNS.iter().map(|c| c.1(l)))
+        .collect::<Vec<_>>()
+        .join(",")
+}
 
 pub(super) const ID_COLUMNS: [&str; 9] = [
     "case", "family", "param", "value", "policy", "agents", "seed", "mode", "wall_s",

@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use super::csv::{csv_field, parse_csv_line, read_results, Row, LOSSES_HEADER};
+use super::csv::{csv_field, losses_header, parse_csv_line, read_results, Row};
 use super::plots::write_summary;
 use super::shard::{Manifest, ShardSpec};
 use super::{io, SweepError};
@@ -56,7 +56,7 @@ fn read_shard(dir: &Path) -> Result<Shard, SweepError> {
         Ok(text) => {
             let mut lines = text.lines();
             if let Some(h) = lines.next() {
-                if h != LOSSES_HEADER {
+                if h != losses_header() {
                     return Err(bad(&lpath, "its columns differ from this version's".into()));
                 }
             }
@@ -172,7 +172,7 @@ pub fn merge(out: &Path, dirs: &[PathBuf]) -> Result<MergeOutcome, SweepError> {
         .collect::<Vec<_>>()
         .join(",")
         + "\n";
-    let mut ltext = format!("{LOSSES_HEADER}\n");
+    let mut ltext = format!("{}\n", losses_header());
     let mut rows = Vec::new();
     let mut missing = Vec::new();
     for c in &manifest.grid {

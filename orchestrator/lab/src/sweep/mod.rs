@@ -74,6 +74,8 @@ pub struct SweepArgs {
     pub quiet: bool,
     /// Only this slice of the grid.
     pub shard: Option<ShardSpec>,
+    /// Keep cases whose outcome is `agents_lost` as results (otherwise they fail).
+    pub allow_lost_agents: bool,
 }
 
 /// The command line of `swarm sweep`: a sweep file, or `merge`.
@@ -102,6 +104,10 @@ pub struct SweepCli {
     /// join the folders with `swarm sweep merge`.
     #[arg(long, value_name = "K/N")]
     pub shard: Option<ShardSpec>,
+    /// Keep cases whose outcome is `agents_lost` (an agent lost without an injected fault)
+    /// as results instead of failing them.
+    #[arg(long)]
+    pub allow_lost_agents: bool,
 }
 
 /// `swarm sweep merge`.
@@ -133,6 +139,7 @@ impl SweepCli {
             jobs: self.jobs,
             quiet: self.quiet,
             shard: self.shard,
+            allow_lost_agents: self.allow_lost_agents,
         })
     }
 }

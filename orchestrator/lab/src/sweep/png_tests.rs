@@ -58,6 +58,7 @@ fn a_sweep_summary_writes_a_300_dpi_png_per_svg() {
         jobs: Some(2),
         quiet: true,
         shard: None,
+        allow_lost_agents: false,
     };
     let done = sweep(&args, &Arc::new(PolicyRegistry::builtin())).expect("sweep");
     assert_eq!((done.cases, done.failed), (4, 0));

@@ -10,7 +10,9 @@ use rayon::prelude::*;
 use swarm_agent::PolicyRegistry;
 use swarm_runtime::metrics::{Metrics, MetricsAccumulator};
 
-use super::csv::{csv_field, metric_columns, read_results, row_for, ID_COLUMNS, LOSSES_HEADER};
+use super::csv::{
+    csv_field, loss_line, losses_header, metric_columns, read_results, row_for, ID_COLUMNS,
+};
 use super::grid::{plan, Case};
 use super::plots::write_summary;
 use super::shard::{Manifest, ShardSpec};
@@ -55,7 +57,7 @@ fn run_processes(
         record_frames: false,
         registry: registry.clone(),
     };
-    let sup = swarm_runtime::run::Supervision {
+    let sup = swarm_runtime::plan::Supervision {
         agents: case.agent_plan()?,
         ..Default::default()
     };
@@ -162,7 +164,7 @@ pub fn sweep(args: &SweepArgs, registry: &Arc<PolicyRegistry>) -> Result<SweepOu
         .open(&losses)
         .map_err(io(&losses))?;
     if losses_new {
-        writeln!(lfile, "{LOSSES_HEADER}").map_err(io(&losses))?;
+        writeln!(lfile, "{}", losses_header()).map_err(io(&losses))?;
     }
     let bar = indicatif::ProgressBar::new(todo.len() as u64);
     // A log (not a terminal) gets one plain line per case instead of a bar.
@@ -175,7 +177,12 @@ pub fn sweep(args: &SweepArgs, registry: &Arc<PolicyRegistry>) -> Result<SweepOu
         if plain {
             let mut n = finished.lock().unwrap_or_else(|p| p.into_inner());
             *n += 1;
-            eprintln!("swarm sweep {name} [{}/{}] {what} {key}", *n, todo.len());
+            eprintln!(
+                "{} sweep {name} [{}/{}] {what} {key}",
+                swarm_runtime::provenance::program(),
+                *n,
+                todo.len()
+            );
         }
     };
     bar.set_style(
@@ -192,32 +199,28 @@ pub fn sweep(args: &SweepArgs, registry: &Arc<PolicyRegistry>) -> Result<SweepOu
         "in-process"
     };
     let finish_case = |case: &Case, r: Result<(Metrics, f64), SweepError>| {
+        let r = r.and_then(|(m, wall)| {
+            if m.outcome == swarm_runtime::metrics::outcome::Outcome::AgentsLost
+                && !args.allow_lost_agents
+            {
+                let each: Vec<String> = m.agents_failed.iter().map(ToString::to_string).collect();
+                return Err(SweepError::Run {
+                    case: case.key.clone(),
+                    message: format!(
+                        "outcome agents_lost: {} (not a result; fix the agent, or pass --allow-lost-agents)",
+                        each.join("; ")
+                    ),
+                });
+            }
+            Ok((m, wall))
+        });
         match r {
             Ok((m, wall)) => {
                 let row = row_for(case, mode, wall, &m, &columns);
                 let line: Vec<String> = row.iter().map(|s| csv_field(s)).collect();
                 let mut g = sinks.lock().unwrap_or_else(|p| p.into_inner());
                 for l in &m.monitor.loss_records {
-                    let _ = writeln!(
-                        g.1,
-                        "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-                        csv_field(&case.key),
-                        l.tick,
-                        l.a,
-                        l.b,
-                        l.distance_m,
-                        l.violated_at_loss,
-                        l.last_violation_tick
-                            .map_or(String::new(), |t| t.to_string()),
-                        l.conditions_held,
-                        l.min_legs_distance_m
-                            .map_or(String::new(), |d| d.to_string()),
-                        l.class.name(),
-                        l.onset_tick.map_or(String::new(), |t| t.to_string()),
-                        l.episode_ticks,
-                        l.episode_min_distance_m,
-                        l.clearance_violation,
-                    );
+                    let _ = writeln!(g.1, "{}", loss_line(&case.key, l));
                 }
                 let _ = g.1.flush();
                 // Written last: a case is done only once its row is in results.csv.
@@ -227,7 +230,7 @@ pub fn sweep(args: &SweepArgs, registry: &Arc<PolicyRegistry>) -> Result<SweepOu
                 log_case(&case.key, &format!("done ({wall:.2} s)"));
             }
             Err(e) => {
-                bar.suspend(|| eprintln!("swarm sweep: {e}"));
+                bar.suspend(|| eprintln!("{} sweep: {e}", swarm_runtime::provenance::program()));
                 log_case(&case.key, "FAILED");
                 *failed.lock().unwrap_or_else(|p| p.into_inner()) += 1;
             }

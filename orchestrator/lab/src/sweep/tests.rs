@@ -63,6 +63,7 @@ fn tiny_sweep_writes_rows_and_resumes() {
         jobs: Some(2),
         quiet: true,
         shard: None,
+        allow_lost_agents: false,
     };
     let registry = Arc::new(PolicyRegistry::builtin());
     let first = sweep(&args, &registry).expect("sweep");
@@ -149,6 +150,7 @@ fn three_shards_merged_equal_the_unsharded_sweep_in_any_order() {
             jobs: Some(2),
             quiet: true,
             shard,
+            allow_lost_agents: false,
         };
         sweep(&args, &registry).expect("sweep")
     };
@@ -231,6 +233,7 @@ fn three_shards_merged_equal_the_unsharded_sweep_in_any_order() {
         jobs: Some(1),
         quiet: true,
         shard: Some(ShardSpec { k: 2, n: 3 }),
+        allow_lost_agents: false,
     };
     let e = sweep(&args, &registry).expect_err("another shard's folder");
     assert!(e.to_string().contains("choose another --out"), "{e}");

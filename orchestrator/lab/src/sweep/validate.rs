@@ -75,13 +75,13 @@ pub fn validate(file: &Path, cases: &[Case]) -> Result<(), SweepError> {
 
 impl Case {
     /// The case's `[[agents]]` (user agent commands), checked against its drone count.
-    pub fn agent_plan(&self) -> Result<swarm_runtime::agents::AgentPlan, SweepError> {
+    pub fn agent_plan(&self) -> Result<swarm_runtime::plan::AgentPlan, SweepError> {
         let n = self.scenario()?.drones();
         let origin = Path::new(&self.origin);
-        let specs = swarm_runtime::agents::scenario_agent_specs_str(&self.scenario_text, origin, n)
-            .and_then(|sc| swarm_runtime::agents::launchers(&sc, &[]));
+        let specs = swarm_runtime::plan::scenario_agent_specs_str(&self.scenario_text, origin, n)
+            .and_then(|sc| swarm_runtime::plan::launchers(&sc, &[]));
         specs
-            .map(|launchers| swarm_runtime::agents::AgentPlan {
+            .map(|launchers| swarm_runtime::plan::AgentPlan {
                 launchers,
                 sandbox: None,
                 unconfined: Default::default(),

@@ -6,9 +6,9 @@ use std::os::unix::process::ExitStatusExt;
 use std::path::{Path, PathBuf};
 use std::process::ExitStatus;
 
-use swarm_world::protocol::{Event, TickRecord};
+use swarm_world::protocol::{Event, FaultKind, Rejection, TickRecord};
 
-use super::AgentPlan;
+use crate::plan::AgentPlan;
 
 /// How the last agent process of a drone ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -33,7 +33,7 @@ pub struct AgentWatch {
     /// The loss came from an injected fault (kill, stall, random kill): not the agent's fault.
     by_fault: Vec<bool>,
     /// Rejected commands: count and the first reason.
-    rejected: Vec<(u64, String)>,
+    rejected: Vec<(u64, Option<Rejection>)>,
 }
 
 impl AgentWatch {
@@ -44,7 +44,7 @@ impl AgentWatch {
             last_answer: vec![None; n],
             lost: vec![None; n],
             by_fault: vec![false; n],
-            rejected: vec![(0, String::new()); n],
+            rejected: vec![(0, None); n],
         }
     }
 
@@ -60,10 +60,10 @@ impl AgentWatch {
             match e {
                 Event::FaultInjected { fault, drone, .. } => {
                     if let Some(f) = self.by_fault.get_mut(*drone as usize) {
-                        match fault.as_str() {
-                            "kill" | "stall" => *f = true,
+                        match fault {
+                            FaultKind::Kill | FaultKind::Stall => *f = true,
                             // A fresh process: its own record starts now.
-                            "restart" => {
+                            FaultKind::Restart => {
                                 *f = false;
                                 self.answered[*drone as usize] = false;
                             }
@@ -84,7 +84,7 @@ impl AgentWatch {
                 Event::CommandRejected { drone, reason } => {
                     if let Some((n, first)) = self.rejected.get_mut(*drone as usize) {
                         if *n == 0 {
-                            first.clone_from(reason);
+                            *first = Some(*reason);
                         }
                         *n += 1;
                     }
@@ -134,7 +134,8 @@ impl AgentWatch {
             };
             let rejected = match &self.rejected[d] {
                 (0, _) => None,
-                (n, first) => Some(format!("had {n} command(s) rejected (first: {first})")),
+                (n, Some(first)) => Some(format!("had {n} command(s) rejected (first: {first})")),
+                (n, None) => Some(format!("had {n} command(s) rejected")),
             };
             let parts: Vec<String> = what.into_iter().chain(rejected).collect();
             if parts.is_empty() {
@@ -229,7 +230,7 @@ mod tests {
             false,
             vec![
                 Event::FaultInjected {
-                    fault: "kill".into(),
+                    fault: FaultKind::Kill,
                     drone: 0,
                     detail: String::new(),
                 },

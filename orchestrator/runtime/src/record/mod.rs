@@ -131,7 +131,6 @@ pub enum RecordError {
     Json {
         /// The recording.
         path: PathBuf,
-        /// The topic.
         topic: String,
         /// The error.
         #[source]
@@ -252,7 +251,7 @@ struct TimingMsg {
     drones: Vec<DroneTiming>,
 }
 
-pub use crate::timing::{stages_ns, STAGES};
+pub use crate::metrics::timing::{stages_ns, DroneStagesNs, Stage};
 
 fn max_opt(a: Option<u64>, b: Option<u64>) -> Option<u64> {
     match (a, b) {
@@ -532,11 +531,11 @@ impl Recorder {
         };
         for (i, d) in record.drones.iter().enumerate() {
             let ts = &d.timestamps_ns;
-            let [out, compute, back, round_trip] = stages_ns(ts);
-            timing.max_transport_out_ns = max_opt(timing.max_transport_out_ns, out);
-            timing.max_compute_ns = max_opt(timing.max_compute_ns, compute);
-            timing.max_transport_back_ns = max_opt(timing.max_transport_back_ns, back);
-            timing.max_round_trip_ns = max_opt(timing.max_round_trip_ns, round_trip);
+            let st = stages_ns(ts);
+            timing.max_transport_out_ns = max_opt(timing.max_transport_out_ns, st.transport_out);
+            timing.max_compute_ns = max_opt(timing.max_compute_ns, st.compute);
+            timing.max_transport_back_ns = max_opt(timing.max_transport_back_ns, st.transport_back);
+            timing.max_round_trip_ns = max_opt(timing.max_round_trip_ns, st.round_trip);
             if per_drone {
                 timing.drones.push(DroneTiming {
                     drone: i,
@@ -544,10 +543,10 @@ impl Recorder {
                     agent_recv_ns: ts[1],
                     agent_done_ns: ts[2],
                     world_recv_ns: ts[3],
-                    transport_out_ns: out,
-                    compute_ns: compute,
-                    transport_back_ns: back,
-                    round_trip_ns: round_trip,
+                    transport_out_ns: st.transport_out,
+                    compute_ns: st.compute,
+                    transport_back_ns: st.transport_back,
+                    round_trip_ns: st.round_trip,
                 });
             }
         }

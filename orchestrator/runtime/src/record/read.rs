@@ -66,7 +66,6 @@ impl ReadStatus {
 /// One message as read from the file.
 #[derive(Debug, Clone, Copy)]
 pub struct RawMessage<'a> {
-    /// Its topic.
     pub topic: &'a str,
     /// Log time (simulated time), ns.
     pub log_time_ns: u64,
@@ -77,7 +76,6 @@ pub struct RawMessage<'a> {
 /// A message of `/world/events`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RecordedEvent {
-    /// Tick.
     pub tick: u64,
     /// Simulated time, seconds.
     pub sim_time_s: f64,

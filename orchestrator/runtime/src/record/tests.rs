@@ -303,7 +303,7 @@ fn the_scene_draws_every_bend_of_a_k_bend_path_and_the_recording_keeps_them() {
     );
     // The drone's sphere and one per bend.
     assert_eq!(d0["spheres"].as_array().unwrap().len(), 4);
-    // A one-bend drone draws as before.
+    // A one-bend drone draws one line of three points (position, bend, goal).
     let d1 = &v["entities"][4];
     assert_eq!(d1["lines"][0]["points"].as_array().unwrap().len(), 3);
     // The recording round-trips the later bends.

@@ -6,10 +6,36 @@ use iceoryx2::prelude::ipc;
 use iceoryx2::sample::Sample;
 use swarm_world::protocol::CONTROL_AGENT_KILLED;
 use swarm_world::protocol::{codec, Control, ReportBody, TickRecord, TickReport};
+use swarm_world::IpcContext;
 
 use super::Supervisor;
 use crate::error::RunError;
 use crate::sink::TickSink;
+
+/// The longest pauses between new tick records, for `supervision.json`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct GapStats {
+    /// Longest wall time between two consecutive new tick records while the world lived,
+    /// seconds.
+    pub longest_gap_s: f64,
+    /// The tick that ended the longest gap.
+    pub longest_gap_tick: u64,
+    /// Longest wall time from a world's death to the restarted world's first new tick.
+    pub longest_restart_s: f64,
+}
+
+impl GapStats {
+    /// The record of `tick` came `gap` seconds after the previous new one (`after_tick`:
+    /// there was one); `restarted`: the world was restarted in between.
+    fn observe(&mut self, gap: f64, tick: u64, restarted: bool, after_tick: bool) {
+        if restarted {
+            self.longest_restart_s = self.longest_restart_s.max(gap);
+        } else if after_tick && gap > self.longest_gap_s {
+            self.longest_gap_s = gap;
+            self.longest_gap_tick = tick;
+        }
+    }
+}
 
 impl Supervisor<'_> {
     /// Reads the world's reports until the run is done, executing the fault plan.
@@ -19,12 +45,7 @@ impl Supervisor<'_> {
         let mut next_exit_check = Instant::now();
         loop {
             let mut idle = true;
-            while let Some(sample) = self
-                .ports
-                .report
-                .receive()
-                .map_err(|e| crate::error::ipc("receive report", e))?
-            {
+            while let Some(sample) = self.ctx.ports.report.receive().ipc("receive report")? {
                 idle = false;
                 let Some((header_tick, body)) = self.open(sample)? else {
                     continue;
@@ -37,13 +58,15 @@ impl Supervisor<'_> {
                             break;
                         }
                     }
-                    ReportBody::Checkpoint(bytes) => self.resume.checkpoint(header_tick, bytes),
+                    ReportBody::Checkpoint(bytes) => {
+                        self.world.resume.checkpoint(header_tick, bytes)
+                    }
                     ReportBody::Tick(record) => {
                         self.write_tick(record, sink, Some(&mut last_new))?
                     }
                     ReportBody::Done(_) => return Ok(()),
                     ReportBody::Failed(msg) => {
-                        let log = crate::world_port::world_log(self.dir, self.world_restarts);
+                        let log = crate::world_port::world_log(self.ctx.dir, self.world.restarts);
                         return Err(RunError::World(msg, log.display().to_string()));
                     }
                 }
@@ -51,13 +74,13 @@ impl Supervisor<'_> {
             if !idle {
                 continue;
             }
-            if let Ok(Some(_)) = self.world.child.try_wait() {
+            if let Ok(Some(_)) = self.world.process.child.try_wait() {
                 // Take the ticks and checkpoints the dead world still left in the buffer
                 // before restarting it; its other reports (a barrier) are moot now.
-                while let Ok(Some(sample)) = self.ports.report.receive() {
+                while let Ok(Some(sample)) = self.ctx.ports.report.receive() {
                     match self.open(sample)? {
                         Some((tick, ReportBody::Checkpoint(bytes))) => {
-                            self.resume.checkpoint(tick, bytes)
+                            self.world.resume.checkpoint(tick, bytes)
                         }
                         Some((_, ReportBody::Tick(record))) => {
                             self.write_tick(record, sink, None)?
@@ -68,13 +91,13 @@ impl Supervisor<'_> {
                 }
                 // A planned downtime: the reports that come meanwhile still pass the gate
                 // (anything sent in the dead world's name is recorded and dropped).
-                if self.world_down_until.is_some_and(|t| Instant::now() < t) {
+                if self.world.down_until.is_some_and(|t| Instant::now() < t) {
                     std::thread::sleep(Duration::from_millis(1));
                     continue;
                 }
-                self.world_down_until = None;
+                self.world.down_until = None;
                 self.restart_world()?;
-                self.restarting = true;
+                self.world.restarting = true;
                 continue;
             }
             // A waitpid per agent every 10 ms, not at every pass: at 1024 agents the checks
@@ -84,7 +107,8 @@ impl Supervisor<'_> {
                 next_exit_check = Instant::now() + Duration::from_millis(10);
             }
             // A paced world is waiting on us at every tick: answer fast.
-            std::thread::sleep(Duration::from_micros(if self.paced { 20 } else { 500 }));
+            let pause_us = if self.schedule.paced { 20 } else { 500 };
+            std::thread::sleep(Duration::from_micros(pause_us));
         }
     }
 
@@ -119,21 +143,18 @@ impl Supervisor<'_> {
         if let Some(last_new) = last_new {
             let now = Instant::now();
             let gap = (now - *last_new).as_secs_f64();
-            if std::mem::take(&mut self.restarting) {
-                self.longest_restart_s = self.longest_restart_s.max(gap);
-            } else if self.last_tick.is_some() && gap > self.longest_gap_s {
-                self.longest_gap_s = gap;
-                self.longest_gap_tick = record.tick;
-            }
+            let restarted = std::mem::take(&mut self.world.restarting);
+            self.gaps
+                .observe(gap, record.tick, restarted, self.last_tick.is_some());
             *last_new = now;
         }
         record.events.append(&mut self.pending);
-        for (status, d) in self.last_status.iter_mut().zip(&record.drones) {
-            *status = d.status;
+        for (slot, d) in self.agents.iter_mut().zip(&record.drones) {
+            slot.last_status = d.status;
         }
         // Process faults are injected at the barriers (the world is paced whenever the
         // plan has any); records only carry their events.
-        self.resume.record(&record);
+        self.world.resume.record(&record);
         self.watch.record(&record);
         sink.tick(&record)?;
         self.last_tick = Some(record.tick);
@@ -147,11 +168,11 @@ impl Supervisor<'_> {
         let mut exited = 0;
         let mut first_exit = None;
         for d in 0..self.agents.len() {
-            if let Ok(Some(status)) = self.agents[d].child.try_wait() {
+            if let Ok(Some(status)) = self.agents[d].process.child.try_wait() {
                 exited += 1;
                 first_exit.get_or_insert((d, status.to_string()));
-                if !self.gone_told[d] {
-                    self.gone_told[d] = true;
+                if !self.agents[d].gone_told {
+                    self.agents[d].gone_told = true;
                     self.send_control(Control {
                         kind: CONTROL_AGENT_KILLED,
                         drone: d as u32,
@@ -164,11 +185,11 @@ impl Supervisor<'_> {
             if let Some((d, status)) = first_exit {
                 let detail = format!(
                     "({}) exited ({status}); {}",
-                    self.plan.launcher(d as u32).describe(),
-                    crate::agents::log_tail_text(&self.dir.path, &self.logs[d])
+                    self.ctx.plan.launcher(d as u32).describe(),
+                    crate::agents::log_tail_text(&self.ctx.dir.path, &self.agents[d].log)
                 );
                 return Err(RunError::AgentExited {
-                    role: self.agents[d].name.clone(),
+                    role: self.agents[d].process.name.clone(),
                     detail,
                 });
             }

@@ -242,7 +242,8 @@ fn spoof_details(root: &Path, marker: &str, own: u32, pid: u32) -> u32 {
     done
 }
 
-/// The pid everyone else now reads for our node (the old ownership check's only evidence).
+/// The pid everyone else reads for our node: its details file, which `spoof_details`
+/// rewrites and the ownership check takes only as a first filter, never as evidence.
 fn listed_pid_of(node: &Node<ipc::Service>) -> u64 {
     let mut listed = 0u64;
     let own = *node.id();
@@ -331,7 +332,7 @@ pub fn spoof_owner(run_id: &str, drone: u32, run_dir: &Path) {
         if polls.is_multiple_of(20) && alive_named(&run_config, "world").is_empty() {
             break;
         }
-        // Say HELLO and fly drone 3 with a guessed token, as the old check would have let us.
+        // Say HELLO and fly drone 3 with a guessed token, which a pid-only check would accept.
         let _ = cmd.send_copy(guessed);
         let mut c = Command::zero(drone, 0);
         c.token = [1, 1];

@@ -22,7 +22,7 @@ pub struct Arena {
 // cannot decode internally tagged enums.
 #[serde(rename_all = "snake_case")]
 pub enum Obstacle {
-    /// A sphere.
+    /// A ball: every point within `radius_m` of `centre_m`.
     Sphere {
         /// Centre, metres.
         centre_m: Vec3,

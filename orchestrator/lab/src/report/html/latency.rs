@@ -74,7 +74,7 @@ pub(super) fn latency_section(o: &mut String, d: &RunData) {
         for (stage, h) in r.latency.iter().filter(|(_, h)| !h.is_empty()) {
             let q = |x: f64| h.value_at_quantile(x) as f64 / 1000.0;
             rows.push((
-                stage.to_string(),
+                stage.name().to_string(),
                 [
                     h.len() as f64,
                     q(0.5),

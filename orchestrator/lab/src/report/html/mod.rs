@@ -52,7 +52,7 @@ pub(super) fn num(v: f64) -> String {
 }
 
 /// Microseconds, in µs or ms.
-fn us(v: f64) -> String {
+pub(super) fn us(v: f64) -> String {
     if v >= 1000.0 {
         format!("{} ms", num(v / 1000.0))
     } else {
@@ -92,76 +92,14 @@ fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, String)>) {
     }));
 }
 
-/// What a metric means (and its unit).
-fn describe(key: &str) -> &'static str {
-    match key {
-        "drones" => "drones in the run",
-        "ticks" => "ticks flown",
-        "arrived" => "drones that reached the goal region",
-        "collisions_drone_drone" => {
-            "drone–drone separation losses (pair closer than r_min; once per episode)"
-        }
-        "collisions_drone_obstacle" => "drone–obstacle separation losses (once per episode)",
-        "collisions_drone_arena" => {
-            "drones held at a wall, the ground or the ceiling (once per episode)"
-        }
-        "min_separation_m" => "smallest centre distance between two airborne drones, m",
-        "min_obstacle_clearance_m" => "smallest drone–obstacle clearance, m",
-        "stale_commands" => "commands for another tick (never applied)",
-        "rejected_commands" => "commands not applied as sent (dropped, clamped or stale)",
-        "lost_agents" => "agents declared lost",
-        "deadline_misses" => "flying drones without a command at a tick",
-        "makespan_s" => "simulated time of the last arrival, s",
-        "path_length_ratio" => "mean flown path / straight start–goal distance (arrived drones)",
-        "infeasible_commands" => "commands whose avoidance problem was infeasible",
-        "slack_commands" => "commands that needed slack (VR-ORCA)",
-        "solver_failures" => "commands after a solver failure",
-        "no_path_commands" => "commands whose planner found no path within max_bends",
-        "digest" => "digest over every tick's positions (determinism check)",
-        "provenance.code.version" => "crate version of the swarm binary that flew the run",
-        "provenance.code.commit" => "git commit the binary was built from (unknown: no .git)",
-        "provenance.code.dirty" => "uncommitted changes in the tree at build time",
-        "provenance.command" => "the exact command line",
-        "provenance.scenario" => "scenario name",
-        "provenance.scenario_sha256" => "SHA-256 of the resolved scenario (every override applied)",
-        "provenance.policy" => "policy flown",
-        "provenance.seed" => "seed of every random draw",
-        _ if key.starts_with("rejected_by_drone") => "rejected commands of one drone",
-        _ if key.starts_with("faults") => "fault injected by the orchestrator",
-        _ if key.starts_with("tightened_conditions") => {
-            "tightened k-bend condition (each drone of a close pair sees the other's next two bends): pair-ticks violating it, and losses with / without a violation in the 2 s before"
-        }
-        _ if key.starts_with("path_bends") => {
-            "bends the commands reported (k-bend paths: S1 … Sk; 0 = straight or no path)"
-        }
-        _ => "",
+/// What a metric means, with its unit where it has one (`metrics::defs`).
+fn describe(key: &str) -> String {
+    match swarm_runtime::metrics::defs::find(key) {
+        Some(d) if matches!(d.unit, "count" | "—") => d.doc.to_string(),
+        Some(d) => format!("{}, {}", d.doc, d.unit),
+        None => String::new(),
     }
 }
-
-/// Order of the metrics table: outcome first, then safety, then command health.
-const METRIC_ORDER: [&str; 21] = [
-    "drones",
-    "ticks",
-    "arrived",
-    "makespan_s",
-    "path_length_ratio",
-    "collisions_drone_drone",
-    "collisions_drone_obstacle",
-    "collisions_drone_arena",
-    "min_separation_m",
-    "min_obstacle_clearance_m",
-    "lost_agents",
-    "deadline_misses",
-    "rejected_commands",
-    "stale_commands",
-    "rejected_by_drone",
-    "infeasible_commands",
-    "slack_commands",
-    "solver_failures",
-    "no_path_commands",
-    "faults",
-    "digest",
-];
 
 fn metric<'a>(d: &'a RunData, key: &str) -> Option<&'a Value> {
     d.metrics.as_ref()?.get(key)

@@ -75,13 +75,7 @@ pub(super) fn metrics(o: &mut String, d: &RunData) {
                     .keys()
                     .filter(|k| *k != "latency_us" && *k != "latency_per_drone_us")
                     .collect();
-                let rank = |k: &str| {
-                    METRIC_ORDER
-                        .iter()
-                        .position(|m| *m == k)
-                        .unwrap_or(METRIC_ORDER.len())
-                };
-                keys.sort_by_key(|k| (rank(k), (*k).clone()));
+                keys.sort_by_key(|k| (swarm_runtime::metrics::defs::rank(k), (*k).clone()));
                 for k in keys {
                     flatten(k, &map[k], &mut rows);
                 }
@@ -98,7 +92,7 @@ pub(super) fn metrics(o: &mut String, d: &RunData) {
                     esc(&k),
                     if k == "digest" { "wrap" } else { "n" },
                     esc(&shown),
-                    esc(describe(&k))
+                    esc(&describe(&k))
                 );
             }
             o.push_str("</table>");

@@ -252,5 +252,5 @@ impl LossAccumulator {
 }
 
 #[cfg(test)]
-#[path = "loss_metrics_tests.rs"]
+#[path = "loss_tests.rs"]
 mod tests;

@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use swarm_world::monitor::LossClass;
 use swarm_world::protocol::{Event, TickRecord, DRONE_FLYING, MAX_LATER_BENDS};
 
-use crate::loss_metrics::LossClasses;
+use crate::metrics::loss::LossClasses;
 
 /// Bend counts of the applied commands of flying drones (`path_bends` in `metrics.json`).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, Default)]

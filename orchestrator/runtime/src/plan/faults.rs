@@ -10,44 +10,37 @@ use std::path::Path;
 use serde::Deserialize;
 use swarm_world::sensing::SensorFault;
 
-mod error;
-pub use error::{FaultError, FaultFileError, FaultProblem, SupervisionError};
+use super::error::{FaultError, FaultFileError, FaultProblem};
 
-/// The grammar, quoted in every refusal.
-pub const GRAMMAR: &str = "kill:DRONE@TICK | stall:DRONE@TICK+TICKS | restart:DRONE@TICK | \
-kill-world@TICK[+SECONDSs] | random-kill:RATE[,restart-after:TICKS] | noise:SIGMA_M[@FROM..TO] | \
-dropout:P[@FROM..TO] | delay:TICKS[@FROM..TO]";
+/// The grammar of the process faults (the sensor faults' is the world's).
+pub const PROCESS_FAULT_GRAMMAR: &str = "kill:DRONE@TICK | stall:DRONE@TICK+TICKS | \
+restart:DRONE@TICK | kill-world@TICK[+SECONDSs] | random-kill:RATE[,restart-after:TICKS]";
+
+/// The whole grammar, quoted in every refusal and in `swarm run --help`.
+pub fn grammar() -> String {
+    format!(
+        "{PROCESS_FAULT_GRAMMAR} | {}",
+        swarm_world::sensing::SENSOR_FAULT_GRAMMAR
+    )
+}
 
 /// One fault of the plan.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Fault {
     /// SIGKILL drone's agent after tick `tick`.
-    Kill {
-        /// Drone.
-        drone: u32,
-        /// Tick.
-        tick: u64,
-    },
+    Kill { drone: u32, tick: u64 },
     /// SIGSTOP drone's agent after tick `tick`, SIGCONT after tick `tick + ticks`.
     Stall {
-        /// Drone.
         drone: u32,
-        /// Tick.
         tick: u64,
         /// Ticks stopped.
         ticks: u64,
     },
     /// Spawn a fresh agent for the drone after tick `tick` (killing the old one if alive).
-    Restart {
-        /// Drone.
-        drone: u32,
-        /// Tick.
-        tick: u64,
-    },
+    Restart { drone: u32, tick: u64 },
     /// SIGKILL the world after tick `tick`; it is restarted from its last checkpoint,
     /// `down_s` seconds after its death (0: at once).
     KillWorld {
-        /// Tick.
         tick: u64,
         /// How long the world stays dead before the restart, seconds (`+2s`): the dead
         /// world's slots are free for a known time (a fault drill, and the trust tests'
@@ -288,150 +281,6 @@ pub fn scenario_fault_specs_str(text: &str) -> Result<Vec<(String, usize)>, toml
 /// A keyed uniform draw in [0, 1) for random kills (seed, drone, tick).
 pub fn kill_draw(seed: u64, drone: u32, tick: u64) -> f64 {
     swarm_world::sensing::keyed_uniform(seed ^ 0x0004_B111_u64, &[u64::from(drone), tick])
-}
-
-/// How a multi-process run paces its ticks (the CLI's `--mode`).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub enum TickMode {
-    /// Wait for every live agent's command (deterministic).
-    #[default]
-    Lockstep,
-    /// Tick at a rate; a late command misses its tick.
-    Realtime,
-}
-
-/// The `swarm run` options the supervision plan is made from: the CLI's `RunArgs` fields of
-/// the same names, passed as values so the runtime does not depend on the CLI.
-#[derive(Debug, Clone, Default)]
-pub struct SupervisionArgs {
-    pub scenario: Option<std::path::PathBuf>,
-    pub faults: Vec<String>,
-    pub mode: TickMode,
-    pub hz: Option<f64>,
-    pub in_process: bool,
-    pub agent_exe: Vec<String>,
-    /// `--agent-cmd [RANGE=]CMD` (repeatable), over the scenario's `[[agents]]`.
-    pub agent_cmd: Vec<String>,
-    /// `--isolation`.
-    pub isolation: crate::sandbox::Isolation,
-    /// `--sandbox-expose PATH` (repeatable).
-    pub sandbox_expose: Vec<std::path::PathBuf>,
-}
-
-/// The fault plan, realtime mode and fixture agents of a `swarm run`, from its arguments
-/// and the scenario file's `[[faults]]`; every refusal (exit 2) comes before any process.
-pub fn supervision_from_args(
-    args: &SupervisionArgs,
-    scenario: &swarm_world::scenario::Scenario,
-) -> Result<crate::run::Supervision, SupervisionError> {
-    use SupervisionError as E;
-    let n = scenario.drones();
-    let mut faults = Vec::new();
-    if let Some(path) = &args.scenario {
-        for (spec, line) in scenario_fault_specs(path)? {
-            let f = Fault::parse(&spec, n).map_err(|error| E::ScenarioFault {
-                path: path.clone(),
-                line,
-                error,
-            })?;
-            faults.push(f);
-        }
-    }
-    for spec in &args.faults {
-        faults.push(Fault::parse(spec, n).map_err(E::CliFault)?);
-    }
-    let realtime_hz = match args.mode {
-        TickMode::Lockstep => {
-            if args.hz.is_some() {
-                return Err(E::HzWithoutRealtime);
-            }
-            None
-        }
-        TickMode::Realtime => match args.hz {
-            Some(hz) if hz.is_finite() && hz > 0.0 && hz <= 10_000.0 => Some(hz),
-            Some(hz) => return Err(E::BadHz { hz }),
-            None => return Err(E::RealtimeNeedsHz),
-        },
-    };
-    if args.in_process {
-        if realtime_hz.is_some() {
-            return Err(E::RealtimeInProcess);
-        }
-        if let Some(f) = faults.iter().find(|f| f.is_process()) {
-            return Err(E::ProcessFaultInProcess { fault: f.clone() });
-        }
-    }
-    let mut agents = agent_plan(args.scenario.as_deref(), &args.agent_cmd, n)?;
-    if args.in_process {
-        if let Some(first) = args.agent_cmd.first() {
-            let at = format!("--agent-cmd {first:?}");
-            return Err(crate::agents::AgentCmdError::InProcess { at }.into());
-        }
-        if agents.has_commands() {
-            let at = format!(
-                "{}: [[agents]]",
-                args.scenario.as_deref().unwrap_or(Path::new("")).display()
-            );
-            return Err(crate::agents::AgentCmdError::InProcess { at }.into());
-        }
-    }
-    for a in &args.agent_exe {
-        let spec = || a.clone();
-        let (d, p) = a
-            .split_once('=')
-            .ok_or_else(|| E::AgentExeSyntax { spec: spec() })?;
-        let d: u32 = d.parse().map_err(|_| E::AgentExeDrone { spec: spec() })?;
-        if d as usize >= n {
-            return Err(E::AgentExeNoSuchDrone {
-                spec: spec(),
-                drones: n,
-            });
-        }
-        let exe = crate::agents::AgentLauncher::Exe(std::path::PathBuf::from(p));
-        agents.launchers.insert(d, exe);
-    }
-    let mut sandbox = crate::sandbox::SandboxOptions {
-        mode: args.isolation,
-        limits: Default::default(),
-        expose: args.sandbox_expose.clone(),
-    };
-    if let Some(path) = &args.scenario {
-        let text =
-            std::fs::read_to_string(path).map_err(|e| crate::sandbox::SandboxError::File {
-                path: path.clone(),
-                message: e.to_string(),
-            })?;
-        sandbox = crate::sandbox::with_scenario(sandbox, &text, path)?;
-    }
-    Ok(crate::run::Supervision {
-        faults,
-        realtime_hz,
-        agents,
-        remote: None,
-        sandbox,
-    })
-}
-
-/// The agent plan of a run of `drones` drones: the scenario file's `[[agents]]`, overridden
-/// by `--agent-cmd` specs for the drones they name (`swarm bench` passes no file).
-pub fn agent_plan(
-    scenario: Option<&Path>,
-    agent_cmd: &[String],
-    drones: usize,
-) -> Result<crate::agents::AgentPlan, crate::agents::AgentCmdError> {
-    let from_file = match scenario {
-        Some(path) => crate::agents::scenario_agent_specs(path, drones)?,
-        None => Vec::new(),
-    };
-    let cli = agent_cmd
-        .iter()
-        .map(|s| crate::agents::parse_cli_spec(s, drones))
-        .collect::<Result<Vec<_>, _>>()?;
-    Ok(crate::agents::AgentPlan {
-        launchers: crate::agents::launchers(&from_file, &cli)?,
-        sandbox: None,
-        unconfined: Default::default(),
-    })
 }
 
 #[cfg(test)]

@@ -1,13 +1,22 @@
 //! Run metrics, computed from the stream of [`TickRecord`]s only, so that the live run, the
 //! in-process twin and `swarm replay` (from the recording) compute them the same way.
+pub mod defs;
+pub mod kbend;
+pub mod loss;
+pub mod monitor;
+pub mod outcome;
+pub mod timing;
+
+use timing::Stage;
+
 use std::collections::BTreeMap;
 
 use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};
 use swarm_world::digest::RunDigest;
 use swarm_world::protocol::{
-    Event, TickRecord, DRONE_FLYING, STATUS_INFEASIBLE, STATUS_NO_PATH, STATUS_SLACK,
-    STATUS_SOLVER_FAILED,
+    Event, FaultKind, Rejection, TickRecord, DRONE_FLYING, STATUS_INFEASIBLE, STATUS_NO_PATH,
+    STATUS_SLACK, STATUS_SOLVER_FAILED,
 };
 use swarm_world::scenario::Scenario;
 
@@ -28,15 +37,6 @@ pub struct Percentiles {
     pub max: f64,
 }
 
-/// The stages of one tick whose latency is profiled.
-pub const STAGES: [&str; 5] = [
-    "transport_out",
-    "compute",
-    "transport_back",
-    "world_step",
-    "tick",
-];
-
 /// One drone's latency summary, microseconds.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 pub struct DroneLatency {
@@ -53,6 +53,13 @@ pub struct DroneLatency {
 /// The metrics of one run (`metrics.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct Metrics {
+    /// `completed`, or `agents_lost` when an agent was lost for a reason the fault plan did
+    /// not inject ([`outcome`]).
+    #[serde(default)]
+    pub outcome: outcome::Outcome,
+    /// The agents lost without an injected fault, in tick order.
+    #[serde(default)]
+    pub agents_failed: Vec<outcome::AgentFailure>,
     /// Number of drones.
     pub drones: usize,
     /// Ticks flown.
@@ -130,7 +137,7 @@ pub struct Metrics {
     pub intruders: u64,
     /// Safety monitor and intention consistency (top-level keys of `metrics.json`).
     #[serde(flatten)]
-    pub monitor: crate::monitor_metrics::MonitorMetrics,
+    pub monitor: crate::metrics::monitor::MonitorMetrics,
     /// Which code, command, scenario (hash), policy and seed produced this run.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub provenance: Option<crate::provenance::Provenance>,
@@ -149,15 +156,41 @@ pub struct MissTick {
     pub gave_up_ns: u64,
 }
 
+/// The events [`Metrics::faults`] lists (JSON: the event's own tag).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FaultLogEvent {
+    /// [`Event::FaultInjected`].
+    FaultInjected,
+    /// [`Event::AgentLost`].
+    AgentLost,
+    /// [`Event::AgentRestored`].
+    AgentRestored,
+    /// [`Event::WorldResumed`].
+    WorldResumed,
+    /// [`Event::IntruderRefused`].
+    IntruderRefused,
+}
+
+/// [`FaultEntry::kind`]: JSON a plain name (`kill`, `agent_lost`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum FaultEntryKind {
+    /// The fault injected.
+    Fault(FaultKind),
+    /// The event, for entries that are no injection.
+    Event(FaultLogEvent),
+}
+
 /// One entry of [`Metrics::faults`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FaultEntry {
     /// Tick of the record the event is in.
     pub tick: u64,
-    /// `fault_injected`, `agent_lost`, `agent_restored`, `world_resumed`.
-    pub event: String,
-    /// The fault kind (`kill`, `stall`, `noise`, …) or the event kind.
-    pub kind: String,
+    /// Which event.
+    pub event: FaultLogEvent,
+    /// The fault kind for `fault_injected`, else the event again.
+    pub kind: FaultEntryKind,
     /// The drone it concerns (None for world-wide ones).
     pub drone: Option<u32>,
     /// What happened.
@@ -173,12 +206,13 @@ pub struct MetricsAccumulator {
     last_position_m: Vec<[f64; 3]>,
     path_m: Vec<f64>,
     arrived: Vec<bool>,
-    stages: BTreeMap<&'static str, Histogram<u64>>,
+    stages: BTreeMap<Stage, Histogram<u64>>,
     per_drone_compute: Vec<Histogram<u64>>,
     per_drone_round_trip: Vec<Histogram<u64>>,
     positions: Vec<[f64; 3]>,
     dt_s: f64,
-    monitor: crate::monitor_metrics::MonitorAccumulator,
+    monitor: crate::metrics::monitor::MonitorAccumulator,
+    outcome: outcome::OutcomeAccumulator,
 }
 
 fn histogram() -> Histogram<u64> {
@@ -213,12 +247,13 @@ impl MetricsAccumulator {
             last_position_m: scenario.starts_m.clone(),
             path_m: vec![0.0; n],
             arrived: vec![false; n],
-            stages: STAGES.iter().map(|s| (*s, histogram())).collect(),
+            stages: Stage::RUN.iter().map(|s| (*s, histogram())).collect(),
             per_drone_compute: (0..n).map(|_| histogram()).collect(),
             per_drone_round_trip: (0..n).map(|_| histogram()).collect(),
             positions: Vec::with_capacity(n),
             dt_s: scenario.dt_s,
-            monitor: crate::monitor_metrics::MonitorAccumulator::new(scenario),
+            monitor: crate::metrics::monitor::MonitorAccumulator::new(scenario),
+            outcome: outcome::OutcomeAccumulator::new(n),
         }
     }
 
@@ -262,8 +297,8 @@ impl MetricsAccumulator {
                     m.lost_agents += 1;
                     m.faults.push(FaultEntry {
                         tick: r.tick,
-                        event: e.kind().into(),
-                        kind: e.kind().into(),
+                        event: FaultLogEvent::AgentLost,
+                        kind: FaultEntryKind::Event(FaultLogEvent::AgentLost),
                         drone: Some(*drone),
                         detail: reason.clone(),
                     });
@@ -274,8 +309,8 @@ impl MetricsAccumulator {
                     detail,
                 } => m.faults.push(FaultEntry {
                     tick: r.tick,
-                    event: e.kind().into(),
-                    kind: fault.clone(),
+                    event: FaultLogEvent::FaultInjected,
+                    kind: FaultEntryKind::Fault(*fault),
                     drone: (*drone != swarm_world::protocol::NO_DRONE).then_some(*drone),
                     detail: detail.clone(),
                 }),
@@ -283,8 +318,8 @@ impl MetricsAccumulator {
                     m.restarts += 1;
                     m.faults.push(FaultEntry {
                         tick: r.tick,
-                        event: e.kind().into(),
-                        kind: e.kind().into(),
+                        event: FaultLogEvent::AgentRestored,
+                        kind: FaultEntryKind::Event(FaultLogEvent::AgentRestored),
                         drone: Some(*drone),
                         detail: format!("agent process {pid} verified; flying again"),
                     });
@@ -293,8 +328,8 @@ impl MetricsAccumulator {
                     m.world_restarts += 1;
                     m.faults.push(FaultEntry {
                         tick: r.tick,
-                        event: e.kind().into(),
-                        kind: e.kind().into(),
+                        event: FaultLogEvent::WorldResumed,
+                        kind: FaultEntryKind::Event(FaultLogEvent::WorldResumed),
                         drone: None,
                         detail: format!(
                             "world restarted from the checkpoint of tick {checkpoint_tick}"
@@ -313,7 +348,7 @@ impl MetricsAccumulator {
                 }
                 Event::CommandRejected { drone, reason } => {
                     m.rejected_commands += 1;
-                    if reason.starts_with("stale") {
+                    if *reason == Rejection::Stale {
                         m.stale_commands += 1;
                     }
                     *m.rejected_by_drone.entry(*drone).or_insert(0) += 1;
@@ -322,8 +357,8 @@ impl MetricsAccumulator {
                     m.intruders += 1;
                     m.faults.push(FaultEntry {
                         tick: r.tick,
-                        event: e.kind().into(),
-                        kind: e.kind().into(),
+                        event: FaultLogEvent::IntruderRefused,
+                        kind: FaultEntryKind::Event(FaultLogEvent::IntruderRefused),
                         drone: (*drone != swarm_world::protocol::NO_DRONE).then_some(*drone),
                         detail: detail.clone(),
                     });
@@ -352,32 +387,31 @@ impl MetricsAccumulator {
             let rec = |h: &mut Histogram<u64>, v: u64| {
                 let _ = h.record(v.max(1));
             };
-            let stages = crate::timing::stages_ns(&d.timestamps_ns);
-            for (name, v) in crate::timing::STAGES.iter().zip(stages) {
-                // [`STAGES`] has no round trip: it is summarised per drone only.
-                if let (Some(h), Some(v)) = (self.stages.get_mut(name), v) {
+            let stages = timing::stages_ns(&d.timestamps_ns);
+            for s in Stage::RUN {
+                if let (Some(h), Some(v)) = (self.stages.get_mut(&s), stages.get(s)) {
                     rec(h, v);
                 }
             }
-            if let Some(c) = stages[1] {
+            if let Some(c) = stages.compute {
                 rec(&mut self.per_drone_compute[i], c);
             }
-            if let Some(rt) = stages[3] {
+            if let Some(rt) = stages.round_trip {
                 rec(&mut self.per_drone_round_trip[i], rt);
             }
         }
         if r.world_step_ns > 0 {
             let _ = self
                 .stages
-                .get_mut("world_step")
-                .expect("stage")
+                .get_mut(&Stage::WorldStep)
+                .expect("a run stage")
                 .record(r.world_step_ns);
         }
         if r.makespan_ns > 0 {
             let _ = self
                 .stages
-                .get_mut("tick")
-                .expect("stage")
+                .get_mut(&Stage::Tick)
+                .expect("a run stage")
                 .record(r.makespan_ns);
         }
         let misses = m.deadline_misses - misses_before;
@@ -398,6 +432,7 @@ impl MetricsAccumulator {
             });
         }
         self.monitor.absorb(r);
+        self.outcome.record(r);
     }
 
     /// The metrics so far.
@@ -405,6 +440,7 @@ impl MetricsAccumulator {
         let mut m = self.m.clone();
         m.digest = self.digest.hex();
         m.monitor = self.monitor.finish(&self.path_m, &self.arrived);
+        (m.outcome, m.agents_failed) = self.outcome.finish();
         let ratios: Vec<f64> = (0..self.arrived.len())
             .filter(|&i| self.arrived[i])
             .filter_map(|i| {
@@ -421,7 +457,7 @@ impl MetricsAccumulator {
             .stages
             .iter()
             .filter(|(_, h)| !h.is_empty())
-            .map(|(k, h)| (k.to_string(), percentiles(h)))
+            .map(|(k, h)| (k.name().to_string(), percentiles(h)))
             .collect();
         m.latency_per_drone_us = (0..self.per_drone_compute.len())
             .filter(|&i| !self.per_drone_compute[i].is_empty())

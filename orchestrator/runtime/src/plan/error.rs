@@ -1,18 +1,17 @@
-//! The fault plan's errors: a bad spec ([`FaultError`], its reason a [`FaultProblem`]), an
+//! The run plan's errors: a bad spec ([`FaultError`], its reason a [`FaultProblem`]), an
 //! unreadable `[[faults]]` section ([`FaultFileError`]), and every refusal of a `swarm run`'s
-//! fault, mode and fixture arguments ([`SupervisionError`], exit 2). The messages are the
+//! fault, mode and fixture arguments ([`PlanError`], exit 2). The messages are the
 //! user's: each names the spec, flag or file and what to write instead.
 use std::path::PathBuf;
 
 use swarm_world::sensing::SENSOR_FAULT_GRAMMAR;
 
-use super::{Fault, GRAMMAR};
+use super::{grammar, Fault};
 
 /// A malformed fault spec.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("bad fault {spec:?}: {why}\n  grammar: {GRAMMAR}")]
+#[error("bad fault {spec:?}: {why}\n  grammar: {}", grammar())]
 pub struct FaultError {
-    /// The spec.
     pub spec: String,
     /// What is wrong.
     pub why: FaultProblem,
@@ -79,7 +78,7 @@ pub enum FaultProblem {
     /// `kill-world@60+2` (no unit), `+0s`, `+90s`.
     #[error(
         "the world's downtime {text:?} must be seconds in (0, {max}] with the unit, e.g. kill-world@60+2s",
-        max = super::MAX_WORLD_DOWN_S
+        max = super::faults::MAX_WORLD_DOWN_S
     )]
     BadWorldDowntime {
         /// As written after the `+`.
@@ -119,7 +118,7 @@ pub enum FaultFileError {
 /// A refused fault plan, tick mode or fixture agent of `swarm run` (exit 2, before any
 /// process starts).
 #[derive(Debug, thiserror::Error)]
-pub enum SupervisionError {
+pub enum PlanError {
     /// The scenario's `[[faults]]` could not be read.
     #[error(transparent)]
     File(#[from] FaultFileError),
@@ -175,7 +174,7 @@ pub enum SupervisionError {
     },
     /// A refused `--agent-cmd` or `[[agents]]` entry.
     #[error(transparent)]
-    AgentCmd(#[from] crate::agents::AgentCmdError),
+    AgentCmd(#[from] super::AgentCmdError),
     /// `--agent-exe 9=PATH` in a smaller run.
     #[error("--agent-exe {spec:?}: the run has {drones} drones")]
     AgentExeNoSuchDrone {
@@ -262,7 +261,7 @@ mod tests {
             assert_eq!(&e.why, want, "{spec}");
             assert_eq!(
                 e.to_string(),
-                format!("bad fault {spec:?}: {text}\n  grammar: {GRAMMAR}")
+                format!("bad fault {spec:?}: {text}\n  grammar: {}", grammar())
             );
         }
         let e = Fault::parse("noise:-1", 4).expect_err("noise");
@@ -271,15 +270,15 @@ mod tests {
     }
 
     /// The supervision plan of `swarm run ARGS`, read as the CLI would fill its fields.
-    fn refusal(args: &[&str]) -> SupervisionError {
-        let mut run = super::super::SupervisionArgs::default();
+    fn refusal(args: &[&str]) -> PlanError {
+        let mut run = crate::plan::SupervisionArgs::default();
         let mut it = args.iter();
         while let Some(&a) = it.next() {
             let mut value = || it.next().expect("a value").to_string();
             match a {
                 "--hz" => run.hz = Some(value().parse().expect("a number")),
-                "--mode" if value() == "realtime" => run.mode = super::super::TickMode::Realtime,
-                "--mode" => run.mode = super::super::TickMode::Lockstep,
+                "--mode" if value() == "realtime" => run.mode = crate::plan::TickMode::Realtime,
+                "--mode" => run.mode = crate::plan::TickMode::Lockstep,
                 "--in-process" => run.in_process = true,
                 "--fault" => run.faults.push(value()),
                 "--agent-exe" => run.agent_exe.push(value()),
@@ -287,12 +286,12 @@ mod tests {
             }
         }
         let s = swarm_world::scenario::builtin_default();
-        super::super::supervision_from_args(&run, &s).expect_err("refused")
+        crate::plan::from_args(&run, &s).expect_err("refused")
     }
 
     #[test]
     fn every_refused_run_argument_gives_its_variant_and_message() {
-        use SupervisionError as E;
+        use PlanError as E;
         let e = refusal(&["--hz", "5"]);
         assert!(matches!(e, E::HzWithoutRealtime), "{e:?}");
         assert_eq!(e.to_string(), "--hz applies only to --mode realtime");
@@ -338,7 +337,7 @@ mod tests {
         let path_text = path.to_str().expect("utf-8");
         let e = refusal(&[path_text]);
         assert!(
-            matches!(e, SupervisionError::ScenarioFault { line: 3, .. }),
+            matches!(e, PlanError::ScenarioFault { line: 3, .. }),
             "{e:?}"
         );
         assert!(
@@ -349,7 +348,7 @@ mod tests {
         std::fs::write(&path, "[[faults]]\nspec = \"kill:1@2\"\nwhat = 1\n").expect("write");
         let e = refusal(&[path_text]);
         assert!(
-            matches!(e, SupervisionError::File(FaultFileError::Syntax { .. })),
+            matches!(e, PlanError::File(FaultFileError::Syntax { .. })),
             "{e:?}"
         );
         assert!(e.to_string().starts_with(path_text), "{e}");

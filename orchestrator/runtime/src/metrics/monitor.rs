@@ -21,8 +21,8 @@ use swarm_world::monitor::LossClass;
 use swarm_world::protocol::{Event, TickRecord, DRONE_FLYING};
 use swarm_world::scenario::Scenario;
 
-use crate::kbend_metrics::{KBendAccumulator, PathBends, TightenedConditions};
-use crate::loss_metrics::{ClearanceConditions, LossAccumulator, LossClasses, LossDepth};
+use crate::metrics::kbend::{KBendAccumulator, PathBends, TightenedConditions};
+use crate::metrics::loss::{ClearanceConditions, LossAccumulator, LossClasses, LossDepth};
 
 /// The window before a separation loss searched for a condition violation, seconds.
 pub const LOSS_WINDOW_S: f64 = 2.0;
@@ -418,5 +418,5 @@ impl MonitorAccumulator {
 }
 
 #[cfg(test)]
-#[path = "monitor_metrics_tests.rs"]
+#[path = "monitor_tests.rs"]
 mod tests;

@@ -10,7 +10,8 @@ use std::path::{Path, PathBuf};
 
 use swarm_world::session::{format_token, parse_token, Token};
 
-use crate::agents::AgentLauncher;
+use super::agents::AgentLauncher;
+use super::faults::Fault;
 
 /// The token file's name in the run folder.
 pub const TOKENS_FILE: &str = "remote-tokens.txt";
@@ -61,7 +62,6 @@ pub enum RemoteError {
     NoToken {
         /// The file.
         path: PathBuf,
-        /// The drone.
         drone: u32,
         /// The drones it holds.
         held: String,
@@ -131,10 +131,12 @@ impl RemotePlan {
         range_text(&self.drones)
     }
 
-    /// The command to run on the other host.
+    /// The command to run on the other host (with this binary: a user's binary knows its own
+    /// policies).
     pub fn agents_command(&self, run_id: &str) -> String {
         format!(
-            "swarm agents --run {run_id} --range {} --link {}:{} --tokens {TOKENS_FILE}",
+            "{} agents --run {run_id} --range {} --link {}:{} --tokens {TOKENS_FILE}",
+            crate::provenance::program(),
             self.range_text(),
             self.host,
             self.base_port
@@ -177,24 +179,6 @@ pub fn tokens_text(tokens: &[(u32, Token)]) -> String {
         .collect()
 }
 
-/// Writes the token file (mode 0600: it is what makes an agent drone d's rightful one).
-pub fn write_tokens(path: &Path, tokens: &[(u32, Token)]) -> Result<(), RemoteError> {
-    use std::io::Write;
-    use std::os::unix::fs::OpenOptionsExt;
-    let io = |source| RemoteError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let mut f = std::fs::OpenOptions::new()
-        .write(true)
-        .create(true)
-        .truncate(true)
-        .mode(0o600)
-        .open(path)
-        .map_err(io)?;
-    f.write_all(tokens_text(tokens).as_bytes()).map_err(io)
-}
-
 /// Parses a token file's text (`path` names it in errors).
 pub fn parse_tokens(path: &Path, text: &str) -> Result<Vec<(u32, Token)>, RemoteError> {
     let mut out = Vec::new();
@@ -224,39 +208,12 @@ pub fn parse_tokens(path: &Path, text: &str) -> Result<Vec<(u32, Token)>, Remote
     Ok(out)
 }
 
-/// The tokens of `drones` from the file at `path`.
-pub fn read_tokens(path: &Path, drones: &[u32]) -> Result<Vec<(u32, Token)>, RemoteError> {
-    let text = std::fs::read_to_string(path).map_err(|source| RemoteError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let all = parse_tokens(path, &text)?;
-    drones
-        .iter()
-        .map(|&d| {
-            all.iter()
-                .find(|(x, _)| *x == d)
-                .copied()
-                .ok_or_else(|| RemoteError::NoToken {
-                    path: path.to_path_buf(),
-                    drone: d,
-                    held: range_text(&{
-                        let mut h: Vec<u32> = all.iter().map(|(x, _)| *x).collect();
-                        h.sort_unstable();
-                        h
-                    }),
-                })
-        })
-        .collect()
-}
-
 /// Refuses faults a run with remote drones cannot take: a restart of a remote drone (its
 /// new token would not reach the other host; `random-kill` with `restart-after` may pick
 /// one), and a world restart (the links would have to re-attach to the resumed world's
 /// services: not supported). Kills and stalls act on the local link process, which cuts
 /// the drone off: it is lost like a local one.
-pub fn check_faults(plan: &RemotePlan, faults: &[crate::faults::Fault]) -> Result<(), RemoteError> {
-    use crate::faults::Fault;
+pub fn check_faults(plan: &RemotePlan, faults: &[Fault]) -> Result<(), RemoteError> {
     for f in faults {
         let why = match f {
             Fault::Restart { drone, .. } if plan.is_remote(*drone) => format!(
@@ -322,19 +279,5 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("tok.txt, line 2"), "{e}");
-        let dir = tempfile::tempdir().unwrap();
-        let f = dir.path().join(TOKENS_FILE);
-        write_tokens(&f, &t).unwrap();
-        use std::os::unix::fs::PermissionsExt;
-        assert_eq!(
-            std::fs::metadata(&f).unwrap().permissions().mode() & 0o777,
-            0o600
-        );
-        assert_eq!(read_tokens(&f, &[4]).unwrap(), vec![(4, [u64::MAX, 7])]);
-        let e = read_tokens(&f, &[5]).unwrap_err().to_string();
-        assert!(
-            e.contains("no token for drone 5") && e.contains("3-4"),
-            "{e}"
-        );
     }
 }

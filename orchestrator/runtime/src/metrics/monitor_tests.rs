@@ -25,7 +25,7 @@ fn fly(text: &str, policy: &str, max_ticks: u64) -> Metrics {
 
 #[test]
 fn counterexample_losses_come_with_violations() {
-    let text = include_str!("../../../scenarios/counterexample.toml");
+    let text = include_str!("../../../../scenarios/counterexample.toml");
     let m = fly(text, "straight", 120);
     let w = &m.monitor;
     assert!(w.condition_violations > 0, "{w:?}");
@@ -46,7 +46,7 @@ fn counterexample_losses_come_with_violations() {
 #[test]
 fn free_space_losses_hold_the_conditions() {
     // No obstacles: every segment is visible, so no loss can come with a violation.
-    let text = include_str!("../../../scenarios/open.toml");
+    let text = include_str!("../../../../scenarios/open.toml");
     let m = fly(text, "straight", 120);
     assert_eq!(m.monitor.condition_violations, 0);
     assert_eq!(m.monitor.separation_losses_with_violation, 0);
