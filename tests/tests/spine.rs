@@ -182,10 +182,6 @@ fn a_closed_stdout_is_a_normal_end_not_a_panic() {
     assert!(!err.contains("panicked"), "{err}");
 }
 
-/// `swarm world`'s arguments line for a run folder that does not exist.
-const WORLD_ARGS: &str = r#"{"run_id":"no-such-run","run_dir":"/nonexistent/run","record_frames":false,"connect_timeout_s":30.0,"resume":null,"sensor_faults":[],"realtime_hz":null,"paced":false,"remote_drones":[],"confined":false}
-"#;
-
 #[test]
 fn an_unwritable_log_is_not_a_panic() {
     let _shared = common::run_shared();
@@ -209,7 +205,22 @@ fn an_unwritable_log_is_not_a_panic() {
                 stdin
                     .write_all(b"0123456789abcdef0123456789abcdef\n")
                     .unwrap();
-                stdin.write_all(WORLD_ARGS.as_bytes()).unwrap();
+                // Made from the type, so the world fails at its run folder, not at a
+                // malformed arguments line.
+                let args = swarm_world::node::WorldArgs {
+                    run_id: "no-such-run".into(),
+                    run_dir: "/nonexistent/run".into(),
+                    record_frames: false,
+                    connect_timeout_s: 30.0,
+                    resume: None,
+                    sensor_faults: Vec::new(),
+                    realtime_hz: None,
+                    paced: false,
+                    token: [0, 0],
+                    remote_drones: Vec::new(),
+                    confined: false,
+                };
+                writeln!(stdin, "{}", args.to_line()).unwrap();
                 child
             })
             .unwrap(),

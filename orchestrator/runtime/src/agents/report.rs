@@ -61,12 +61,12 @@ impl AgentWatch {
                 Event::FaultInjected { fault, drone, .. } => {
                     if let Some(f) = self.by_fault.get_mut(*drone as usize) {
                         match fault {
-                            FaultKind::Kill | FaultKind::Stall => *f = true,
                             // A fresh process: its own record starts now.
                             FaultKind::Restart => {
                                 *f = false;
                                 self.answered[*drone as usize] = false;
                             }
+                            k if k.takes_the_agent() => *f = true,
                             _ => {}
                         }
                     }
