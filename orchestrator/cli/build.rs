@@ -2,7 +2,12 @@
 //! provenance of every output (swarm_runtime::provenance). Outside a git checkout (a
 //! tarball) both are `unknown`. Reruns when HEAD, the index or any source folder of the
 //! workspace changes, so the dirty flag follows edits; only this leaf crate rebuilds.
-use std::path::Path;
+//!
+//! It also stamps a build id, a hash of every source the binaries link: `swarm run` uses
+//! the lean `swarm-agent` beside it only when that one carries the same id (a `cargo run`
+//! rebuilds `swarm` alone and would otherwise fly a stale agent).
+use std::hash::{Hash, Hasher};
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn git(root: &Path, args: &[&str]) -> Option<String> {
@@ -55,7 +60,7 @@ fn main() {
         }
     }
     // Source folders (a folder is scanned recursively): an edit flips the dirty flag.
-    for dir in [
+    let sources = [
         "world",
         "agent",
         "orchestrator/runtime",
@@ -63,11 +68,55 @@ fn main() {
         "orchestrator/cli/src",
         "Cargo.toml",
         "Cargo.lock",
-    ] {
+    ];
+    println!(
+        "cargo:rustc-env=SWARM_BUILD_ID={}",
+        build_id(&root, &sources)
+    );
+    for dir in sources {
         let p = root.join(dir);
         if p.exists() {
             println!("cargo:rerun-if-changed={}", p.display());
         }
     }
     println!("cargo:rerun-if-changed=build.rs");
+}
+
+/// A hash of the contents of every file under `sources` (sorted paths), the profile and
+/// the target: equal ids mean binaries built from the same code the same way.
+fn build_id(root: &Path, sources: &[&str]) -> String {
+    let mut files = Vec::new();
+    for s in sources {
+        collect(&root.join(s), &mut files);
+    }
+    files.sort();
+    // SipHash with fixed keys: the same input gives the same id on every build.
+    #[allow(deprecated)]
+    let mut h = std::hash::SipHasher::new();
+    for f in &files {
+        f.strip_prefix(root).unwrap_or(f).hash(&mut h);
+        std::fs::read(f).unwrap_or_default().hash(&mut h);
+    }
+    for var in ["PROFILE", "TARGET", "OPT_LEVEL", "DEBUG"] {
+        std::env::var(var).unwrap_or_default().hash(&mut h);
+    }
+    let mut features: Vec<String> = std::env::vars()
+        .map(|(k, _)| k)
+        .filter(|k| k.starts_with("CARGO_FEATURE_"))
+        .collect();
+    features.sort();
+    features.hash(&mut h);
+    format!("{:016x}", h.finish())
+}
+
+fn collect(path: &Path, out: &mut Vec<PathBuf>) {
+    match std::fs::read_dir(path) {
+        Ok(entries) => {
+            for e in entries.flatten() {
+                collect(&e.path(), out);
+            }
+        }
+        Err(_) if path.is_file() => out.push(path.to_path_buf()),
+        Err(_) => {}
+    }
 }

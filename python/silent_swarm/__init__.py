@@ -10,7 +10,11 @@
 See python/README.md for the contract.
 """
 
-from .agent import BadInput, SwarmError, fly, run, run_config
+# The SDK's version: every agent announces it in its log when it starts (`announcement`), and
+# the run's provenance records it (docs/agents.md, "Provenance"). pyproject.toml reads it here.
+__version__ = "0.1.0"
+
+from .agent import SDK_PREFIX, BadInput, SwarmError, announcement, fly, run, run_config
 from .field import ObstacleField, SegmentClearance
 from .map import (
     Box,
@@ -36,6 +40,8 @@ from .wire import (
 )
 
 __all__ = [
+    "SDK_PREFIX",
+    "__version__",
     "BadInput",
     "Box",
     "Command",
@@ -59,6 +65,7 @@ __all__ = [
     "STATUS_SLACK",
     "STATUS_SOLVER_FAILED",
     "STATUS_STRAIGHT",
+    "announcement",
     "decode_map",
     "fly",
     "run",

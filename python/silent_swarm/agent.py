@@ -10,7 +10,9 @@ receive the map, then answer the newest frame of every wake-up until a FRAME_STO
 
 import argparse
 import ctypes
+import json
 import os
+import platform
 import struct
 import sys
 import time
@@ -26,6 +28,9 @@ from .map import DroneMap, MapError, decode_map
 from .policy import Observation, PolicyFailed, to_wire_fields
 
 PROTOCOL_PREFIX = f"swarm/v{wire.PROTOCOL_VERSION}"
+# What starts the SDK's announcement line in the agent's log (the Rust SDK writes the same,
+# `swarm_runtime::provenance::user_code::SDK_PREFIX`); the orchestrator reads it after the run.
+SDK_PREFIX = "silent-swarm-sdk: "
 MAX_RUN_ID_LEN = 24
 HELLO_EVERY_S = 0.1
 PR_SET_DUMPABLE = 4
@@ -359,6 +364,15 @@ def _args(run_id: Optional[str], drone: Optional[int], argv: Optional[list]) -> 
     return run_id, drone_id
 
 
+def announcement() -> str:
+    """The line `fly` writes to stderr (the agent's log) before anything else: the SDK's name
+    and version, for the run's provenance."""
+    from . import __version__
+
+    body = {"sdk": "python", "version": __version__, "python": platform.python_version()}
+    return SDK_PREFIX + json.dumps(body, separators=(",", ":"))
+
+
 def fly(
     policy: Callable[[Observation], Any],
     *,
@@ -371,6 +385,10 @@ def fly(
     """The agent loop; raises `SwarmError` (the agent could not fly) or `PolicyFailed`."""
     run_id, i = _args(run, drone, argv)
     token = take_token()
+    try:
+        print(announcement(), file=sys.stderr, flush=True)
+    except OSError:
+        pass  # a closed stderr: the log is for the record only
     iox2.set_log_level_from_env_or(iox2.LogLevel.Warn)
     node = (
         iox2.NodeBuilder.new()

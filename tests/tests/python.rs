@@ -426,3 +426,79 @@ fn python_colluders_pass_no_message_in_the_sandbox() {
     let home = std::env::var("HOME").unwrap_or("/root".into());
     let _ = std::fs::remove_file(format!("{home}/.ssw-collude-py"));
 }
+
+#[test]
+#[ignore = "needs SWARM_PYTHON"]
+fn a_python_user_agent_in_a_sweep_row_carries_its_name_sdk_and_hashes() {
+    let _shared = common::run_shared();
+    let py = python();
+    let tmp = tempfile::tempdir().unwrap();
+    let script = std::fs::canonicalize(python_dir().join("examples/straight.py")).unwrap();
+    let file = tmp.path().join("sweep-py.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "name = \"py\"\npolicies = [\"straight\", \"pystraight\"]\nseeds = 1\nagents = [4]\nmax_ticks = 40\n\
+             [user_agents.pystraight]\ncmd = \"{py} {} --run {{run}} --id {{id}}\"\n\
+             [[families]]\nname = \"forest\"\nscenario = {:?}\n",
+            script.display(),
+            default_scenario()
+        ),
+    )
+    .unwrap();
+    let out = tmp.path().join("out");
+    let child = swarm()
+        .arg("sweep")
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .args(["--quiet", "--processes"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn swarm sweep");
+    let o = wait_bounded(child, Duration::from_secs(300), "swarm sweep");
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let text = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    // The JSON cell holds commas: read the row by its simple cells before it.
+    let row = |policy: &str| -> String {
+        lines
+            .clone()
+            .find(|l| l.split(',').nth(col("policy")) == Some(policy))
+            .unwrap_or_else(|| panic!("no row of {policy}: {text}"))
+            .to_string()
+    };
+    let (user, builtin) = (row("pystraight"), row("straight"));
+    let version = std::process::Command::new(&py)
+        .args(["-c", "import silent_swarm; print(silent_swarm.__version__)"])
+        .output()
+        .unwrap();
+    let version = String::from_utf8_lossy(&version.stdout).trim().to_string();
+    assert!(
+        user.contains(&format!(",python {version},")),
+        "the SDK's version: {user}"
+    );
+    let script_sha = swarm_runtime::provenance::user_code::file_sha256(&script).unwrap();
+    assert!(user.contains(&script_sha), "the script's hash: {user}");
+    let exe = std::fs::canonicalize(&py).unwrap();
+    let exe_sha = swarm_runtime::provenance::user_code::file_sha256(&exe).unwrap();
+    assert!(user.contains(&exe_sha), "the interpreter's hash: {user}");
+    let digest_of = |line: &str| -> String {
+        let digest = col("digest");
+        // Cells after a quoted JSON cell shift; the digest column precedes provenance.*.
+        line.split(',').nth(digest).unwrap_or_default().to_string()
+    };
+    assert_eq!(
+        digest_of(&user),
+        digest_of(&builtin),
+        "the Python port of straight flies bit for bit like the built-in one"
+    );
+}

@@ -314,11 +314,14 @@ fn run_as_normal_user(
     // Copies in a folder that uid may enter (the checkout's may not be).
     let exe = home.join("swarm");
     std::fs::copy(env!("CARGO_BIN_EXE_swarm-e2e-cli"), &exe).unwrap();
+    // Its lean agent beside it, as `cargo build` leaves `swarm-agent` beside `swarm`.
+    let lean = home.join("swarm-agent");
+    std::fs::copy(env!("CARGO_BIN_EXE_swarm-e2e-cli-agent"), &lean).unwrap();
     let s = home.join("open.toml");
     std::fs::copy(scenario("open.toml"), &s).unwrap();
     use std::os::unix::fs::PermissionsExt;
     std::fs::set_permissions(tmp, std::fs::Permissions::from_mode(0o755)).unwrap();
-    for p in [&exe, &s] {
+    for p in [&exe, &lean, &s] {
         std::os::unix::fs::chown(p, Some(54321), Some(54321)).unwrap();
     }
     let child = std::process::Command::new("setpriv")
@@ -353,6 +356,12 @@ fn run_as_normal_user(
         "{}\n{}",
         String::from_utf8_lossy(&o.stderr),
         logs_of(&out)
+    );
+    let run = read_json(&out.join("run.json"));
+    assert_eq!(
+        run["isolation"]["launcher"].as_str(),
+        lean.to_str(),
+        "the lean agent launched every agent"
     );
     Some(out)
 }

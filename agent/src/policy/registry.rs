@@ -89,6 +89,9 @@ pub type PolicyFactory =
 #[derive(Clone, Default)]
 pub struct PolicyRegistry {
     factories: BTreeMap<PolicyName, PolicyFactory>,
+    /// Made by [`PolicyRegistry::builtin`] and never extended: the lean `swarm-agent`
+    /// (which links only these) can fly any of its policies.
+    builtin_only: bool,
 }
 
 impl fmt::Debug for PolicyRegistry {
@@ -125,12 +128,15 @@ impl PolicyRegistry {
             ("fixed-compute", |c| ok(FixedCompute::new(c))),
             ("bvc", |c| ok(Bvc::new(c))),
         ];
-        builtins
-            .into_iter()
-            .fold(PolicyRegistry::empty(), |r, (name, factory)| {
-                r.with(name, factory)
-                    .expect("the built-in names are well-formed and distinct")
-            })
+        let mut registry =
+            builtins
+                .into_iter()
+                .fold(PolicyRegistry::empty(), |r, (name, factory)| {
+                    r.with(name, factory)
+                        .expect("the built-in names are well-formed and distinct")
+                });
+        registry.builtin_only = true;
+        registry
     }
 
     /// This registry plus `factory` under `name`. Refuses an ill-formed name and a name
@@ -146,7 +152,13 @@ impl PolicyRegistry {
             });
         }
         self.factories.insert(name, Arc::new(factory));
+        self.builtin_only = false;
         Ok(self)
+    }
+
+    /// True for [`PolicyRegistry::builtin`] itself: every policy is a built-in one.
+    pub fn is_builtin(&self) -> bool {
+        self.builtin_only
     }
 
     /// The registered names, sorted.
@@ -253,6 +265,19 @@ mod tests {
                 "straight",
                 "vr-orca"
             ]
+        );
+    }
+
+    #[test]
+    fn only_the_untouched_builtin_registry_is_builtin() {
+        assert!(PolicyRegistry::builtin().is_builtin());
+        assert!(!PolicyRegistry::empty().is_builtin());
+        let extended = PolicyRegistry::builtin()
+            .with("mine", |c| ok(Straight::new(c)))
+            .unwrap();
+        assert!(
+            !extended.is_builtin(),
+            "a user policy needs the user's binary"
         );
     }
 

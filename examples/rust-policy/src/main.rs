@@ -11,7 +11,8 @@ fn main() -> ExitCode {
         Ok(Box::new(PotentialField::new(context)?))
     });
     match registry {
-        Ok(registry) => swarm_cli::main_with(registry),
+        // user_crate!(): provenance records this crate and its git state.
+        Ok(registry) => swarm_cli::main_for(registry, swarm_cli::user_crate!()),
         Err(e) => {
             eprintln!("my-swarm: {e}");
             ExitCode::from(3)

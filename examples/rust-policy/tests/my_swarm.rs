@@ -304,3 +304,62 @@ fn potential_field_flies_every_shipped_scenario_in_both_modes() {
         assert_nothing_left(&multi_dir);
     }
 }
+
+/// `git -C DIR ARGS` trimmed, if git answers.
+fn git(dir: &Path, args: &[&str]) -> Option<String> {
+    let o = Command::new("git")
+        .arg("-C")
+        .arg(dir)
+        .args(args)
+        .output()
+        .ok()?;
+    o.status
+        .success()
+        .then(|| String::from_utf8_lossy(&o.stdout).trim().to_string())
+}
+
+#[test]
+fn provenance_records_this_crate_its_git_state_and_its_binary_as_an_agent_command() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let crate_dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let head = git(crate_dir, &["rev-parse", "HEAD"]).unwrap_or_else(|| "unknown".into());
+    let exe = std::fs::canonicalize(env!("CARGO_BIN_EXE_my-swarm")).expect("exe");
+    let exe_sha = swarm_runtime::provenance::user_code::file_sha256(&exe).expect("sha");
+    // my-swarm flying the run itself: `provenance.binary`.
+    let scenario = default_scenario();
+    let scenario = scenario.to_str().unwrap();
+    let base = [scenario, "--agents", "4", "--max-ticks", "20"];
+    let m = run(
+        &[&base[..], &["--policy", "potential-field", "--in-process"]].concat(),
+        &tmp.path().join("self"),
+    );
+    let b = &m["provenance"]["binary"];
+    assert_eq!(b["program"], "my-swarm", "{b}");
+    assert_eq!(b["exe_sha256"], exe_sha.as_str());
+    assert_eq!(b["crate"]["name"], env!("CARGO_PKG_NAME"));
+    assert_eq!(b["crate"]["version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(b["crate"]["commit"], head.as_str());
+    assert!(b["crate"]["dirty"].is_boolean() || head == "unknown", "{b}");
+    // my-swarm as a user agent command of the built-in `swarm`-like run: the agent
+    // announces this crate, whose git state the orchestrator reads.
+    let cmd = format!("0-1:pf={} agent --run {{run}} --id {{id}}", exe.display());
+    let out = tmp.path().join("agent");
+    let m = run(
+        &[
+            &base[..],
+            &["--policy", "potential-field", "--agent-cmd", &cmd],
+        ]
+        .concat(),
+        &out,
+    );
+    let a = &m["provenance"]["agents"][0];
+    assert_eq!(
+        m["provenance"]["policy"],
+        "pf (0-1) + potential-field (2-3)"
+    );
+    assert_eq!(a["exe_sha256"], exe_sha.as_str(), "{a}");
+    assert_eq!(a["sdk"]["name"], "rust");
+    assert_eq!(a["sdk"]["crate"]["name"], env!("CARGO_PKG_NAME"), "{a}");
+    assert_eq!(a["sdk"]["crate"]["commit"], head.as_str());
+    assert_nothing_left(&out);
+}

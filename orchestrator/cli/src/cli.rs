@@ -23,11 +23,13 @@ pub enum Cmd {
     /// results.csv, summary.md and SVG plots; a rerun skips the finished cases. `--shard K/N`
     /// flies one slice; `swarm sweep merge OUT DIR...` joins the slices.
     Sweep(swarm_lab::sweep::SweepCli),
-    /// Check a scenario file and print what it resolves to.
+    /// Check a scenario file and print what it resolves to, or a sweep file and every case
+    /// of it.
     Validate {
-        /// Scenario file.
+        /// Scenario file, or sweep file (it has `policies`, `seeds`, `[user_agents.*]` or
+        /// `[[families]]`: every case's scenario is checked).
         file: PathBuf,
-        /// Override the number of drones.
+        /// Override the number of drones (scenario files).
         #[arg(long)]
         agents: Option<usize>,
     },

@@ -5,12 +5,29 @@
 pub mod cli;
 pub mod commands;
 pub mod error;
+pub mod lean;
 #[cfg(feature = "zenoh")]
 mod link;
 #[cfg(feature = "zenoh")]
 mod remote;
 
 pub use swarm_agent::{Policy, PolicyError, PolicyRegistry};
+pub use swarm_runtime::provenance::UserCrate;
+
+/// This crate's [`UserCrate`] (its `CARGO_PKG_NAME`, `CARGO_PKG_VERSION` and
+/// `CARGO_MANIFEST_DIR`), expanded in the crate that calls it: `swarm_cli::main_for(registry,
+/// swarm_cli::user_crate!())` in a user's `main`, so that provenance records that crate and
+/// its git state (docs/agents.md).
+#[macro_export]
+macro_rules! user_crate {
+    () => {
+        $crate::UserCrate {
+            name: env!("CARGO_PKG_NAME"),
+            version: env!("CARGO_PKG_VERSION"),
+            manifest_dir: env!("CARGO_MANIFEST_DIR"),
+        }
+    };
+}
 
 /// The code version stamped by build.rs (git commit and dirty flag at build time).
 pub fn code_version() -> swarm_runtime::provenance::CodeVersion {
@@ -33,14 +50,14 @@ pub fn entry() -> std::process::ExitCode {
     main_with(PolicyRegistry::builtin())
 }
 
-/// The hidden `swarm sandbox` role (docs/isolation.md). The built-in agent (this
-/// executable's `agent` role) runs in the confined process itself, without a second exec;
-/// any other command is exec'd there.
-fn sandbox_role(
+/// The hidden `sandbox` role (docs/isolation.md) of `swarm` and of the lean `swarm-agent`.
+/// `builtin`, when the command is the executable's own `agent` role, runs in the confined
+/// process itself, without a second exec; any other command is exec'd there.
+fn sandbox_role<F: FnOnce() -> i32>(
     spec: &str,
     probe: bool,
     command: &[std::ffi::OsString],
-    registry: PolicyRegistry,
+    builtin: Option<F>,
 ) -> i32 {
     swarm_world::session::die_with_parent();
     let spec: swarm_sandbox::SandboxSpec = match serde_json::from_str(spec) {
@@ -53,11 +70,8 @@ fn sandbox_role(
     if probe {
         return swarm_sandbox::launch::probe(&spec);
     }
-    match builtin_agent(command) {
-        Some(agent) => swarm_sandbox::launch::run_in_place(&spec, move || {
-            start_logging(true);
-            exit_code(commands::dispatch(agent, &std::sync::Arc::new(registry)))
-        }),
+    match builtin {
+        Some(agent) => swarm_sandbox::launch::run_in_place(&spec, agent),
         None => swarm_sandbox::launch::run(&spec, command),
     }
 }
@@ -132,6 +146,14 @@ fn exit_code(result: Result<(), commands::CommandError>) -> i32 {
     }
 }
 
+/// [`main_with`] for a user's binary that names its crate (`swarm_cli::user_crate!()`): every
+/// run's provenance records the binary's hash and the crate's name, version, git commit and
+/// dirty flag, and its agents announce the crate in their logs.
+pub fn main_for(registry: PolicyRegistry, user: UserCrate) -> std::process::ExitCode {
+    swarm_runtime::provenance::user_code::install_user_crate(user);
+    main_with(registry)
+}
+
 /// The whole `swarm` command flying the policies of `registry`: parse, set up logging,
 /// dispatch, map the outcome to an exit code (0 ok, 2 bad input, 3 run failure). Shared by
 /// every binary that embeds the CLI; a user's binary passes the built-in registry plus its
@@ -141,6 +163,11 @@ fn exit_code(result: Result<(), commands::CommandError>) -> i32 {
 pub fn main_with(registry: PolicyRegistry) -> std::process::ExitCode {
     use clap::{CommandFactory, FromArgMatches};
     swarm_runtime::provenance::install_code(code_version());
+    // The lean `swarm-agent` flies the built-in policies only: a binary with its own
+    // policies spawns itself (`swarm_runtime::lean`).
+    if registry.is_builtin() {
+        swarm_runtime::lean::install_build_id(lean::BUILD_ID);
+    }
     swarm_runtime::provenance::install_program(&swarm_runtime::provenance::program_of(
         std::env::args_os().next().as_deref(),
     ));
@@ -158,7 +185,13 @@ pub fn main_with(registry: PolicyRegistry) -> std::process::ExitCode {
     {
         // Before anything else runs in this process: the launcher must stay single-threaded
         // and hold no descriptor but stdio.
-        return std::process::ExitCode::from(sandbox_role(spec, *probe, command, registry) as u8);
+        let builtin = builtin_agent(command).map(|agent| {
+            move || {
+                start_logging(true);
+                exit_code(commands::dispatch(agent, &std::sync::Arc::new(registry)))
+            }
+        });
+        return std::process::ExitCode::from(sandbox_role(spec, *probe, command, builtin) as u8);
     }
     start_logging(cli.command.is_child_role());
     let code = exit_code(commands::dispatch(cli, &std::sync::Arc::new(registry)));

@@ -76,3 +76,41 @@ fn swarm_is_swarm_under_any_file_name() {
     let err = text(&o.stderr);
     assert!(err.starts_with("swarm: error: /nonexistent.toml"), "{err}");
 }
+
+#[test]
+fn a_range_below_the_bound_is_warned_in_validate_and_run() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let file = tmp.path().join("short-range.toml");
+    let open = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/open.toml");
+    let base = std::fs::read_to_string(&open).expect("scenarios/open.toml");
+    // r_min 0.5 + 2 · 2 m/s · 0.1 s = 0.9 m.
+    let short = base
+        .replace("sensing_range_m = 10.0", "sensing_range_m = 0.55")
+        .replace("name = \"orca-alpha\"", "name = \"bvc\"");
+    assert_ne!(short, base);
+    std::fs::write(&file, &short).expect("write");
+    let o = swarm(&["validate", file.to_str().unwrap()]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "a warning, not an error: {err}");
+    assert!(err.contains("warning: sensing_range_m = 0.550 m"), "{err}");
+    assert!(err.contains("0.900 m"), "names the bound: {err}");
+    assert!(err.contains("its guarantee does not hold"), "{err}");
+    let out = tmp.path().join("run");
+    let o = swarm(&[
+        "run",
+        file.to_str().unwrap(),
+        "--in-process",
+        "--max-ticks",
+        "2",
+        "--quiet",
+        "--no-report",
+        "--allow-lost-agents",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = text(&o.stderr);
+    assert!(err.contains("warning: sensing_range_m = 0.550 m"), "{err}");
+    // The shipped file keeps the bound: no warning.
+    let o = swarm(&["validate", open.to_str().unwrap()]);
+    assert!(!text(&o.stderr).contains("warning"), "{}", text(&o.stderr));
+}

@@ -13,8 +13,9 @@ pub use report::{AgentExit, AgentWatch};
 
 /// Starts drone `drone`'s agent per `plan`, output to `log`, as role `agent-<drone>`:
 /// the one function behind the first spawn and every restart. With a sandbox, the process
-/// spawned is this executable's launcher (`swarm sandbox`), which confines itself and
-/// execs the agent (docs/isolation.md).
+/// spawned is the launcher (`swarm-agent sandbox`, or this executable's `swarm sandbox`
+/// without the lean agent; `crate::lean`), which confines itself and runs the built-in
+/// agent in place or execs the user's (docs/isolation.md).
 pub fn spawn_agent(
     plan: &AgentPlan,
     swarm_exe: &Path,
@@ -24,6 +25,8 @@ pub fn spawn_agent(
 ) -> Result<Spawned, RunError> {
     let launcher = plan.launcher(drone);
     let role = format!("agent-{drone}");
+    // The lean executable launches every agent and runs the built-in one.
+    let agent_exe = plan.lean_exe.as_deref().unwrap_or(swarm_exe);
     let builtin_args = || {
         vec![
             "agent".to_string(),
@@ -34,9 +37,9 @@ pub fn spawn_agent(
         ]
     };
     let (exe, args, env, group) = match launcher {
-        AgentLauncher::Builtin => (swarm_exe.to_path_buf(), builtin_args(), vec![], false),
+        AgentLauncher::Builtin => (agent_exe.to_path_buf(), builtin_args(), vec![], false),
         AgentLauncher::Exe(p) => (p.clone(), builtin_args(), vec![], false),
-        AgentLauncher::Command(cmd) => {
+        AgentLauncher::Command { cmd, .. } => {
             let env = vec![
                 ("SWARM_RUN".to_string(), run_id.to_string()),
                 ("SWARM_DRONE".to_string(), drone.to_string()),
@@ -68,11 +71,14 @@ pub fn spawn_agent(
         .as_ref()
         .filter(|_| !plan.unconfined.contains(&drone));
     let spawned = if let Some(sandbox) = sandbox {
-        let (line, extra) = match launcher {
-            AgentLauncher::Command(_) => (args.last().map(String::as_str), vec![]),
+        let (line, mut extra) = match launcher {
+            AgentLauncher::Command { .. } => (args.last().map(String::as_str), vec![]),
             AgentLauncher::Exe(p) => (None, vec![p.clone()]),
             AgentLauncher::Builtin => (None, vec![]),
         };
+        if agent_exe != swarm_exe {
+            extra.push(agent_exe.to_path_buf());
+        }
         let spec = sandbox.spec(swarm_exe, Some(run_id), drone, line, &extra);
         let mut env = env.clone();
         env.extend(drone_dir_env(run_id, drone, sandbox.confined())?);
@@ -84,7 +90,7 @@ pub fn spawn_agent(
             exe.to_string_lossy().to_string(),
         ];
         sandboxed.extend(args.iter().cloned());
-        spawn::Launch::swarm(swarm_exe, &sandboxed, &role, log)
+        spawn::Launch::swarm(agent_exe, &sandboxed, &role, log)
             .env(&env)
             .own_group()
             .spawn()

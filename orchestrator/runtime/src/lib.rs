@@ -8,6 +8,7 @@ pub mod cleanup;
 pub mod error;
 pub mod gate;
 pub mod inprocess;
+pub mod lean;
 pub mod metrics;
 pub mod plan;
 pub mod progress;

@@ -1,6 +1,9 @@
 //! Which code and which input produced an output: the code version (crate version, git
 //! commit and dirty flag, read when the `swarm` binary was built) and, per run, the exact
-//! command line, the scenario's name and the hash of its resolved text, the policy and seed.
+//! command line, the scenario's name and the hash of its resolved text, the policy (the name
+//! of what flew, user agents included) and its `[policy.params]`, the seed, and the user's
+//! code: each user agent's executable and files with their SHA-256, the SDK it announced and
+//! its crate's git state ([`user_code`]), and a user's binary built on the Rust SDK.
 //!
 //! The code version is stamped by the binary's build script (orchestrator/cli/build.rs) and
 //! installed once at start-up ([`install_code`]): only the leaf crate rebuilds when the tree
@@ -9,6 +12,10 @@ use std::sync::OnceLock;
 
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
+
+pub mod user_code;
+
+pub use user_code::{AgentCode, BinaryCode, CrateCode, FileHash, SdkInfo, UserCrate};
 
 /// The code that produced an output.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -93,10 +100,12 @@ pub fn command_line() -> String {
 
 /// SHA-256 (hex) of a text: the hash of a resolved scenario or of a sweep file.
 pub fn sha256_hex(text: &str) -> String {
-    Sha256::digest(text.as_bytes())
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
+    hex(&Sha256::digest(text.as_bytes()))
+}
+
+/// Lowercase hex of `bytes`.
+pub(crate) fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// Provenance of one run: written as the `provenance` field of its metrics.json.
@@ -109,20 +118,40 @@ pub struct Provenance {
     pub scenario: String,
     /// SHA-256 of the resolved scenario (every default and override applied), hex.
     pub scenario_sha256: String,
+    /// What flew: the scenario's policy, a user agent's name, or each part of a mixed swarm
+    /// with its drones (`mine (0-7) + orca-alpha (8-15)`; `plan::names::policy_label`).
     pub policy: String,
+    /// The scenario's `[policy.params]` (every agent's map holds them).
+    #[serde(default)]
+    pub policy_params: serde_json::Map<String, serde_json::Value>,
+    /// SHA-256 of `policy_params` as compact JSON with sorted keys (of `{}` without any).
+    #[serde(default)]
+    pub policy_params_sha256: String,
     pub seed: u64,
+    /// Each user agent's code (empty when every drone flies the built-in agent).
+    #[serde(default)]
+    pub agents: Vec<AgentCode>,
+    /// The binary that flew the run when it is a user's, built on the Rust SDK
+    /// (`swarm_cli::main_for`): its executable's hash and its crate's git state.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub binary: Option<BinaryCode>,
 }
 
 impl Provenance {
-    /// The provenance of flying `s` from this process.
+    /// The provenance of flying `s` from this process with its built-in agents.
     pub fn of(s: &swarm_world::scenario::Scenario) -> Provenance {
+        let params: std::collections::BTreeMap<_, _> = s.policy.params.iter().collect();
         Provenance {
             code: code(),
             command: command_line(),
             scenario: s.name.clone(),
             scenario_sha256: scenario_hash(s),
             policy: s.policy.name.clone(),
+            policy_params: s.policy.params.clone(),
+            policy_params_sha256: sha256_hex(&serde_json::to_string(&params).unwrap_or_default()),
             seed: s.seed,
+            agents: Vec::new(),
+            binary: user_code::binary(),
         }
     }
 }
@@ -175,5 +204,13 @@ mod tests {
             (p.seed, p.policy.as_str()),
             (s.seed, s.policy.name.as_str())
         );
+        assert_eq!(p.policy_params_sha256, sha256_hex("{}"), "no params");
+        let mut s2 = s.clone();
+        s2.policy
+            .params
+            .insert("gain".into(), serde_json::json!(1.5));
+        let p2 = Provenance::of(&s2);
+        assert_eq!(p2.policy_params_sha256, sha256_hex(r#"{"gain":1.5}"#));
+        assert_eq!(p2.policy_params["gain"], 1.5);
     }
 }

@@ -70,7 +70,14 @@ pub fn run_with(
     let mut sink = TickSink::new(&dir, &scenario, opts.sink)?;
     let mut agent_problems = Vec::new();
     let info = if opts.in_process {
-        let info = run_info(&dir, &scenario, RunMode::InProcess, None, vec![]);
+        let info = run_info(
+            &dir,
+            &scenario,
+            &sup.agents,
+            RunMode::InProcess,
+            None,
+            vec![],
+        );
         dir.write_json("run.json", &info)
             .map_err(folder_err(dir.path.clone()))?;
         let sensor = sup.faults.iter().filter_map(|f| f.sensor()).collect();
@@ -90,6 +97,10 @@ pub fn run_with(
     let timing = sink.timing();
     let mut metrics = sink.finish()?;
     metrics.realtime_priorities = read_priorities(&dir);
+    if let Some(p) = &mut metrics.provenance {
+        p.policy.clone_from(&info.policy);
+        p.agents.clone_from(&info.agents);
+    }
     metrics.isolation = info.isolation;
     crate::rundir::write_metrics(&dir, &metrics).map_err(folder_err(dir.path.clone()))?;
     Ok(RunOutcome {
@@ -113,24 +124,35 @@ fn read_priorities(dir: &RunDir) -> std::collections::BTreeMap<String, String> {
         .unwrap_or_default()
 }
 
+/// `run.json` of flying `s` with the agents of `plan`: the policy label, and each user
+/// agent's static code (executable, files and their hashes).
 fn run_info(
     dir: &RunDir,
     s: &Scenario,
+    plan: &crate::plan::AgentPlan,
     mode: RunMode,
     world: Option<u32>,
     agents: Vec<u32>,
 ) -> RunInfo {
+    let n = s.drones();
+    let swarm_exe = std::env::current_exe().unwrap_or_else(|_| PathBuf::from("swarm"));
+    let cwd = std::env::current_dir().unwrap_or_else(|_| PathBuf::from("."));
     RunInfo {
         run_id: dir.run_id.clone(),
         mode,
         scenario: s.name.clone(),
-        policy: s.policy.name.clone(),
-        drones: s.drones(),
+        policy: plan.policy_label(&s.policy.name, n),
+        drones: n,
         seed: s.seed,
         orchestrator_pid: std::process::id(),
         world_pid: world,
         agent_pids: agents,
         isolation: None,
+        agents: plan
+            .user_agents(n)
+            .iter()
+            .map(|a| crate::provenance::user_code::agent_code(a, &swarm_exe, &cwd))
+            .collect(),
     }
 }
 
@@ -165,13 +187,19 @@ fn fly_processes(
         source,
     })?;
     let started = Instant::now();
-    let (agent_sandbox, isolation) = crate::sandbox::prepare(&exe, &sup.sandbox)?;
+    let agent_exe = crate::lean::agent_executable(&exe);
+    if !agent_exe.lean {
+        tracing::info!(why = %agent_exe.why_not_lean, "agents run the whole executable, not the lean swarm-agent");
+    }
+    let (agent_sandbox, mut isolation) = crate::sandbox::prepare(&agent_exe.path, &sup.sandbox)?;
+    isolation.launcher = Some(agent_exe.path.to_string_lossy().into_owned());
     tracing::info!(
         ms = started.elapsed().as_millis() as u64,
         "sandbox prepared"
     );
     let mut plan = sup.agents.clone();
     plan.sandbox = agent_sandbox;
+    plan.lean_exe = agent_exe.lean.then(|| agent_exe.path.clone());
     let ports = open_ports(&dir.run_id)?;
     crate::world_port::restrict_node_counter(&dir.run_id);
     let n = scenario.drones();
@@ -235,6 +263,7 @@ fn fly_processes(
     let mut info = run_info(
         dir,
         scenario,
+        &plan,
         RunMode::MultiProcess,
         Some(world.pid()),
         agents.iter().map(Spawned::pid).collect(),
@@ -265,6 +294,21 @@ fn fly_processes(
     let problems = supervisor
         .watch
         .problems(&plan, &supervisor.exits(), &dir.path, &logs);
+    // The SDKs the user agents announced in their logs (the first incarnation's of each
+    // drone, then a restarted one's).
+    let users = plan.user_agents(n);
+    for (code, user) in info.agents.iter_mut().zip(&users) {
+        let logs = user.drones.iter().flat_map(|&d| {
+            [
+                dir.file(&format!("logs/agent-{d}.log")),
+                supervisor.agent_log(d as usize).to_path_buf(),
+            ]
+        });
+        crate::provenance::user_code::read_sdk(code, logs);
+    }
+    if !info.agents.is_empty() {
+        let _ = dir.write_json("run.json", &info);
+    }
     let _ = dir.write_json(
         "supervision.json",
         &serde_json::json!({

@@ -175,6 +175,7 @@ pub struct RunInfo {
     pub mode: RunMode,
     /// Scenario name.
     pub scenario: String,
+    /// What flew, user agents by name (`provenance.policy` of metrics.json).
     pub policy: String,
     pub drones: usize,
     pub seed: u64,
@@ -186,6 +187,10 @@ pub struct RunInfo {
     /// The agent sandbox: its mode and each layer's state (multi-process).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub isolation: Option<crate::sandbox::IsolationReport>,
+    /// Each user agent's code (as `provenance.agents` of metrics.json; the SDKs they
+    /// announced are filled in when the run ends, and run.json is written again then).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub agents: Vec<crate::provenance::AgentCode>,
 }
 
 /// `ticks.csv`, one row per tick, written as the run goes (flushed per row batch).

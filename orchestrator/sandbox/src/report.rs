@@ -75,6 +75,10 @@ pub struct IsolationReport {
     pub layers: BTreeMap<String, LayerState>,
     /// What no layer of this sandbox closes (docs/isolation.md), one line each.
     pub residual: Vec<String>,
+    /// The executable that launched and ran the agents: the lean `swarm-agent`, or the
+    /// `swarm` executable itself (docs/performance.md, "Lean agents").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub launcher: Option<String>,
 }
 
 impl IsolationReport {
@@ -87,6 +91,7 @@ impl IsolationReport {
                 .map(|l| (l.key().to_string(), state.clone()))
                 .collect(),
             residual,
+            launcher: None,
         }
     }
 

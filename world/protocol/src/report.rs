@@ -63,6 +63,9 @@ pub const DRONE_ARRIVED: u8 = 1;
 pub const DRONE_LOST: u8 = 2;
 /// Drone status: removed (lost with `land`).
 pub const DRONE_REMOVED: u8 = 3;
+/// Drone status: crashed (its body touched an obstacle or another drone's with
+/// `run.on_contact = "crash"`); it stays where it stopped, a static hazard sensed by the others.
+pub const DRONE_CRASHED: u8 = 4;
 
 /// Something that happened at a tick.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -184,6 +187,37 @@ pub enum Event {
         /// The face: `x_min`, `x_max`, `y_min`, `y_max`, `ground` or `ceiling`.
         face: String,
     },
+    /// A drone's body touched an obstacle or another drone's body (`run.on_contact =
+    /// "crash"`): it stopped at the first point of its tick's motion where it touched and is
+    /// [`DRONE_CRASHED`] from then on (once per drone; a drone–drone contact crashes both).
+    Crashed {
+        /// The drone it concerns (id, 0-based).
+        drone: u32,
+        /// What its body touched.
+        hit: Collider,
+        /// Where it stopped, metres.
+        position_m: [f64; 3],
+    },
+}
+
+/// What a crashed drone's body touched (`hit` of [`Event::Crashed`]; JSON
+/// `{"obstacle": 3}` or `{"drone": 7}`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Collider {
+    /// The obstacle of this index (the resolved scenario's `[[obstacles]]` order).
+    Obstacle(u32),
+    /// The drone of this id.
+    Drone(u32),
+}
+
+impl std::fmt::Display for Collider {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Collider::Obstacle(k) => write!(f, "obstacle {k}"),
+            Collider::Drone(d) => write!(f, "drone {d}"),
+        }
+    }
 }
 
 /// Why the world did not apply a command as sent (`reason` of
@@ -291,6 +325,7 @@ impl Event {
             Event::DeadlineMiss { .. } => "deadline_miss",
             Event::WorldResumed { .. } => "world_resumed",
             Event::ArenaContact { .. } => "arena_contact",
+            Event::Crashed { .. } => "crashed",
         }
     }
 }

@@ -9,6 +9,8 @@ pub const DT_S: f64 = 0.1;
 pub const MAX_TICKS: u64 = 1000;
 /// `r_min_m`, metres.
 pub const R_MIN_M: f64 = 0.5;
+/// `body_radius_m`, metres: a Crazyflie-class nano quadrotor (about 10 cm across).
+pub const BODY_RADIUS_M: f64 = 0.05;
 /// `v_max_mps`, m/s.
 pub const V_MAX_MPS: f64 = 2.0;
 /// `sensing_range_m`, metres.

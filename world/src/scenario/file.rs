@@ -16,6 +16,7 @@ pub(crate) struct RawFile {
     pub dt_s: Option<Spanned<f64>>,
     pub max_ticks: Option<Spanned<i64>>,
     pub r_min_m: Option<Spanned<f64>>,
+    pub body_radius_m: Option<Spanned<f64>>,
     pub v_max_mps: Option<Spanned<f64>>,
     pub preferred_speed_mps: Option<Spanned<f64>>,
     pub sensing_range_m: Option<Spanned<f64>>,
@@ -139,6 +140,7 @@ pub(crate) struct RawRun {
     pub loss_timeout_s: Option<Spanned<f64>>,
     pub on_agent_loss: Option<Spanned<String>>,
     pub on_miss: Option<Spanned<String>>,
+    pub on_contact: Option<Spanned<String>>,
     pub checkpoint_every_ticks: Option<Spanned<i64>>,
     pub wake_yield_us: Option<Spanned<i64>>,
 }

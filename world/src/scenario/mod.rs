@@ -3,6 +3,7 @@
 //!
 //! The format is documented key by key in `docs/scenario-format.md`. Errors name the file,
 //! the line and column and the fix ([`ScenarioError`]); nothing here panics on any input.
+pub mod conditions;
 pub mod defaults;
 mod error;
 mod file;
@@ -101,6 +102,7 @@ fn fallback() -> Scenario {
             land_on_arrival: true,
         },
         r_min_m: defaults::R_MIN_M,
+        body_radius_m: defaults::BODY_RADIUS_M,
         v_max_mps: defaults::V_MAX_MPS,
         preferred_speed_mps: defaults::V_MAX_MPS,
         dt_s: defaults::DT_S,
@@ -120,6 +122,7 @@ fn fallback() -> Scenario {
             loss_timeout_s: defaults::LOSS_TIMEOUT_S,
             on_agent_loss: OnAgentLoss::Hover,
             on_miss: OnMiss::Hold,
+            on_contact: OnContact::Crash,
             checkpoint_every_ticks: defaults::CHECKPOINT_EVERY_TICKS,
             wake_yield_us: defaults::WAKE_YIELD_US,
         },

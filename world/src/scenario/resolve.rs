@@ -152,11 +152,13 @@ pub(super) fn choice<T: Copy>(
         Some((_, t)) => Ok(*t),
         None => {
             let names: Vec<String> = options.iter().map(|(n, _)| format!("\"{n}\"")).collect();
+            let hint = super::error::did_you_mean(s.get_ref(), options.iter().map(|(n, _)| *n))
+                .map_or(String::new(), |n| format!(": did you mean \"{n}\"?"));
             Err(ctx.err(
                 Some(s.span()),
                 key,
                 format!(
-                    "unknown value \"{}\" (expected one of {})",
+                    "unknown value \"{}\" (expected one of {}){hint}",
                     s.get_ref(),
                     names.join(", ")
                 ),
@@ -284,6 +286,12 @@ fn resolve_file(raw: RawFile, ctx: &Ctx, overrides: &Overrides) -> Result<Scenar
             land_on_arrival: goal_raw.land_on_arrival.unwrap_or(true),
         },
         r_min_m: take(&mut spans, "r_min_m", raw.r_min_m, d::R_MIN_M),
+        body_radius_m: take(
+            &mut spans,
+            "body_radius_m",
+            raw.body_radius_m,
+            d::BODY_RADIUS_M,
+        ),
         v_max_mps,
         preferred_speed_mps: take(
             &mut spans,

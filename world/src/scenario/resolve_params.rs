@@ -168,6 +168,7 @@ pub(super) fn run(
             loss_timeout_s: d::LOSS_TIMEOUT_S,
             on_agent_loss: OnAgentLoss::Hover,
             on_miss: OnMiss::Hold,
+            on_contact: OnContact::Crash,
             checkpoint_every_ticks: d::CHECKPOINT_EVERY_TICKS,
             wake_yield_us: d::WAKE_YIELD_US,
         });
@@ -198,6 +199,16 @@ pub(super) fn run(
             raw.on_miss,
             &[("hold", OnMiss::Hold), ("zero", OnMiss::Zero)],
             OnMiss::Hold,
+        )?,
+        on_contact: choice(
+            ctx,
+            "run.on_contact",
+            raw.on_contact,
+            &[
+                ("crash", OnContact::Crash),
+                ("pass_through", OnContact::PassThrough),
+            ],
+            OnContact::Crash,
         )?,
         checkpoint_every_ticks: non_negative_int(
             ctx,

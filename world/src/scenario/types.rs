@@ -28,6 +28,20 @@ pub enum OnAgentLoss {
     Land,
 }
 
+/// What the world does when a drone's body touches an obstacle or another drone's body
+/// (`run.on_contact`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum OnContact {
+    /// The drone crashes: it stops where it touched, is `crashed` from then on (never
+    /// arrived) and stays there, a static hazard the others sense and can crash into.
+    #[default]
+    Crash,
+    /// Bodies pass through obstacles and each other; contacts count only as the separation
+    /// losses and obstacle contacts below `r_min_m`.
+    PassThrough,
+}
+
 /// What a drone does on a realtime deadline miss.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
@@ -61,6 +75,10 @@ pub struct PolicyParams {
     /// unchanged (TOML integers as JSON integers, floats as floats; no datetimes).
     #[serde(default, with = "params_encoding")]
     pub params: PolicyParamTable,
+}
+
+fn body_radius() -> f64 {
+    super::defaults::BODY_RADIUS_M
 }
 
 fn one_bend() -> u32 {
@@ -107,6 +125,9 @@ pub struct RunParams {
     pub on_agent_loss: OnAgentLoss,
     /// What a drone does on a realtime deadline miss.
     pub on_miss: OnMiss,
+    /// What a body contact does (absent in scenarios resolved before it existed: `crash`).
+    #[serde(default)]
+    pub on_contact: OnContact,
     /// Checkpoint the world every this many ticks (0 = never).
     pub checkpoint_every_ticks: u64,
     /// Wake-up strategy of world and agents: poll with `sched_yield` for this many
@@ -131,6 +152,11 @@ pub struct Scenario {
     pub goal: GoalRegion,
     /// Safety distance: centre-to-centre between drones, centre-to-surface to obstacles, metres.
     pub r_min_m: f64,
+    /// Radius of a drone's body (a sphere about its centre), metres: two drones touch when
+    /// their centres come closer than twice it, a drone and an obstacle when its centre comes
+    /// closer than it to the surface (`run.on_contact`). At most `r_min_m / 2`.
+    #[serde(default = "body_radius")]
+    pub body_radius_m: f64,
     /// Speed limit, m/s.
     pub v_max_mps: f64,
     /// Preferred speed α0, m/s (≤ v_max).

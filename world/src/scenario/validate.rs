@@ -102,6 +102,21 @@ fn finite3(at: At, field: &str, v: &Vec3) -> Result<(), Problem> {
 pub(crate) fn check_params(s: &Scenario) -> Result<(), Problem> {
     within("dt_s", s.dt_s, DT_S_RANGE, "seconds")?;
     positive("r_min_m", s.r_min_m, "metres")?;
+    positive("body_radius_m", s.body_radius_m, "metres")?;
+    if 2.0 * s.body_radius_m > s.r_min_m {
+        return Err(problem(
+            At::Key("body_radius_m"),
+            "body_radius_m",
+            format!(
+                "a body of radius {} m does not fit in r_min_m = {} m (two bodies touch at \
+                 2·body_radius_m = {} m, before separation is lost): lower body_radius_m to \
+                 at most r_min_m / 2 or raise r_min_m",
+                s.body_radius_m,
+                s.r_min_m,
+                2.0 * s.body_radius_m
+            ),
+        ));
+    }
     within(
         "v_max_mps",
         s.v_max_mps,

@@ -3,7 +3,7 @@
 //! [`Scenario`]: floats are written in Rust's shortest round-trip form.
 use std::fmt::Write;
 
-use super::types::{Dynamics, Obstacle, OnAgentLoss, OnMiss, Scenario, Vec3};
+use super::types::{Dynamics, Obstacle, OnAgentLoss, OnContact, OnMiss, Scenario, Vec3};
 
 fn f(x: f64) -> String {
     if x.is_nan() {
@@ -67,6 +67,7 @@ pub fn to_toml(sc: &Scenario) -> String {
     let _ = writeln!(o, "dt_s = {}", f(sc.dt_s));
     let _ = writeln!(o, "max_ticks = {}", sc.max_ticks);
     let _ = writeln!(o, "r_min_m = {}", f(sc.r_min_m));
+    let _ = writeln!(o, "body_radius_m = {}", f(sc.body_radius_m));
     let _ = writeln!(o, "v_max_mps = {}", f(sc.v_max_mps));
     let _ = writeln!(o, "preferred_speed_mps = {}", f(sc.preferred_speed_mps));
     let _ = writeln!(o, "sensing_range_m = {}", f(sc.sensing_range_m));
@@ -132,10 +133,15 @@ pub fn to_toml(sc: &Scenario) -> String {
         OnMiss::Hold => "hold",
         OnMiss::Zero => "zero",
     };
+    let contact = match r.on_contact {
+        OnContact::Crash => "crash",
+        OnContact::PassThrough => "pass_through",
+    };
     let _ = writeln!(o, "\n[run]");
     let _ = writeln!(o, "loss_timeout_s = {}", f(r.loss_timeout_s));
     let _ = writeln!(o, "on_agent_loss = \"{loss}\"");
     let _ = writeln!(o, "on_miss = \"{miss}\"");
+    let _ = writeln!(o, "on_contact = \"{contact}\"");
     let _ = writeln!(o, "checkpoint_every_ticks = {}", r.checkpoint_every_ticks);
     let _ = writeln!(o, "wake_yield_us = {}", r.wake_yield_us);
 

@@ -2,6 +2,7 @@
 //! scenario's dynamics, check separations, record arrivals. Pure: no I/O, no clock, no
 //! randomness, so the world node and the in-process mode produce bit-identical runs.
 mod arena;
+mod crash;
 mod dynamics;
 mod separation;
 mod state;
@@ -12,8 +13,10 @@ pub use dynamics::integrate;
 pub use state::{CheckpointError, SimState};
 
 use crate::geometry::{segment_point_distance_m, ObstacleField};
-use crate::protocol::{Event, DRONE_ARRIVED, DRONE_FLYING, DRONE_LOST, DRONE_REMOVED};
-use crate::scenario::{OnAgentLoss, Scenario};
+use crate::protocol::{
+    Event, DRONE_ARRIVED, DRONE_CRASHED, DRONE_FLYING, DRONE_LOST, DRONE_REMOVED,
+};
+use crate::scenario::{OnAgentLoss, OnContact, Scenario};
 
 /// What the world applies to one drone this tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -29,8 +32,8 @@ pub enum Applied {
 /// What one step found.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StepReport {
-    /// Events of this tick: separation losses (by pair), obstacle contacts (by drone, then
-    /// obstacle), arrivals (by drone).
+    /// Events of this tick: crashes (by drone), separation losses (by pair), obstacle
+    /// contacts (by drone, then obstacle), arena contacts and arrivals (by drone).
     pub events: Vec<Event>,
     /// Drone–drone separation losses that began this tick.
     pub collisions_drone_drone: u32,
@@ -45,6 +48,8 @@ pub struct StepReport {
     pub min_obstacle_clearance_m: f64,
     /// Drones that arrived this tick.
     pub arrived: u32,
+    /// Drones that crashed this tick (`run.on_contact = "crash"`).
+    pub crashed: u32,
     /// Drones flying under their agents' commands after this tick.
     pub live: u32,
 }
@@ -99,7 +104,10 @@ pub fn step(
 /// Advances `state` by one tick of `scenario.dt_s`. `applied[i]` is drone i's input (missing
 /// entries count as [`Applied::Missing`]). Separation is checked along each drone's motion
 /// during the tick (straight segments), among the drones in the airspace at its start;
-/// arrival is the segment coming within the goal radius of the goal centre.
+/// with `run.on_contact = "crash"` a drone whose body touches an obstacle or another drone's
+/// body stops there and crashes (`crash`), and separation is checked on the segments as
+/// clipped; arrival is the segment coming within the goal radius of the goal centre (a drone
+/// that crashed in the tick does not arrive in it).
 pub fn step_with(
     state: &mut SimState,
     scenario: &Scenario,
@@ -169,10 +177,47 @@ pub fn step_with(
     // Pairs within the hysteresis band stay in contact; only a pair below r_min that was not
     // in contact is a new loss (an episode ends above r_min + hysteresis).
     let hold_m = r_min + crate::monitor::LOSS_HYSTERESIS_M;
-    let (mut pairs, min_sep) = separation::drone_pairs_with(prev, next, airborne, hold_m, sweep);
-    let (contacts, min_clear) = separation::obstacle_contacts(prev, next, airborne, field, r_min);
+    let (mut pairs, mut min_sep) =
+        separation::drone_pairs_with(prev, next, airborne, hold_m, sweep);
+    let (mut contacts, mut min_clear) =
+        separation::obstacle_contacts(prev, next, airborne, field, r_min);
 
     let mut events = Vec::new();
+    let mut crashed = 0;
+    if scenario.run.on_contact == OnContact::Crash {
+        let bodies = crash::Bodies {
+            prev,
+            next,
+            airborne,
+            status: &state.status,
+            radius_m: scenario.body_radius_m,
+        };
+        let crashes = crash::find(&bodies, field, &pairs, &contacts);
+        if !crashes.is_empty() {
+            let stops: Vec<Vector3<f64>> =
+                crashes.iter().map(|c| bodies.at(c.drone, c.t)).collect();
+            for (c, stop) in crashes.iter().zip(stops) {
+                let i = c.drone;
+                let p0 = prev[i];
+                state.path_length_m[i] += (stop - p0).norm() - (state.positions_m[i] - p0).norm();
+                state.positions_m[i] = stop;
+                state.velocities_mps[i] = Vector3::zeros();
+                state.status[i] = DRONE_CRASHED;
+                events.push(Event::Crashed {
+                    drone: i as u32,
+                    hit: c.hit,
+                    position_m: [stop.x, stop.y, stop.z],
+                });
+            }
+            crashed = crashes.len() as u32;
+            state.crashed += crashed;
+            // Separation as flown: the crashed drones' segments end where they stopped.
+            let next = &state.positions_m;
+            (pairs, min_sep) = separation::drone_pairs_with(prev, next, airborne, hold_m, sweep);
+            (contacts, min_clear) =
+                separation::obstacle_contacts(prev, next, airborne, field, r_min);
+        }
+    }
     let mut new_pairs = 0;
     for &(a, b, d) in &pairs {
         if d < r_min && state.drone_contacts.binary_search(&(a, b)).is_err() {
@@ -254,6 +299,7 @@ pub fn step_with(
         min_separation_m: min_sep,
         min_obstacle_clearance_m: min_clear,
         arrived,
+        crashed,
         live: state.live(),
     }
 }

@@ -3,7 +3,7 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::protocol::codec::{self, CodecError};
-use crate::protocol::{DRONE_ARRIVED, DRONE_FLYING, DRONE_LOST};
+use crate::protocol::{DRONE_ARRIVED, DRONE_CRASHED, DRONE_FLYING, DRONE_LOST};
 use crate::scenario::Scenario;
 
 /// Everything the world knows between two ticks. Serializable for checkpoints (nalgebra's
@@ -48,6 +48,8 @@ pub struct SimState {
     pub arrived: u32,
     /// Drones declared lost so far.
     pub lost: u32,
+    /// Drones crashed so far (`run.on_contact = "crash"`).
+    pub crashed: u32,
     /// Ticks on which a flying drone had no usable command and held its last one.
     pub held_commands: u64,
     /// The tick each drone arrived at (None while not arrived).
@@ -98,6 +100,7 @@ impl SimState {
             arena_contact_count: 0,
             arrived: 0,
             lost: 0,
+            crashed: 0,
             held_commands: 0,
             arrival_tick: vec![None; n],
             path_length_m: vec![0.0; n],
@@ -139,6 +142,11 @@ impl SimState {
         }
         self.status[i] = DRONE_FLYING;
         true
+    }
+
+    /// True when drone `i` has crashed.
+    pub fn has_crashed(&self, i: usize) -> bool {
+        self.status.get(i) == Some(&DRONE_CRASHED)
     }
 
     /// True when drone `i` has arrived.

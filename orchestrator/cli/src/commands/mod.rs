@@ -33,6 +33,10 @@ pub fn dispatch(cli: Cli, registry: &Arc<PolicyRegistry>) -> Result<(), CommandE
         Cmd::Run(args) => run::run_command(&args, registry),
         Cmd::Sweep(cli) => sweep::sweep_command(&cli, registry),
         Cmd::Validate { file, agents } => {
+            let text = std::fs::read_to_string(&file).unwrap_or_default();
+            if swarm_lab::sweep::is_sweep(&text) {
+                return validate_sweep(&file, agents, registry);
+            }
             let s = scenario::load(
                 &file,
                 &Overrides {
@@ -41,6 +45,9 @@ pub fn dispatch(cli: Cli, registry: &Arc<PolicyRegistry>) -> Result<(), CommandE
                 },
             )?;
             check_policy(&s, &file.display().to_string(), false, registry)?;
+            for w in scenario::conditions::condition_warnings(&s, 0) {
+                eprintln!("{}: warning: {w}", file.display());
+            }
             print_out(format_args!(
                 "{}: ok — {} drones, {} obstacles, policy {}, dt {} s, max {} ticks",
                 file.display(),
@@ -108,10 +115,54 @@ pub fn dispatch(cli: Cli, registry: &Arc<PolicyRegistry>) -> Result<(), CommandE
         // Handled in `main_with` before logging starts.
         Cmd::Sandbox { .. } => Ok(()),
         Cmd::Agent { run, id } => Ok(swarm_agent::node::run(
-            &swarm_agent::node::AgentArgs::new(run, id, take_token("agent")?),
+            &swarm_agent::node::AgentArgs::new(run, id, take_agent_token()?),
             registry,
         )?),
     }
+}
+
+/// `swarm validate SWEEP.toml`: every case of the sweep built as `swarm sweep` would.
+fn validate_sweep(
+    file: &std::path::Path,
+    agents: Option<usize>,
+    registry: &Arc<PolicyRegistry>,
+) -> Result<(), CommandError> {
+    if agents.is_some() {
+        return Err(CommandError::BadArgs(format!(
+            "{}: --agents is for a scenario file; a sweep file sets its drone counts with `agents` (docs/sweep-format.md)",
+            file.display()
+        )));
+    }
+    let c = swarm_lab::sweep::check_file(file, registry).map_err(sweep::sweep_error)?;
+    let processes = if c.needs_processes {
+        "; user agents: fly it with --processes"
+    } else {
+        ""
+    };
+    let families = if c.families == 1 {
+        "family"
+    } else {
+        "families"
+    };
+    print_out(format_args!(
+        "{}: ok — sweep {}, {} cases ({} {families}, policies {}){processes}",
+        file.display(),
+        c.name,
+        c.cases,
+        c.families,
+        c.policies.join(", "),
+    ))
+}
+
+/// The agent's session token; then its SDK announcement goes to its log
+/// (`swarm_runtime::provenance::user_code`), before anything else it writes.
+fn take_agent_token() -> Result<swarm_world::session::Token, CommandError> {
+    use std::io::Write;
+    let token = take_token("agent")?;
+    let line = swarm_runtime::provenance::user_code::sdk_announcement();
+    // A closed stderr is no reason to fail: the log is for the record only.
+    let _ = writeln!(std::io::stderr(), "{line}");
+    Ok(token)
 }
 
 /// The session token a world or agent process reads from its stdin (exit 2 without one).

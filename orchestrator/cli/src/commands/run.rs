@@ -142,11 +142,23 @@ pub(super) fn run_command(
         None => load_scenario(args.scenario.as_deref(), args, registry)?,
     };
     let mut supervision = swarm_runtime::plan::from_args(&supervision_args(args), &scenario)?;
+    refuse_policy_names(&supervision.agents, scenario.drones(), registry)?;
     if args.isolation == swarm_runtime::sandbox::Isolation::Off && !args.in_process {
         eprintln!(
             "{}: warning: --isolation off: the agents run unconfined and can talk to each other (docs/isolation.md)",
             swarm_runtime::provenance::program()
         );
+    }
+    // The built-in policy's guarantee and its conditions (user agents claim nothing here).
+    if !supervision.agents.all_commands(scenario.drones()) {
+        let sensing_faults = supervision
+            .faults
+            .iter()
+            .filter(|f| f.sensor().is_some())
+            .count();
+        for w in scenario::conditions::condition_warnings(&scenario, sensing_faults) {
+            eprintln!("{}: warning: {w}", swarm_runtime::provenance::program());
+        }
     }
     #[cfg(feature = "zenoh")]
     crate::remote::apply(args, &scenario, &mut supervision)?;
@@ -172,6 +184,11 @@ pub(super) fn run_command(
         scenario.r_min_m,
     );
     let outcome = run::run_with(scenario, &opts, &supervision)?;
+    let policy = outcome
+        .metrics
+        .provenance
+        .as_ref()
+        .map_or(policy, |p| p.policy.clone());
     // The run completed; a drone whose agent misbehaved is named with its command and log.
     for p in &outcome.agent_problems {
         eprintln!("{}: warning: {p}", swarm_runtime::provenance::program());
@@ -204,6 +221,30 @@ pub(super) fn run_command(
         ))?;
     }
     lost_agents_verdict(&outcome.metrics, args.allow_lost_agents)
+}
+
+/// Refuses a user agent named like a policy of this binary: outputs would call a user's
+/// command by a built-in policy's name.
+fn refuse_policy_names(
+    plan: &swarm_runtime::plan::AgentPlan,
+    drones: usize,
+    registry: &PolicyRegistry,
+) -> Result<(), CommandError> {
+    for user in plan.user_agents(drones) {
+        if registry.contains(&user.name) {
+            return Err(CommandError::BadArgs(format!(
+                "agent command `{}` (drones {}) is named `{}`, a policy of this binary: name it otherwise, e.g. --agent-cmd \"{}:my-{}={}\" or `name = \"my-{}\"` in [[agents]]",
+                user.cmd,
+                swarm_runtime::plan::remote::range_text(&user.drones),
+                user.name,
+                swarm_runtime::plan::remote::range_text(&user.drones),
+                user.name,
+                user.cmd,
+                user.name,
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// A run whose agents were lost without an injected fault is not a result (exit 4), unless

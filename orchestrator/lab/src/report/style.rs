@@ -27,6 +27,64 @@ pub(crate) const PALETTE: [RGBColor; 10] = [
     RGBColor(214, 39, 40),
 ];
 
+/// Separation losses and the `r_min` line.
+pub(crate) const DANGER: RGBColor = RGBColor(214, 39, 40);
+
+/// A point marker: with the colour, it tells the policies apart in greyscale print too.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Marker {
+    /// ●
+    Circle,
+    /// ■
+    Square,
+    /// ▲
+    Triangle,
+    /// ◆
+    Diamond,
+    /// ×
+    Cross,
+}
+
+const MARKERS: [Marker; 5] = [
+    Marker::Circle,
+    Marker::Square,
+    Marker::Triangle,
+    Marker::Diamond,
+    Marker::Cross,
+];
+
+/// Every built-in policy's palette slot, so that a policy has the same colour and marker
+/// in every figure of every sweep. Slots 5 and 6 are for the first user policies; slot 9
+/// (red) is [`DANGER`]'s.
+pub(crate) const POLICY_SLOTS: [(&str, usize); 7] = [
+    ("orca-alpha", 0),
+    ("vr-orca", 1),
+    ("bvc", 2),
+    ("orca-tracked", 3),
+    ("orca-zero", 4),
+    ("fixed-compute", 7),
+    ("straight", 8),
+];
+
+/// The colour and marker of `policy`: a built-in policy's own; a user policy's from its
+/// position in `user_policies` (the sweep's non-built-in policies in order of appearance;
+/// a name not in it takes the slot after them).
+pub fn policy_style(policy: &str, user_policies: &[String]) -> (RGBColor, Marker) {
+    if let Some((_, slot)) = POLICY_SLOTS.iter().find(|(n, _)| *n == policy) {
+        return (PALETTE[*slot], MARKERS[*slot % MARKERS.len()]);
+    }
+    let k = user_policies
+        .iter()
+        .position(|u| u == policy)
+        .unwrap_or(user_policies.len());
+    let colour = match k {
+        0 => PALETTE[5],
+        1 => PALETTE[6],
+        _ => drone_color(PALETTE.len() + k),
+    };
+    (colour, MARKERS[(k + 1) % MARKERS.len()])
+}
+
 /// The colour of drone `i`.
 pub(crate) fn drone_color(i: usize) -> RGBColor {
     if i < PALETTE.len() {

@@ -66,12 +66,25 @@ pub(crate) fn synthetic_run(dir: &Path, drones: usize, ticks: u64) {
 fn assert_self_contained(html: &str) {
     assert!(html.starts_with("<!DOCTYPE html>"));
     assert!(html.contains("<svg"), "no inline SVG");
-    assert!(!html.contains("http://"), "network reference");
-    assert!(!html.contains("https://"), "network reference");
-    assert!(!html.contains("<script"), "script");
+    // The script names the SVG namespace (createElementNS); nothing else is a URL.
+    let rest = html.replace("\"http://www.w3.org/2000/svg\"", "");
+    assert!(!rest.contains("http://"), "network reference");
+    assert!(!rest.contains("https://"), "network reference");
+    assert!(!html.contains("<script src"), "external script");
+    for call in ["fetch(", "XMLHttpRequest", "WebSocket", "import(", "src="] {
+        assert!(!html.contains(call), "{call}: a network or file load");
+    }
     assert!(!html.contains("<link"), "external resource");
     assert!(!html.contains("@import"), "external CSS");
     assert!(!html.contains("url("), "external CSS resource");
+}
+
+/// The player's data embedded in the page.
+fn flight_data(html: &str) -> Value {
+    let open = "<script type=\"application/json\" id=\"flight-data\">";
+    let at = html.find(open).expect("the player's data") + open.len();
+    let end = html[at..].find("</script>").expect("its end") + at;
+    serde_json::from_str(&html[at..end]).expect("valid JSON")
 }
 
 /// The value of the card titled `key`.
@@ -193,12 +206,30 @@ fn report_is_self_contained_and_complete() {
     ] {
         assert!(events.contains(&count), "{count}");
     }
-    assert!(
-        events.contains("<td class=\"n\">12</td>"),
-        "the stall's tick"
+    // Every event is in the player's data, with its tick, kind and details.
+    let data = flight_data(&html);
+    let kinds = data["kinds"].as_array().expect("kinds");
+    let listed: Vec<(u64, String, String)> = data["events"]
+        .as_array()
+        .expect("events")
+        .iter()
+        .map(|e| {
+            (
+                e[0].as_u64().expect("tick"),
+                kinds[e[2].as_u64().expect("kind") as usize]
+                    .as_str()
+                    .expect("kind")
+                    .to_string(),
+                e[4].as_str().expect("detail").to_string(),
+            )
+        })
+        .collect();
+    assert!(listed.contains(&(12, "fault.stall".into(), "drone=2, ticks=15".into())));
+    assert!(listed.contains(&(60, "fault.kill".into(), "drone=1, signal=SIGKILL".into())));
+    assert_eq!(
+        listed.len() as u64,
+        data["eventsTotal"].as_u64().expect("total")
     );
-    assert!(events.contains("fault.stall</td><td>drone=2, ticks=15</td>"));
-    assert!(events.contains("fault.kill</td><td>drone=1, signal=SIGKILL</td>"));
     assert_eq!(m["drones"], 6);
     assert_eq!(m["ticks"], 260);
     assert_shows_metrics(&html, &m);
@@ -209,6 +240,15 @@ fn report_is_self_contained_and_complete() {
     assert!(!html.contains("</span>drone 6 · "));
     let arrived_in_legend = html.matches(" · arrived</span>").count() as u64;
     assert_eq!(arrived_in_legend, arrived);
+    // straight solves no avoidance problem and uses no slack: n/a, not 0.
+    for key in ["infeasible_commands", "slack_commands"] {
+        assert!(
+            html.contains(&format!(
+                "<td class=\"key\">{key}</td><td class=\"n\">n/a (the policy does not produce it)</td>"
+            )),
+            "{key} n/a"
+        );
+    }
     let obstacles = synthetic_scenario(6).obstacles.len();
     assert!(obstacles > 0);
     assert!(html.contains(&format!(
@@ -325,5 +365,172 @@ fn trajectories_of_sixteen_drones_carry_each_drone_id_as_a_key() {
                     .is_some_and(|b| b.trim_start().starts_with(&format!("{i}\n</text")))
         });
         assert!(labelled, "drone {i} has no label in its colour");
+    }
+}
+
+/// A run folder whose recording has `pairs_per_tick` separation losses at every tick.
+fn eventful_run(dir: &Path, drones: usize, ticks: u64, pairs_per_tick: u32) {
+    let sc = synthetic_scenario(drones);
+    let mut records = synthetic_ticks(&sc, ticks);
+    for r in &mut records {
+        for k in 0..pairs_per_tick {
+            r.events.push(Event::SeparationLoss {
+                a: 2 * k,
+                b: 2 * k + 1,
+                distance_m: 0.4,
+            });
+        }
+    }
+    swarm_runtime::record::tests::write_recording(
+        &dir.join(RECORDING_FILE),
+        &sc,
+        &records,
+        RecorderOptions::default(),
+    );
+}
+
+use swarm_world::protocol::report::Event;
+
+#[test]
+fn the_report_lists_every_event_and_plays_the_flight() {
+    let dir = tempfile::tempdir().unwrap();
+    // 2 losses per tick for 150 ticks: 300 losses, far more than one page (and than the
+    // 200 the list used to show), plus the arrivals.
+    eventful_run(dir.path(), 6, 150, 2);
+    let html = render_report(dir.path()).unwrap();
+    assert_self_contained(&html);
+    for id in [
+        "id=\"slider\"",
+        "id=\"play\"",
+        "id=\"ev-rows\"",
+        "id=\"ev-next\"",
+    ] {
+        assert!(html.contains(id), "{id}");
+    }
+    // The views carry their pixel maps for the script, and the time plots theirs.
+    assert!(html.contains("data-view=\"top\" data-ax=\"0\" data-ay=\"1\" data-map=\""));
+    assert!(html.contains("data-view=\"side\" data-ax=\"0\" data-ay=\"2\" data-map=\""));
+    assert_eq!(html.matches("data-view=\"time\"").count(), 2);
+    let data = flight_data(&html);
+    let events = data["events"].as_array().expect("events");
+    let losses = events
+        .iter()
+        .filter(|e| data["kinds"][e[2].as_u64().unwrap() as usize] == "separation_loss")
+        .count();
+    assert_eq!(
+        losses,
+        300 + 1,
+        "ours and the synthetic run's own at tick 3"
+    );
+    assert_eq!(events.len() as u64, data["eventsTotal"].as_u64().unwrap());
+    // Every tick is a frame, with every drone's position.
+    let frames = &data["frames"];
+    assert_eq!(frames["tick"].as_array().unwrap().len(), 150);
+    assert_eq!(frames["pos"][0].as_array().unwrap().len(), 6 * 3);
+    assert_eq!(
+        frames["pos"][0][1],
+        serde_json::json!(-5.0),
+        "drone 0 starts at y = -5"
+    );
+    // A loss's legs: both drones, each position → bend → goal, from the tick's commands.
+    let loss = events
+        .iter()
+        .find(|e| e[0] == 40 && e[5] == serde_json::json!([2, 3]))
+        .expect("the loss of drones 2 and 3 at tick 40");
+    assert_eq!(loss[6], 1, "a loss is an incident");
+    let legs = loss[7].as_array().expect("legs");
+    assert_eq!(legs.len(), 2);
+    let sc = synthetic_scenario(6);
+    let records = synthetic_ticks(&sc, 41);
+    for (leg, drone) in legs.iter().zip([2usize, 3]) {
+        assert_eq!(leg[0], drone);
+        assert_eq!(leg[1], true, "commanded");
+        let d = &records[40].drones[drone];
+        let bend = d.command.as_ref().unwrap().bend_m;
+        let path: Vec<[f64; 3]> = serde_json::from_value(leg[2].clone()).unwrap();
+        let mm = |p: [f64; 3]| p.map(|v| (v * 1000.0).round() / 1000.0);
+        assert_eq!(path, vec![mm(d.position_m), mm(bend), sc.goal.centre_m]);
+    }
+}
+
+#[test]
+fn a_big_run_keeps_a_bounded_number_of_frames_and_the_last_tick() {
+    let sc = synthetic_scenario(40);
+    let records = synthetic_ticks(&sc, 2000);
+    let mut f = super::flight::Flight::new(2000, sc.goal.centre_m);
+    for r in records {
+        f.tick(r);
+    }
+    f.finish();
+    let points = f.ticks.len() as u64 * 40;
+    assert!(points <= super::flight::MAX_FRAME_POINTS + 40, "{points}");
+    assert!(f.ticks.len() > 100, "{} frames", f.ticks.len());
+    assert_eq!(f.ticks.last(), Some(&1999), "the last tick is a frame");
+}
+
+#[test]
+fn an_event_before_its_tick_gets_its_legs_when_the_tick_comes() {
+    let sc = synthetic_scenario(3);
+    let records = synthetic_ticks(&sc, 10);
+    let mut f = super::flight::Flight::new(10, sc.goal.centre_m);
+    let kill = RecordedEvent {
+        tick: 5,
+        sim_time_s: 0.5,
+        source: "orchestrator".into(),
+        kind: "fault.kill".into(),
+        payload: serde_json::json!({"drone": 1}),
+    };
+    let world_wide = RecordedEvent {
+        payload: serde_json::json!({"drone": u32::MAX}),
+        ..kill.clone()
+    };
+    for r in records.iter().take(5) {
+        f.tick(r.clone());
+    }
+    f.event(0, &kill);
+    f.event(1, &world_wide);
+    for r in records.iter().skip(5) {
+        f.tick(r.clone());
+    }
+    f.finish();
+    let legs = f.legs[0].as_ref().expect("legs at tick 5");
+    assert_eq!(legs[0].drone, 1);
+    assert_eq!(legs[0].path_m[0], records[5].drones[1].position_m);
+    assert_eq!(f.legs[1], None, "NO_DRONE names no drone");
+}
+
+/// `tests/report_slider.sh` renders the report in headless Chromium at `#t=0` and `#t=end`
+/// and checks that the two screenshots are non-blank and differ. Skipped (with a note) when
+/// Chromium or python3 is missing; `.ci/run` installs Chromium and runs the script itself.
+#[test]
+fn chromium_shows_the_flight_at_two_slider_positions() {
+    let have = |exe: &str| {
+        std::process::Command::new("sh")
+            .args(["-c", &format!("command -v {exe}")])
+            .output()
+            .is_ok_and(|o| o.status.success())
+    };
+    if !have("chromium") || !have("python3") {
+        eprintln!("skipped: no chromium or python3 on PATH");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    synthetic_run(dir.path(), 8, 200);
+    write_report(dir.path()).unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/report_slider.sh");
+    let out = std::process::Command::new("bash")
+        .arg(&script)
+        .arg(dir.path())
+        .arg(dir.path().join("shots"))
+        .output()
+        .expect("run tests/report_slider.sh");
+    assert!(
+        out.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for png in ["start.png", "end.png"] {
+        assert!(dir.path().join("shots").join(png).is_file(), "{png}");
     }
 }

@@ -71,8 +71,69 @@ fn flatten(prefix: &str, v: &serde_json::Value, out: &mut BTreeMap<String, Strin
     }
 }
 
+/// The columns a sweep row adds from `provenance` beyond its scalars, one cell each:
+/// `provenance.agents` (the user agents' code as compact JSON), and of each user agent, in
+/// that order and joined by `;`, `provenance.agents.exe_sha256`, `provenance.agents.sdk`
+/// (`python 0.1.0`) and `provenance.agents.crate` (`name version commit`, `+dirty` when
+/// dirty); `provenance.policy_params` as compact JSON. Empty for the built-in agents.
+pub(super) fn provenance_cells(p: &Provenance) -> [(&'static str, String); 5] {
+    let join = |f: &dyn Fn(&swarm_runtime::provenance::AgentCode) -> String| {
+        p.agents.iter().map(f).collect::<Vec<_>>().join(";")
+    };
+    let agents = if p.agents.is_empty() {
+        String::new()
+    } else {
+        serde_json::to_string(&p.agents).unwrap_or_default()
+    };
+    [
+        ("provenance.agents", agents),
+        (
+            "provenance.agents.exe_sha256",
+            join(&|a| a.exe_sha256.clone().unwrap_or_default()),
+        ),
+        (
+            "provenance.agents.sdk",
+            join(&|a| {
+                a.sdk
+                    .as_ref()
+                    .map_or(String::new(), |s| format!("{} {}", s.name, s.version))
+            }),
+        ),
+        (
+            "provenance.agents.crate",
+            join(&|a| {
+                let c = a.sdk.as_ref().and_then(|s| s.krate.as_ref());
+                c.map_or(String::new(), |c| {
+                    let dirty = if c.dirty == Some(true) { "+dirty" } else { "" };
+                    format!("{} {} {}{dirty}", c.name, c.version, c.commit)
+                })
+            }),
+        ),
+        (
+            "provenance.policy_params",
+            serde_json::to_string(&p.policy_params).unwrap_or_default(),
+        ),
+    ]
+}
+
+/// Every column of `m` as results.csv holds it: its scalars, dotted, and
+/// [`provenance_cells`].
+fn flat_metrics(m: &Metrics) -> BTreeMap<String, String> {
+    let mut flat = BTreeMap::new();
+    flatten("", &serde_json::to_value(m).unwrap_or_default(), &mut flat);
+    if let Some(p) = &m.provenance {
+        // The params' own keys differ from sweep to sweep: one JSON cell instead.
+        flat.retain(|k, _| !k.starts_with("provenance.policy_params."));
+        for (k, v) in provenance_cells(p) {
+            flat.insert(k.to_string(), v);
+        }
+    }
+    flat
+}
+
 /// The metric columns of results.csv: every scalar of `metrics.json` (arrays and per-drone
-/// maps left out; latency of the compute, world step and tick stages).
+/// maps left out; latency of the compute, world step and tick stages) and the provenance of
+/// the user's code ([`provenance_cells`]).
 pub fn metric_columns() -> Vec<String> {
     let mut m = Metrics::default();
     for s in ["compute", "world_step", "tick"] {
@@ -85,11 +146,17 @@ pub fn metric_columns() -> Vec<String> {
         scenario: String::new(),
         scenario_sha256: String::new(),
         policy: String::new(),
+        policy_params: Default::default(),
+        policy_params_sha256: String::new(),
         seed: 0,
+        agents: Vec::new(),
+        binary: Some(swarm_runtime::provenance::BinaryCode {
+            krate: Some(Default::default()),
+            ..Default::default()
+        }),
     });
-    let mut flat = BTreeMap::new();
-    flatten("", &serde_json::to_value(&m).unwrap_or_default(), &mut flat);
-    flat.into_keys()
+    flat_metrics(&m)
+        .into_keys()
         .filter(|k| {
             !k.starts_with("rejected_by_drone") && !k.starts_with("deadline_misses_by_drone")
         })
@@ -150,14 +217,13 @@ pub(super) fn row_for(
     m: &Metrics,
     columns: &[String],
 ) -> Vec<String> {
-    let mut flat = BTreeMap::new();
-    flatten("", &serde_json::to_value(m).unwrap_or_default(), &mut flat);
+    let flat = flat_metrics(m);
     let mut row = vec![
         case.key.clone(),
         case.family.clone(),
         case.param.clone(),
         case.value.clone(),
-        case.policy.clone(),
+        case.policy_label.clone(),
         m.drones.to_string(),
         case.seed.to_string(),
         mode.to_string(),

@@ -1,48 +1,13 @@
 //! The sweep file and its grid: families × values × policies × drones × seeds, expanded in a
 //! fixed order, each case keyed `family|value|policy|agents|seed` (the resume key).
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use serde::Deserialize;
 use swarm_agent::PolicyRegistry;
 use swarm_world::scenario::{self, Overrides, Scenario};
 
+pub use super::file::FamilySpec;
+use super::file::{parse, Seeds, SweepFile};
 use super::{io, SweepError};
-
-/// `seeds = 10` (1 … 10) or an explicit list.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(untagged)]
-enum Seeds {
-    Count(u64),
-    List(Vec<u64>),
-}
-
-/// One family of the sweep file.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct FamilySpec {
-    /// Name (a column of results.csv).
-    pub name: String,
-    /// Scenario file, relative to the sweep file's folder or the working directory.
-    pub scenario: PathBuf,
-    /// Dotted key of the scenario file to set (e.g. `forest.density`).
-    pub param: Option<String>,
-    /// Values of `param`.
-    #[serde(default)]
-    pub values: Vec<toml::Value>,
-    /// Drone counts for this family (replaces the sweep's `agents`; `[]` = the scenario's).
-    pub agents: Option<Vec<usize>>,
-}
-
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct SweepFile {
-    name: String,
-    policies: Vec<String>,
-    seeds: Seeds,
-    agents: Option<Vec<usize>>,
-    max_ticks: Option<u64>,
-    families: Vec<FamilySpec>,
-}
 
 /// One run of the grid.
 #[derive(Debug, Clone)]
@@ -55,8 +20,14 @@ pub struct Case {
     pub param: String,
     /// Parameter value as text ("" without).
     pub value: String,
-    /// Policy.
+    /// Policy: a policy of the binary or a user agent of the sweep (`[user_agents.NAME]`).
     pub policy: String,
+    /// What flies the case, as its row and the summary name it: `policy`, or each part with
+    /// its drones when the scenario's `[[agents]]` fly some drones
+    /// (`runtime::plan::AgentPlan::policy_label`).
+    pub policy_label: String,
+    /// A user agent's command, which flies every drone (None: the policy is the binary's).
+    pub user_cmd: Option<String>,
     /// Drones (None: the scenario's).
     pub agents: Option<usize>,
     /// Seed.
@@ -118,15 +89,13 @@ pub fn plan(file: &Path, registry: &PolicyRegistry) -> Result<(String, Vec<Case>
         message,
     };
     let text = std::fs::read_to_string(file).map_err(io(file))?;
-    let sweep: SweepFile = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    let sweep: SweepFile = parse(&path, &text)?;
     if sweep.policies.is_empty() || sweep.families.is_empty() {
         return Err(bad(
             "needs at least one policy and one [[families]] entry".into()
         ));
     }
-    for p in &sweep.policies {
-        registry.resolve(p).map_err(|e| bad(e.to_string()))?;
-    }
+    check_policies(&sweep, registry).map_err(bad)?;
     let seeds: Vec<u64> = match &sweep.seeds {
         Seeds::Count(n) => (1..=*n).collect(),
         Seeds::List(l) => l.clone(),
@@ -169,6 +138,7 @@ pub fn plan(file: &Path, registry: &PolicyRegistry) -> Result<(String, Vec<Case>
                 None => agents.clone(),
             };
             for policy in &sweep.policies {
+                let user_cmd = sweep.user_agents.get(policy).map(|u| u.cmd.clone());
                 for a in &fam_agents {
                     for &seed in &seeds {
                         let value = v.as_ref().map(value_text).unwrap_or_default();
@@ -179,6 +149,8 @@ pub fn plan(file: &Path, registry: &PolicyRegistry) -> Result<(String, Vec<Case>
                             param: fam.param.clone().unwrap_or_default(),
                             value,
                             policy: policy.clone(),
+                            policy_label: policy.clone(),
+                            user_cmd: user_cmd.clone(),
                             agents: *a,
                             seed,
                             scenario_text: text.clone(),
@@ -189,7 +161,49 @@ pub fn plan(file: &Path, registry: &PolicyRegistry) -> Result<(String, Vec<Case>
             }
         }
     }
+    for case in &mut cases {
+        case.policy_label = case.label_of_policy();
+    }
     Ok((sweep.name, cases))
+}
+
+/// Every entry of `policies` is a policy of `registry` or a `[user_agents.NAME]`; every user
+/// agent is listed, well named, not named like a policy, and has a command.
+fn check_policies(sweep: &SweepFile, registry: &PolicyRegistry) -> Result<(), String> {
+    for (name, agent) in &sweep.user_agents {
+        let at = format!("[user_agents.{name}]");
+        swarm_runtime::plan::names::check_name(name)
+            .map_err(|why| format!("{at}: bad agent name: {why}"))?;
+        if registry.contains(name) {
+            return Err(format!(
+                "{at}: `{name}` is a policy of this binary: give the user agent another name"
+            ));
+        }
+        if agent.cmd.trim().is_empty() {
+            return Err(format!("{at}: cmd is empty: give the program to run, e.g. cmd = \"python3 my.py --run {{run}} --id {{id}}\""));
+        }
+        if !sweep.policies.contains(name) {
+            return Err(format!(
+                "{at} is not in `policies`: add \"{name}\" to policies, or remove the table"
+            ));
+        }
+    }
+    for p in &sweep.policies {
+        if sweep.user_agents.contains_key(p) {
+            continue;
+        }
+        if let Err(e) = registry.resolve(p) {
+            let users: Vec<&str> = sweep.user_agents.keys().map(String::as_str).collect();
+            let hint = if users.is_empty() {
+                " (a user agent of the sweep needs its own [user_agents.NAME] table with cmd)"
+                    .to_string()
+            } else {
+                format!(" (user agents of this sweep: {})", users.join(", "))
+            };
+            return Err(format!("policies: {e}{hint}"));
+        }
+    }
+    Ok(())
 }
 
 impl Case {
@@ -201,7 +215,8 @@ impl Case {
             &Overrides {
                 agents: self.agents,
                 seed: Some(self.seed),
-                policy: Some(self.policy.clone()),
+                // A user agent flies with the scenario's own [policy] in its map.
+                policy: self.user_cmd.is_none().then(|| self.policy.clone()),
                 max_ticks: None,
             },
         )

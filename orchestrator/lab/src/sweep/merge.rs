@@ -134,6 +134,21 @@ pub fn merge(out: &Path, dirs: &[PathBuf]) -> Result<MergeOutcome, SweepError> {
             "is one of the folders to merge: choose a new OUT".into(),
         ));
     }
+    let abs = |p: &Path| {
+        std::env::current_dir()
+            .map(|c| c.join(p))
+            .unwrap_or_else(|_| p.to_path_buf())
+    };
+    if let Some(s) = shards.iter().find(|s| abs(&s.dir).starts_with(abs(out))) {
+        return Err(bad(
+            out,
+            format!(
+                "holds the shard folder {}: merge into a folder beside the shards, not around them",
+                s.dir.display()
+            ),
+        ));
+    }
+    super::shard::refuse_nested(out, "merge")?;
     let header = shards
         .iter()
         .find(|s| !s.header.is_empty())

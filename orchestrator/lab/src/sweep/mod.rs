@@ -10,14 +10,16 @@
 //!   length over the straight line and over the planned path (every reported bend), compute per drone,
 //!   against the parameter, one line per policy.
 //!
-//! The sweep file:
+//! The sweep file (every key: docs/sweep-format.md; [`file`]):
 //!
 //! ```toml
 //! name = "forest"
-//! policies = ["straight", "orca-alpha"]
+//! policies = ["straight", "orca-alpha", "mine"]
 //! seeds = 10                      # or a list: [1, 2, 3]
 //! agents = [16]                   # optional; default: the scenario's count
 //! max_ticks = 600                 # optional override
+//! [user_agents.mine]              # a user agent, listed in `policies` by its name
+//! cmd = ".venv/bin/python my.py --run {run} --id {id}"
 //! [[families]]
 //! name = "forest"
 //! scenario = "scenarios/default.toml"
@@ -27,16 +29,20 @@
 //!
 //! `--shard K/N` flies one slice of the grid into its own folder and `swarm sweep merge OUT
 //! DIR...` joins the folders (see [`shard`] and [`merge`]); every folder has a `sweep.json`.
+//! [`check_file`] is `swarm validate` of a sweep file.
 //!
 //! One concern per file: [`grid`] (the sweep file and its case keys), [`csv`] (results.csv),
 //! [`runner`] (flying the cases), [`shard`] (slices and the manifest), [`merge`],
-//! [`summary`] (the tables) and [`plots`] (the figures); [`validate`] checks every case
+//! [`summary`] (the tables), [`plots`] (which figures) and [`figure`] (drawing one);
+//! [`validate`] checks every case
 //! before any flies.
 use std::path::{Path, PathBuf};
 
 use swarm_world::scenario;
 
 mod csv;
+mod figure;
+mod file;
 mod grid;
 mod merge;
 mod plots;
@@ -51,20 +57,24 @@ mod tests;
 pub mod validate;
 
 pub use csv::{metric_columns, read_results, Row};
+pub use figure::{plot_svg, Figure, Point, Reference};
+pub use file::is_sweep;
 pub use grid::{plan, Case, DottedKeyError, FamilySpec};
 pub use merge::{merge, MergeOutcome};
-pub use plots::{axis_label, plot_svg, Point};
+pub use plots::axis_label;
 pub use runner::{case_in_folder, fly_case, sweep, SweepOutcome};
-pub use shard::{CaseLabel, Manifest, ShardSpec};
+pub use shard::{default_out, CaseLabel, Manifest, ShardSpec};
 pub use stats::{wilson, Estimate};
 pub use summary::{group, success, summary_markdown, Group};
+pub use validate::{check_file, SweepCheck};
 
 /// What `swarm sweep` flies.
 #[derive(Debug, Clone)]
 pub struct SweepArgs {
     /// The sweep file.
     pub file: PathBuf,
-    /// Output folder (default: `sweeps/out/<name>`, `…/<name>/shard-K-of-N` for a shard).
+    /// Output folder (default: `sweeps/out/<name>`, `sweeps/out/<name>-shards/shard-K-of-N`
+    /// for a shard).
     pub out: Option<PathBuf>,
     /// Run each case multi-process (world + one process per drone), one case at a time.
     pub processes: bool,
@@ -87,8 +97,8 @@ pub struct SweepCli {
     pub action: Option<SweepAction>,
     /// The sweep file.
     pub file: Option<PathBuf>,
-    /// Output folder (default: `sweeps/out/<name>`, `sweeps/out/<name>/shard-K-of-N` with
-    /// --shard).
+    /// Output folder (default: `sweeps/out/<name>`; with --shard
+    /// `sweeps/out/<name>-shards/shard-K-of-N`, beside it).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Run each case multi-process (world + one process per drone), one case at a time.

@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use swarm_agent::PolicyRegistry;
 
-use super::plots::png_px;
+use super::figure::png_px;
 use super::*;
 
 /// The width and height in a PNG's IHDR chunk, after checking the 8-byte signature.
@@ -69,8 +69,8 @@ fn a_sweep_summary_writes_a_300_dpi_png_per_svg() {
         .collect();
     // Every metric with data has a figure (success, losses, separation, compute at least).
     assert!(svgs.len() >= 4, "figures: {svgs:?}");
-    // 820 × 420 CSS px (96 dpi) at 300 dpi.
-    assert_eq!(png_px(), (2563, 1313));
+    // 760 × 440 CSS px (96 dpi) at 300 dpi.
+    assert_eq!(png_px(), (2375, 1375));
     for svg in &svgs {
         let png = svg.with_extension("png");
         let bytes = std::fs::read(&png).unwrap_or_else(|e| panic!("{}: {e}", png.display()));

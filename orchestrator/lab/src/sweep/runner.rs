@@ -16,6 +16,7 @@ use super::csv::{
 use super::grid::{plan, Case};
 use super::plots::write_summary;
 use super::shard::{Manifest, ShardSpec};
+
 use super::{io, SweepArgs, SweepError};
 
 /// Flies one case in this process and returns its metrics and wall time.
@@ -87,14 +88,11 @@ pub fn sweep(args: &SweepArgs, registry: &Arc<PolicyRegistry>) -> Result<SweepOu
     super::validate::validate(&args.file, &grid)?;
     super::validate::check_agents(&grid, args.processes)?;
     let shard = args.shard.unwrap_or(ShardSpec::ALL);
-    let out = args.out.clone().unwrap_or_else(|| {
-        let base = PathBuf::from("sweeps/out").join(&name);
-        if shard == ShardSpec::ALL {
-            base
-        } else {
-            base.join(shard.folder())
-        }
-    });
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| super::shard::default_out(&name, shard));
+    super::shard::refuse_nested(&out, "fly the sweep")?;
     std::fs::create_dir_all(&out).map_err(io(&out))?;
     let file_text = std::fs::read_to_string(&args.file).map_err(io(&args.file))?;
     let manifest = Manifest::new(&name, &args.file, &file_text, &grid, shard);

@@ -4,7 +4,12 @@
 //! the sweep file (and the scenarios it names) are unchanged. Every output folder carries a
 //! `sweep.json` manifest naming the sweep (its hash), the code and the shard, which merge
 //! and resume check.
-use std::path::Path;
+//!
+//! Layout ([`default_out`]): the whole sweep goes to `sweeps/out/<name>/`, its shards beside
+//! it, to `sweeps/out/<name>-shards/shard-K-of-N/`, so that `swarm sweep merge
+//! sweeps/out/<name> sweeps/out/<name>-shards/shard-*-of-N` fills the folder the unsharded
+//! sweep would have. No sweep folder is inside another ([`refuse_nested`]).
+use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
@@ -57,6 +62,47 @@ impl FromStr for ShardSpec {
     }
 }
 
+/// The output folder of `shard` of the sweep `name` when `--out` is not given:
+/// `sweeps/out/<name>` for the whole sweep, `sweeps/out/<name>-shards/shard-K-of-N` for a
+/// shard (beside the whole sweep's folder, never inside it).
+pub fn default_out(name: &str, shard: ShardSpec) -> PathBuf {
+    let root = PathBuf::from("sweeps/out");
+    if shard == ShardSpec::ALL {
+        root.join(name)
+    } else {
+        root.join(format!("{name}-shards")).join(shard.folder())
+    }
+}
+
+/// Refuses an output folder `out` inside another sweep's folder (an enclosing folder that
+/// holds a `sweep.json`): a shard or a merge inside the unsharded output would mix their
+/// files. `what` names the command in the message.
+pub fn refuse_nested(out: &Path, what: &str) -> Result<(), SweepError> {
+    let abs = std::env::current_dir()
+        .map(|cwd| cwd.join(out))
+        .unwrap_or_else(|_| out.to_path_buf());
+    for parent in abs.ancestors().skip(1) {
+        if parent.join("sweep.json").is_file() {
+            return Err(SweepError::File {
+                path: out.display().to_string(),
+                message: format!(
+                    "is inside {}, the folder of another sweep (it has a sweep.json): {what} into a folder beside it, e.g. {}",
+                    parent.display(),
+                    parent
+                        .parent()
+                        .map(|p| p.join(format!(
+                            "{}-shards",
+                            parent.file_name().map_or("sweep".into(), |n| n.to_string_lossy())
+                        )))
+                        .unwrap_or_default()
+                        .display()
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
 /// What identifies one case in tables and plots (no scenario text).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct CaseLabel {
@@ -68,7 +114,7 @@ pub struct CaseLabel {
     pub param: String,
     /// Parameter value ("" without).
     pub value: String,
-    /// Policy.
+    /// What flies it, as its row's `policy` column names it ([`Case::policy_label`]).
     pub policy: String,
 }
 
@@ -80,7 +126,7 @@ impl Case {
             family: self.family.clone(),
             param: self.param.clone(),
             value: self.value.clone(),
-            policy: self.policy.clone(),
+            policy: self.policy_label.clone(),
         }
     }
 }
@@ -188,5 +234,32 @@ mod tests {
             assert_eq!(owners, 1, "case {i} in exactly one shard");
         }
         assert_eq!(ShardSpec { k: 2, n: 3 }.folder(), "shard-2-of-3");
+    }
+
+    #[test]
+    fn shards_go_beside_the_whole_sweep_and_no_sweep_folder_nests_in_another() {
+        let whole = default_out("paper", ShardSpec::ALL);
+        let shard = default_out("paper", ShardSpec { k: 2, n: 4 });
+        assert_eq!(whole, Path::new("sweeps/out/paper"));
+        assert_eq!(shard, Path::new("sweeps/out/paper-shards/shard-2-of-4"));
+        assert!(
+            !shard.starts_with(&whole),
+            "a shard is not inside the whole sweep's folder"
+        );
+        let dir = tempfile::tempdir().expect("tempdir");
+        let sweep = dir.path().join("paper");
+        std::fs::create_dir_all(&sweep).expect("mkdir");
+        refuse_nested(&sweep.join("shard-1-of-2"), "fly the shard").expect("no sweep.json yet");
+        std::fs::write(sweep.join("sweep.json"), "{}").expect("write");
+        refuse_nested(&sweep, "fly").expect("the folder itself is fine (a resume)");
+        let e = refuse_nested(&sweep.join("shard-1-of-2"), "fly the shard").expect_err("nested");
+        assert!(
+            e.is_input() && e.to_string().contains("folder of another sweep"),
+            "{e}"
+        );
+        assert!(
+            e.to_string().contains("paper-shards"),
+            "names a place beside it: {e}"
+        );
     }
 }

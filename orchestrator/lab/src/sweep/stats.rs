@@ -72,11 +72,36 @@ impl Estimate {
         }
     }
 
+    /// `mean ± half` with at least `sig` significant digits of the mean (its decimals;
+    /// whole numbers from `10^(sig-1)` up): `0.43 ± 0.05`, not `0 ± 0`.
+    pub fn text_sig(&self, sig: u32) -> String {
+        self.text(sig_decimals(self.mean, sig))
+    }
+
     /// The interval (the mean itself for one value).
     pub fn bounds(&self) -> (f64, f64) {
         let h = self.half.unwrap_or(0.0);
         (self.mean - h, self.mean + h)
     }
+
+    /// The interval clipped to the quantity's physical range `[lo, hi]` (a count or a
+    /// distance is never below 0, a share never above 1): the t interval is symmetric and
+    /// can reach past a bound with few runs or skewed data.
+    pub fn bounds_within(&self, lo: f64, hi: f64) -> (f64, f64) {
+        let (a, b) = self.bounds();
+        (a.clamp(lo, hi), b.clamp(lo, hi))
+    }
+}
+
+/// Decimals that show `v` with `sig` significant digits (0 from `10^(sig-1)` up, at most 6;
+/// 0 for 0 and non-finite values).
+pub fn sig_decimals(v: f64, sig: u32) -> usize {
+    let a = v.abs();
+    if a == 0.0 || !a.is_finite() {
+        return 0;
+    }
+    let magnitude = a.log10().floor() as i32;
+    (sig as i32 - 1 - magnitude).clamp(0, 6) as usize
 }
 
 #[cfg(test)]
@@ -101,5 +126,39 @@ mod tests {
         assert_eq!(e.text(2), "2.00 ± 2.48");
         assert_eq!(Estimate::of(&[5.0]).expect("one").half, None);
         assert!((t975(60) - 2.000).abs() < 0.003 && (t975(31) - 2.040).abs() < 0.003);
+    }
+
+    #[test]
+    fn sub_microsecond_means_keep_two_significant_digits() {
+        assert_eq!(sig_decimals(0.43, 2), 2);
+        assert_eq!(sig_decimals(0.043, 2), 3);
+        assert_eq!(sig_decimals(4.3, 2), 1);
+        assert_eq!(sig_decimals(43.0, 2), 0);
+        assert_eq!(sig_decimals(4321.0, 2), 0);
+        assert_eq!(sig_decimals(0.0, 2), 0);
+        assert_eq!(sig_decimals(f64::NAN, 2), 0);
+        let e = Estimate::of(&[0.41, 0.45]).expect("values");
+        assert_eq!(e.text_sig(2), "0.43 ± 0.25");
+        assert_eq!(e.text(0), "0 ± 0", "what the table printed before");
+        assert_eq!(Estimate::of(&[27.9]).expect("one").text_sig(2), "28");
+        assert_eq!(Estimate::of(&[1.46]).expect("one").text_sig(2), "1.5");
+    }
+
+    #[test]
+    fn intervals_are_clipped_at_physical_bounds() {
+        // Losses 0, 0, 3: mean 1, the t interval reaches far below 0.
+        let e = Estimate::of(&[0.0, 0.0, 3.0]).expect("values");
+        let (lo, hi) = e.bounds();
+        assert!(lo < 0.0, "{lo}");
+        let (clo, chi) = e.bounds_within(0.0, f64::INFINITY);
+        assert_eq!(clo, 0.0);
+        assert_eq!(chi, hi);
+        // A share: never above 1.
+        let s = Estimate::of(&[1.0, 1.0, 0.2]).expect("values");
+        assert!(s.bounds().1 > 1.0);
+        assert_eq!(s.bounds_within(0.0, 1.0).1, 1.0);
+        // An interval inside the bounds is unchanged.
+        let m = Estimate::of(&[2.0, 2.2, 2.4]).expect("values");
+        assert_eq!(m.bounds_within(0.0, f64::INFINITY), m.bounds());
     }
 }

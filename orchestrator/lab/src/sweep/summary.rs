@@ -1,5 +1,7 @@
 //! summary.md: the runs of each (family, value, policy) aggregated into one table row, with
 //! 95 % intervals (Wilson for the success rate, t for means) and the number of runs.
+use swarm_runtime::metrics::applies::{applies, Evidence, PaperFigure};
+
 use super::csv::Row;
 use super::shard::CaseLabel;
 use super::stats::{wilson, Estimate};
@@ -26,6 +28,8 @@ pub struct Group {
     pub success_ci: Option<(f64, f64)>,
     /// Share of drones arrived (mean over runs).
     pub arrived: Option<Estimate>,
+    /// Drones crashed per run (bodies that touched an obstacle or another drone).
+    pub crashed: Option<Estimate>,
     /// Drone–drone losses per run.
     pub collisions: Option<Estimate>,
     /// Drone–obstacle contacts per run.
@@ -58,6 +62,10 @@ pub struct Group {
     pub slack: Option<Estimate>,
     /// Total losses per class: crossing, shared bend, near legs, apart (+ no legs).
     pub classes: [f64; 4],
+    /// What the runs show the policy produced (for `n/a`: `metrics::applies`).
+    pub evidence: Evidence,
+    /// The scenario's r_min of the runs, m (their largest; None in rows before the column).
+    pub r_min_m: Option<f64>,
 }
 
 /// Aggregates rows.
@@ -73,6 +81,7 @@ pub fn group(rows: &[&Row]) -> Group {
         success: successes as f64 / rows.len().max(1) as f64,
         success_ci: wilson(successes, rows.len()),
         arrived: Estimate::of(&rows.iter().map(|r| share(r)).collect::<Vec<_>>()),
+        crashed: est("crashed"),
         collisions: est("collisions_drone_drone"),
         obstacle: est("collisions_drone_obstacle"),
         min_sep_min: seps.iter().copied().reduce(f64::min),
@@ -98,6 +107,11 @@ pub fn group(rows: &[&Row]) -> Group {
             col("loss_classes.apart").iter().sum::<f64>()
                 + col("loss_classes.no_legs").iter().sum::<f64>(),
         ],
+        evidence: rows
+            .iter()
+            .map(|r| Evidence::from_keys(|k| num(r, k)))
+            .fold(Evidence::default(), Evidence::and),
+        r_min_m: col("r_min_m").into_iter().reduce(f64::max),
     }
 }
 
@@ -109,6 +123,11 @@ fn e(v: &Option<Estimate>, d: usize) -> String {
     v.as_ref().map_or("–".into(), |x| x.text(d))
 }
 
+/// With at least two significant digits (sub-µs compute: `0.43`, not `0`).
+fn e_sig(v: &Option<Estimate>) -> String {
+    v.as_ref().map_or("–".into(), |x| x.text_sig(2))
+}
+
 /// `80 % [49–94]`: a rate in percent with its Wilson interval.
 fn rate(p: f64, ci: Option<(f64, f64)>) -> String {
     match ci {
@@ -117,10 +136,42 @@ fn rate(p: f64, ci: Option<(f64, f64)>) -> String {
     }
 }
 
+/// The paper-specific cells of a row (viol, losses w/ / w/o, classes, angle, infeasible,
+/// slack), each ` n/a ` where it does not apply to the policy (`metrics::applies`).
+pub fn paper_cells(policy: &str, g: &Group) -> [String; 6] {
+    let cell = |figure: PaperFigure, text: String| {
+        if applies(figure, policy, &g.evidence) {
+            format!(" {text} ")
+        } else {
+            " n/a ".to_string()
+        }
+    };
+    [
+        cell(PaperFigure::Violations, e(&g.violations, 1)),
+        cell(
+            PaperFigure::Violations,
+            format!("{:.0} / {:.0}", g.losses_with, g.losses_without),
+        ),
+        cell(
+            PaperFigure::Violations,
+            format!(
+                "{:.0} / {:.0} / {:.0} / {:.0}",
+                g.classes[0], g.classes[1], g.classes[2], g.classes[3]
+            ),
+        ),
+        cell(
+            PaperFigure::Angle,
+            format!("{} / {}", f(g.angle.0, 1), f(g.angle.1, 1)),
+        ),
+        cell(PaperFigure::Infeasible, e(&g.infeasible, 1)),
+        cell(PaperFigure::Slack, e(&g.slack, 1)),
+    ]
+}
+
 /// The markdown tables of a sweep (one per family).
 pub fn summary_markdown(name: &str, cases: &[CaseLabel], rows: &[Row]) -> String {
     let mut o = format!("# Sweep `{name}`\n\n");
-    o.push_str("n = runs (seeds) in the row. Success = every drone arrived with no drone–drone or drone–obstacle loss, in % of runs with its Wilson 95 % interval in brackets. Every `a ± b` is a mean over the runs with the half-width of its 95 % Student t interval (no ± with one run). Arrived = share of drones arrived. Collisions = drone–drone separation losses per run. Min sep = smallest centre distance (min over runs / mean ± interval). Path/straight and path/planned = flown length over the straight start–goal line and over the planned path at the first command, through every bend it reported (arrived drones). Compute = median compute per drone per tick (µs). Viol = condition-violation pair-ticks per run; losses w/ / w/o = separation losses with / without a violation of the pair in the 2 s before (totals); cross / shared / near / apart = the losses by class of the pair's first legs at the window's start (totals; docs/results.md; apart includes the rare no-legs); angle = mean / p95 angle between the paper's assumed and the flown velocity of neighbours (°). Infeasible / slack = commands per run whose avoidance problem was infeasible (fallback) / needed slack (VR-ORCA).\n\n");
+    o.push_str("n = runs (seeds) in the row. Success = every drone arrived with no drone–drone or drone–obstacle loss, in % of runs with its Wilson 95 % interval in brackets. Every `a ± b` is a mean over the runs with the half-width of its 95 % Student t interval (no ± with one run). Arrived = share of drones arrived. Crashed = drones per run whose body touched an obstacle or another drone (they stop there and never arrive; `run.on_contact`). Collisions = drone–drone separation losses per run. Min sep = smallest centre distance (min over runs / mean ± interval). Path/straight and path/planned = flown length over the straight start–goal line and over the planned path at the first command, through every bend it reported (arrived drones). Compute = median compute per drone per tick (µs, at least two significant digits). Viol = condition-violation pair-ticks per run; losses w/ / w/o = separation losses with / without a violation of the pair in the 2 s before (totals); cross / shared / near / apart = the losses by class of the pair's first legs at the window's start (totals; docs/results.md; apart includes the rare no-legs); angle = mean / p95 angle between the paper's assumed and the flown velocity of neighbours (°). Infeasible / slack = commands per run whose avoidance problem was infeasible (fallback) / needed slack (VR-ORCA). n/a = the policy does not produce the figure: a built-in policy that has no such quantity (slack outside VR-ORCA, infeasible for straight), or a user agent whose commands never reported it (no bend count: no legs for viol, losses w/ / w/o, classes and angle; no infeasible or slack command; docs/results.md, n/a).\n\n");
     let mut families: Vec<&str> = Vec::new();
     for c in cases {
         if !families.contains(&c.family.as_str()) {
@@ -132,10 +183,12 @@ pub fn summary_markdown(name: &str, cases: &[CaseLabel], rows: &[Row]) -> String
         let param = fam_cases.first().map_or("", |c| c.param.as_str());
         o.push_str(&format!("## {fam}\n\n"));
         o.push_str(&format!(
-            "| {} | policy | n | success | arrived (%) | collisions | obst. | min sep (m) | makespan (s) | path/straight | path/planned | compute (µs) | viol | losses w/ / w/o | cross / shared / near / apart | angle (°) | infeasible | slack |\n",
+            "| {} | policy | n | success | arrived (%) | crashed | collisions | obst. | min sep (m) | makespan (s) | path/straight | path/planned | compute (µs) | viol | losses w/ / w/o | cross / shared / near / apart | angle (°) | infeasible | slack |\n",
             if param.is_empty() { "value" } else { param }
         ));
-        o.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+        o.push_str(
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        );
         let mut keys: Vec<(String, String)> = Vec::new();
         for c in &fam_cases {
             let k = (c.value.clone(), c.policy.clone());
@@ -162,12 +215,13 @@ pub fn summary_markdown(name: &str, cases: &[CaseLabel], rows: &[Row]) -> String
                 n: a.n,
             });
             o.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {} | {} | {} / {} | {} | {} | {} | {} | {} | {:.0} / {:.0} | {:.0} / {:.0} / {:.0} / {:.0} | {} / {} | {} | {} |\n",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} / {} | {} | {} | {} | {} |{}|\n",
                 if value.is_empty() { "–" } else { &value },
                 policy,
                 g.runs,
                 rate(g.success, g.success_ci),
                 e(&arrived_pct, 0),
+                e(&g.crashed, 2),
                 e(&g.collisions, 2),
                 e(&g.obstacle, 2),
                 f(g.min_sep_min, 2),
@@ -175,18 +229,8 @@ pub fn summary_markdown(name: &str, cases: &[CaseLabel], rows: &[Row]) -> String
                 e(&g.makespan, 1),
                 e(&g.path_ratio, 3),
                 e(&g.planned_ratio, 3),
-                e(&g.compute_us, 0),
-                e(&g.violations, 1),
-                g.losses_with,
-                g.losses_without,
-                g.classes[0],
-                g.classes[1],
-                g.classes[2],
-                g.classes[3],
-                f(g.angle.0, 1),
-                f(g.angle.1, 1),
-                e(&g.infeasible, 1),
-                e(&g.slack, 1),
+                e_sig(&g.compute_us),
+                paper_cells(&policy, &g).join("|"),
             ));
         }
         o.push('\n');

@@ -5,6 +5,7 @@ use std::sync::Arc;
 use swarm_agent::PolicyRegistry;
 
 use super::csv::{csv_field, parse_csv_line};
+use super::figure;
 use super::grid::set_dotted;
 use super::*;
 
@@ -96,6 +97,31 @@ fn tiny_sweep_writes_rows_and_resumes() {
     );
     assert!(out.join("summary.md").exists());
     assert!(out.join("ce-success.svg").exists());
+    // straight solves no avoidance problem and uses no slack: n/a, not 0; orca-alpha's
+    // infeasible count is a figure, its slack n/a.
+    let md = std::fs::read_to_string(out.join("summary.md")).expect("summary.md");
+    let row_of = |policy: &str| -> Vec<String> {
+        md.lines()
+            .find(|l| l.starts_with(&format!("| 0.1 | {policy} |")))
+            .unwrap_or_else(|| panic!("no {policy} row in {md}"))
+            .split('|')
+            .map(|c| c.trim().to_string())
+            .collect()
+    };
+    let (straight, orca) = (row_of("straight"), row_of("orca-alpha"));
+    // Cells: "", value, policy, n, …, infeasible, slack, "".
+    let cells = straight.len();
+    assert_eq!(
+        &straight[cells - 3..cells - 1],
+        ["n/a", "n/a"],
+        "{straight:?}"
+    );
+    assert_ne!(orca[cells - 3], "n/a", "{orca:?}");
+    assert_eq!(orca[cells - 2], "n/a", "{orca:?}");
+    // r_min is in every row, and the min-separation figure draws it.
+    assert!(rows.iter().all(|r| r["r_min_m"].parse::<f64>().is_ok()));
+    let sep = std::fs::read_to_string(out.join("ce-min-separation.svg")).expect("svg");
+    assert!(sep.contains("r_min = "), "no r_min line in the figure");
     // A rerun skips every finished case and leaves the rows alone.
     let again = sweep(&args, &registry).expect("rerun");
     assert_eq!((again.cases, again.ran), (4, 0));
@@ -257,7 +283,14 @@ fn figures_have_interval_bars_unit_labels_and_the_legend_beside_the_plot() {
             vec![(1.0, 0.9, 0.7, 1.0), (2.0, 0.4, 0.4, 0.4)],
         ),
     ];
-    let svg = plot_svg("success rate (share of runs)", "x (m)", &series).expect("svg");
+    let fig = Figure {
+        y_label: "success rate (share of runs)",
+        x_label: "x (m)",
+        series: &series,
+        reference: None,
+        user_policies: &[],
+    };
+    let svg = plot_svg(&fig).expect("svg");
     for name in ["straight", "orca-alpha"] {
         let at = svg
             .find(&format!("\n{name}\n</text>"))
@@ -269,8 +302,9 @@ fn figures_have_interval_bars_unit_labels_and_the_legend_beside_the_plot() {
             .and_then(|r| r.split('"').next())
             .and_then(|v| v.parse().ok())
             .expect("x attribute");
+        let plot_right = f64::from(figure::SVG_PX.0 - figure::LEGEND_PX);
         assert!(
-            x >= 640.0,
+            x >= plot_right,
             "{name}: legend at x = {x}, inside the plot area"
         );
     }
@@ -278,4 +312,69 @@ fn figures_have_interval_bars_unit_labels_and_the_legend_beside_the_plot() {
     let paths = svg.matches("<polyline").count();
     assert!(paths >= 2 + 9, "lines and interval bars: {paths}");
     assert!(svg.contains("x (m)"));
+    assert!(svg.contains("success rate (share of runs)"), "the y axis");
+}
+
+#[test]
+fn a_policy_has_one_colour_and_marker_in_every_figure() {
+    use crate::report::style::{policy_style, POLICY_SLOTS};
+    for name in PolicyRegistry::builtin().names() {
+        assert!(
+            POLICY_SLOTS.iter().any(|(n, _)| *n == name),
+            "{name} has no colour slot"
+        );
+    }
+    let users = vec!["mine".to_string(), "theirs".to_string()];
+    // Built-in: the same whatever else the sweep flies.
+    assert_eq!(policy_style("bvc", &users), policy_style("bvc", &[]), "bvc");
+    let all: Vec<_> = PolicyRegistry::builtin()
+        .names()
+        .iter()
+        .map(|n| policy_style(n, &[]).0)
+        .chain(users.iter().map(|u| policy_style(u, &users).0))
+        .collect();
+    for (i, a) in all.iter().enumerate() {
+        for b in &all[i + 1..] {
+            assert_ne!(a, b, "two policies share a colour");
+        }
+    }
+    // The figure draws each series in its policy's colour.
+    let series = vec![("mine".to_string(), vec![(1.0, 2.0, 1.0, 3.0)])];
+    let fig = Figure {
+        y_label: "y (m)",
+        x_label: "x (m)",
+        series: &series,
+        reference: Some(&Reference {
+            label: "r_min = 0.5 m".into(),
+            points: vec![(0.0, 0.5)],
+        }),
+        user_policies: &users,
+    };
+    let svg = plot_svg(&fig).expect("svg");
+    let (c, _) = policy_style("mine", &users);
+    assert!(
+        svg.contains(&format!("#{:02X}{:02X}{:02X}", c.0, c.1, c.2)),
+        "mine's colour"
+    );
+    assert!(svg.contains("r_min = 0.5 m"));
+}
+
+#[test]
+fn interval_bars_stop_at_physical_bounds() {
+    // Losses 0, 0, 3 in three runs: the t interval reaches below 0; the bar stops at 0.
+    let rows: Vec<Row> = [0, 0, 3]
+        .iter()
+        .map(|n| {
+            [("collisions_drone_drone", n.to_string())]
+                .into_iter()
+                .map(|(k, v)| (k.to_string(), v))
+                .collect()
+        })
+        .collect();
+    let refs: Vec<&Row> = rows.iter().collect();
+    let g = group(&refs);
+    assert!(g.collisions.expect("losses").bounds().0 < 0.0);
+    let (y, lo, hi) = plots::point_of("collisions", &g).expect("a point");
+    assert_eq!((y, lo), (1.0, 0.0));
+    assert!(hi > 1.0);
 }

@@ -202,7 +202,7 @@ mod tests {
         std::fs::write(&log, "a\nb\nc\nd\ne\nboom\n").expect("write");
         let mut plan = AgentPlan::default();
         plan.launchers
-            .insert(0, super::super::AgentLauncher::Command("./a.sh".into()));
+            .insert(0, super::super::AgentLauncher::command("a.sh", "./a.sh"));
         let mut w = AgentWatch::new(1);
         w.record(&record(
             0,

@@ -34,6 +34,26 @@ pub const METRICS: &[MetricDef] = &[
     def("drones", "count", "drones in the run"),
     def("ticks", "count", "ticks flown"),
     def("arrived", "count", "drones that reached the goal region"),
+    def(
+        "crashed",
+        "count",
+        "drones whose body touched an obstacle or another drone's (run.on_contact = crash): stopped there, never arrived",
+    ),
+    def(
+        "crashed_into_obstacle",
+        "count",
+        "drones crashed into an obstacle",
+    ),
+    def(
+        "crashed_into_drone",
+        "count",
+        "drones crashed into another drone (a contact of two flying drones crashes both)",
+    ),
+    def(
+        "crashes",
+        "—",
+        "every crash: tick, drone, hit ({\"obstacle\": k} or {\"drone\": id}) and where it stopped (position_m, m)",
+    ),
     def("makespan_s", "s", "simulated time of the last arrival (null if none arrived)"),
     def(
         "path_length_ratio",
@@ -69,6 +89,11 @@ pub const METRICS: &[MetricDef] = &[
         "min_obstacle_clearance_m",
         "m",
         "smallest drone–obstacle clearance (null: no obstacles)",
+    ),
+    def(
+        "r_min_m",
+        "m",
+        "the scenario's r_min: a drone–drone or drone–obstacle distance below it is a separation loss",
     ),
     def("lost_agents", "count", "agents declared lost"),
     def(
@@ -233,8 +258,32 @@ pub const METRICS: &[MetricDef] = &[
         "—",
         "SHA-256 of the resolved scenario (every override applied)",
     ),
-    def("provenance.policy", "—", "policy flown"),
+    def(
+        "provenance.policy",
+        "—",
+        "what flew: the policy, a user agent's name, or each part of a mixed swarm with its drones (`mine (0-7) + orca-alpha (8-15)`)",
+    ),
+    def(
+        "provenance.policy_params",
+        "—",
+        "the scenario's [policy.params] (every agent's map holds them)",
+    ),
+    def(
+        "provenance.policy_params_sha256",
+        "hex",
+        "SHA-256 of policy_params as compact JSON with sorted keys",
+    ),
     def("provenance.seed", "—", "seed of every random draw"),
+    def(
+        "provenance.agents",
+        "—",
+        "each user agent: name, drones, cmd, exe (resolved through PATH) and exe_sha256, files (what the command names, with sha256), sdk (name, version, and for the Rust SDK the commit and the user's crate with its git commit and dirty flag) as the agent announced it; empty without user agents",
+    ),
+    def(
+        "provenance.binary",
+        "—",
+        "a user's binary built on the Rust SDK that flew the run: program, exe, exe_sha256, sdk_version, crate (name, version, dir, commit, dirty; with swarm_cli::main_for); absent for swarm",
+    ),
 ];
 
 /// The definition of `key` (a flattened key such as `loss_classes.crossing` or

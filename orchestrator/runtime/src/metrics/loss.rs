@@ -8,7 +8,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use serde::{Deserialize, Serialize};
 use swarm_world::geometry::ObstacleField;
 use swarm_world::monitor::{self, EpisodeTracker, Leg, LossClass, MonitorScratch};
-use swarm_world::protocol::{TickRecord, DRONE_ARRIVED, DRONE_FLYING, DRONE_LOST};
+use swarm_world::protocol::{TickRecord, DRONE_ARRIVED, DRONE_CRASHED, DRONE_FLYING, DRONE_LOST};
 use swarm_world::scenario::Scenario;
 
 /// A first leg (D, S) as arrays.
@@ -153,6 +153,7 @@ impl LossAccumulator {
     fn airborne(&self, status: u8) -> bool {
         status == DRONE_FLYING
             || status == DRONE_LOST
+            || status == DRONE_CRASHED
             || (status == DRONE_ARRIVED && !self.land_on_arrival)
     }
 

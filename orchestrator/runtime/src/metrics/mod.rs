@@ -1,201 +1,26 @@
 //! Run metrics, computed from the stream of [`TickRecord`]s only, so that the live run, the
 //! in-process twin and `swarm replay` (from the recording) compute them the same way.
+pub mod applies;
 pub mod defs;
 pub mod kbend;
 pub mod loss;
 pub mod monitor;
 pub mod outcome;
 pub mod timing;
+mod types;
 
 use timing::Stage;
+pub use types::*;
 
 use std::collections::BTreeMap;
 
 use hdrhistogram::Histogram;
-use serde::{Deserialize, Serialize};
 use swarm_world::digest::RunDigest;
 use swarm_world::protocol::{
-    Event, FaultKind, Rejection, TickRecord, DRONE_FLYING, STATUS_INFEASIBLE, STATUS_NO_PATH,
+    Collider, Event, Rejection, TickRecord, DRONE_FLYING, STATUS_INFEASIBLE, STATUS_NO_PATH,
     STATUS_SLACK, STATUS_SOLVER_FAILED,
 };
 use swarm_world::scenario::Scenario;
-
-/// Percentiles of one latency stage, microseconds.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
-pub struct Percentiles {
-    /// Samples.
-    pub count: u64,
-    /// Median.
-    pub p50: f64,
-    /// 90th percentile.
-    pub p90: f64,
-    /// 99th percentile.
-    pub p99: f64,
-    /// 99.9th percentile.
-    pub p999: f64,
-    /// Maximum.
-    pub max: f64,
-}
-
-/// One drone's latency summary, microseconds.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
-pub struct DroneLatency {
-    /// Drone id.
-    pub drone: u32,
-    /// Compute p50.
-    pub compute_p50_us: f64,
-    /// Compute p99.
-    pub compute_p99_us: f64,
-    /// Round trip (world send → world receive) p99.
-    pub round_trip_p99_us: f64,
-}
-
-/// The metrics of one run (`metrics.json`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-pub struct Metrics {
-    /// `completed`, or `agents_lost` when an agent was lost for a reason the fault plan did
-    /// not inject ([`outcome`]).
-    #[serde(default)]
-    pub outcome: outcome::Outcome,
-    /// The agents lost without an injected fault, in tick order.
-    #[serde(default)]
-    pub agents_failed: Vec<outcome::AgentFailure>,
-    /// Number of drones.
-    pub drones: usize,
-    /// Ticks flown.
-    pub ticks: u64,
-    /// Drones arrived.
-    pub arrived: usize,
-    /// Drone–drone separation losses (a pair coming closer than r_min; once per episode).
-    pub collisions_drone_drone: u64,
-    /// Drone–obstacle separation losses (once per episode).
-    pub collisions_drone_obstacle: u64,
-    /// Drones held at the arena's boundary (a wall, the ground, the ceiling; once per episode).
-    #[serde(default)]
-    pub collisions_drone_arena: u64,
-    /// Smallest centre distance between two airborne drones, metres (null if never two).
-    pub min_separation_m: Option<f64>,
-    /// Smallest drone–obstacle clearance, metres (null without obstacles).
-    pub min_obstacle_clearance_m: Option<f64>,
-    /// Commands for another tick (never applied).
-    pub stale_commands: u64,
-    /// Commands not applied as sent (non-finite dropped, over-limit clamped) plus stale ones.
-    pub rejected_commands: u64,
-    /// Agents declared lost.
-    pub lost_agents: u64,
-    /// Flying drones without a command at a tick (realtime deadline misses; in lockstep only
-    /// at the tick an agent is lost).
-    pub deadline_misses: u64,
-    /// Sim time of the last arrival, seconds (null if none arrived).
-    pub makespan_s: Option<f64>,
-    /// Mean flown path length of arrived drones divided by their straight start–goal distance.
-    pub path_length_ratio: Option<f64>,
-    /// Commands whose avoidance problem was infeasible (fallback used).
-    pub infeasible_commands: u64,
-    /// Commands that needed slack (VR-ORCA).
-    pub slack_commands: u64,
-    /// Commands after a solver failure.
-    pub solver_failures: u64,
-    /// Commands whose planner found no path (within `policy.max_bends` bends).
-    pub no_path_commands: u64,
-    /// Per-drone rejected commands (drone → count), only drones with any.
-    pub rejected_by_drone: BTreeMap<u32, u64>,
-    /// Hex digest over every tick's positions (f64 bits).
-    pub digest: String,
-    /// Latency percentiles per stage, microseconds (absent when not profiled).
-    pub latency_us: BTreeMap<String, Percentiles>,
-    /// Per-drone latency summaries.
-    pub latency_per_drone_us: Vec<DroneLatency>,
-    /// Every injected fault and every consequence the world detected (lost, restored,
-    /// resumed), in tick order.
-    #[serde(default)]
-    pub faults: Vec<FaultEntry>,
-    /// Lost drones whose agent came back (restarted or continued) and flew again.
-    #[serde(default)]
-    pub restarts: u64,
-    /// World restarts from a checkpoint.
-    #[serde(default)]
-    pub world_restarts: u64,
-    /// Realtime deadline misses per drone (drone → count), only drones with any.
-    #[serde(default)]
-    pub deadline_misses_by_drone: BTreeMap<u32, u64>,
-    /// Realtime runs: the world's pacing thread's `sched_fifo`, `cpu_affinity` and
-    /// `mlockall`, each `applied` or `refused (reason)` (empty in lockstep).
-    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
-    pub realtime_priorities: BTreeMap<String, String>,
-    /// Multi-process runs: the agent sandbox's mode and each layer's state (as in run.json;
-    /// docs/isolation.md).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub isolation: Option<crate::sandbox::IsolationReport>,
-    /// Each tick with deadline misses and when it was flown (for `swarm bench`'s host/emulator
-    /// classification; not written to `metrics.json`).
-    #[serde(skip)]
-    pub miss_ticks: Vec<MissTick>,
-    /// Foreign participants recorded (each once; also listed in `faults` as
-    /// `intruder_refused`): see docs/ARCHITECTURE.md, Channels.
-    #[serde(default)]
-    pub intruders: u64,
-    /// Safety monitor and intention consistency (top-level keys of `metrics.json`).
-    #[serde(flatten)]
-    pub monitor: crate::metrics::monitor::MonitorMetrics,
-    /// Which code, command, scenario (hash), policy and seed produced this run.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub provenance: Option<crate::provenance::Provenance>,
-}
-
-/// A tick with deadline misses, on the machine's CLOCK_MONOTONIC.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
-pub struct MissTick {
-    /// Tick.
-    pub tick: u64,
-    /// Misses counted in it.
-    pub misses: u64,
-    /// When the world sent the tick's first frame, ns (0 if unknown).
-    pub first_send_ns: u64,
-    /// When the world gave up waiting for commands (the tick's deadline when it missed), ns.
-    pub gave_up_ns: u64,
-}
-
-/// The events [`Metrics::faults`] lists (JSON: the event's own tag).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum FaultLogEvent {
-    /// [`Event::FaultInjected`].
-    FaultInjected,
-    /// [`Event::AgentLost`].
-    AgentLost,
-    /// [`Event::AgentRestored`].
-    AgentRestored,
-    /// [`Event::WorldResumed`].
-    WorldResumed,
-    /// [`Event::IntruderRefused`].
-    IntruderRefused,
-}
-
-/// [`FaultEntry::kind`]: JSON a plain name (`kill`, `agent_lost`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(untagged)]
-pub enum FaultEntryKind {
-    /// The fault injected.
-    Fault(FaultKind),
-    /// The event, for entries that are no injection.
-    Event(FaultLogEvent),
-}
-
-/// One entry of [`Metrics::faults`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct FaultEntry {
-    /// Tick of the record the event is in.
-    pub tick: u64,
-    /// Which event.
-    pub event: FaultLogEvent,
-    /// The fault kind for `fault_injected`, else the event again.
-    pub kind: FaultEntryKind,
-    /// The drone it concerns (None for world-wide ones).
-    pub drone: Option<u32>,
-    /// What happened.
-    pub detail: String,
-}
 
 /// Accumulates [`Metrics`] over tick records.
 pub struct MetricsAccumulator {
@@ -238,6 +63,7 @@ impl MetricsAccumulator {
         MetricsAccumulator {
             m: Metrics {
                 drones: n,
+                r_min_m: Some(scenario.r_min_m),
                 provenance: Some(crate::provenance::Provenance::of(scenario)),
                 ..Metrics::default()
             },
@@ -361,6 +187,23 @@ impl MetricsAccumulator {
                         kind: FaultEntryKind::Event(FaultLogEvent::IntruderRefused),
                         drone: (*drone != swarm_world::protocol::NO_DRONE).then_some(*drone),
                         detail: detail.clone(),
+                    });
+                }
+                Event::Crashed {
+                    drone,
+                    hit,
+                    position_m,
+                } => {
+                    m.crashed += 1;
+                    match hit {
+                        Collider::Obstacle(_) => m.crashed_into_obstacle += 1,
+                        Collider::Drone(_) => m.crashed_into_drone += 1,
+                    }
+                    m.crashes.push(CrashEntry {
+                        tick: r.tick,
+                        drone: *drone,
+                        hit: *hit,
+                        position_m: *position_m,
                     });
                 }
                 Event::ConditionViolation { .. } | Event::TightenedViolation { .. } => {}

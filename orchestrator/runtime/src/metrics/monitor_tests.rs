@@ -25,8 +25,12 @@ fn fly(text: &str, policy: &str, max_ticks: u64) -> Metrics {
 
 #[test]
 fn counterexample_losses_come_with_violations() {
-    let text = include_str!("../../../../scenarios/counterexample.toml");
-    let m = fly(text, "straight", 120);
+    // Bodies pass through: `straight` flies into the obstacles, and the losses are the subject.
+    let text = format!(
+        "{}\n[run]\non_contact = \"pass_through\"\n",
+        include_str!("../../../../scenarios/counterexample.toml")
+    );
+    let m = fly(&text, "straight", 120);
     let w = &m.monitor;
     assert!(w.condition_violations > 0, "{w:?}");
     assert!(m.collisions_drone_drone >= 1);

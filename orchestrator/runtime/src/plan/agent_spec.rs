@@ -1,5 +1,7 @@
-//! The grammar of agent commands: `--agent-cmd [RANGE=]CMD` and the scenario's
-//! `[[agents]]` (`drones = "RANGE"`, `cmd = "CMD"`), checked before any process starts.
+//! The grammar of agent commands: `--agent-cmd [RANGE][:NAME]=CMD` (or `[RANGE=]CMD`) and
+//! the scenario's `[[agents]]` (`drones = "RANGE"`, `name = "NAME"`, `cmd = "CMD"`), checked
+//! before any process starts. Every user agent has a name ([`super::names`]): the one given,
+//! or one derived from its command.
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -52,6 +54,26 @@ pub enum AgentCmdError {
         /// Where.
         at: String,
     },
+    /// A user agent's name outside the grammar.
+    #[error("{at}: bad agent name {name:?}: {why}; a name is 1-64 letters, digits, `.`, `_` or `-`, starting with a letter or digit (e.g. --agent-cmd \"0-7:mine=python3 my.py --run {{run}} --id {{id}}\")")]
+    BadName {
+        /// Where.
+        at: String,
+        /// As given.
+        name: String,
+        /// What is wrong.
+        why: String,
+    },
+    /// One name for two different commands.
+    #[error("{first} and {second} both name their agent `{name}` but run different commands: give each command its own name")]
+    NameClash {
+        /// The earlier entry.
+        first: String,
+        /// The later entry.
+        second: String,
+        /// The name.
+        name: String,
+    },
     /// The scenario file's `[[agents]]` could not be read.
     #[error("{}: [[agents]]: {message}", path.display())]
     File {
@@ -69,6 +91,8 @@ pub struct AgentCmdSpec {
     pub drones: Vec<u32>,
     /// The command (before substitution).
     pub cmd: String,
+    /// The name given (`0-7:mine=…`, `name = "mine"`); None: derived from the command.
+    pub name: Option<String>,
     /// Where it was given, for messages.
     pub at: String,
 }
@@ -119,12 +143,38 @@ fn looks_like_range(text: &str) -> bool {
             .all(|c| c.is_ascii_digit() || matches!(c, '-' | ',' | ' '))
 }
 
-/// Parses one `--agent-cmd [RANGE=]CMD` (no RANGE = every drone).
+/// `RANGE:NAME` or `:NAME` before the `=` of a spec: (range text, name). None when the head
+/// has no `:` or is no such pair (`FOO=1 ./agent`, `a:b c=…` are commands).
+fn named_head(head: &str) -> Option<(&str, &str)> {
+    let (range, name) = head.split_once(':')?;
+    let range_ok = range.trim().is_empty() || looks_like_range(range);
+    (range_ok && !name.is_empty() && !name.contains(char::is_whitespace)).then_some((range, name))
+}
+
+/// Parses one `--agent-cmd [RANGE][:NAME]=CMD` or `[RANGE=]CMD` (no RANGE = every drone; no
+/// NAME = derived from the command).
 pub fn parse_cli_spec(spec: &str, drones: usize) -> Result<AgentCmdSpec, AgentCmdError> {
     let at = format!("--agent-cmd {spec:?}");
-    let (ids, cmd) = match spec.split_once('=') {
-        Some((range, cmd)) if looks_like_range(range) => (parse_range(range, drones, &at)?, cmd),
-        _ => ((0..drones as u32).collect(), spec),
+    let every = || (0..drones as u32).collect::<Vec<u32>>();
+    let (ids, name, cmd) = match spec.split_once('=') {
+        Some((head, cmd)) => match named_head(head) {
+            Some((range, name)) => {
+                super::names::check_name(name).map_err(|why| AgentCmdError::BadName {
+                    at: at.clone(),
+                    name: name.to_string(),
+                    why,
+                })?;
+                let ids = if range.trim().is_empty() {
+                    every()
+                } else {
+                    parse_range(range, drones, &at)?
+                };
+                (ids, Some(name.to_string()), cmd)
+            }
+            None if looks_like_range(head) => (parse_range(head, drones, &at)?, None, cmd),
+            None => (every(), None, spec),
+        },
+        None => (every(), None, spec),
     };
     if cmd.trim().is_empty() {
         return Err(AgentCmdError::EmptyCommand { at });
@@ -132,6 +182,7 @@ pub fn parse_cli_spec(spec: &str, drones: usize) -> Result<AgentCmdSpec, AgentCm
     Ok(AgentCmdSpec {
         drones: ids,
         cmd: cmd.to_string(),
+        name,
         at,
     })
 }
@@ -147,6 +198,8 @@ struct AgentsOnly {
 struct AgentTable {
     /// RANGE as a string; absent = every drone.
     drones: Option<String>,
+    /// The agent's name; absent = derived from `cmd`.
+    name: Option<String>,
     cmd: String,
 }
 
@@ -179,9 +232,17 @@ pub fn scenario_agent_specs_str(
         if t.cmd.trim().is_empty() {
             return Err(AgentCmdError::EmptyCommand { at });
         }
+        if let Some(name) = &t.name {
+            super::names::check_name(name).map_err(|why| AgentCmdError::BadName {
+                at: at.clone(),
+                name: name.clone(),
+                why,
+            })?;
+        }
         specs.push(AgentCmdSpec {
             drones: ids,
             cmd: t.cmd,
+            name: t.name,
             at,
         });
     }
@@ -201,12 +262,14 @@ pub fn scenario_agent_specs(
 }
 
 /// The drones' launchers: the scenario's entries, then the CLI's, which override the
-/// scenario's for the drones they name. Two entries of one source naming a drone are refused.
+/// scenario's for the drones they name. Two entries of one source naming a drone are refused,
+/// and so is one name for two different commands; a derived name that another command has
+/// already taken gets `-2`, `-3`, … ([`super::names`]).
 pub fn launchers(
     scenario: &[AgentCmdSpec],
     cli: &[AgentCmdSpec],
 ) -> Result<BTreeMap<u32, AgentLauncher>, AgentCmdError> {
-    let mut out = BTreeMap::new();
+    let mut owners: BTreeMap<u32, &AgentCmdSpec> = BTreeMap::new();
     for source in [scenario, cli] {
         let mut owner: BTreeMap<u32, &AgentCmdSpec> = BTreeMap::new();
         for s in source {
@@ -218,11 +281,57 @@ pub fn launchers(
                         drone: d,
                     });
                 }
-                out.insert(d, AgentLauncher::Command(s.cmd.clone()));
+                owners.insert(d, s);
             }
         }
     }
-    Ok(out)
+    // Names of the specs that still fly a drone, explicit ones first (a derived name never
+    // takes an explicit one's place).
+    let mut flying: Vec<&AgentCmdSpec> = Vec::new();
+    for s in owners.values() {
+        if !flying.iter().any(|f| std::ptr::eq(*f, *s)) {
+            flying.push(s);
+        }
+    }
+    flying.sort_by_key(|s| s.name.is_none());
+    let mut named: Vec<(String, &AgentCmdSpec)> = Vec::new();
+    for s in flying {
+        let name = match &s.name {
+            Some(n) => {
+                if let Some((_, first)) = named.iter().find(|(m, f)| m == n && f.cmd != s.cmd) {
+                    return Err(AgentCmdError::NameClash {
+                        first: first.at.clone(),
+                        second: s.at.clone(),
+                        name: n.clone(),
+                    });
+                }
+                n.clone()
+            }
+            None => {
+                let base = super::names::derive_name(&s.cmd);
+                let same = |m: &str| named.iter().any(|(n, f)| n == m && f.cmd != s.cmd);
+                let mut name = base.clone();
+                let mut k = 2;
+                while same(&name) {
+                    name = format!("{base}-{k}");
+                    k += 1;
+                }
+                name
+            }
+        };
+        named.push((name, s));
+    }
+    Ok(owners
+        .into_iter()
+        .map(|(d, s)| {
+            let name = named
+                .iter()
+                .find(|(_, f)| std::ptr::eq(*f, s))
+                .map(|(n, _)| n.clone())
+                .unwrap_or_default();
+            (d, AgentLauncher::command(name, s.cmd.clone()))
+        })
+        .collect())
 }
 
 #[cfg(test)]
@@ -268,8 +377,8 @@ mod tests {
         assert_eq!(sc[0].at, "f.toml:1: [[agents]]");
         let cli = vec![parse_cli_spec("2=./c.sh", 4).expect("ok")];
         let l = launchers(&sc, &cli).expect("ok");
-        assert_eq!(l[&1], AgentLauncher::Command("./s.sh".into()));
-        assert_eq!(l[&2], AgentLauncher::Command("./c.sh".into()));
+        assert_eq!(l[&1], AgentLauncher::command("s.sh", "./s.sh"));
+        assert_eq!(l[&2], AgentLauncher::command("c.sh", "./c.sh"));
         let cli = vec![
             parse_cli_spec("0-2=./a", 4).expect("ok"),
             parse_cli_spec("2-3=./b", 4).expect("ok"),
@@ -282,5 +391,39 @@ mod tests {
         let e = scenario_agent_specs_str("[[agents]]\ncmd = 3\n", Path::new("f.toml"), 4)
             .expect_err("type");
         assert!(e.to_string().starts_with("f.toml: [[agents]]: "), "{e}");
+    }
+
+    #[test]
+    fn names_are_given_after_a_colon_or_derived_and_never_shared_by_two_commands() {
+        let s = parse_cli_spec("0-1:mine=python3 my.py --x=1", 4).expect("named");
+        assert_eq!(
+            (s.drones, s.name.as_deref(), s.cmd.as_str()),
+            (vec![0, 1], Some("mine"), "python3 my.py --x=1")
+        );
+        let s = parse_cli_spec(":all=./a.sh", 3).expect("every drone, named");
+        assert_eq!((s.drones.len(), s.name.as_deref()), (3, Some("all")));
+        let s = parse_cli_spec("FOO=1 ./a.sh", 3).expect("a command");
+        assert_eq!(s.name, None);
+        let e = parse_cli_spec("0:-bad=./a.sh", 3).expect_err("bad name");
+        assert!(e.to_string().contains("bad agent name \"-bad\""), "{e}");
+        let text = "[[agents]]\ndrones = \"0\"\nname = \"mine\"\ncmd = \"./a.sh\"\n\
+                    [[agents]]\ndrones = \"1\"\nname = \"mine\"\ncmd = \"./b.sh\"\n";
+        let sc = scenario_agent_specs_str(text, Path::new("f.toml"), 4).expect("ok");
+        let e = launchers(&sc, &[]).expect_err("one name, two commands");
+        assert!(
+            e.to_string()
+                .contains("both name their agent `mine` but run different commands"),
+            "{e}"
+        );
+        // Two different scripts of one file name: the second derived name is numbered; the
+        // same command on two entries keeps one name.
+        let cli = vec![
+            parse_cli_spec("0=python3 a/agent.py", 4).expect("ok"),
+            parse_cli_spec("1=python3 b/agent.py", 4).expect("ok"),
+            parse_cli_spec("2=python3 a/agent.py", 4).expect("ok"),
+        ];
+        let l = launchers(&[], &cli).expect("ok");
+        let names: Vec<&str> = l.values().map(|x| x.name().unwrap_or("")).collect();
+        assert_eq!(names, ["agent.py", "agent.py-2", "agent.py"]);
     }
 }

@@ -9,13 +9,14 @@ pub mod agent_spec;
 pub mod agents;
 mod error;
 pub mod faults;
+pub mod names;
 pub mod remote;
 
 pub use agent_spec::{
     launchers, parse_cli_spec, parse_range, scenario_agent_specs, scenario_agent_specs_str,
     AgentCmdError, AgentCmdSpec,
 };
-pub use agents::{substitute, AgentLauncher, AgentPlan};
+pub use agents::{substitute, AgentLauncher, AgentPlan, UserAgent};
 pub use error::{FaultError, FaultFileError, FaultProblem, PlanError};
 pub use faults::{
     grammar, kill_draw, parse_all, scenario_fault_specs, scenario_fault_specs_str, Fault,
@@ -223,7 +224,6 @@ fn plan_of(
         .collect::<Result<Vec<_>, _>>()?;
     Ok(AgentPlan {
         launchers: launchers(from_file, &cli)?,
-        sandbox: None,
-        unconfined: Default::default(),
+        ..AgentPlan::default()
     })
 }

@@ -121,9 +121,10 @@ impl RemotePlan {
     /// The launcher of remote `drone`: the local half of its link, as its "agent".
     pub fn launcher(&self, drone: u32) -> Option<AgentLauncher> {
         let ep = self.endpoint(drone)?;
-        Some(AgentLauncher::Command(format!(
-            "exec {{swarm}} link --run {{run}} --drones {{id}} --listen {ep}"
-        )))
+        Some(AgentLauncher::command(
+            "link",
+            format!("exec {{swarm}} link --run {{run}} --drones {{id}} --listen {ep}"),
+        ))
     }
 
     /// The drones as a range text (`8-15`, `2,5-6`).
@@ -247,7 +248,7 @@ mod tests {
         assert_eq!(p.endpoint(6).as_deref(), Some("tcp/10.0.0.1:17452"));
         assert_eq!(p.endpoint(3), None);
         assert_eq!(p.range_text(), "2,5-6");
-        let Some(AgentLauncher::Command(c)) = p.launcher(5) else {
+        let Some(AgentLauncher::Command { cmd: c, .. }) = p.launcher(5) else {
             panic!("a command launcher")
         };
         assert_eq!(

@@ -6,7 +6,8 @@
 //! serialised once and spliced into each message.
 use serde::Serialize;
 use swarm_world::protocol::report::{
-    CommandRecord, TickRecord, DRONE_ARRIVED, DRONE_FLYING, DRONE_LOST, DRONE_REMOVED,
+    CommandRecord, TickRecord, DRONE_ARRIVED, DRONE_CRASHED, DRONE_FLYING, DRONE_LOST,
+    DRONE_REMOVED,
 };
 use swarm_world::scenario::{Obstacle, Scenario};
 
@@ -86,13 +87,15 @@ const fn rgba(r: f64, g: f64, b: f64, a: f64) -> Color {
     Color { r, g, b, a }
 }
 
-/// Colour of a drone by `DRONE_*` status: flying blue, arrived green, lost orange, removed grey.
+/// Colour of a drone by `DRONE_*` status: flying blue, arrived green, lost orange, removed
+/// grey, crashed red.
 pub fn status_color(status: u8) -> Color {
     match status {
         DRONE_FLYING => rgba(0.16, 0.42, 0.90, 1.0),
         DRONE_ARRIVED => rgba(0.18, 0.66, 0.30, 0.6),
         DRONE_LOST => rgba(0.95, 0.50, 0.05, 1.0),
         DRONE_REMOVED => rgba(0.50, 0.50, 0.50, 0.25),
+        DRONE_CRASHED => rgba(0.85, 0.10, 0.10, 1.0),
         _ => rgba(0.8, 0.1, 0.8, 1.0),
     }
 }

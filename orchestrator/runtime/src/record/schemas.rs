@@ -74,7 +74,7 @@ pub fn tick_record() -> Value {
                     "properties": {
                         "position_m": vec3("Position at the start of the tick, metres"),
                         "velocity_mps": vec3("Velocity flown during the tick, m/s"),
-                        "status": integer("0 flying, 1 arrived, 2 lost, 3 removed"),
+                        "status": integer("0 flying, 1 arrived, 2 lost, 3 removed, 4 crashed"),
                         "command": nullable(command_record()),
                         "sensed": integer("Neighbours sensed this tick"),
                         "neighbours": {
@@ -121,7 +121,7 @@ pub fn sense() -> Value {
             "tick": integer("Tick number"),
             "sim_time_s": number("Simulated time, seconds"),
             "drone": integer("Drone id"),
-            "status": { "type": "string", "enum": ["flying", "arrived", "lost", "removed", "unknown"] },
+            "status": { "type": "string", "enum": ["flying", "arrived", "lost", "removed", "crashed", "unknown"] },
             "position_m": vec3("Own position, metres"),
             "sensed": integer("Number of neighbours sensed"),
             "neighbours": {
@@ -153,7 +153,7 @@ pub fn command() -> Value {
             "tick": integer("Tick number"),
             "sim_time_s": number("Simulated time, seconds"),
             "drone": integer("Drone id"),
-            "status": { "type": "string", "enum": ["flying", "arrived", "lost", "removed", "unknown"] },
+            "status": { "type": "string", "enum": ["flying", "arrived", "lost", "removed", "crashed", "unknown"] },
             "received": { "type": "boolean", "description": "A command for this tick arrived in time" },
             "flown_velocity_mps": vec3("Velocity flown during the tick, m/s"),
             "speed_mps": number("Norm of the flown velocity, m/s"),
@@ -174,7 +174,7 @@ pub fn event() -> Value {
             "tick": integer("Tick number"),
             "sim_time_s": number("Simulated time, seconds"),
             "source": { "type": "string", "enum": ["world", "orchestrator"] },
-            "kind": { "type": "string", "description": "Event kind, e.g. separation_loss, arrived, agent_lost, fault.kill" },
+            "kind": { "type": "string", "description": "Event kind, e.g. separation_loss, arrived, crashed, agent_lost, fault.kill" },
             "payload": { "description": "Event details: the world event's fields (e.g. {a, b, distance_m} for separation_loss), or the orchestrator's JSON" }
         },
         "required": ["tick", "sim_time_s", "source", "kind", "payload"]

@@ -5,7 +5,8 @@ use swarm_world::protocol::report::{
     CommandRecord, DroneRecord, Event, TickRecord, DRONE_ARRIVED, DRONE_FLYING,
 };
 use swarm_world::scenario::{
-    Arena, Dynamics, GoalRegion, Obstacle, OnAgentLoss, OnMiss, PolicyParams, RunParams, Scenario,
+    Arena, Dynamics, GoalRegion, Obstacle, OnAgentLoss, OnContact, OnMiss, PolicyParams, RunParams,
+    Scenario,
 };
 
 /// A small scenario: `n` drones on a line at x = 0 flying to a goal at x = 20, with one
@@ -42,6 +43,7 @@ pub fn synthetic_scenario(n: usize) -> Scenario {
             land_on_arrival: true,
         },
         r_min_m: 0.5,
+        body_radius_m: 0.05,
         v_max_mps: 2.0,
         preferred_speed_mps: 2.0,
         dt_s: 0.1,
@@ -61,6 +63,7 @@ pub fn synthetic_scenario(n: usize) -> Scenario {
             loss_timeout_s: 1.0,
             on_agent_loss: OnAgentLoss::Hover,
             on_miss: OnMiss::Hold,
+            on_contact: OnContact::Crash,
             checkpoint_every_ticks: 0,
             wake_yield_us: 0,
         },

@@ -16,8 +16,11 @@ pub(super) fn header(o: &mut String, d: &RunData, c: &Ctx) {
     );
     let mut facts = Vec::new();
     facts.push(format!("{drones} drones"));
+    let policy = run_policy(d);
+    if !policy.is_empty() {
+        facts.push(format!("policy <b>{}</b>", esc(&policy)));
+    }
     if let Some(s) = sc {
-        facts.push(format!("policy <b>{}</b>", esc(&s.policy.name)));
         facts.push(format!("{} obstacles", s.obstacles.len()));
         facts.push(format!("r_min {} m", num(s.r_min_m)));
         facts.push(format!("v_max {} m/s", num(s.v_max_mps)));
@@ -47,6 +50,7 @@ pub(super) fn summary_line(o: &mut String, c: &Ctx) {
         drones,
         r_min,
         arrived,
+        crashed,
         dd,
         dob,
         min_sep,
@@ -56,6 +60,9 @@ pub(super) fn summary_line(o: &mut String, c: &Ctx) {
     let mut line = Vec::new();
     if let Some(a) = arrived {
         line.push(format!("<b>{a}/{drones}</b> arrived"));
+    }
+    if let Some(k) = crashed.filter(|&k| k > 0) {
+        line.push(format!("<b class=\"bad\">{k}</b> crashed"));
     }
     match (dd, dob) {
         (Some(a), Some(b)) => line.push(format!(
@@ -93,6 +100,7 @@ pub(super) fn cards(o: &mut String, d: &RunData, c: &Ctx) {
         drones,
         r_min,
         arrived,
+        crashed,
         dd,
         dob,
         min_sep,
@@ -110,6 +118,20 @@ pub(super) fn cards(o: &mut String, d: &RunData, c: &Ctx) {
             &format!("{a} / {drones}"),
             class,
             "drones in the goal region",
+        );
+    }
+    if let Some(k) = crashed {
+        let into = |key| metric_u64(d, key).unwrap_or(0);
+        card(
+            o,
+            "Crashed",
+            &format!("{k} / {drones}"),
+            if k == 0 { "ok" } else { "bad" },
+            &format!(
+                "{} into obstacles · {} into drones",
+                into("crashed_into_obstacle"),
+                into("crashed_into_drone")
+            ),
         );
     }
     if let (Some(a), Some(b)) = (dd, dob) {

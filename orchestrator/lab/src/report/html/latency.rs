@@ -1,4 +1,4 @@
-//! The latency and the faults-and-events sections.
+//! The latency section.
 use std::fmt::Write as _;
 
 use super::*;
@@ -134,73 +134,4 @@ pub(super) fn latency_section(o: &mut String, d: &RunData) {
         }
     }
     o.push_str("</div></div></section>");
-}
-
-pub(super) fn events_section(o: &mut String, d: &RunData) {
-    o.push_str("<section><h2>Faults and events</h2>");
-    let Some(r) = &d.rec else {
-        o.push_str("<div class=\"none\">No recording: no events.</div></section>");
-        return;
-    };
-    if r.events.is_empty() {
-        o.push_str("<div class=\"none\">No faults or events were recorded.</div></section>");
-        return;
-    }
-    o.push_str("<p class=\"cap\">Every event on <code>/world/events</code>: orchestrator events (faults, with their duration as a band) \
-        and world events, one lane per kind.</p>");
-    figure(
-        o,
-        plots::timeline(&r.events, r.t_end_s, r.dt_s, 1180),
-        "timeline",
-    );
-    let counts: Vec<String> = r
-        .event_counts
-        .iter()
-        .map(|(k, c)| format!("{} × {c}", esc(k)))
-        .collect();
-    let _ = write!(
-        o,
-        "<p class=\"cap\">{} events: {}.</p>",
-        r.events_total,
-        counts.join(", ")
-    );
-    const SHOWN: usize = 200;
-    let _ = write!(
-        o,
-        "<details{}><summary>event list{}</summary><table><tr><th class=\"n\">tick</th><th class=\"n\">time (s)</th><th>source</th><th>kind</th><th>details</th></tr>",
-        if r.events.len() <= 30 { " open" } else { "" },
-        if r.events.len() > SHOWN {
-            format!(" (first {SHOWN} of {})", r.events_total)
-        } else {
-            String::new()
-        }
-    );
-    for e in r.events.iter().take(SHOWN) {
-        let mut detail = match &e.payload {
-            // Events are externally tagged ({"kind": {fields}}): show the fields.
-            Value::Object(m) => m
-                .values()
-                .filter_map(Value::as_object)
-                .flatten()
-                .chain(m.iter().filter(|(_, v)| !v.is_object()))
-                .map(|(k, v)| format!("{k}={}", json_scalar(v)))
-                .collect::<Vec<_>>()
-                .join(", "),
-            v => json_scalar(v),
-        };
-        if detail.chars().count() > 180 {
-            detail = detail.chars().take(180).collect::<String>() + "…";
-        }
-        let c = style::css(plots::event_color(&e.kind, &e.source));
-        let _ = write!(
-            o,
-            "<tr><td class=\"n\">{}</td><td class=\"n\">{}</td><td>{}</td><td><span style=\"color:{c}\">◆</span> {}</td><td>{}</td></tr>",
-            e.tick,
-            num(e.sim_time_s),
-            esc(&e.source),
-            esc(&e.kind),
-            esc(&detail)
-        );
-    }
-    o.push_str("</table></details></section>");
 }

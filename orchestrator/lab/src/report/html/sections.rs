@@ -1,15 +1,20 @@
 //! The page's sections after the header, one function each.
 use std::fmt::Write as _;
 
+use swarm_runtime::metrics::applies::{applies, figure_of_key, Evidence};
+
 use super::*;
 
 /// Top and side views of every trajectory.
 pub(super) fn trajectories(o: &mut String, c: &Ctx) {
     let Ctx { sc, rec, .. } = *c;
-    o.push_str("<section><h2>Trajectories</h2><p class=\"cap\">Ground truth from the recording, equal scale on both axes. \
-        Hollow circle = start; end: filled circle = arrived, ▲ = still flying, × = lost. Grey = obstacles, green = goal region, \
-        dashed = arena, red rings = separation losses.</p>");
+    o.push_str("<section id=\"trajectories\"><h2>Trajectories</h2><p class=\"cap\">Ground truth from the recording, equal scale on both axes. \
+        Hollow circle = start; end: filled circle = arrived, ▲ = still flying, × = lost, black × = crashed. Grey = obstacles, green = goal region, \
+        dashed = arena, red rings = separation losses. The slider and play button show every drone at a tick (● flying, \
+        ● with a green ring arrived, × any other status) with its last 3 s; click a red ring or an event of the list for the \
+        pair, the tick and both drones' legs (dashed: position → every bend → goal, from their commands at that tick).</p>");
     if let Some(r) = rec {
+        player::controls(o);
         o.push_str("<div class=\"grid2\"><div><h3>From above (x–y)</h3>");
         figure(o, plots::trajectories(sc, r, 0, 1, 600), "top view");
         o.push_str("</div><div><h3>From the side (x–z)</h3>");
@@ -80,8 +85,18 @@ pub(super) fn metrics(o: &mut String, d: &RunData) {
                     flatten(k, &map[k], &mut rows);
                 }
             }
+            let policy = run_policy(d);
+            let evidence = Evidence::from_keys(|k| {
+                k.split('.')
+                    .try_fold(m, |v, part| v.get(part))
+                    .and_then(Value::as_f64)
+            });
             for (k, v) in rows {
-                let shown = if v == "—" && k.starts_with("min_") {
+                let not_applicable =
+                    figure_of_key(&k).is_some_and(|f| !applies(f, &policy, &evidence));
+                let shown = if not_applicable {
+                    "n/a (the policy does not produce it)".to_string()
+                } else if v == "—" && k.starts_with("min_") {
                     "— (no pair)".to_string()
                 } else {
                     v
