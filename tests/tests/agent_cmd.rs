@@ -366,32 +366,6 @@ fn sweep_digests(out: &Path) -> std::collections::BTreeMap<String, String> {
         .collect()
 }
 
-/// `swarm sweep FILE --out OUT --quiet [--processes]`, bounded; its stderr on failure.
-fn sweep_ok(file: &Path, out: &Path, processes: bool) {
-    let mut cmd = swarm();
-    cmd.arg("sweep")
-        .arg(file)
-        .arg("--out")
-        .arg(out)
-        .arg("--quiet");
-    if processes {
-        cmd.arg("--processes");
-    }
-    let child = cmd
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn swarm sweep");
-    let o = wait_bounded(child, Duration::from_secs(300), "swarm sweep");
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "swarm sweep {}: {}",
-        file.display(),
-        String::from_utf8_lossy(&o.stderr)
-    );
-}
-
 #[test]
 fn a_sweep_flies_the_scenarios_user_agents_and_gets_the_built_in_results() {
     let _shared = common::run_shared();

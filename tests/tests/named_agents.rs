@@ -110,38 +110,8 @@ fn a_named_user_agent_is_named_in_every_output_and_its_code_is_hashed() {
 fn rows_by_policy(
     out: &Path,
 ) -> std::collections::BTreeMap<String, std::collections::BTreeMap<String, String>> {
-    let (_, rows) = csv_rows(&out.join("results.csv"));
+    let (_, rows) = swarm_lab::sweep::read_results(&out.join("results.csv")).expect("results.csv");
     rows.into_iter().map(|r| (r["policy"].clone(), r)).collect()
-}
-
-/// results.csv parsed (quoted fields, doubled quotes).
-fn csv_rows(path: &Path) -> (Vec<String>, Vec<std::collections::BTreeMap<String, String>>) {
-    let text = std::fs::read_to_string(path).expect("results.csv");
-    let parse = |line: &str| {
-        let mut out = Vec::new();
-        let (mut cur, mut quoted) = (String::new(), false);
-        let mut chars = line.chars().peekable();
-        while let Some(c) = chars.next() {
-            match (c, quoted) {
-                ('"', true) if chars.peek() == Some(&'"') => {
-                    cur.push('"');
-                    chars.next();
-                }
-                ('"', _) => quoted = !quoted,
-                (',', false) => out.push(std::mem::take(&mut cur)),
-                (c, _) => cur.push(c),
-            }
-        }
-        out.push(cur);
-        out
-    };
-    let mut lines = text.lines();
-    let header = parse(lines.next().expect("header"));
-    let rows = lines
-        .filter(|l| !l.is_empty())
-        .map(|l| header.iter().cloned().zip(parse(l)).collect())
-        .collect();
-    (header, rows)
 }
 
 #[test]
@@ -161,23 +131,7 @@ fn a_sweep_lists_a_user_agent_beside_built_in_policies_and_its_row_carries_name_
     )
     .unwrap();
     let out = tmp.path().join("out");
-    let child = swarm()
-        .arg("sweep")
-        .arg(&file)
-        .arg("--out")
-        .arg(&out)
-        .args(["--quiet", "--processes"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn swarm sweep");
-    let o = wait_bounded(child, Duration::from_secs(300), "swarm sweep");
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    sweep_ok(&file, &out, true);
     let rows = rows_by_policy(&out);
     assert_eq!(rows.len(), 2, "one row per policy: {:?}", rows.keys());
     let (builtin, user) = (&rows["orca-alpha"], &rows["wrapped"]);

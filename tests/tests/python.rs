@@ -447,23 +447,7 @@ fn a_python_user_agent_in_a_sweep_row_carries_its_name_sdk_and_hashes() {
     )
     .unwrap();
     let out = tmp.path().join("out");
-    let child = swarm()
-        .arg("sweep")
-        .arg(&file)
-        .arg("--out")
-        .arg(&out)
-        .args(["--quiet", "--processes"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn swarm sweep");
-    let o = wait_bounded(child, Duration::from_secs(300), "swarm sweep");
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    sweep_ok(&file, &out, true);
     let text = std::fs::read_to_string(out.join("results.csv")).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();

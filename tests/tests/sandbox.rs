@@ -379,10 +379,14 @@ fn a_normal_user_gets_every_layer_in_strict() {
     let layers = m["isolation"]["layers"].as_object().unwrap();
     assert_eq!(layers.len(), 9);
     assert!(layers.values().all(|v| v == "applied"), "{layers:?}");
-    assert!(!Path::new("/dev/shm/ssw-54321")
-        .read_dir()
-        .map(|mut d| d.next().is_some())
-        .unwrap_or(false));
+    // This run's folder in that uid's runs root is gone (the other normal-user test may be
+    // flying its own run there meanwhile: the root itself need not be empty).
+    let run_id = read_json(&out.join("run.json"))["run_id"]
+        .as_str()
+        .expect("run_id")
+        .to_string();
+    let root = Path::new("/dev/shm/ssw-54321").join(&run_id);
+    assert!(!root.exists(), "{} left behind", root.display());
 }
 
 /// A normal user whose machine refuses user namespaces (AppArmor's restriction) still flies

@@ -76,19 +76,6 @@ fn sandbox_role<F: FnOnce() -> i32>(
     }
 }
 
-/// `command` parsed when it is this executable's own `agent` role.
-fn builtin_agent(command: &[std::ffi::OsString]) -> Option<cli::Cli> {
-    use clap::Parser;
-    let exe = std::env::current_exe().ok()?;
-    let program = std::path::Path::new(command.first()?);
-    if program != exe || command.get(1).is_none_or(|r| r != "agent") {
-        return None;
-    }
-    cli::Cli::try_parse_from(command)
-        .ok()
-        .filter(|c| matches!(c.command, cli::Cmd::Agent { .. }))
-}
-
 /// Logging to stderr (the process's log): tracing at info for the world and agents (warn
 /// for the rest), and iceoryx2's own messages. Colour codes only on a terminal: the world's
 /// and agents' stderr is a file in the run folder.
@@ -185,9 +172,15 @@ pub fn main_with(registry: PolicyRegistry) -> std::process::ExitCode {
     {
         // Before anything else runs in this process: the launcher must stay single-threaded
         // and hold no descriptor but stdio.
-        let builtin = builtin_agent(command).map(|agent| {
+        let builtin = lean::AgentRole::of_own_command(command).map(|role| {
             move || {
                 start_logging(true);
+                let agent = cli::Cli {
+                    command: cli::Cmd::Agent {
+                        run: role.run_id,
+                        id: role.drone,
+                    },
+                };
                 exit_code(commands::dispatch(agent, &std::sync::Arc::new(registry)))
             }
         });

@@ -7,9 +7,9 @@
 //! stamped by the CLI's build.rs): `cargo run` rebuilds `swarm` alone, and a stale
 //! `swarm-agent` beside it would fly yesterday's agent.
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::sync::OnceLock;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// `0` keeps every agent in the running executable (for comparisons; docs/performance.md).
 pub const LEAN_AGENT_ENV: &str = "SWARM_LEAN_AGENT";
@@ -85,32 +85,12 @@ fn find(exe: &Path, own_id: Option<&str>) -> AgentExecutable {
 
 /// What `exe --build-id` prints, within 5 s.
 fn build_id_of(exe: &Path) -> Result<String, String> {
-    let mut child = Command::new(exe)
-        .arg("--build-id")
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .map_err(|e| e.to_string())?;
-    let deadline = Instant::now() + Duration::from_secs(5);
-    loop {
-        match child.try_wait() {
-            Ok(Some(status)) if status.success() => break,
-            Ok(Some(status)) => return Err(status.to_string()),
-            Ok(None) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(1)),
-            _ => {
-                let _ = child.kill();
-                let _ = child.wait();
-                return Err("no answer within 5 s".into());
-            }
-        }
+    let out =
+        crate::spawn::output_within(Command::new(exe).arg("--build-id"), Duration::from_secs(5))?;
+    if !out.status.success() {
+        return Err(out.status.to_string());
     }
-    let mut out = String::new();
-    if let Some(mut o) = child.stdout.take() {
-        use std::io::Read;
-        o.read_to_string(&mut out).map_err(|e| e.to_string())?;
-    }
-    Ok(out.trim().to_string())
+    Ok(String::from_utf8_lossy(&out.stdout).trim().to_string())
 }
 
 #[cfg(test)]

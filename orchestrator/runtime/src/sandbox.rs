@@ -2,10 +2,9 @@
 //! `--sandbox-expose`, the scenario's `[sandbox]`), the probe that finds which layers this
 //! machine allows, and each agent's [`SandboxSpec`].
 use std::collections::BTreeSet;
-use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::process::Command;
+use std::time::Duration;
 
 use serde::Deserialize;
 use swarm_sandbox::{plan, SandboxSpec};
@@ -132,37 +131,18 @@ pub fn probe(
     };
     let spec = trial.spec(exe, None, 0, None, &[]);
     let json = serde_json::to_string(&spec).map_err(|e| SandboxError::Probe(e.to_string()))?;
-    let mut child = Command::new(exe)
-        .args(["sandbox", "--probe", "--spec", &json])
-        .env(
-            swarm_sandbox::PARENT_PID_ENV,
-            std::process::id().to_string(),
-        )
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .map_err(|e| SandboxError::Probe(format!("cannot start {}: {e}", exe.display())))?;
-    let deadline = Instant::now() + Duration::from_secs(20);
-    let status = loop {
-        match child.try_wait() {
-            Ok(Some(s)) => break s,
-            Ok(None) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(2)),
-            _ => {
-                let _ = child.kill();
-                let _ = child.wait();
-                return Err(SandboxError::Probe("no answer within 20 s".into()));
-            }
-        }
-    };
-    let mut out = String::new();
-    let mut err = String::new();
-    if let Some(mut o) = child.stdout.take() {
-        let _ = o.read_to_string(&mut out);
-    }
-    if let Some(mut e) = child.stderr.take() {
-        let _ = e.read_to_string(&mut err);
-    }
+    let output = crate::spawn::output_within(
+        Command::new(exe)
+            .args(["sandbox", "--probe", "--spec", &json])
+            .env(
+                swarm_sandbox::PARENT_PID_ENV,
+                std::process::id().to_string(),
+            ),
+        Duration::from_secs(20),
+    )
+    .map_err(SandboxError::Probe)?;
+    let (status, out) = (output.status, String::from_utf8_lossy(&output.stdout));
+    let err = String::from_utf8_lossy(&output.stderr);
     let line = out.lines().rev().find(|l| l.starts_with('{'));
     match line {
         Some(l) if status.success() => {

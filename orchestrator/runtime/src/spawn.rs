@@ -308,3 +308,34 @@ pub fn process_alive(pid: u32) -> bool {
     let rc = unsafe { libc::kill(pid as libc::pid_t, 0) };
     rc == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
 }
+
+/// Runs `cmd` (stdin closed, stdout and stderr captured) to its end within `limit`: a short
+/// helper process such as the sandbox probe. Past `limit` it is killed and reaped. The
+/// error names the program and what went wrong.
+pub fn output_within(cmd: &mut Command, limit: Duration) -> Result<std::process::Output, String> {
+    let program = cmd.get_program().to_string_lossy().into_owned();
+    let mut child = cmd
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|e| format!("cannot start {program}: {e}"))?;
+    let deadline = Instant::now() + limit;
+    loop {
+        match child.try_wait() {
+            Ok(Some(_)) => break,
+            Ok(None) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(1)),
+            _ => {
+                let _ = child.kill();
+                let _ = child.wait();
+                return Err(format!(
+                    "{program}: no answer within {} s",
+                    limit.as_secs_f64()
+                ));
+            }
+        }
+    }
+    child
+        .wait_with_output()
+        .map_err(|e| format!("{program}: {e}"))
+}

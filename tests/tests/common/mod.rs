@@ -355,3 +355,29 @@ pub fn wait_for_attached(out: &Path, drone: u32) {
         std::thread::sleep(Duration::from_millis(20));
     }
 }
+
+/// `swarm sweep FILE --out OUT --quiet [--processes]`, bounded; its stderr on failure.
+pub fn sweep_ok(file: &Path, out: &Path, processes: bool) {
+    let mut cmd = swarm();
+    cmd.arg("sweep")
+        .arg(file)
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet");
+    if processes {
+        cmd.arg("--processes");
+    }
+    let child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn swarm sweep");
+    let o = wait_bounded(child, Duration::from_secs(300), "swarm sweep");
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "swarm sweep {}: {}",
+        file.display(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
