@@ -11,7 +11,11 @@ use crate::protocol::{Neighbour, SenseFrame, MAX_NEIGHBOURS};
 use crate::scenario::Scenario;
 use crate::sim::SimState;
 
+mod fault;
 mod spec;
+pub use fault::{
+    distort_frame, keyed_uniform, max_delay, SensorFault, SensorFaultKind, MAX_SENSOR_DELAY_TICKS,
+};
 pub use spec::{SensorFaultError, SensorFaultProblem, SENSOR_FAULT_GRAMMAR};
 
 /// How the sensor distorts what it sees. Only `Perfect` exists today; noise, dropout and
@@ -63,7 +67,18 @@ pub struct SenseScratch {
     /// integer pairs is the order of `(d², drone)` under `f64::total_cmp`, at half the cost
     /// of sorting the positions along.
     seen: Vec<(u64, u32)>,
+    /// Per drone j, the order key of its squared distance to the drone whose frame is being
+    /// built, or [`NOT_SENSED`] (out of range, not airborne, itself, or already listed).
+    keys: Vec<u64>,
+    /// The drones the grid offered (with a grid only).
+    near: Vec<u32>,
+    /// Per drone, the ids of its last frame's drones in range, nearest first: this frame's
+    /// starting order (a cache: any content gives the same frames).
+    order: Vec<Vec<u32>>,
 }
+
+/// The key of a drone that is not a candidate (no squared distance has it: NaN's key).
+const NOT_SENSED: u64 = u64::MAX;
 
 /// A key whose unsigned order is `f64::total_cmp`'s (the same transformation as the
 /// standard library's).
@@ -86,6 +101,35 @@ pub fn fill_frame_reusing(
     frame: &mut SenseFrame,
     scratch: &mut SenseScratch,
 ) {
+    fill_frame_rows(
+        state,
+        scenario,
+        model,
+        grid,
+        drone,
+        frame,
+        scratch,
+        MAX_NEIGHBOURS,
+    );
+}
+
+/// [`fill_frame_reusing`] keeping only the nearest `rows` (at most [`MAX_NEIGHBOURS`]): the
+/// first `rows` rows of the full frame, bit for bit, with the others counted in
+/// `neighbours_dropped`. A learner's environment that observes K neighbours builds K rows
+/// instead of every drone in range (with a [`SensorModel`] that drops rows, the nearest
+/// `rows` kept are not the full frame's first `rows`: use [`MAX_NEIGHBOURS`] then).
+#[allow(clippy::too_many_arguments)]
+pub fn fill_frame_rows(
+    state: &SimState,
+    scenario: &Scenario,
+    model: &SensorModel,
+    grid: Option<&SenseGrid>,
+    drone: usize,
+    frame: &mut SenseFrame,
+    scratch: &mut SenseScratch,
+    rows: usize,
+) {
+    let rows = rows.min(MAX_NEIGHBOURS);
     let previous = (frame.neighbour_count as usize).min(MAX_NEIGHBOURS);
     frame.tick = state.tick;
     frame.sim_time_s = state.sim_time_s;
@@ -98,30 +142,76 @@ pub fn fill_frame_reusing(
     };
     frame.own_position_m = [own.x, own.y, own.z];
     let range2 = scenario.sensing_range_m * scenario.sensing_range_m;
-    let seen = &mut scratch.seen;
-    seen.clear();
-    let mut consider = |j: usize| {
-        if j != drone && state.is_airborne(j) {
-            let rel = state.positions_m[j] - own;
-            let d2 = rel.norm_squared();
-            if d2 <= range2 {
-                seen.push((total_order_key(d2), j as u32));
+    let n = state.drones();
+    let SenseScratch {
+        seen,
+        keys,
+        near,
+        order,
+    } = scratch;
+    if keys.len() != n {
+        keys.clear();
+        keys.resize(n, NOT_SENSED);
+    }
+    if order.len() < n {
+        order.resize_with(n, Vec::new);
+    }
+    let key_of = |j: usize| -> u64 {
+        if j == drone || !state.is_airborne(j) {
+            return NOT_SENSED;
+        }
+        let d2 = (state.positions_m[j] - own).norm_squared();
+        if d2 <= range2 {
+            total_order_key(d2)
+        } else {
+            NOT_SENSED
+        }
+    };
+    // Every candidate's key, in one pass.
+    near.clear();
+    match grid {
+        Some(g) => g.visit_near(&own, &mut |j| {
+            keys[j] = key_of(j);
+            near.push(j as u32);
+        }),
+        None => {
+            for (j, k) in keys.iter_mut().enumerate() {
+                *k = key_of(j);
             }
+        }
+    }
+    // Last frame's drones first, in its order (drones move little in a tick, so the list is
+    // nearly sorted and the insertion sort below does about one comparison per drone: a
+    // full sort of 63 took a third of a 64-drone tick), then those new in range. The sorted
+    // result is the same whatever the starting order: (key, id) pairs are distinct.
+    seen.clear();
+    let last = &mut order[drone];
+    for &j in last.iter() {
+        if let Some(k) = keys.get_mut(j as usize) {
+            if *k != NOT_SENSED {
+                seen.push((*k, j));
+                *k = NOT_SENSED;
+            }
+        }
+    }
+    // Taking a key resets it: between frames every key is NOT_SENSED.
+    let mut take_new = |j: usize| {
+        let k = std::mem::replace(&mut keys[j], NOT_SENSED);
+        if k != NOT_SENSED {
+            seen.push((k, j as u32));
         }
     };
     match grid {
-        Some(g) => g.visit_near(&own, &mut consider),
-        None => (0..state.drones()).for_each(&mut consider),
+        Some(_) => near.iter().for_each(|&j| take_new(j as usize)),
+        None => (0..n).for_each(take_new),
     }
     let total_in_range = seen.len();
-    // Only the nearest MAX_NEIGHBOURS need sorting.
-    if seen.len() > MAX_NEIGHBOURS {
-        seen.select_nth_unstable(MAX_NEIGHBOURS);
-        seen.truncate(MAX_NEIGHBOURS);
-    }
-    seen.sort_unstable();
+    // Only the nearest `rows` are kept, sorted.
+    keep_nearest_sorted(seen, rows);
+    last.clear();
+    last.extend(seen.iter().map(|&(_, j)| j));
     let mut count = 0;
-    for &(_, j) in seen.iter().take(MAX_NEIGHBOURS) {
+    for &(_, j) in seen.iter().take(rows) {
         let j = j as usize;
         // The same subtraction as when it was measured: the same bits.
         let rel = state.positions_m[j] - own;
@@ -135,10 +225,48 @@ pub fn fill_frame_reusing(
         }
     }
     frame.neighbour_count = count as u32;
-    frame.neighbours_dropped = total_in_range.saturating_sub(MAX_NEIGHBOURS) as u32;
+    frame.neighbours_dropped = total_in_range.saturating_sub(rows) as u32;
     if previous > count {
         frame.neighbours[count..previous].fill(Neighbour::EMPTY);
     }
+}
+
+/// Keeps the `k` smallest of `items`, sorted: by insertion into a sorted prefix while that
+/// stays cheap (a nearly sorted list: about one comparison per item, and an item beyond the
+/// prefix's last is passed over), and by the standard selection and sort once the moves pass
+/// a few per item (a shuffled list, e.g. the first frame).
+fn keep_nearest_sorted<T: Ord + Copy>(items: &mut Vec<T>, k: usize) {
+    let budget = 4 * items.len() + 16;
+    let mut moves = 0;
+    let mut m = 0; // items[..m]: the smallest so far, sorted
+    for i in 0..items.len() {
+        let x = items[i];
+        if m == k {
+            if k == 0 || x >= items[k - 1] {
+                continue;
+            }
+            m -= 1; // the prefix's last drops out
+        }
+        let mut at = m;
+        while at > 0 && items[at - 1] > x {
+            items[at] = items[at - 1];
+            at -= 1;
+        }
+        items[at] = x;
+        m += 1;
+        moves += m - 1 - at;
+        if moves > budget {
+            // items[..m] and items[i + 1..] still hold the smallest k: select among them.
+            items.drain(m..=i);
+            if items.len() > k {
+                items.select_nth_unstable(k);
+                items.truncate(k);
+            }
+            items.sort_unstable();
+            return;
+        }
+    }
+    items.truncate(m);
 }
 
 /// A uniform grid of the airborne drones with cells one sensing range wide, built once per
@@ -216,233 +344,97 @@ fn cell_of(p: &Vector3<f64>, cell_m: f64) -> [i64; 3] {
     ]
 }
 
-/// What a sensor fault does while it is active.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum SensorFaultKind {
-    /// Gaussian noise of this standard deviation (metres) on every axis of every sensed
-    /// relative position.
-    Noise(f64),
-    /// Each sensed neighbour is missed with this probability.
-    Dropout(f64),
-    /// Neighbours' positions are as of this many ticks ago (own position is current;
-    /// which neighbours are in range is decided on the current truth).
-    Delay(u64),
-}
-
-/// A sensor fault burst: `kind` applies to every drone's frames for ticks `from..to`.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct SensorFault {
-    /// The distortion.
-    pub kind: SensorFaultKind,
-    /// First tick (inclusive).
-    pub from_tick: u64,
-    /// End tick (exclusive; `u64::MAX` = to the end of the run).
-    pub to_tick: u64,
-}
-
-impl SensorFault {
-    /// True while the fault applies at `tick`.
-    pub fn active(&self, tick: u64) -> bool {
-        (self.from_tick..self.to_tick).contains(&tick)
-    }
-
-    /// The spec text this fault parses from.
-    pub fn spec(&self) -> String {
-        let head = match self.kind {
-            SensorFaultKind::Noise(s) => format!("noise:{s}"),
-            SensorFaultKind::Dropout(p) => format!("dropout:{p}"),
-            SensorFaultKind::Delay(d) => format!("delay:{d}"),
-        };
-        if self.from_tick == 0 && self.to_tick == u64::MAX {
-            head
-        } else {
-            format!("{head}@{}..{}", self.from_tick, self.to_tick)
-        }
-    }
-}
-
-/// The longest sensor delay, ticks (the world keeps this many past positions).
-pub const MAX_SENSOR_DELAY_TICKS: u64 = 100;
-
-/// The largest delay any of `faults` asks for (how much position history to keep).
-pub fn max_delay(faults: &[SensorFault]) -> usize {
-    faults
-        .iter()
-        .map(|f| match f.kind {
-            SensorFaultKind::Delay(d) => d as usize,
-            _ => 0,
-        })
-        .max()
-        .unwrap_or(0)
-}
-
-/// A uniform draw in [0, 1) keyed by `start` and `keys`: a SplitMix64 hash chain, so no RNG
-/// state is carried and every mode (and every process) draws the same numbers. Used for the
-/// sensor faults here and the orchestrator's random kills.
-pub fn keyed_uniform(start: u64, keys: &[u64]) -> f64 {
-    let mut x = start;
-    for &v in keys {
-        x = splitmix(x ^ v.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-    }
-    (x >> 11) as f64 / (1u64 << 53) as f64
-}
-
-fn uniform(seed: u64, purpose: u64, drone: usize, tick: u64, other: u32, k: u64) -> f64 {
-    keyed_uniform(seed, &[purpose, drone as u64, tick, u64::from(other), k])
-}
-
-fn splitmix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-/// Applies the sensor faults active at the frame's tick to a frame built by
-/// [`fill_frame_with`]: delay (positions from `history`, `history[k]` being the positions
-/// `k + 1` ticks ago), then dropout, then noise. Draws are keyed by (seed, drone, tick,
-/// neighbour), so the world and the in-process twin distort identically.
-pub fn distort_frame(
-    faults: &[SensorFault],
-    seed: u64,
-    history: &std::collections::VecDeque<Vec<[f64; 3]>>,
-    drone: usize,
-    frame: &mut SenseFrame,
-) {
-    let tick = frame.tick;
-    // An iterator, not a list: distorting a frame allocates nothing.
-    let active = || faults.iter().filter(|f| f.active(tick));
-    if active().next().is_none() {
-        return;
-    }
-    let own = frame.own_position_m;
-    let count = (frame.neighbour_count as usize).min(MAX_NEIGHBOURS);
-    let mut kept = 0;
-    for k in 0..count {
-        let mut nb = frame.neighbours[k];
-        let mut keep = true;
-        for (fi, f) in active().enumerate() {
-            let purpose = 0x5E45 + fi as u64;
-            match f.kind {
-                SensorFaultKind::Delay(d) if d > 0 => {
-                    let back = (d as usize).min(history.len());
-                    if back > 0 {
-                        if let Some(p) = history[back - 1].get(nb.id as usize) {
-                            nb.relative_position_m = [p[0] - own[0], p[1] - own[1], p[2] - own[2]];
-                        }
-                    }
-                }
-                SensorFaultKind::Dropout(p)
-                    if uniform(seed, purpose, drone, tick, nb.id, 0) < p =>
-                {
-                    keep = false;
-                }
-                SensorFaultKind::Noise(sigma) if sigma > 0.0 => {
-                    for axis in 0..3 {
-                        // Box–Muller from two keyed uniforms.
-                        let u1 = uniform(seed, purpose, drone, tick, nb.id, 1 + 2 * axis as u64)
-                            .max(f64::MIN_POSITIVE);
-                        let u2 = uniform(seed, purpose, drone, tick, nb.id, 2 + 2 * axis as u64);
-                        let g = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
-                        nb.relative_position_m[axis] += sigma * g;
-                    }
-                }
-                _ => {}
-            }
-        }
-        if keep {
-            frame.neighbours[kept] = nb;
-            kept += 1;
-        }
-    }
-    frame.neighbours[kept..count].fill(Neighbour::EMPTY);
-    frame.neighbour_count = kept as u32;
-}
-
-#[cfg(test)]
-mod fault_tests {
-    use std::sync::Arc;
-
-    use super::*;
-    use crate::engine::Engine;
-    use crate::protocol::Command;
-
-    #[test]
-    fn sensor_fault_specs_parse_and_print_back() {
-        for spec in ["noise:0.05@100..200", "dropout:0.5", "delay:3@0..9"] {
-            let f = SensorFault::parse(spec).unwrap().unwrap();
-            assert_eq!(f.spec(), spec);
-        }
-        assert_eq!(SensorFault::parse("kill:1@2"), Ok(None));
-        for bad in [
-            "noise:x",
-            "dropout:2",
-            "delay:1000",
-            "noise:0.1@5..5",
-            "noise:1@a..3",
-        ] {
-            assert!(SensorFault::parse(bad).is_err(), "{bad}");
-        }
-    }
-
-    fn flown(faults: Vec<SensorFault>, checkpoint_at: Option<u64>) -> Vec<Vec<(u32, [f64; 3])>> {
-        let scenario = Arc::new(crate::scenario::builtin_default());
-        let mut e = Engine::new(scenario.clone(), true);
-        e.set_sensor_faults(faults);
-        let mut seen = Vec::new();
-        for _ in 0..30 {
-            if checkpoint_at == Some(e.tick()) {
-                let bytes = e.to_checkpoint().unwrap();
-                e = Engine::from_checkpoint(scenario.clone(), &bytes, true).unwrap();
-            }
-            e.build_frames();
-            seen.push(
-                e.frame(0)
-                    .neighbours()
-                    .iter()
-                    .map(|n| (n.id, n.relative_position_m))
-                    .collect(),
-            );
-            let cmds: Vec<Option<Command>> = (0..e.drones())
-                .map(|i| {
-                    let mut c = Command::zero(i as u32, e.tick());
-                    c.velocity_mps = [1.0, 0.0, 0.0];
-                    Some(c)
-                })
-                .collect();
-            e.apply(&cmds, &[], &[], 0);
-        }
-        seen
-    }
-
-    #[test]
-    fn faults_are_deterministic_and_survive_a_checkpoint() {
-        let faults = vec![
-            SensorFault::parse("noise:0.2@2..20").unwrap().unwrap(),
-            SensorFault::parse("dropout:0.5@5..25").unwrap().unwrap(),
-            SensorFault::parse("delay:4@10..30").unwrap().unwrap(),
-        ];
-        let clean = flown(Vec::new(), None);
-        let a = flown(faults.clone(), None);
-        let b = flown(faults.clone(), Some(15));
-        assert_eq!(
-            a, b,
-            "same draws, and a resumed engine builds the same frames"
-        );
-        assert_eq!(a[..2], clean[..2], "no distortion before the bursts");
-        assert_ne!(a, clean);
-        let total = |v: &[Vec<(u32, [f64; 3])>]| v.iter().map(Vec::len).sum::<usize>();
-        assert!(
-            total(&a[5..25]) < total(&clean[5..25]),
-            "dropout drops neighbours"
-        );
-    }
-}
-
 #[cfg(test)]
 mod tests {
-    use super::total_order_key;
+    use super::{fill_frame, fill_frame_reusing, keep_nearest_sorted, total_order_key};
+    use super::{SenseFrame, SenseGrid, SenseScratch, SensorModel};
+    use crate::scenario::builtin_default;
+    use crate::sim::SimState;
+
+    /// The starting order is a cache: ids of no drone, repeats, the drone itself, drones out
+    /// of range, give the same frames as an empty one, with and without the grid.
+    #[test]
+    fn any_cached_order_gives_the_fresh_frames() {
+        let mut scenario = builtin_default();
+        scenario.sensing_range_m = 12.0;
+        let state = SimState::new(&scenario);
+        let n = state.drones();
+        assert!(n > 4, "the default scenario has drones");
+        let grid = SenseGrid::new(&state, &scenario);
+        for with_grid in [false, true] {
+            let mut scratch = SenseScratch {
+                order: (0..n)
+                    .map(|i| {
+                        let mut ids: Vec<u32> = (0..n as u32).rev().collect();
+                        ids.extend([i as u32, 5000, 0, 0, n as u32]);
+                        ids
+                    })
+                    .collect(),
+                ..SenseScratch::default()
+            };
+            for i in 0..n {
+                let mut cached = SenseFrame::empty(i as u32);
+                let g = with_grid.then_some(&grid);
+                fill_frame_reusing(
+                    &state,
+                    &scenario,
+                    &SensorModel::Perfect,
+                    g,
+                    i,
+                    &mut cached,
+                    &mut scratch,
+                );
+                let mut fresh = SenseFrame::empty(i as u32);
+                fill_frame(&state, &scenario, i, &mut fresh);
+                assert_eq!(
+                    cached.neighbours(),
+                    fresh.neighbours(),
+                    "drone {i}, grid {with_grid}"
+                );
+                assert_eq!(cached.neighbours_dropped, fresh.neighbours_dropped);
+            }
+        }
+    }
+
+    #[test]
+    fn the_nearest_are_kept_sorted_from_every_order() {
+        // Sorted, one swap, a block moved, reversed, and pseudo-random shuffles of each
+        // length, kept whole or in part: the insertion path, the budget's fallback, and
+        // both at the edges.
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        for len in 0..80usize {
+            let sorted: Vec<(u64, u32)> = (0..len).map(|k| (k as u64 / 3, k as u32)).collect();
+            let mut cases = vec![sorted.clone(), sorted.iter().rev().copied().collect()];
+            if len > 1 {
+                let mut swapped = sorted.clone();
+                swapped.swap(len / 2, len / 2 - 1);
+                cases.push(swapped);
+                let mut rotated = sorted.clone();
+                rotated.rotate_left(len / 3);
+                cases.push(rotated);
+            }
+            for _ in 0..4 {
+                let mut shuffled = sorted.clone();
+                for i in (1..len).rev() {
+                    shuffled.swap(i, (next() % (i as u64 + 1)) as usize);
+                }
+                cases.push(shuffled);
+            }
+            for case in cases {
+                for k in [0, 1, len / 2, len.saturating_sub(1), len, len + 3] {
+                    let mut kept = case.clone();
+                    keep_nearest_sorted(&mut kept, k);
+                    assert_eq!(kept, sorted[..k.min(len)], "length {len}, k {k}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn the_order_key_sorts_as_total_cmp() {

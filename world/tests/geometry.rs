@@ -234,6 +234,24 @@ proptest! {
         prop_assert_eq!(got.distance_m.to_bits(), d.to_bits());
     }
 
+    /// The cheap bound the world orders its obstacle check by never exceeds the exact
+    /// clearance (the check skips a drone on it).
+    #[test]
+    fn the_segment_lower_bound_is_below_the_clearance(
+        obs in prop::collection::vec(obstacle_strategy(), 0..12),
+        a in prop::array::uniform3(-12.0..12.0f64),
+        step in prop::array::uniform3(-1.0..1.0f64),
+    ) {
+        let f = ObstacleField::new(&obs);
+        let a = Vector3::from(a);
+        let b = a + Vector3::from(step);
+        let bound = f.segment_lower_bound_m(&a, &b);
+        match f.segment_clearance(&a, &b) {
+            Some(c) => prop_assert!(bound <= c.distance_m, "{} > {}", bound, c.distance_m),
+            None => prop_assert_eq!(bound, f64::INFINITY),
+        }
+    }
+
     /// Below a bound, the clearance is the unbounded one when that is closer, else None.
     #[test]
     fn segment_clearance_below_is_the_clearance_when_closer(

@@ -4,7 +4,9 @@ use proptest::prelude::*;
 use swarm_world::geometry::ObstacleField;
 use swarm_world::protocol::{Neighbour, SenseFrame, MAX_NEIGHBOURS};
 use swarm_world::scenario::{builtin_default, Scenario};
-use swarm_world::sensing::{fill_frame, fill_frame_with, SenseGrid, SensorModel};
+use swarm_world::sensing::{
+    fill_frame, fill_frame_reusing, fill_frame_with, SenseGrid, SenseScratch, SensorModel,
+};
 use swarm_world::sim::{step, Applied, SimState};
 
 fn with_positions(positions: &[[f64; 3]], range_m: f64) -> (Scenario, SimState) {
@@ -144,6 +146,51 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// A frame is built over last tick's (its neighbours are tried first, in their old order,
+    /// for a cheap sort): whatever that old frame held, and however far the drones moved,
+    /// the new frame is the fresh one byte for byte.
+    #[test]
+    fn a_frame_rebuilt_over_the_last_one_is_the_fresh_frame(
+        pts in prop::collection::vec(prop::array::uniform3(0.0..40.0f64), 2..120),
+        moves in prop::collection::vec(prop::array::uniform3(-3.0..3.0f64), 120),
+        garbage_ids in prop::collection::vec(0u32..300, 0..40),
+        range in 0.5..30.0f64,
+    ) {
+        let (s, st) = with_positions(&pts, range);
+        let moved: Vec<[f64; 3]> = pts
+            .iter()
+            .zip(&moves)
+            .map(|(p, d)| [p[0] + d[0], p[1] + d[1], p[2] + d[2]])
+            .collect();
+        let (s2, st2) = with_positions(&moved, range);
+        let mut scratch = SenseScratch::default();
+        for i in 0..pts.len() {
+            let mut reused = SenseFrame::empty(i as u32);
+            fill_frame_reusing(&st, &s, &SensorModel::Perfect, None, i, &mut reused, &mut scratch);
+            if i % 2 == 1 {
+                // An old frame with ids of no drone, repeats and the drone itself.
+                for (k, &id) in garbage_ids.iter().enumerate() {
+                    reused.neighbours[k].id = id;
+                }
+                reused.neighbours[garbage_ids.len()].id = i as u32;
+                reused.neighbour_count = reused.neighbour_count.max(garbage_ids.len() as u32 + 1);
+            }
+            fill_frame_reusing(&st2, &s2, &SensorModel::Perfect, None, i, &mut reused, &mut scratch);
+            let mut fresh = SenseFrame::empty(i as u32);
+            fill_frame(&st2, &s2, i, &mut fresh);
+            prop_assert_eq!(reused.neighbours(), fresh.neighbours());
+            prop_assert_eq!(reused.neighbour_count, fresh.neighbour_count);
+            prop_assert_eq!(reused.neighbours_dropped, fresh.neighbours_dropped);
+            prop_assert!(reused.neighbours[reused.neighbour_count as usize..]
+                .iter()
+                .all(|nb| *nb == Neighbour::EMPTY));
+        }
+    }
+}
+
 /// At N = 1024 with about 260 drones in range of each (the 255 cap applies) the grid gives
 /// the linear scan's frames. Its speed is `world/benches/world.rs`'s `sensing` case.
 #[test]
@@ -170,4 +217,95 @@ fn a_thousand_frames_with_the_grid_are_the_linear_scans() {
         capped += usize::from(b.neighbours_dropped > 0);
     }
     assert!(capped > 0, "the workload reaches the 255-neighbour cap");
+}
+
+/// Frames of the nearest K (a learner's environment, `Engine::set_frame_rows`) are a full
+/// frame's first K rows, with the same dropped count and records, under noise, dropout
+/// and delay bursts, as both engines fly the same commands.
+#[test]
+fn partial_frames_are_the_full_frames_first_rows() {
+    use std::sync::Arc;
+    use swarm_world::engine::{Engine, Stamps};
+    use swarm_world::protocol::Command;
+    use swarm_world::scenario::{load_str, Overrides, DEFAULT_TOML};
+    use swarm_world::sensing::SensorFault;
+
+    let overrides = Overrides {
+        agents: Some(24),
+        ..Overrides::default()
+    };
+    let scenario = Arc::new(load_str(DEFAULT_TOML, "default.toml", &overrides).expect("default"));
+    let faults: Vec<SensorFault> = ["noise:0.05@0..40", "dropout:0.3@20..60", "delay:2@50..90"]
+        .iter()
+        .map(|f| {
+            SensorFault::parse(f)
+                .expect("parses")
+                .expect("a sensor fault")
+        })
+        .collect();
+    let rows = 5;
+    let mut full = Engine::new(scenario.clone(), false);
+    let mut partial = Engine::new(scenario.clone(), false);
+    partial.set_frame_rows(rows);
+    for e in [&mut full, &mut partial] {
+        e.set_sensor_faults(faults.clone());
+    }
+    let n = scenario.drones();
+    let stamps = vec![Stamps::default(); n];
+    let mut truncated = 0;
+    for _ in 0..100 {
+        full.build_frames();
+        partial.build_frames();
+        let mut commands = Vec::with_capacity(n);
+        for i in 0..n {
+            let (a, b) = (full.frame(i), partial.frame(i));
+            // What an observation of K rows takes (while dropout acts, both frames are full).
+            let kept = a.neighbours().len().min(rows);
+            assert_eq!(
+                &a.neighbours()[..kept],
+                &b.neighbours()[..kept.min(b.neighbours().len())],
+                "drone {i} at tick {}",
+                a.tick
+            );
+            assert!(b.neighbours().len() <= rows || (20..60).contains(&a.tick));
+            let beyond = |f: &swarm_world::protocol::SenseFrame| {
+                f.neighbours_dropped as usize + f.neighbours().len() - kept
+            };
+            assert_eq!(
+                beyond(a),
+                beyond(b),
+                "drone {i}'s neighbours beyond the rows"
+            );
+            truncated += usize::from(a.neighbours().len() > rows);
+            let goal = scenario.goal.centre_m;
+            let p = a.own_position_m;
+            let v = [goal[0] - p[0], goal[1] - p[1], goal[2] - p[2]].map(|x| x.clamp(-1.0, 1.0));
+            commands.push(full.expects_command(i).then(|| Command {
+                velocity_mps: v,
+                ..Command::zero(i as u32, a.tick)
+            }));
+        }
+        let (ra, _) = full.apply(&commands, &stamps, &[], 0);
+        let (rb, _) = partial.apply(&commands, &stamps, &[], 0);
+        let sensed = |r: &swarm_world::protocol::TickRecord| -> Vec<u32> {
+            r.drones.iter().map(|d| d.sensed).collect()
+        };
+        assert_eq!(
+            sensed(&ra),
+            sensed(&rb),
+            "the records' sensed counts at tick {}",
+            ra.tick
+        );
+        assert_eq!(
+            ra.drones.iter().map(|d| d.position_m).collect::<Vec<_>>(),
+            rb.drones.iter().map(|d| d.position_m).collect::<Vec<_>>()
+        );
+        if full.is_finished() {
+            break;
+        }
+    }
+    assert!(
+        truncated > 0,
+        "some frames hold more than {rows} neighbours"
+    );
 }

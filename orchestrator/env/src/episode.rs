@@ -69,6 +69,8 @@ impl Episode {
         let mut engine = Engine::new(scenario.clone(), false);
         engine.set_sensor_faults(spec.faults.iter().filter_map(Fault::sensor).collect());
         engine.set_monitor(spec.full_metrics);
+        // The observation holds the nearest K: frames of K rows are its rows, bit for bit.
+        engine.set_frame_rows(spec.max_neighbours);
         let goal_m = scenario.goal.centre_m;
         let distance_m = scenario
             .starts_m

@@ -8,7 +8,9 @@ use swarm_agent::PolicyRegistry;
 use swarm_env::{Batch, EnvOptions, EnvSpec};
 use swarm_runtime::inprocess;
 use swarm_runtime::metrics::MetricsAccumulator;
+use swarm_world::protocol::SenseFrame;
 use swarm_world::protocol::MAX_NEIGHBOURS;
+use swarm_world::sensing::fill_frame;
 
 fn spec(options: EnvOptions) -> EnvSpec {
     EnvSpec::new(None, options).expect("the built-in default scenario")
@@ -69,8 +71,11 @@ fn fly_batch(batch: &mut Batch, policy: &str) {
             for i in 0..layout.drones {
                 let slot = (e * layout.drones + i) * 3;
                 let v = if ep.engine().expects_command(i) && !ep.is_done() {
-                    command_for(ep.engine().frame(i), policies[e][i].as_mut(), &mut scratch)
-                        .velocity_mps
+                    let frame = ep.engine().frame(i);
+                    // The engine builds the K observed rows: with 16 drones and K = 16 that
+                    // is every drone in range, the agent's full frame.
+                    assert_eq!(frame.neighbours_dropped, 0, "a full frame");
+                    command_for(frame, policies[e][i].as_mut(), &mut scratch).velocity_mps
                 } else {
                     [0.0; 3]
                 };
@@ -162,7 +167,15 @@ fn observation_rows_are_the_frames_nearest_neighbours() {
     let goal = ep.engine().scenario().goal.centre_m;
     let mut some_full = false;
     for i in 0..layout.drones {
-        let frame = ep.engine().frame(i);
+        // The full frame an agent receives (the engine builds only the K rows observed).
+        let mut full = SenseFrame::empty(i as u32);
+        fill_frame(ep.engine().state(), ep.engine().scenario(), i, &mut full);
+        let frame = &full;
+        let partial = ep.engine().frame(i);
+        assert_eq!(
+            partial.neighbours(),
+            &frame.neighbours()[..frame.neighbours().len().min(k)]
+        );
         assert_eq!(obs.own_position_m[i * 3..i * 3 + 3], frame.own_position_m);
         assert_eq!(obs.goal_m[i * 3..i * 3 + 3], goal);
         let sensed = frame.neighbours();

@@ -171,6 +171,18 @@ impl Entry {
         (sphere.max(gap2.sqrt()) - 1e-9).max(0.0)
     }
 
+    /// The squared gap between the box lo..hi and the obstacle's box (0 when they overlap).
+    fn box_gap2(&self, lo: &Vector3<f64>, hi: &Vector3<f64>) -> f64 {
+        let mut gap2 = 0.0;
+        for i in 0..3 {
+            let g = (self.aabb_min_m[i] - hi[i])
+                .max(lo[i] - self.aabb_max_m[i])
+                .max(0.0);
+            gap2 += g * g;
+        }
+        gap2
+    }
+
     fn aabb_overlaps(&self, lo: &Vector3<f64>, hi: &Vector3<f64>) -> bool {
         (0..3).all(|i| lo[i] <= self.aabb_max_m[i] && hi[i] >= self.aabb_min_m[i])
     }
@@ -245,6 +257,25 @@ impl ObstacleField {
             Some(_) => f64::NAN,
             None => f64::INFINITY,
         }
+    }
+
+    /// A lower bound of the segment a→b's clearance (the gap between the segment's box and
+    /// the nearest obstacle's), +inf without obstacles; NaN for a non-finite segment. Cheap:
+    /// no projection and one square root.
+    pub fn segment_lower_bound_m(&self, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
+        if !finite(a) || !finite(b) {
+            return f64::NAN;
+        }
+        if self.entries.is_empty() {
+            return f64::INFINITY;
+        }
+        let (lo, hi) = (a.inf(b), a.sup(b));
+        let gap2 = self
+            .entries
+            .iter()
+            .map(|e| e.box_gap2(&lo, &hi))
+            .fold(f64::INFINITY, f64::min);
+        (gap2.sqrt() - 1e-9).max(0.0)
     }
 
     /// Indices of the obstacles whose bounding box comes within `margin_m` of the box

@@ -8,10 +8,12 @@ use nalgebra::Vector3;
 use crate::geometry::ObstacleField;
 use crate::protocol::{
     Command, DroneRecord, Event, SenseFrame, TickRecord, DRONE_FLYING, FRAME_ARRIVED, FRAME_STOP,
+    MAX_NEIGHBOURS,
 };
 use crate::scenario::Scenario;
 use crate::sensing::{
-    distort_frame, fill_frame_reusing, max_delay, SenseGrid, SenseScratch, SensorFault, SensorModel,
+    distort_frame, fill_frame_rows, max_delay, SenseGrid, SenseScratch, SensorFault,
+    SensorFaultKind, SensorModel,
 };
 use crate::sim::{sanitize_command, step_with, Applied, SimState, StepReport, StepScratch};
 
@@ -54,6 +56,10 @@ pub struct Engine {
     /// Whether [`Engine::apply`] runs the Section VI monitor on the reported bends (its
     /// events feed the metrics, never the flight: off, the digest is the same).
     monitor: bool,
+    /// Rows per frame: [`MAX_NEIGHBOURS`], or the nearest K for a learner's environment.
+    frame_rows: usize,
+    /// Drones sensed per frame as a full frame counts them (a record's `sensed`).
+    sensed: Vec<u32>,
 }
 
 /// The per-tick working memory of an [`Engine`]: no state, only capacity.
@@ -94,6 +100,8 @@ impl Engine {
                 ..TickScratch::default()
             },
             monitor: true,
+            frame_rows: MAX_NEIGHBOURS,
+            sensed: vec![0; n],
         }
     }
 
@@ -102,6 +110,17 @@ impl Engine {
     /// turns it off (most of a tick's cost at 64 drones: segment–obstacle queries per pair).
     pub fn set_monitor(&mut self, on: bool) {
         self.monitor = on;
+    }
+
+    /// Builds frames of only the nearest `rows` neighbours (at most [`MAX_NEIGHBOURS`], the
+    /// default): each frame is the full frame's first `rows` rows, bit for bit, with the rest
+    /// counted in `neighbours_dropped`, and the records' `sensed` counts are a full frame's.
+    /// For a learner's environment that observes K neighbours (sorting every drone in range
+    /// was most of its tick); the flight is the same (frames do not move drones). While a
+    /// dropout fault is active the frames are full (dropping rows changes which are nearest).
+    /// Not for a node: its agents receive what [`Engine::frame`] holds.
+    pub fn set_frame_rows(&mut self, rows: usize) {
+        self.frame_rows = rows.clamp(1, MAX_NEIGHBOURS);
     }
 
     pub fn scenario(&self) -> &Arc<Scenario> {
@@ -165,10 +184,20 @@ impl Engine {
         } else {
             None
         };
+        let tick = self.state.tick;
+        let dropping = self
+            .sensor_faults
+            .iter()
+            .any(|f| f.active(tick) && matches!(f.kind, SensorFaultKind::Dropout(p) if p > 0.0));
+        let rows = if dropping {
+            MAX_NEIGHBOURS
+        } else {
+            self.frame_rows
+        };
         for i in 0..self.frames.len() {
             let frame = &mut self.frames[i];
             if self.state.status[i] == DRONE_FLYING {
-                fill_frame_reusing(
+                fill_frame_rows(
                     &self.state,
                     &self.scenario,
                     &SensorModel::Perfect,
@@ -176,6 +205,7 @@ impl Engine {
                     i,
                     frame,
                     &mut self.scratch.sense,
+                    rows,
                 );
                 frame.flags = 0;
                 if !self.sensor_faults.is_empty() {
@@ -187,15 +217,23 @@ impl Engine {
                         frame,
                     );
                 }
+                // A partial frame drops no row after selection: in range = rows + dropped.
+                self.sensed[i] = if rows < MAX_NEIGHBOURS {
+                    (frame.neighbour_count + frame.neighbours_dropped).min(MAX_NEIGHBOURS as u32)
+                } else {
+                    frame.neighbour_count
+                };
             } else {
                 frame.tick = self.state.tick;
                 frame.neighbour_count = 0;
+                frame.neighbours_dropped = 0;
                 frame.flags = FRAME_STOP
                     | if self.state.status[i] == crate::protocol::DRONE_ARRIVED {
                         FRAME_ARRIVED
                     } else {
                         0
                     };
+                self.sensed[i] = 0;
             }
         }
         let keep = max_delay(&self.sensor_faults);
@@ -294,7 +332,7 @@ impl Engine {
                 velocity_mps: [0.0; 3],
                 status: self.state.status[i],
                 command: command.as_ref().map(command_record),
-                sensed: frame.neighbour_count,
+                sensed: self.sensed[i],
                 neighbours,
                 timestamps_ns: [
                     s.world_send_ns,

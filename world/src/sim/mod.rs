@@ -92,6 +92,8 @@ pub struct StepScratch {
     prev: Vec<Vector3<f64>>,
     airborne: Vec<usize>,
     sweep: Vec<(f64, f64, usize)>,
+    /// (lower bound of the obstacle clearance, drone) of the obstacle check.
+    clearance_order: Vec<(f64, usize)>,
 }
 
 /// [`step_with`] with fresh buffers.
@@ -124,6 +126,7 @@ pub fn step_with(
         prev,
         airborne,
         sweep,
+        clearance_order,
     } = scratch;
     prev.clear();
     prev.extend_from_slice(&state.positions_m);
@@ -207,7 +210,7 @@ pub fn step_with(
     let (mut pairs, mut min_sep) =
         separation::drone_pairs_with(prev, next, airborne, hold_m, sweep);
     let (mut contacts, mut min_clear) =
-        separation::obstacle_contacts(prev, next, airborne, field, r_min);
+        separation::obstacle_contacts(prev, next, airborne, field, r_min, clearance_order);
 
     let mut events = Vec::new();
     let mut crashed = 0;
@@ -242,7 +245,7 @@ pub fn step_with(
             let next = &state.positions_m;
             (pairs, min_sep) = separation::drone_pairs_with(prev, next, airborne, hold_m, sweep);
             (contacts, min_clear) =
-                separation::obstacle_contacts(prev, next, airborne, field, r_min);
+                separation::obstacle_contacts(prev, next, airborne, field, r_min, clearance_order);
         }
     }
     let mut new_pairs = 0;

@@ -104,14 +104,29 @@ pub(crate) fn obstacle_contacts(
     airborne: &[usize],
     field: &ObstacleField,
     r_min_m: f64,
+    order: &mut Vec<(f64, usize)>,
 ) -> (Vec<(u32, u32, f64)>, f64) {
     let mut best = f64::INFINITY;
     let mut hits = Vec::new();
-    for &i in airborne {
-        let (a, b) = (&prev[i], &next[i]);
+    // Drones by a cheap lower bound of their clearance, nearest first: the first exact
+    // clearance is nearly always the tick's smallest and the bound ends the loop at the
+    // next drone. The smallest is the same in any order (a drone is skipped only when it
+    // cannot beat it), and so are the contacts (each below r_min is always computed).
+    order.clear();
+    order.extend(airborne.iter().map(|&i| {
+        let bound = field.segment_lower_bound_m(&prev[i], &next[i]);
+        (if bound.is_nan() { f64::INFINITY } else { bound }, i)
+    }));
+    order.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+    for &(bound, i) in order.iter() {
         // Only a drone closer than the smallest clearance so far, or than r_min, changes
         // the result (the same bits as every drone's exact clearance).
-        let Some(c) = field.segment_clearance_below(a, b, best.max(r_min_m)) else {
+        let upper = best.max(r_min_m);
+        if bound >= upper {
+            break;
+        }
+        let (a, b) = (&prev[i], &next[i]);
+        let Some(c) = field.segment_clearance_below(a, b, upper) else {
             continue;
         };
         best = best.min(c.distance_m);
@@ -124,6 +139,7 @@ pub(crate) fn obstacle_contacts(
             }
         }
     }
+    hits.sort_unstable_by_key(|h| (h.0, h.1));
     (hits, best)
 }
 
@@ -139,6 +155,72 @@ mod tests {
         let (hits, best) = drone_pairs(&prev, &next, &[0, 1], 0.5);
         assert_eq!(hits.len(), 1);
         assert_eq!(best, 0.0);
+    }
+
+    /// The ordered, pruned obstacle check gives what every drone's exact clearance gives:
+    /// the contacts below r_min and the smallest clearance, bit for bit.
+    #[test]
+    fn obstacle_check_matches_every_drones_clearance() {
+        use crate::scenario::Obstacle;
+        let mut s: u64 = 777;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut order = Vec::new();
+        let mut with_contacts = 0;
+        for round in 0..40 {
+            let obstacles: Vec<Obstacle> = (0..1 + round % 9)
+                .map(|k| {
+                    let c = [rnd() * 20.0, rnd() * 20.0, rnd() * 6.0];
+                    match k % 3 {
+                        0 => Obstacle::Sphere {
+                            centre_m: c,
+                            radius_m: 0.2 + rnd() * 2.0,
+                        },
+                        1 => Obstacle::Box {
+                            centre_m: c,
+                            half_extents_m: [0.2 + rnd(), 0.2 + rnd(), 0.2 + rnd()],
+                        },
+                        _ => Obstacle::Cylinder {
+                            base_m: [c[0], c[1], 0.0],
+                            radius_m: 0.2 + rnd(),
+                            height_m: 1.0 + rnd() * 8.0,
+                        },
+                    }
+                })
+                .collect();
+            let field = ObstacleField::new(&obstacles);
+            let n = 10 + round;
+            let prev: Vec<_> = (0..n)
+                .map(|_| Vector3::new(rnd() * 20.0, rnd() * 20.0, rnd() * 6.0))
+                .collect();
+            let next: Vec<_> = prev
+                .iter()
+                .map(|p| p + Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 0.4)
+                .collect();
+            let ids: Vec<usize> = (0..n).filter(|i| i % 5 != 2).collect();
+            let r_min = 0.5 + rnd();
+            let (hits, best) = obstacle_contacts(&prev, &next, &ids, &field, r_min, &mut order);
+            let mut want = Vec::new();
+            let mut want_best = f64::INFINITY;
+            for &i in &ids {
+                let c = field.segment_clearance(&prev[i], &next[i]).expect("finite");
+                want_best = want_best.min(c.distance_m);
+                for k in 0..field.len() {
+                    let d = field.segment_distance_m(k, &prev[i], &next[i]);
+                    if d < r_min {
+                        want.push((i as u32, k as u32, d));
+                    }
+                }
+            }
+            assert_eq!(hits, want, "round {round}");
+            assert_eq!(best.to_bits(), want_best.to_bits(), "round {round}");
+            with_contacts += usize::from(!hits.is_empty());
+        }
+        assert!(with_contacts > 5, "rounds with contacts: {with_contacts}");
     }
 
     #[test]
