@@ -1,6 +1,6 @@
 //! The incremental LP (LP1–LP4) against RVO2-3D (`agent/tests/data/rvo2-3d/orca_lp.csv`, README
 //! tolerances) and against clarabel; the 1-D α LP against clarabel.
-mod common;
+use crate::common;
 
 use nalgebra::Vector3;
 use proptest::prelude::*;

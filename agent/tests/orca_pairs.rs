@@ -1,6 +1,6 @@
 //! `orca::orca_pair` against RVO2-3D's planes (`agent/tests/data/rvo2-3d/orca_pairs.csv`), with the
 //! tolerances of `agent/tests/data/rvo2-3d/README.md`, plus antisymmetry and the VO-boundary property.
-mod common;
+use crate::common;
 
 use nalgebra::Vector3;
 use proptest::prelude::*;

@@ -1,6 +1,6 @@
 //! The one-bend planner: exact optima (sphere, vertical cylinder), closed-loop safety of every
 //! returned plan (property test), a no-path case, determinism and the warm path.
-mod common;
+use crate::common;
 
 use std::sync::Arc;
 

@@ -8,8 +8,8 @@
 //! path wherever that one did, and keep the required clearance (tight where it was tight).
 //!
 //! Recording (only to re-baseline on purpose, with the planner the file should describe):
-//! `PLANNER_CORPUS_RECORD=1 cargo test --release -p swarm-agent --test planner_corpus -- --ignored`
-mod common;
+//! `PLANNER_CORPUS_RECORD=1 cargo test --release -p swarm-agent --test agent planner_corpus -- --ignored`
+use crate::common;
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -518,7 +518,7 @@ fn no_plan_is_longer_or_less_clear_than_the_recorded_one() {
 }
 
 /// Prints one case's recorded plan and today's (a diagnostic):
-/// `CASE=forest/d4.0/s1/6 cargo test -p swarm-agent --test planner_corpus -- --ignored explain --nocapture`
+/// `CASE=forest/d4.0/s1/6 cargo test -p swarm-agent --test agent planner_corpus -- --ignored explain --nocapture`
 #[test]
 #[ignore = "a diagnostic: CASE=<id> and --ignored"]
 fn explain_case() {

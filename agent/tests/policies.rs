@@ -1,6 +1,6 @@
 //! The policies: registry, finiteness, determinism, ORCA-α against clarabel, VR-ORCA's full
 //! u_ij, slack, canonical problems, and the tracked/zero baselines.
-mod common;
+use crate::common;
 
 use nalgebra::Vector3;
 use proptest::prelude::*;

@@ -14,7 +14,7 @@ pub(crate) fn key_at(text: &str, offset: usize) -> Option<String> {
         path: String::new(),
         keys: &mut keys,
     }
-    .deserialize(toml::Deserializer::new(text))
+    .deserialize(toml::Deserializer::parse(text).ok()?)
     .ok()?;
     keys.into_iter()
         .filter(|(start, _)| *start <= offset)
