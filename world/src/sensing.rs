@@ -77,7 +77,8 @@ pub struct SenseScratch {
     order: Vec<Vec<u32>>,
 }
 
-/// The key of a drone that is not a candidate (no squared distance has it: NaN's key).
+/// The key of a drone that is not a candidate (a NaN's key: no squared distance within range
+/// has it).
 const NOT_SENSED: u64 = u64::MAX;
 
 /// A key whose unsigned order is `f64::total_cmp`'s (the same transformation as the
