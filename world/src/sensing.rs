@@ -182,8 +182,8 @@ pub fn fill_frame_rows(
         }
     }
     // Last frame's drones first, in its order (drones move little in a tick, so the list is
-    // nearly sorted and the insertion sort below does about one comparison per drone: a
-    // full sort of 63 took a third of a 64-drone tick), then those new in range. The sorted
+    // nearly sorted and `keep_nearest_sorted` does about one comparison per drone: a full
+    // sort of 63 took a third of a 64-drone tick), then those new in range. The sorted
     // result is the same whatever the starting order: (key, id) pairs are distinct.
     seen.clear();
     let last = &mut order[drone];
@@ -212,7 +212,7 @@ pub fn fill_frame_rows(
     last.clear();
     last.extend(seen.iter().map(|&(_, j)| j));
     let mut count = 0;
-    for &(_, j) in seen.iter().take(rows) {
+    for &(_, j) in seen.iter() {
         let j = j as usize;
         // The same subtraction as when it was measured: the same bits.
         let rel = state.positions_m[j] - own;

@@ -149,9 +149,9 @@ proptest! {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 
-    /// A frame is built over last tick's (its neighbours are tried first, in their old order,
-    /// for a cheap sort): whatever that old frame held, and however far the drones moved,
-    /// the new frame is the fresh one byte for byte.
+    /// A frame is built over last tick's, with the scratch's cached order of last tick (its
+    /// neighbours are tried first, for a cheap sort): whatever the old frame held, and
+    /// however far the drones moved, the new frame is the fresh one byte for byte.
     #[test]
     fn a_frame_rebuilt_over_the_last_one_is_the_fresh_frame(
         pts in prop::collection::vec(prop::array::uniform3(0.0..40.0f64), 2..120),

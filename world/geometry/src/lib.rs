@@ -160,14 +160,7 @@ impl Entry {
     fn segment_lower_bound(&self, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
         let (_, q) = closest_on_segment(a, b, &self.bound_centre_m);
         let sphere = (q - self.bound_centre_m).norm() - self.bound_radius_m;
-        let mut gap2 = 0.0;
-        for i in 0..3 {
-            let (lo, hi) = (a[i].min(b[i]), a[i].max(b[i]));
-            let g = (self.aabb_min_m[i] - hi)
-                .max(lo - self.aabb_max_m[i])
-                .max(0.0);
-            gap2 += g * g;
-        }
+        let gap2 = self.box_gap2(&a.inf(b), &a.sup(b));
         (sphere.max(gap2.sqrt()) - 1e-9).max(0.0)
     }
 

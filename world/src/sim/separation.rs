@@ -147,6 +147,17 @@ pub(crate) fn obstacle_contacts(
 mod tests {
     use super::*;
 
+    /// A seeded stream of uniforms in [0, 1) (an LCG: enough for test geometry).
+    fn uniforms(seed: u64) -> impl FnMut() -> f64 {
+        let mut s = seed;
+        move || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
     #[test]
     fn crossing_inside_a_tick_is_caught() {
         // Head-on at 4 m/s relative: they pass through each other between the two samples.
@@ -162,13 +173,7 @@ mod tests {
     #[test]
     fn obstacle_check_matches_every_drones_clearance() {
         use crate::scenario::Obstacle;
-        let mut s: u64 = 777;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = uniforms(777);
         let mut order = Vec::new();
         let mut with_contacts = 0;
         for round in 0..40 {
@@ -225,13 +230,7 @@ mod tests {
 
     #[test]
     fn sweep_matches_brute_force() {
-        let mut s: u64 = 12345;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = uniforms(12345);
         for round in 0..20 {
             let n = 50 + round * 10;
             let prev: Vec<_> = (0..n)
