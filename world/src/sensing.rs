@@ -12,10 +12,14 @@ use crate::scenario::Scenario;
 use crate::sim::SimState;
 
 mod fault;
+mod grid;
+mod select;
 mod spec;
 pub use fault::{
     distort_frame, keyed_uniform, max_delay, SensorFault, SensorFaultKind, MAX_SENSOR_DELAY_TICKS,
 };
+pub use grid::SenseGrid;
+use select::{every_in_range, nearest_by_distances, nearest_in_cells, Ranger, NOT_SENSED};
 pub use spec::{SensorFaultError, SensorFaultProblem, SENSOR_FAULT_GRAMMAR};
 
 /// How the sensor distorts what it sees. Only `Perfect` exists today; noise, dropout and
@@ -75,21 +79,11 @@ pub struct SenseScratch {
     /// Per drone, the ids of its last frame's drones in range, nearest first: this frame's
     /// starting order (a cache: any content gives the same frames).
     order: Vec<Vec<u32>>,
-}
-
-/// The key of a drone that is not a candidate (a NaN's key: no squared distance within range
-/// has it).
-const NOT_SENSED: u64 = u64::MAX;
-
-/// A key whose unsigned order is `f64::total_cmp`'s (the same transformation as the
-/// standard library's).
-fn total_order_key(x: f64) -> u64 {
-    let bits = x.to_bits();
-    if bits >> 63 == 1 {
-        !bits
-    } else {
-        bits | (1 << 63)
-    }
+    /// One bit per drone: the cached drones of the frame being built (grid frames).
+    listed: Vec<u64>,
+    /// Per drone, the squared distance to the frame's drone, NaN when not sensed (frames
+    /// without a grid).
+    d2s: Vec<f64>,
 }
 
 /// [`fill_frame_with`] with a reusable candidate list (the same frame, bit for bit).
@@ -149,6 +143,8 @@ pub fn fill_frame_rows(
         keys,
         near,
         order,
+        listed,
+        d2s,
     } = scratch;
     if keys.len() != n {
         keys.clear();
@@ -157,58 +153,16 @@ pub fn fill_frame_rows(
     if order.len() < n {
         order.resize_with(n, Vec::new);
     }
-    let key_of = |j: usize| -> u64 {
-        if j == drone || !state.is_airborne(j) {
-            return NOT_SENSED;
-        }
-        let d2 = (state.positions_m[j] - own).norm_squared();
-        if d2 <= range2 {
-            total_order_key(d2)
-        } else {
-            NOT_SENSED
-        }
-    };
-    // Every candidate's key, in one pass.
-    near.clear();
-    match grid {
-        Some(g) => g.visit_near(&own, &mut |j| {
-            keys[j] = key_of(j);
-            near.push(j as u32);
-        }),
-        None => {
-            for (j, k) in keys.iter_mut().enumerate() {
-                *k = key_of(j);
-            }
-        }
-    }
-    // Last frame's drones first, in its order (drones move little in a tick, so the list is
-    // nearly sorted and `keep_nearest_sorted` does about one comparison per drone: a full
-    // sort of 63 took a third of a 64-drone tick), then those new in range. The sorted
-    // result is the same whatever the starting order: (key, id) pairs are distinct.
-    seen.clear();
+    let ranger = Ranger::new(state, own, range2, drone);
     let last = &mut order[drone];
-    for &j in last.iter() {
-        if let Some(k) = keys.get_mut(j as usize) {
-            if *k != NOT_SENSED {
-                seen.push((*k, j));
-                *k = NOT_SENSED;
-            }
-        }
-    }
-    // Taking a key resets it: between frames every key is NOT_SENSED.
-    let mut take_new = |j: usize| {
-        let k = std::mem::replace(&mut keys[j], NOT_SENSED);
-        if k != NOT_SENSED {
-            seen.push((k, j as u32));
-        }
+    let cached = match grid {
+        Some(g) => nearest_in_cells(&ranger, g, &own, n, last, rows, seen, listed),
+        None => nearest_by_distances(&ranger, last, rows, seen, d2s),
     };
-    match grid {
-        Some(_) => near.iter().for_each(|&j| take_new(j as usize)),
-        None => (0..n).for_each(take_new),
-    }
-    let total_in_range = seen.len();
-    // Only the nearest `rows` are kept, sorted.
-    keep_nearest_sorted(seen, rows);
+    let total_in_range = cached.unwrap_or_else(|| {
+        let grid = grid.map(|g| (g, &own));
+        every_in_range(&ranger, grid, n, keys, near, last, rows, seen)
+    });
     last.clear();
     last.extend(seen.iter().map(|&(_, j)| j));
     let mut count = 0;
@@ -232,128 +186,17 @@ pub fn fill_frame_rows(
     }
 }
 
-/// Keeps the `k` smallest of `items`, sorted: by insertion into a sorted prefix while that
-/// stays cheap (a nearly sorted list: about one comparison per item, and an item beyond the
-/// prefix's last is passed over), and by the standard selection and sort once the moves pass
-/// a few per item (a shuffled list, e.g. the first frame).
-fn keep_nearest_sorted<T: Ord + Copy>(items: &mut Vec<T>, k: usize) {
-    let budget = 4 * items.len() + 16;
-    let mut moves = 0;
-    let mut m = 0; // items[..m]: the smallest so far, sorted
-    for i in 0..items.len() {
-        let x = items[i];
-        if m == k {
-            if k == 0 || x >= items[k - 1] {
-                continue;
-            }
-            m -= 1; // the prefix's last drops out
-        }
-        let mut at = m;
-        while at > 0 && items[at - 1] > x {
-            items[at] = items[at - 1];
-            at -= 1;
-        }
-        items[at] = x;
-        m += 1;
-        moves += m - 1 - at;
-        if moves > budget {
-            // items[..m] and items[i + 1..] still hold the smallest k: select among them.
-            items.drain(m..=i);
-            if items.len() > k {
-                items.select_nth_unstable(k);
-                items.truncate(k);
-            }
-            items.sort_unstable();
-            return;
-        }
-    }
-    items.truncate(m);
-}
-
-/// A uniform grid of the airborne drones with cells one sensing range wide, built once per
-/// tick so each frame looks at 27 cells instead of every drone. Cells are a sorted `Vec`
-/// (no hashing), so the build is deterministic.
-#[derive(Debug, Clone, Default)]
-pub struct SenseGrid {
-    cell_m: f64,
-    /// ((z, y, x) cell, drone), sorted.
-    entries: Vec<([i64; 3], usize)>,
-}
-
-impl SenseGrid {
-    /// Indexes the airborne drones of `state`.
-    pub fn new(state: &SimState, scenario: &Scenario) -> SenseGrid {
-        let mut grid = SenseGrid::default();
-        grid.rebuild(state, scenario);
-        grid
-    }
-
-    /// Re-indexes for `state`, reusing the entry list (no allocation once it is large enough).
-    pub fn rebuild(&mut self, state: &SimState, scenario: &Scenario) {
-        let r = scenario.sensing_range_m;
-        // A hair wider than the range, so rounding in the division can never put two drones
-        // within range two cells apart.
-        let cell_m = if r.is_finite() && r > 0.0 {
-            r * (1.0 + 1e-9)
-        } else {
-            1.0
-        };
-        self.cell_m = cell_m;
-        self.entries.clear();
-        self.entries.extend(
-            (0..state.drones())
-                .filter(|&i| state.is_airborne(i))
-                .map(|i| {
-                    let [x, y, z] = cell_of(&state.positions_m[i], cell_m);
-                    ([z, y, x], i)
-                }),
-        );
-        self.entries.sort_unstable();
-    }
-
-    /// Calls `f` with every indexed drone in the 27 cells around `p` (a superset of those
-    /// within one cell width).
-    fn visit_near(&self, p: &Vector3<f64>, f: &mut impl FnMut(usize)) {
-        let [x, y, z] = cell_of(p, self.cell_m);
-        for dz in -1..=1 {
-            for dy in -1..=1 {
-                // Keys are (z, y, x): the three cells x−1..x+1 of one (y, z) row are one run.
-                let (Some(cz), Some(cy)) = (z.checked_add(dz), y.checked_add(dy)) else {
-                    continue;
-                };
-                let lo = [cz, cy, x.saturating_sub(1)];
-                let hi = [cz, cy, x.saturating_add(1)];
-                let start = self.entries.partition_point(|(k, _)| *k < lo);
-                for (k, i) in &self.entries[start..] {
-                    if *k > hi {
-                        break;
-                    }
-                    f(*i);
-                }
-            }
-        }
-    }
-}
-
-/// The (x, y, z) cell of `p`. `as` saturates, so far-away or non-finite positions still get
-/// a cell.
-fn cell_of(p: &Vector3<f64>, cell_m: f64) -> [i64; 3] {
-    [
-        (p.x / cell_m).floor() as i64,
-        (p.y / cell_m).floor() as i64,
-        (p.z / cell_m).floor() as i64,
-    ]
-}
-
 #[cfg(test)]
 mod tests {
-    use super::{fill_frame, fill_frame_reusing, keep_nearest_sorted, total_order_key};
-    use super::{SenseFrame, SenseGrid, SenseScratch, SensorModel};
+    use super::select::{keep_nearest_sorted, total_order_key};
+    use super::{fill_frame, fill_frame_rows};
+    use super::{SenseFrame, SenseGrid, SenseScratch, SensorModel, MAX_NEIGHBOURS};
     use crate::scenario::builtin_default;
     use crate::sim::SimState;
 
     /// The starting order is a cache: ids of no drone, repeats, the drone itself, drones out
-    /// of range, give the same frames as an empty one, with and without the grid.
+    /// of range, give the same frames as an empty one, with and without the grid, for full
+    /// frames and for the nearest K (whose threshold path reads the cache's first K).
     #[test]
     fn any_cached_order_gives_the_fresh_frames() {
         let mut scenario = builtin_default();
@@ -362,39 +205,60 @@ mod tests {
         let n = state.drones();
         assert!(n > 4, "the default scenario has drones");
         let grid = SenseGrid::new(&state, &scenario);
-        for with_grid in [false, true] {
-            let mut scratch = SenseScratch {
-                order: (0..n)
-                    .map(|i| {
-                        let mut ids: Vec<u32> = (0..n as u32).rev().collect();
-                        ids.extend([i as u32, 5000, 0, 0, n as u32]);
-                        ids
-                    })
-                    .collect(),
-                ..SenseScratch::default()
-            };
-            for i in 0..n {
-                let mut cached = SenseFrame::empty(i as u32);
-                let g = with_grid.then_some(&grid);
-                fill_frame_reusing(
-                    &state,
-                    &scenario,
-                    &SensorModel::Perfect,
-                    g,
-                    i,
-                    &mut cached,
-                    &mut scratch,
-                );
-                let mut fresh = SenseFrame::empty(i as u32);
-                fill_frame(&state, &scenario, i, &mut fresh);
-                assert_eq!(
-                    cached.neighbours(),
-                    fresh.neighbours(),
-                    "drone {i}, grid {with_grid}"
-                );
-                assert_eq!(cached.neighbours_dropped, fresh.neighbours_dropped);
+        let caches: [&dyn Fn(usize) -> Vec<u32>; 4] = [
+            &|i| {
+                let mut ids: Vec<u32> = (0..n as u32).rev().collect();
+                ids.extend([i as u32, 5000, 0, 0, n as u32]);
+                ids
+            },
+            &|_| (0..2 * n as u32).map(|k| k / 2).collect(),
+            &|i| [i as u32, 5000].into_iter().chain(0..n as u32).collect(),
+            &|i| (0..n as u32).filter(|&j| j != i as u32).collect(),
+        ];
+        let mut threshold_frames = 0;
+        for cache in caches {
+            for with_grid in [false, true] {
+                for rows in [MAX_NEIGHBOURS, 1, 3, n / 2] {
+                    let mut scratch = SenseScratch {
+                        order: (0..n).map(cache).collect(),
+                        ..SenseScratch::default()
+                    };
+                    for i in 0..n {
+                        let mut cached = SenseFrame::empty(i as u32);
+                        let g = with_grid.then_some(&grid);
+                        let model = SensorModel::Perfect;
+                        fill_frame_rows(
+                            &state,
+                            &scenario,
+                            &model,
+                            g,
+                            i,
+                            &mut cached,
+                            &mut scratch,
+                            rows,
+                        );
+                        let mut fresh = SenseFrame::empty(i as u32);
+                        fill_frame(&state, &scenario, i, &mut fresh);
+                        let kept = fresh.neighbours().len().min(rows);
+                        assert_eq!(
+                            cached.neighbours(),
+                            &fresh.neighbours()[..kept],
+                            "drone {i}, grid {with_grid}, {rows} rows"
+                        );
+                        assert_eq!(
+                            cached.neighbours_dropped as usize,
+                            fresh.neighbours_dropped as usize + fresh.neighbours().len() - kept
+                        );
+                        threshold_frames += usize::from(kept == rows);
+                    }
+                    assert!(scratch.listed.iter().all(|&w| w == 0), "bits cleared");
+                }
             }
         }
+        assert!(
+            threshold_frames > 0,
+            "some frames have more in range than rows"
+        );
     }
 
     #[test]

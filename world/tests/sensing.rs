@@ -5,9 +5,19 @@ use swarm_world::geometry::ObstacleField;
 use swarm_world::protocol::{Neighbour, SenseFrame, MAX_NEIGHBOURS};
 use swarm_world::scenario::{builtin_default, Scenario};
 use swarm_world::sensing::{
-    fill_frame, fill_frame_reusing, fill_frame_with, SenseGrid, SenseScratch, SensorModel,
+    fill_frame, fill_frame_reusing, fill_frame_rows, fill_frame_with, SenseGrid, SenseScratch,
+    SensorModel,
 };
 use swarm_world::sim::{step, Applied, SimState};
+
+/// Each position moved by its step.
+fn moved_by(positions: &[[f64; 3]], steps: &[[f64; 3]]) -> Vec<[f64; 3]> {
+    positions
+        .iter()
+        .zip(steps)
+        .map(|(p, d)| [p[0] + d[0], p[1] + d[1], p[2] + d[2]])
+        .collect()
+}
 
 fn with_positions(positions: &[[f64; 3]], range_m: f64) -> (Scenario, SimState) {
     let mut s = builtin_default();
@@ -160,11 +170,7 @@ proptest! {
         range in 0.5..30.0f64,
     ) {
         let (s, st) = with_positions(&pts, range);
-        let moved: Vec<[f64; 3]> = pts
-            .iter()
-            .zip(&moves)
-            .map(|(p, d)| [p[0] + d[0], p[1] + d[1], p[2] + d[2]])
-            .collect();
+        let moved = moved_by(&pts, &moves);
         let (s2, st2) = with_positions(&moved, range);
         let mut scratch = SenseScratch::default();
         for i in 0..pts.len() {
@@ -187,6 +193,44 @@ proptest! {
             prop_assert!(reused.neighbours[reused.neighbour_count as usize..]
                 .iter()
                 .all(|nb| *nb == Neighbour::EMPTY));
+        }
+    }
+
+    /// Frames of the nearest K built over last tick's cache (the threshold path: last tick's
+    /// K nearest bound this tick's), as drones move, land and leave range, with and without
+    /// the grid: each is the fresh full frame's first K rows, and the rest are counted.
+    #[test]
+    fn k_rows_over_last_ticks_cache_are_the_fresh_frames_first_rows(
+        pts in prop::collection::vec(prop::array::uniform3(0.0..30.0f64), 2..150),
+        moves in prop::collection::vec(prop::array::uniform3(-2.0..2.0f64), 150),
+        landed in prop::collection::vec(0..8u8, 150),
+        range in 2.0..25.0f64,
+        rows in 1..20usize,
+        with_grid in any::<bool>(),
+    ) {
+        let (s, st) = with_positions(&pts, range);
+        let moved = moved_by(&pts, &moves);
+        let (s2, mut st2) = with_positions(&moved, range);
+        for (i, &l) in landed.iter().enumerate().take(pts.len()) {
+            st2.in_airspace[i] = l != 0;
+        }
+        let (g1, g2) = (SenseGrid::new(&st, &s), SenseGrid::new(&st2, &s2));
+        let mut scratch = SenseScratch::default();
+        for i in 0..pts.len() {
+            let mut frame = SenseFrame::empty(i as u32);
+            let grid = |g| with_grid.then_some(g);
+            let p = SensorModel::Perfect;
+            fill_frame_rows(&st, &s, &p, grid(&g1), i, &mut frame, &mut scratch, rows);
+            fill_frame_rows(&st2, &s2, &p, grid(&g2), i, &mut frame, &mut scratch, rows);
+            let mut fresh = SenseFrame::empty(i as u32);
+            fill_frame(&st2, &s2, i, &mut fresh);
+            let kept = fresh.neighbours().len().min(rows);
+            prop_assert_eq!(frame.neighbours(), &fresh.neighbours()[..kept]);
+            prop_assert_eq!(
+                frame.neighbours_dropped as usize,
+                fresh.neighbours_dropped as usize + fresh.neighbours().len() - kept
+            );
+            prop_assert!(frame.neighbours[kept..].iter().all(|nb| *nb == Neighbour::EMPTY));
         }
     }
 }

@@ -1,6 +1,6 @@
 //! Obstacles as parry3d-f64 shapes, and the clearance queries the planner and the sim need.
-//! The only module that converts between nalgebra and parry's glam types: every public
-//! signature takes and returns nalgebra `Vector3<f64>`.
+//! Every public signature takes and returns nalgebra `Vector3<f64>`; parry's glam types stay
+//! in `entry` (one obstacle's solid).
 //!
 //! Segment queries minimise the exact point distance along the segment instead of calling
 //! parry's GJK: the distance from a moving point to a convex set is convex in the segment
@@ -12,13 +12,12 @@
 //! The Python SDK repeats these queries float for float (python/silent_swarm/shapes.py and
 //! field.py; tests/tests/python/field.rs compares them): a change here is a change there.
 use nalgebra::Vector3;
-use parry3d_f64::math::{Pose, Vector};
-use parry3d_f64::query::PointQuery;
-use parry3d_f64::shape::{Ball, Cuboid, Cylinder};
 
 use swarm_protocol::model::Obstacle;
 
+mod entry;
 mod line;
+use entry::{entry, Entry};
 pub use line::{closest_on_segment, first_inside, golden_minimum, segment_point_distance_m};
 
 thread_local! {
@@ -40,161 +39,11 @@ pub struct SegmentClearance {
     pub point_on_obstacle_m: Vector3<f64>,
 }
 
-#[derive(Debug, Clone)]
-enum Solid {
-    Ball(Ball),
-    Cuboid(Cuboid),
-    Cylinder(Cylinder),
-}
-
-#[derive(Debug, Clone)]
-struct Entry {
-    solid: Solid,
-    pose: Pose,
-    aabb_min_m: Vector3<f64>,
-    aabb_max_m: Vector3<f64>,
-    /// Bounding sphere (centre, radius): a cheap exact lower bound for segment queries.
-    bound_centre_m: Vector3<f64>,
-    bound_radius_m: f64,
-}
-
 /// The static obstacles of a scenario, ready for distance queries.
 #[derive(Debug, Clone)]
 pub struct ObstacleField {
     obstacles: Vec<Obstacle>,
     entries: Vec<Entry>,
-}
-
-fn to_glam(v: &Vector3<f64>) -> Vector {
-    Vector::new(v.x, v.y, v.z)
-}
-
-fn to_na(v: Vector) -> Vector3<f64> {
-    Vector3::new(v.x, v.y, v.z)
-}
-
-/// A size that parry accepts: finite and ≥ 0 (parry's `Cylinder::new` asserts on it).
-/// Scenario validation refuses bad sizes before this; here they only must not panic.
-fn size(x: f64) -> f64 {
-    if x.is_finite() && x > 0.0 {
-        x
-    } else {
-        0.0
-    }
-}
-
-fn entry(o: &Obstacle) -> Entry {
-    let (solid, centre, half) = match *o {
-        Obstacle::Sphere { centre_m, radius_m } => {
-            let r = size(radius_m);
-            (Solid::Ball(Ball::new(r)), centre_m, [r, r, r])
-        }
-        Obstacle::Box {
-            centre_m,
-            half_extents_m: h,
-        } => {
-            let h = [size(h[0]), size(h[1]), size(h[2])];
-            (
-                Solid::Cuboid(Cuboid::new(Vector::new(h[0], h[1], h[2]))),
-                centre_m,
-                h,
-            )
-        }
-        Obstacle::Cylinder {
-            base_m,
-            radius_m,
-            height_m,
-        } => {
-            let (r, hh) = (size(radius_m), size(height_m) / 2.0);
-            let centre = [base_m[0], base_m[1], base_m[2] + hh];
-            (Solid::Cylinder(Cylinder::new(hh, r)), centre, [r, r, hh])
-        }
-    };
-    let c = Vector3::from(centre);
-    let h = Vector3::from(half);
-    let pose = match solid {
-        // parry's cylinder axis is local Y; +π/2 about X turns it to world Z.
-        Solid::Cylinder(_) => Pose::new(
-            to_glam(&c),
-            Vector::new(std::f64::consts::FRAC_PI_2, 0.0, 0.0),
-        ),
-        _ => Pose::from_translation(to_glam(&c)),
-    };
-    Entry {
-        solid,
-        pose,
-        aabb_min_m: c - h,
-        aabb_max_m: c + h,
-        bound_centre_m: c,
-        bound_radius_m: match *o {
-            Obstacle::Sphere { .. } => half[0],
-            _ => h.norm(),
-        },
-    }
-}
-
-impl Entry {
-    fn project(&self, p: &Vector3<f64>) -> (f64, Vector3<f64>) {
-        let g = to_glam(p);
-        let proj = match &self.solid {
-            Solid::Ball(s) => s.project_point(&self.pose, g, true),
-            Solid::Cuboid(s) => s.project_point(&self.pose, g, true),
-            Solid::Cylinder(s) => s.project_point(&self.pose, g, true),
-        };
-        if proj.is_inside {
-            (0.0, *p)
-        } else {
-            let q = to_na(proj.point);
-            ((p - q).norm(), q)
-        }
-    }
-
-    fn distance(&self, p: &Vector3<f64>) -> f64 {
-        self.project(p).0
-    }
-
-    /// Exact lower bound on the distance from segment a→b to this obstacle: the larger of
-    /// the bounding sphere's distance and the gap between the segment's box and the
-    /// obstacle's (the box is tight for boxes and cylinders; the sphere of a tall cylinder is
-    /// not). Less a nanometre, so rounding never makes it exceed the true distance.
-    fn segment_lower_bound(&self, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
-        let (_, q) = closest_on_segment(a, b, &self.bound_centre_m);
-        let sphere = (q - self.bound_centre_m).norm() - self.bound_radius_m;
-        let gap2 = self.box_gap2(&a.inf(b), &a.sup(b));
-        (sphere.max(gap2.sqrt()) - 1e-9).max(0.0)
-    }
-
-    /// The squared gap between the box lo..hi and the obstacle's box (0 when they overlap).
-    fn box_gap2(&self, lo: &Vector3<f64>, hi: &Vector3<f64>) -> f64 {
-        let mut gap2 = 0.0;
-        for i in 0..3 {
-            let g = (self.aabb_min_m[i] - hi[i])
-                .max(lo[i] - self.aabb_max_m[i])
-                .max(0.0);
-            gap2 += g * g;
-        }
-        gap2
-    }
-
-    fn aabb_overlaps(&self, lo: &Vector3<f64>, hi: &Vector3<f64>) -> bool {
-        (0..3).all(|i| lo[i] <= self.aabb_max_m[i] && hi[i] >= self.aabb_min_m[i])
-    }
-
-    /// Minimises the distance along a→b. With `stop_below`, returns early as soon as a
-    /// probe is closer than it (the value returned then is only an upper bound).
-    fn segment_min(&self, a: &Vector3<f64>, b: &Vector3<f64>, stop_below: f64) -> (f64, f64) {
-        let d = b - a;
-        let f = |t: f64| self.distance(&(a + d * t));
-        if d.norm_squared() == 0.0 {
-            return (0.0, f(0.0));
-        }
-        if let Solid::Ball(ball) = &self.solid {
-            // Closed form: the nearest segment point to the centre.
-            let (t, q) = closest_on_segment(a, b, &self.bound_centre_m);
-            return (t, ((q - self.bound_centre_m).norm() - ball.radius).max(0.0));
-        }
-        golden_minimum(f, stop_below)
-    }
 }
 
 fn finite(v: &Vector3<f64>) -> bool {

@@ -21,6 +21,14 @@ fn swept(prev: &[Vector3<f64>], next: &[Vector3<f64>], a: usize, b: usize) -> f6
     (r0 + dr * t).norm()
 }
 
+/// The gap along axis `k` between the spans drones `a` and `b` sweep during the tick (0 when
+/// they overlap): a lower bound of their swept distance.
+fn span_gap(prev: &[Vector3<f64>], next: &[Vector3<f64>], a: usize, b: usize, k: usize) -> f64 {
+    let (a0, a1) = (prev[a][k], next[a][k]);
+    let (b0, b1) = (prev[b][k], next[b][k]);
+    (b0.min(b1) - a0.max(a1)).max(a0.min(a1) - b0.max(b1))
+}
+
 /// Pairs of `airborne` drones closer than `r_min_m` during the tick, as sorted
 /// `(lower id, higher id, distance)`, and the smallest pair distance (+inf for < 2 drones).
 ///
@@ -80,10 +88,19 @@ pub(crate) fn drone_pairs_with(
     for w in items.windows(2) {
         best = best.min(swept(prev, next, w[0].2, w[1].2));
     }
+    let (u, w) = ((axis + 1) % 3, (axis + 2) % 3);
     for (x, &(_, hi_a, a)) in items.iter().enumerate() {
         for &(lo_b, _, b) in &items[x + 1..] {
-            if lo_b - hi_a > best.max(r_min_m) {
+            let window = best.max(r_min_m);
+            if lo_b - hi_a > window {
                 break;
+            }
+            // Farther apart than the window on another axis for the whole tick: neither the
+            // minimum nor a loss (the swept distance is at least that gap).
+            // Less a nanometre: rounding in `swept` never makes a skipped pair the minimum.
+            let gap = span_gap(prev, next, a, b, u).max(span_gap(prev, next, a, b, w));
+            if gap - 1e-9 > window {
+                continue;
             }
             let d = swept(prev, next, a, b);
             best = best.min(d);
