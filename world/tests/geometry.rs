@@ -252,6 +252,28 @@ proptest! {
         }
     }
 
+    /// Each obstacle's bound is below its segment distance, and the early-stopping test of
+    /// "closer than r" answers as the full distance does (the crash bisection relies on it).
+    #[test]
+    fn per_obstacle_bound_and_reach_test_agree_with_the_distance(
+        obs in prop::collection::vec(obstacle_strategy(), 1..8),
+        a in prop::array::uniform3(-12.0..12.0f64),
+        step in prop::array::uniform3(-3.0..3.0f64),
+        reach in 0.0..3.0f64,
+    ) {
+        let f = ObstacleField::new(&obs);
+        let a = Vector3::from(a);
+        let b = a + Vector3::from(step);
+        for k in 0..f.len() {
+            let d = f.segment_distance_m(k, &a, &b);
+            prop_assert!(f.segment_lower_bound_to_m(k, &a, &b) <= d);
+            prop_assert_eq!(f.segment_within_m(k, &a, &b, reach), d < reach);
+            prop_assert_eq!(f.segment_within_m(k, &a, &b, d), false);
+        }
+        prop_assert!(!f.segment_within_m(f.len(), &a, &b, 1e9));
+        prop_assert_eq!(f.segment_lower_bound_to_m(f.len(), &a, &b), f64::INFINITY);
+    }
+
     /// Below a bound, the clearance is the unbounded one when that is closer, else None.
     #[test]
     fn segment_clearance_below_is_the_clearance_when_closer(

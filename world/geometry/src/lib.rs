@@ -101,6 +101,33 @@ impl ObstacleField {
         }
     }
 
+    /// True when segment a→b comes closer than `reach_m` to obstacle `k`: the answer of
+    /// `segment_distance_m(k, a, b) < reach_m`, decided at the first probe that is closer
+    /// (the search takes the same steps until then).
+    pub fn segment_within_m(
+        &self,
+        k: usize,
+        a: &Vector3<f64>,
+        b: &Vector3<f64>,
+        reach_m: f64,
+    ) -> bool {
+        match self.entries.get(k) {
+            Some(e) if finite(a) && finite(b) => e.segment_min(a, b, reach_m).1 < reach_m,
+            _ => false,
+        }
+    }
+
+    /// A lower bound of the segment a→b's distance to obstacle `k` (closed forms: bounding
+    /// sphere, box gap, a cylinder's radial gap), never above `segment_distance_m`; +inf if
+    /// `k` is out of range, NaN for non-finite endpoints.
+    pub fn segment_lower_bound_to_m(&self, k: usize, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
+        match self.entries.get(k) {
+            Some(e) if finite(a) && finite(b) => e.segment_lower_bound(a, b),
+            Some(_) => f64::NAN,
+            None => f64::INFINITY,
+        }
+    }
+
     /// A lower bound of the segment a→b's clearance (the gap between the segment's box and
     /// the nearest obstacle's), +inf without obstacles; NaN for a non-finite segment. Cheap:
     /// no projection and one square root.

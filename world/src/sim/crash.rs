@@ -205,7 +205,7 @@ fn first_obstacle_touch(bodies: &Bodies, field: &ObstacleField, d: usize, k: usi
         if mid <= lo || mid >= hi {
             break;
         }
-        if field.segment_distance_m(k, from, &bodies.at(d, mid)) < r {
+        if field.segment_within_m(k, from, &bodies.at(d, mid), r) {
             hi = mid;
         } else {
             lo = mid;

@@ -149,7 +149,15 @@ pub(crate) fn obstacle_contacts(
         best = best.min(c.distance_m);
         if c.distance_m < r_min_m {
             for k in field.candidates_near_segment(a, b, r_min_m) {
-                let d = field.segment_distance_m(k, a, b);
+                // The nearest is known; the others are computed unless their bound says
+                // they are beyond r_min (the same contacts).
+                let d = if k == c.obstacle {
+                    c.distance_m
+                } else if field.segment_lower_bound_to_m(k, a, b) >= r_min_m {
+                    continue;
+                } else {
+                    field.segment_distance_m(k, a, b)
+                };
                 if d < r_min_m {
                     hits.push((i as u32, k as u32, d));
                 }
