@@ -239,7 +239,14 @@ pub(super) fn every_in_range(
         None => (0..n).for_each(take_new),
     }
     let total = seen.len();
-    keep_nearest_sorted(seen, rows);
+    if last.is_empty() && total > rows {
+        // No order to start from (a first frame): select, then sort the kept.
+        seen.select_nth_unstable(rows);
+        seen.truncate(rows);
+        seen.sort_unstable();
+    } else {
+        keep_nearest_sorted(seen, rows);
+    }
     total
 }
 
