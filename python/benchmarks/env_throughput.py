@@ -2,6 +2,7 @@
 
     python3 python/benchmarks/env_throughput.py                     # 16 environments × 64 drones
     python3 python/benchmarks/env_throughput.py --envs 16 --drones 64 --steps 300 --metrics
+    python3 python/benchmarks/env_throughput.py --by-part   # ms per step of each part
 
 One call steps every environment (the engines run with the GIL released, in parallel); the
 policy is one numpy expression over the (E, N, 3) arrays. A drone-step is one airborne drone
@@ -29,11 +30,16 @@ def main():
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--reset-every", type=int, default=50)
     p.add_argument("--scenario", default=os.path.join(HERE, "..", "..", "scenarios", "default.toml"))
+    p.add_argument("--by-part", action="store_true",
+                   help="time the engines' step, the resets, the arrays and the policy apart")
     a = p.parse_args()
     vec = SwarmVecEnv(a.scenario, num_envs=a.envs, agents=a.drones, max_ticks=100000)
     obs = vec.reset(seed=1)
     for _ in range(20):  # warm caches and the thread pool
         obs, *_ = vec.step(np.clip(obs["goal_m"] - obs["own_position_m"], -1.0, 1.0))
+    if a.by_part:
+        by_part(vec, a)
+        return
     rates = []
     for _ in range(a.repeats):
         obs = vec.reset(seed=1)
@@ -52,6 +58,37 @@ def main():
               f"airborne): {wall * 1e3 / a.steps:.3f} ms/step, {rates[-1] / 1e6:.3f} M drone-steps/s "
               f"(CPU {cpu / wall:.2f} cores)")
     print(f"best {max(rates) / 1e6:.3f} M drone-steps/s, median {sorted(rates)[len(rates) // 2] / 1e6:.3f}")
+
+
+def by_part(vec, a):
+    """The same loop as the throughput's, each part timed on its own: the engines' step
+    (`VecEngine.step`, the GIL released), the resets, the observation and result arrays,
+    and the numpy policy."""
+    parts = dict(engines=0.0, resets=0.0, arrays=0.0, policy=0.0)
+    steps = 0
+    clock = time.perf_counter
+    for _ in range(a.repeats):
+        obs = vec.reset(seed=1)
+        for k in range(a.steps):
+            if k and k % a.reset_every == 0:
+                t = clock()
+                obs = vec.reset(seed=1)
+                parts["resets"] += clock() - t
+            t = clock()
+            actions = np.ascontiguousarray(np.clip(obs["goal_m"] - obs["own_position_m"], -1.0, 1.0))
+            parts["policy"] += clock() - t
+            t = clock()
+            vec.engine.step(actions)
+            parts["engines"] += clock() - t
+            t = clock()
+            result = vec.engine.step_result()
+            obs = vec.observation()
+            result["terminated"].astype(bool), result["truncated"].astype(bool)
+            parts["arrays"] += clock() - t
+            steps += 1
+    for name, seconds in parts.items():
+        print(f"{name:8s} {seconds / steps * 1e3:.3f} ms per step")
+    print(f"total    {sum(parts.values()) / steps * 1e3:.3f} ms per step")
 
 
 if __name__ == "__main__":
