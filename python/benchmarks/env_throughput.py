@@ -83,7 +83,9 @@ def by_part(vec, a):
             t = clock()
             result = vec.engine.step_result()
             obs = vec.observation()
-            result["terminated"].astype(bool), result["truncated"].astype(bool)
+            # As SwarmVecEnv.step converts them.
+            terminated = result["terminated"].astype(bool)
+            truncated = result["truncated"].astype(bool)
             parts["arrays"] += clock() - t
             steps += 1
     for name, seconds in parts.items():

@@ -257,7 +257,7 @@ mod tests {
         }
         assert!(
             threshold_frames > 0,
-            "some frames have more in range than rows"
+            "some frames have at least as many drones in range as rows (the bound's path)"
         );
     }
 

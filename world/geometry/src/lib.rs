@@ -94,11 +94,7 @@ impl ObstacleField {
     /// Distance from segment a→b to the surface of obstacle `k`, metres (0 on contact; +inf
     /// if `k` is out of range; NaN for non-finite endpoints).
     pub fn segment_distance_m(&self, k: usize, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
-        match self.entries.get(k) {
-            Some(e) if finite(a) && finite(b) => e.segment_min(a, b, f64::NEG_INFINITY).1,
-            Some(_) => f64::NAN,
-            None => f64::INFINITY,
-        }
+        self.per_obstacle(k, a, b, |e| e.segment_min(a, b, f64::NEG_INFINITY).1)
     }
 
     /// True when segment a→b comes closer than `reach_m` to obstacle `k`: the answer of
@@ -111,18 +107,27 @@ impl ObstacleField {
         b: &Vector3<f64>,
         reach_m: f64,
     ) -> bool {
-        match self.entries.get(k) {
-            Some(e) if finite(a) && finite(b) => e.segment_min(a, b, reach_m).1 < reach_m,
-            _ => false,
-        }
+        self.per_obstacle(k, a, b, |e| e.segment_min(a, b, reach_m).1) < reach_m
     }
 
     /// A lower bound of the segment a→b's distance to obstacle `k` (closed forms: bounding
     /// sphere, box gap, a cylinder's radial gap), never above `segment_distance_m`; +inf if
     /// `k` is out of range, NaN for non-finite endpoints.
     pub fn segment_lower_bound_to_m(&self, k: usize, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
+        self.per_obstacle(k, a, b, |e| e.segment_lower_bound(a, b))
+    }
+
+    /// `query` on obstacle `k` for the segment a→b: +inf if `k` is out of range, NaN for
+    /// non-finite endpoints (so no comparison with it holds).
+    fn per_obstacle(
+        &self,
+        k: usize,
+        a: &Vector3<f64>,
+        b: &Vector3<f64>,
+        query: impl FnOnce(&Entry) -> f64,
+    ) -> f64 {
         match self.entries.get(k) {
-            Some(e) if finite(a) && finite(b) => e.segment_lower_bound(a, b),
+            Some(e) if finite(a) && finite(b) => query(e),
             Some(_) => f64::NAN,
             None => f64::INFINITY,
         }
