@@ -103,12 +103,37 @@ pub fn run_root(run_id: &str) -> std::path::PathBuf {
     std::path::PathBuf::from(format!("/dev/shm/ssw-{uid}/{run_id}/"))
 }
 
+/// Creates the per-user folder above a run's root path with mode 0700 if it is missing.
+/// iceoryx2 makes a missing root path itself, with mode 0750, and the orchestrator refuses a
+/// per-user folder of any mode but 0700 (`orchestrator::cleanup`): without this, a world or
+/// a test that opened a run before the first `swarm run` of a fresh machine left a folder
+/// every later run refused. An existing folder is left as it is (the orchestrator checks
+/// it); a failure is iceoryx2's to report when it creates the run's files.
+fn make_user_folder(run_root: &std::path::Path) {
+    use std::os::unix::fs::{DirBuilderExt, PermissionsExt};
+    let Some(user) = run_root.parent() else {
+        return;
+    };
+    if std::fs::DirBuilder::new().mode(0o700).create(user).is_ok() {
+        // The umask may have narrowed the mode; never widen it past 0700 either.
+        let _ = std::fs::set_permissions(user, std::fs::Permissions::from_mode(0o700));
+    }
+}
+
 /// Names the per-user folder of the runs' root paths (default `/dev/shm/ssw-<euid>`).
 pub const RUNS_ROOT_ENV: &str = "SWARM_RUNS_ROOT";
 
 /// The iceoryx2 configuration of one run: its own prefix and root path, built from the
-/// defaults (never from `Config::global_config()`, which reads `$PWD/config/`).
+/// defaults (never from `Config::global_config()`, which reads `$PWD/config/`). Makes the
+/// per-user folder above the root path, mode 0700, if it is missing.
 pub fn run_config(run_id: &str) -> Result<Config, ServiceNameError> {
+    let config = config_of_run(run_id)?;
+    make_user_folder(&run_root(run_id));
+    Ok(config)
+}
+
+/// [`run_config`] without touching the file system: a drone layout replaces its root path.
+fn config_of_run(run_id: &str) -> Result<Config, ServiceNameError> {
     let bad = || ServiceNameError::BadRunId {
         run_id: run_id.to_string(),
     };
@@ -251,7 +276,13 @@ impl DroneLayout {
         let bad = || ServiceNameError::BadRunId {
             run_id: run_id.to_string(),
         };
-        let mut config = run_config(run_id)?;
+        let mut config = config_of_run(run_id)?;
+        // A layout on the host (the world's, or an unconfined agent's) lies in the run's
+        // root path; a confined agent's view has no per-user folder to make.
+        let run = run_root(run_id);
+        if self.folder().starts_with(&run) {
+            make_user_folder(&run);
+        }
         let root = Path::new(self.root.to_string_lossy().as_bytes()).map_err(|_| bad())?;
         config.global.set_root_path(&root);
         let dir = |leaf: &str| Path::new(format!("{}/{leaf}", self.subdir).as_bytes());
@@ -287,4 +318,24 @@ fn flat_subdir(run_id: &str, drone: u32) -> Result<String, ServiceNameError> {
 /// The iceoryx2 configuration of drone `drone`'s agent: [`DroneLayout::agent`]'s.
 pub fn agent_config(run_id: &str, drone: u32) -> Result<Config, ServiceNameError> {
     DroneLayout::agent(run_id, drone)?.config(run_id)
+}
+
+#[cfg(test)]
+mod user_folder_tests {
+    use super::make_user_folder;
+    use std::os::unix::fs::PermissionsExt;
+
+    #[test]
+    fn a_missing_user_folder_is_made_0700_and_an_existing_one_is_left_alone() {
+        let tmp = tempfile::tempdir().unwrap();
+        let user = tmp.path().join("ssw-test");
+        make_user_folder(&user.join("run-1/"));
+        let mode = std::fs::metadata(&user).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o700, "a fresh per-user folder must be 0700, not iceoryx2's 0750");
+        // The orchestrator refuses a folder of another mode; this must not repair it.
+        std::fs::set_permissions(&user, std::fs::Permissions::from_mode(0o750)).unwrap();
+        make_user_folder(&user.join("run-2/"));
+        let mode = std::fs::metadata(&user).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o750);
+    }
 }
