@@ -81,14 +81,27 @@ fn sandbox_role<F: FnOnce() -> i32>(
 /// and agents' stderr is a file in the run folder.
 fn start_logging(child_role: bool) {
     use std::io::IsTerminal;
-    let default_level = if child_role { "info" } else { "warn" };
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default_level)),
+    use tracing_subscriber::filter::{LevelFilter, Targets};
+    use tracing_subscriber::layer::SubscriberExt;
+    use tracing_subscriber::util::SubscriberInitExt;
+    let default_level = if child_role {
+        LevelFilter::INFO
+    } else {
+        LevelFilter::WARN
+    };
+    // `RUST_LOG=debug` or `RUST_LOG=swarm_world=debug,warn`; one that does not parse is
+    // ignored for the default.
+    let filter = std::env::var("RUST_LOG")
+        .ok()
+        .and_then(|v| v.parse::<Targets>().ok())
+        .unwrap_or_else(|| Targets::new().with_default(default_level));
+    tracing_subscriber::registry()
+        .with(
+            tracing_subscriber::fmt::layer()
+                .with_ansi(std::io::stderr().is_terminal())
+                .with_writer(std::io::stderr),
         )
-        .with_ansi(std::io::stderr().is_terminal())
-        .with_writer(std::io::stderr)
+        .with(filter)
         .init();
     // iceoryx2 logs to stderr on its own, in several lines per expected failure (a service
     // that exists, a spawn that failed); our errors say what failed. The orchestrator shows

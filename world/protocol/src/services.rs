@@ -331,7 +331,10 @@ mod user_folder_tests {
         let user = tmp.path().join("ssw-test");
         make_user_folder(&user.join("run-1/"));
         let mode = std::fs::metadata(&user).unwrap().permissions().mode() & 0o777;
-        assert_eq!(mode, 0o700, "a fresh per-user folder must be 0700, not iceoryx2's 0750");
+        assert_eq!(
+            mode, 0o700,
+            "a fresh per-user folder must be 0700, not iceoryx2's 0750"
+        );
         // The orchestrator refuses a folder of another mode; this must not repair it.
         std::fs::set_permissions(&user, std::fs::Permissions::from_mode(0o750)).unwrap();
         make_user_folder(&user.join("run-2/"));
