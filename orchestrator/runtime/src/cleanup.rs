@@ -26,7 +26,7 @@ mod tests;
 
 use std::ffi::{CStr, CString};
 use std::os::fd::{AsFd, OwnedFd};
-use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
+use std::os::unix::fs::{DirBuilderExt, MetadataExt};
 use std::path::{Path, PathBuf};
 
 use swarm_world::protocol::{run_prefix, run_root};
@@ -93,13 +93,7 @@ impl RunsRoot {
             path: path.to_path_buf(),
             source,
         };
-        match std::fs::DirBuilder::new().mode(0o700).create(path) {
-            // Ours, just made: set the mode the umask may have narrowed.
-            Ok(()) => std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o700))
-                .map_err(io)?,
-            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
-            Err(e) => return Err(io(e)),
-        }
+        swarm_world::protocol::folder::create_private_folder(path).map_err(io)?;
         Self::existing(path, shm)?.ok_or_else(|| io(std::io::ErrorKind::NotFound.into()))
     }
 

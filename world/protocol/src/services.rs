@@ -110,13 +110,8 @@ pub fn run_root(run_id: &str) -> std::path::PathBuf {
 /// every later run refused. An existing folder is left as it is (the orchestrator checks
 /// it); a failure is iceoryx2's to report when it creates the run's files.
 fn make_user_folder(run_root: &std::path::Path) {
-    use std::os::unix::fs::{DirBuilderExt, PermissionsExt};
-    let Some(user) = run_root.parent() else {
-        return;
-    };
-    if std::fs::DirBuilder::new().mode(0o700).create(user).is_ok() {
-        // The umask may have narrowed the mode; never widen it past 0700 either.
-        let _ = std::fs::set_permissions(user, std::fs::Permissions::from_mode(0o700));
+    if let Some(user) = run_root.parent() {
+        let _ = crate::folder::create_private_folder(user);
     }
 }
 
