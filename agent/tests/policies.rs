@@ -94,6 +94,26 @@ proptest! {
         }
     }
 
+    /// The fixed-time policies wait (`fixed-compute` spins, `fixed-delay` sleeps: 1 µs in
+    /// `scenario`) and then decide as `straight` does, bit for bit: a run of either flies
+    /// `straight`'s digest (the end-to-end tests' in-process twins rely on it).
+    #[test]
+    fn the_fixed_time_policies_decide_as_straight_does(own in v3(), rel in prop::collection::vec(v3(), 0..6)) {
+        let own = own + Vector3::new(-10.0, 0.0, 6.0);
+        let nbs: Vec<SensedNeighbour> = rel.iter().enumerate()
+            .map(|(i, r)| SensedNeighbour { id: i as u32 + 1, relative_position_m: *r }).collect();
+        let mut straight = make_policy(context("straight", 0)).unwrap();
+        let mut timed: Vec<_> = ["fixed-compute", "fixed-delay"].iter()
+            .map(|n| make_policy(context(n, 0)).unwrap()).collect();
+        for tick in 0..3u64 {
+            let obs = Observation { tick, sim_time_s: tick as f64 * 0.1, own_position_m: own, neighbours: &nbs };
+            let want = straight.decide(&obs);
+            for p in timed.iter_mut() {
+                prop_assert_eq!(p.decide(&obs), want, "{}", p.name());
+            }
+        }
+    }
+
     /// ORCA-α's closed form equals clarabel's QP optimum (feasible) or its min-max
     /// violation (infeasible) on random neighbourhoods, where clarabel is handed rows built
     /// in this test from the equations (`common::paper_orca`), not the implementation's.

@@ -22,16 +22,15 @@ fn duplicate_agent_and_rogue_are_refused_and_the_run_is_unaffected() {
     let s = scenario("open.toml");
     let s = s.to_str().unwrap();
     let alone = run_swarm(
-        &[
+        &in_process_twin(&[
             s,
             "--max-ticks",
             TICKS,
             "--policy",
-            "fixed-compute",
+            "fixed-delay",
             "--fixed-compute-us",
             "2000",
-            "--in-process",
-        ],
+        ]),
         &tmp.path().join("alone"),
     );
 
@@ -42,7 +41,7 @@ fn duplicate_agent_and_rogue_are_refused_and_the_run_is_unaffected() {
             "--max-ticks",
             TICKS,
             "--policy",
-            "fixed-compute",
+            "fixed-delay",
             "--fixed-compute-us",
             "2000",
             "--isolation",

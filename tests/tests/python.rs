@@ -126,14 +126,11 @@ fn a_python_rogue_on_another_drones_channels_is_refused() {
         "--max-ticks",
         "150",
         "--policy",
-        "fixed-compute",
+        "fixed-delay",
         "--fixed-compute-us",
         "2000",
     ];
-    let alone = run_swarm(
-        &[&base[..], &["--in-process"]].concat(),
-        &tmp.path().join("alone"),
-    );
+    let alone = run_swarm(&in_process_twin(&base), &tmp.path().join("alone"));
     let out = tmp.path().join("attacked");
     // Without a sandbox (the flat layout the rogue speaks): the API's slots are then the
     // only guard (tests/sandbox.rs has the sandboxed colluders).

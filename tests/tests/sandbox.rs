@@ -426,7 +426,7 @@ fn a_sandboxed_built_in_agent_holds_no_capability() {
             "--agents",
             "2",
             "--policy",
-            "fixed-compute",
+            "fixed-delay",
             "--fixed-compute-us",
             "2000",
         ],

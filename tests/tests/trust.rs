@@ -58,7 +58,7 @@ const BASE: [&str; 6] = [
     "--agents",
     "6",
     "--policy",
-    "fixed-compute",
+    "fixed-delay",
     "--fixed-compute-us",
     "5000",
 ];
@@ -71,10 +71,7 @@ fn forged_reports_after_the_worlds_death_neither_end_nor_shape_the_run() {
     let s = s.to_str().unwrap();
     let mut args = vec![s, "--max-ticks", "120"];
     args.extend(BASE);
-    let alone = run_swarm(
-        &[&args[..], &["--in-process"]].concat(),
-        &tmp.path().join("alone"),
-    );
+    let alone = run_swarm(&in_process_twin(&args), &tmp.path().join("alone"));
 
     let out = tmp.path().join("forged");
     // The world stays dead for 3 s: the forger, which strikes once the first world's pid is
@@ -122,14 +119,14 @@ const WORLD_DOWN_S: u32 = 3;
 fn a_rogue_spoofing_the_restarted_agents_pid_is_never_admitted() {
     let _shared = common::run_shared();
     let tmp = tempfile::tempdir().unwrap();
-    // The long wall, so the drones still fly when the agent is restarted; 5 ms of compute
+    // The long wall, so the drones still fly when the agent is restarted; 5 ms asleep
     // per tick, so the 400 ticks between the agent's kill and its restart last at least 2 s:
     // the spoofer, which strikes once the first agent's pid is gone, takes the slots in
     // that window, before the restarted agent exists.
     // A loss timeout of 5 s, not 0.5 (the kill is seen at once anyway).
     let sc = patient_long_wall_scenario(tmp.path(), 700);
     let sc = sc.to_str().unwrap();
-    let args = [sc, "--agents", "4", "--policy", "fixed-compute"];
+    let args = [sc, "--agents", "4", "--policy", "fixed-delay"];
     let args = [&args[..], &["--fixed-compute-us", "5000"]].concat();
     let kill = ["--fault", "kill:3@200"];
     let twin = run_swarm(&[&args[..], &kill[..]].concat(), &tmp.path().join("twin"));
@@ -195,9 +192,9 @@ fn a_lost_drones_map_goes_to_its_next_agent_alone() {
     let tmp = tempfile::tempdir().unwrap();
     let sc = patient_long_wall_scenario(tmp.path(), 900);
     let sc = sc.to_str().unwrap();
-    // 5 ms of compute per tick: the 600 ticks between the kill and the restart last at
+    // 5 ms asleep per tick (`fixed-delay`): the 600 ticks between the kill and the restart last at
     // least 3 s, the peeker's second plus its wait for the dead agent fit in well before.
-    let args = [sc, "--agents", "4", "--policy", "fixed-compute"];
+    let args = [sc, "--agents", "4", "--policy", "fixed-delay"];
     let args = [&args[..], &["--fixed-compute-us", "5000"]].concat();
     let faults = ["--fault", "kill:3@200", "--fault", "restart:3@800"];
     let off = ["--isolation", "off"];
@@ -263,8 +260,8 @@ fn lurkers_on_the_runs_services_are_recorded_once_each() {
     let tmp = tempfile::tempdir().unwrap();
     let s = scenario("open.toml");
     let s = s.to_str().unwrap();
-    // Long enough that the lurker (3 s) overlaps several once-a-second scans: 50 ms of
-    // compute per tick keeps the 6 drones flying for about 3.5 s (they arrive at tick ~68).
+    // Long enough that the lurker (3 s) overlaps several once-a-second scans: 50 ms asleep
+    // per tick (`fixed-delay`) keeps the 6 drones flying for about 3.5 s (they arrive at tick ~68).
     let args = vec![
         s,
         "--max-ticks",
@@ -272,14 +269,11 @@ fn lurkers_on_the_runs_services_are_recorded_once_each() {
         "--agents",
         "6",
         "--policy",
-        "fixed-compute",
+        "fixed-delay",
         "--fixed-compute-us",
         "50000",
     ];
-    let alone = run_swarm(
-        &[&args[..], &["--in-process"]].concat(),
-        &tmp.path().join("alone"),
-    );
+    let alone = run_swarm(&in_process_twin(&args), &tmp.path().join("alone"));
     let out = tmp.path().join("lurked");
     // Without a sandbox (the flat layout the lurker speaks): the scan is then the guard.
     let run = spawn_run(&[&args[..], &["--isolation", "off"]].concat(), &out);

@@ -19,7 +19,7 @@ pub mod vr_orca;
 
 pub use bvc::Bvc;
 pub use bvc_robust::BvcRobust;
-pub use fixed_compute::FixedCompute;
+pub use fixed_compute::{FixedCompute, FixedDelay};
 pub use orca_alpha::OrcaAlpha;
 pub use orca_full::OrcaFull;
 pub use registry::{PolicyFactory, PolicyName, PolicyRegistry};

@@ -10,8 +10,8 @@ use std::sync::Arc;
 use swarm_protocol::DroneMap;
 
 use super::{
-    Bvc, BvcRobust, DroneContext, FixedCompute, OrcaAlpha, OrcaFull, Policy, PolicyError, Straight,
-    VrOrca,
+    Bvc, BvcRobust, DroneContext, FixedCompute, FixedDelay, OrcaAlpha, OrcaFull, Policy,
+    PolicyError, Straight, VrOrca,
 };
 
 /// Longest accepted policy name, in bytes.
@@ -117,16 +117,17 @@ impl PolicyRegistry {
         PolicyRegistry::default()
     }
 
-    /// The policies of the `swarm` binary: `bvc`, `bvc-robust`, `fixed-compute`, `orca-alpha`,
-    /// `orca-tracked`, `orca-zero`, `straight`, `vr-orca`.
+    /// The policies of the `swarm` binary: `bvc`, `bvc-robust`, `fixed-compute`, `fixed-delay`,
+    /// `orca-alpha`, `orca-tracked`, `orca-zero`, `straight`, `vr-orca`.
     pub fn builtin() -> PolicyRegistry {
-        let builtins: [(&str, BuiltinFactory); 8] = [
+        let builtins: [(&str, BuiltinFactory); 9] = [
             ("straight", |c| ok(Straight::new(c))),
             ("orca-alpha", |c| ok(OrcaAlpha::new(c))),
             ("vr-orca", |c| ok(VrOrca::new(c))),
             ("orca-tracked", |c| ok(OrcaFull::tracked(c))),
             ("orca-zero", |c| ok(OrcaFull::zero(c))),
             ("fixed-compute", |c| ok(FixedCompute::new(c))),
+            ("fixed-delay", |c| ok(FixedDelay::new(c))),
             ("bvc", |c| ok(Bvc::new(c))),
             ("bvc-robust", |c| ok(BvcRobust::new(c)?)),
         ];

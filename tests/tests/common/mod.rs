@@ -38,6 +38,16 @@ pub fn wait_bounded(mut child: Child, limit: Duration, what: &str) -> Output {
     }
 }
 
+/// The in-process twin's arguments of a run that flies `fixed-delay`: `straight`, which flies
+/// the same bits (the delay only slows the ticks: `agent/tests/policies.rs`) without
+/// sleeping through every drone's wait on the in-process pool.
+pub fn in_process_twin<'a>(args: &[&'a str]) -> Vec<&'a str> {
+    args.iter()
+        .map(|&a| if a == "fixed-delay" { "straight" } else { a })
+        .chain(["--in-process"])
+        .collect()
+}
+
 /// Runs `swarm run ARGS --out OUT --quiet` and returns the parsed metrics.json.
 pub fn run_swarm(args: &[&str], out: &Path) -> serde_json::Value {
     run_swarm_env(args, out, &[])

@@ -8,7 +8,7 @@ use crate::sensing::SensorFaultKind;
 /// What a built-in policy claims about separation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SeparationClaim {
-    /// No claim (`straight`, `fixed-compute`, a user's agent).
+    /// No claim (`straight`, `fixed-compute`, `fixed-delay`, a user's agent).
     None,
     /// Reactive avoidance of the sensed neighbours (the ORCA family): no proof, but it can
     /// only avoid what it senses.

@@ -54,9 +54,10 @@ const MARKERS: [Marker; 5] = [
 ];
 
 /// Every built-in policy's palette slot, so that a policy has the same colour and marker
-/// in every figure of every sweep. Slot 5 is for the first user policy (the next ones take
-/// golden-angle hues); slot 9 (red) is [`DANGER`]'s.
-pub(crate) const POLICY_SLOTS: [(&str, usize); 8] = [
+/// in every figure of every sweep (a slot past the palette is [`drone_color`]'s hue). Slot 5
+/// is for the first user policy (the next ones take golden-angle hues); slot 9 (red) is
+/// [`DANGER`]'s.
+pub(crate) const POLICY_SLOTS: [(&str, usize); 9] = [
     ("orca-alpha", 0),
     ("vr-orca", 1),
     ("bvc", 2),
@@ -64,6 +65,9 @@ pub(crate) const POLICY_SLOTS: [(&str, usize); 8] = [
     ("orca-tracked", 3),
     ("orca-zero", 4),
     ("fixed-compute", 7),
+    // Past the palette: the first golden-angle hue, which no user policy takes (the first
+    // takes slot 5, the next ones the hues after this one).
+    ("fixed-delay", 10),
     ("straight", 8),
 ];
 
@@ -72,7 +76,7 @@ pub(crate) const POLICY_SLOTS: [(&str, usize); 8] = [
 /// a name not in it takes the slot after them).
 pub fn policy_style(policy: &str, user_policies: &[String]) -> (RGBColor, Marker) {
     if let Some((_, slot)) = POLICY_SLOTS.iter().find(|(n, _)| *n == policy) {
-        return (PALETTE[*slot], MARKERS[*slot % MARKERS.len()]);
+        return (drone_color(*slot), MARKERS[*slot % MARKERS.len()]);
     }
     let k = user_policies
         .iter()

@@ -64,6 +64,7 @@ pub const BUILTIN: &[(&str, Reports)] = &[
     ("orca-tracked", reports(true, true, false)),
     ("orca-zero", reports(true, true, false)),
     ("fixed-compute", reports(true, false, false)),
+    ("fixed-delay", reports(true, false, false)),
     ("bvc", reports(true, true, false)),
     ("bvc-robust", reports(true, true, false)),
 ];
