@@ -62,7 +62,9 @@ check_clean lockstep
 
 echo "== 3. faults: kill:4@40 cuts drone 4's link on host A; drone 5's agent is killed on host B"
 # The kill on host B is no fault of the plan: the run keeps it as a result only when allowed.
-start_a faults --fault kill:4@40 --allow-lost-agents
+# `fixed-delay` at 20 ms a tick keeps the drones flying for seconds (the link alone crosses
+# in milliseconds), so drone 5's agent is killed in flight.
+start_a faults --fault kill:4@40 --allow-lost-agents --policy fixed-delay --fixed-compute-us 20000
 start_b faults
 for _ in $(seq 600); do grep -q "attached; flying" "$W/faults-b-logs/agent-5.log" 2>/dev/null && break; sleep 0.1; done
 sleep 0.5

@@ -15,6 +15,9 @@ if [ $# -ge 4 ]; then SWARM=$(realpath "$4"); else
   nice -n 19 cargo build -q --release -p swarm-cli --features zenoh
   SWARM=$ROOT/target/release/swarm
 fi
+# Zenoh's own round trip in the same two namespaces (the link's floor), when built:
+# `cargo build --release -p swarm-cli --features zenoh --example zenoh_rtt`.
+RTT=${ZENOH_RTT:-$ROOT/target/release/examples/zenoh_rtt}
 # shellcheck source=tests/remote_hosts.sh
 . tests/remote_hosts.sh
 # `fixed-compute` with 0 µs (as `swarm bench`): the agents answer at once, so the figures
@@ -26,6 +29,15 @@ start_a remote
 start_b remote
 wait "$APID"
 wait "$BPID"
+if [ -x "$RTT" ]; then
+  # A SenseFrame's size out and back: 1 ping at a time, as one drone's tick.
+  on_a "$RTT" pong --listen "tcp/$A:$((PORT + 99))" > "$W/rtt-pong.out" 2>&1 &
+  RPID=$!
+  pids+=("$RPID")
+  on_b rtt "$RTT" ping --connect "tcp/$A:$((PORT + 99))" --count 2000 --size 1200 > "$W/rtt.out" 2>&1 || true
+  kill "$RPID" 2>/dev/null || true
+  wait "$RPID" 2>/dev/null || true
+fi
 python3 - "$W/local" "$W/remote" "$RANGE" <<'PY'
 import json, sys
 local, remote, rng = sys.argv[1], sys.argv[2], sys.argv[3]
@@ -44,3 +56,4 @@ print(f'N = {L["drones"]}, {L["ticks"]} ticks, digest {L["digest"][:16]} (equal)
 print(f'all local:            {tick(L)}; round trip p99 {rt(L, lambda d: True)}')
 print(f'drones {rng} remote:  {tick(R)}; round trip p99 local drones {rt(R, lambda d: d not in ids)}, remote drones {rt(R, lambda d: d in ids)}')
 PY
+if [ -s "$W/rtt.out" ]; then cat "$W/rtt.out"; fi

@@ -3,9 +3,10 @@
 //! `swarm agent --run ID --id D`, with drone D's token from the token file on its stdin.
 //! The wake-ups `drone/<i>/wake` and `drone/<i>/tick` do not cross: this side creates its own,
 //! in each drone's domain. The agents notify their `drone/<i>/wake` (the one listener is
-//! ours; the world's host wakes the world itself, see `world_side`), and each drone's link
-//! thread notifies its `drone/<i>/tick` whenever a frame came through (after it was
-//! published here, so the agent it wakes finds its frame).
+//! the drone's link thread, which sends the command on at once; the world's host wakes the
+//! world itself, see `world_side`), and each drone's link thread notifies its
+//! `drone/<i>/tick` whenever a frame came through (after it was published here, so the agent
+//! it wakes finds its frame).
 //! Ends when every agent has exited, then removes this run's files on this host.
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -64,7 +65,8 @@ fn fly(
     tokens: &[(u32, swarm_world::session::Token)],
     endpoints: &[String],
 ) -> Result<Vec<(u32, String)>, LinkError> {
-    let side = open_side(args)?;
+    // This host's wake-ups live as long as the agents fly.
+    let _side = open_side(args)?;
     let pairs: Vec<(u32, String)> = args
         .drones
         .iter()
@@ -105,8 +107,6 @@ fn fly(
     let mut exits: Vec<Option<String>> = vec![None; agents.len()];
     let mut all_done_at: Option<Instant> = None;
     loop {
-        // The agents' wake-ups are for the world, which is not here: drop them.
-        side.drop_wakes();
         std::thread::sleep(EXIT_POLL);
         for (k, (_, a)) in agents.iter_mut().enumerate() {
             if exits[k].is_none() {
@@ -136,24 +136,15 @@ const EXIT_POLL: Duration = Duration::from_millis(10);
 /// This host's own `drone/<i>/wake` and `drone/<i>/tick` of every remote drone (the link
 /// threads notify the latter), each on a node in the drone's domain.
 struct Side {
-    drones: Vec<SideDrone>,
+    /// Held, never read: the services live while it does.
+    _drones: Vec<SideDrone>,
 }
 
 struct SideDrone {
-    wake_listener: iceoryx2::port::listener::Listener<ipc::Service>,
     _wake: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
     _tick: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
     /// Last: dropped after its services.
     _node: Node<ipc::Service>,
-}
-
-impl Side {
-    /// Consumes the agents' pending wake-ups.
-    fn drop_wakes(&self) {
-        for d in &self.drones {
-            let _ = d.wake_listener.try_wait(|_| {});
-        }
-    }
 }
 
 /// Creates this host's wake-ups of every remote drone, as the world creates them on its
@@ -181,10 +172,6 @@ fn open_side(args: &AgentsArgs) -> Result<Side, LinkError> {
             .max_nodes(4)
             .create()
             .ipc("create the drone's wake on this host (is another `swarm agents` of this run running?)")?;
-        let wake_listener = wake
-            .listener_builder()
-            .create()
-            .ipc("listen on the drone's wake")?;
         let tick_name = protocol::tick(d).ipc("tick name")?;
         let tick = node
             .service_builder(&tick_name)
@@ -195,13 +182,12 @@ fn open_side(args: &AgentsArgs) -> Result<Side, LinkError> {
             .create()
             .ipc("create the drone's tick on this host")?;
         drones.push(SideDrone {
-            wake_listener,
             _wake: wake,
             _tick: tick,
             _node: node,
         });
     }
-    Ok(Side { drones })
+    Ok(Side { _drones: drones })
 }
 
 /// `swarm link --connect`: the agents' half without agents (the user starts them, each
@@ -230,8 +216,9 @@ pub fn link_only(args: &AgentsArgs, endpoints: &[String]) -> Result<(), LinkErro
         remote::range_text(&args.drones),
         endpoints.join(", ")
     );
+    // The services live while `side` does; the link threads do the rest.
+    let _side = side;
     loop {
-        side.drop_wakes();
         std::thread::sleep(Duration::from_millis(100));
     }
 }

@@ -5,7 +5,9 @@
 //!
 //! Each thread moves its drone's channels, keeps its drone's map for late subscribers
 //! (`map_keeper`) and, whenever a frame came through, notifies this host's
-//! `drone/<i>/tick` (after the frame was published here, so the agent finds it).
+//! `drone/<i>/tick` (after the frame was published here, so the agent finds it). It sleeps
+//! on the link's wake and on the drone's `drone/<i>/wake`, which the agent notifies after
+//! each command.
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};
 use std::thread::JoinHandle;
@@ -84,9 +86,12 @@ impl Drop for DroneLinks {
     }
 }
 
-/// This host's tick wake-up of the drone, notified as the world notifies it on its host.
+/// This host's wake-ups of the drone: its tick, notified as the world notifies it on its
+/// host, and the one listener of its wake, which the agent notifies after each command (the
+/// link thread sleeps on it, so a command crosses as soon as it is sent).
 struct Tick {
     ipc: iceoryx2::port::notifier::Notifier<ipc::Service>,
+    agent_wake: iceoryx2::port::listener::Listener<ipc::Service>,
 }
 
 impl Tick {
@@ -119,7 +124,23 @@ fn open(
         .notifier_builder()
         .create()
         .ipc("notify this host's drone tick")?;
-    Ok((link, Tick { ipc: tick_ipc }))
+    let wake_name = protocol::wake(d).ipc("wake name")?;
+    let agent_wake = link
+        .node()
+        .service_builder(&wake_name)
+        .event()
+        .open()
+        .ipc("open this host's drone wake")?
+        .listener_builder()
+        .create()
+        .ipc("listen on this host's drone wake")?;
+    Ok((
+        link,
+        Tick {
+            ipc: tick_ipc,
+            agent_wake,
+        },
+    ))
 }
 
 fn fly(mut link: SwarmLink, tick: Tick, d: u32, stop: &AtomicBool) {
@@ -135,8 +156,12 @@ fn fly(mut link: SwarmLink, tick: Tick, d: u32, stop: &AtomicBool) {
         maps.step(link.node());
         if frames.came() {
             tick.notify();
+            link.traffic_came();
         }
-        link.wait();
+        link.wait(&[&tick.agent_wake]);
+        // The agent's wake-ups are for the world, which is not here: they only woke this
+        // thread.
+        let _ = tick.agent_wake.try_wait(|_| {});
     }
 }
 

@@ -1,8 +1,10 @@
 //! One link over Zenoh for the channels of some drones, and its loop step: move what is
-//! pending, sleep on the link's wake (zenoh traffic arrived) at most one poll period (the
-//! local side's traffic wakes nobody: it is polled), and look for new services now and then.
+//! pending, sleep until the link's wake (zenoh traffic arrived) or a local wake-up the caller
+//! names (the drone's tick or wake: this host's traffic) fires, at most one poll period, and
+//! look for new services now and then.
 use std::time::{Duration, Instant};
 
+use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
 use iceoryx2_integrations_zenoh_link_carrier::ZenohCarrier;
 use iceoryx2_link::Link;
@@ -14,9 +16,16 @@ use swarm_world::IpcContext;
 
 use crate::link::zconfig::{self, Endpoints};
 
-/// Discovery lists every service of the run: often while the link comes up, then rarely.
+/// The most local wake-ups [`SwarmLink::wait`] watches besides the link's own.
+const MAX_LOCAL_WAKES: usize = 2;
+
+/// Discovery lists the drone's services and reads every port holder's node files (about 5 ms
+/// of the link's thread, during which nothing crosses): often while the link comes up, then
+/// rarely, and seldom once traffic crossed (the bridges are up then; a lost and restarted
+/// peer is found within a second).
 const DISCOVER_FAST: Duration = Duration::from_millis(20);
 const DISCOVER_SLOW: Duration = Duration::from_millis(250);
+const DISCOVER_FLOWING: Duration = Duration::from_secs(1);
 const FAST_PHASE: Duration = Duration::from_secs(5);
 
 pub(crate) type ZLink = Link<ipc::Service, Tunnel<ZenohCarrier>>;
@@ -24,9 +33,11 @@ pub(crate) type ZLink = Link<ipc::Service, Tunnel<ZenohCarrier>>;
 /// A running link and its wake-up.
 pub(crate) struct SwarmLink {
     pub link: ZLink,
-    wake: iceoryx2::port::listener::Listener<WakeService>,
+    wake: Listener<WakeService>,
     started: Instant,
     last_discover: Option<Instant>,
+    /// Traffic came through (`SwarmLink::traffic_came`): the bridges are up.
+    flowing: bool,
     poll: Duration,
 }
 
@@ -69,6 +80,7 @@ impl SwarmLink {
             wake,
             started: Instant::now(),
             last_discover: None,
+            flowing: false,
             poll,
         })
     }
@@ -83,7 +95,9 @@ impl SwarmLink {
 
     /// Runs a discovery cycle when one is due (mirrors appear and go here).
     pub fn discover_if_due(&mut self) {
-        let period = if self.started.elapsed() < FAST_PHASE {
+        let period = if self.flowing {
+            DISCOVER_FLOWING
+        } else if self.started.elapsed() < FAST_PHASE {
             DISCOVER_FAST
         } else {
             DISCOVER_SLOW
@@ -96,6 +110,12 @@ impl SwarmLink {
         }
     }
 
+    /// Tells the link that its drone's traffic came through: a frame on the agents' host, a
+    /// command on the world's (each needs both ways bridged), so discovery can slow down.
+    pub fn traffic_came(&mut self) {
+        self.flowing = true;
+    }
+
     /// Moves everything pending in both directions.
     pub fn propagate(&mut self) {
         if let Err(e) = self.link.propagate() {
@@ -103,9 +123,41 @@ impl SwarmLink {
         }
     }
 
-    /// Sleeps until zenoh traffic arrives or one poll period passed.
-    pub fn wait(&self) {
-        let _ = self.wake.timed_wait(|_| {}, self.poll);
+    /// Sleeps until zenoh traffic arrives, one of `local` is notified (the caller drains
+    /// it), or one poll period passed.
+    ///
+    /// `ppoll` on the listeners' descriptors, not the link listener's own timed wait: that is
+    /// a socket receive timeout, which Linux rounds up to a scheduler tick, so a 200 µs poll
+    /// slept 6.9 ms on average (docs/performance.md, "Agents on another host").
+    #[allow(unsafe_code)]
+    pub fn wait(&self, local: &[&Listener<ipc::Service>]) {
+        // SAFETY: the descriptors belong to listeners that outlive this call.
+        let fd = |l: &dyn FileDescriptorBased| unsafe { l.file_descriptor().native_handle() };
+        let mut fds = [libc::pollfd {
+            fd: -1,
+            events: libc::POLLIN,
+            revents: 0,
+        }; 1 + MAX_LOCAL_WAKES];
+        fds[0].fd = fd(&self.wake);
+        for (slot, l) in fds[1..].iter_mut().zip(local) {
+            slot.fd = fd(*l);
+        }
+        let n = 1 + local.len().min(MAX_LOCAL_WAKES);
+        let timeout = libc::timespec {
+            tv_sec: self.poll.as_secs() as libc::time_t,
+            tv_nsec: libc::c_long::from(self.poll.subsec_nanos() as i32),
+        };
+        // SAFETY: `fds` holds `n` initialised entries; the timeout and the null signal mask
+        // are valid for the call.
+        unsafe {
+            libc::ppoll(
+                fds.as_mut_ptr(),
+                n as libc::nfds_t,
+                &timeout,
+                std::ptr::null(),
+            );
+        }
+        let _ = self.wake.try_wait(|_| {});
     }
 
     /// The link's node (extra ports of the link's side live on it).

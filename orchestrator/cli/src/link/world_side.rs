@@ -8,8 +8,9 @@
 //!   never cross), so this side wakes the world whenever a command came through;
 //! - a cmd subscriber that tells it so (the world's slot limits leave room: node/remote.rs);
 //! - a `drone/<i>/tick` listener, as every agent holds one (the world admits a drone only
-//!   when its cmd publisher's node listens there); it is drained, never waited on: the
-//!   remote agent's wake-up is made on its host (`agents_side`).
+//!   when its cmd publisher's node listens there); the link sleeps on it, so a frame the
+//!   world published crosses at once (the remote agent's own wake-up is made on its host,
+//!   `agents_side`).
 //!
 //! One drone per link: each drone is an iceoryx2 domain of its own (`protocol::DroneLayout`).
 //!
@@ -137,6 +138,7 @@ pub fn run(args: &WorldSideArgs) -> Result<(), LinkError> {
             }
             if got {
                 let _ = p.wake.notify();
+                link.traffic_came();
             }
         }
         // The world's sense publisher and the link's: two while the world lives.
@@ -152,7 +154,7 @@ pub fn run(args: &WorldSideArgs) -> Result<(), LinkError> {
             tracing::info!(drones = ?ports.iter().map(|p| p.id).collect::<Vec<_>>(), "the world has gone; link down");
             return Ok(());
         }
-        link.wait();
+        link.wait(&[&tick]);
     }
 }
 
