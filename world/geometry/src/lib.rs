@@ -15,8 +15,10 @@ use nalgebra::Vector3;
 
 use swarm_protocol::model::Obstacle;
 
+mod boxes;
 mod entry;
 mod line;
+use boxes::BoxesAlongX;
 use entry::{entry, Entry};
 pub use line::{closest_on_segment, first_inside, golden_minimum, segment_point_distance_m};
 
@@ -44,6 +46,8 @@ pub struct SegmentClearance {
 pub struct ObstacleField {
     obstacles: Vec<Obstacle>,
     entries: Vec<Entry>,
+    /// The entries' boxes along x, for [`ObstacleField::segment_lower_bound_m`].
+    boxes: BoxesAlongX,
 }
 
 fn finite(v: &Vector3<f64>) -> bool {
@@ -54,9 +58,11 @@ impl ObstacleField {
     /// Builds the field. Never panics: sizes that are negative or not finite (which scenario
     /// validation refuses) are treated as 0.
     pub fn new(obstacles: &[Obstacle]) -> Self {
+        let entries: Vec<Entry> = obstacles.iter().map(entry).collect();
         ObstacleField {
             obstacles: obstacles.to_vec(),
-            entries: obstacles.iter().map(entry).collect(),
+            boxes: BoxesAlongX::new(entries.iter().map(|e| (e.aabb_min_m, e.aabb_max_m))),
+            entries,
         }
     }
 
@@ -143,12 +149,7 @@ impl ObstacleField {
         if self.entries.is_empty() {
             return f64::INFINITY;
         }
-        let (lo, hi) = (a.inf(b), a.sup(b));
-        let gap2 = self
-            .entries
-            .iter()
-            .map(|e| e.box_gap2(&lo, &hi))
-            .fold(f64::INFINITY, f64::min);
+        let gap2 = self.boxes.nearest_gap2(&a.inf(b), &a.sup(b));
         (gap2.sqrt() - 1e-9).max(0.0)
     }
 
