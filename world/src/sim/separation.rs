@@ -26,7 +26,32 @@ fn swept(prev: &[Vector3<f64>], next: &[Vector3<f64>], a: usize, b: usize) -> f6
 fn span_gap(prev: &[Vector3<f64>], next: &[Vector3<f64>], a: usize, b: usize, k: usize) -> f64 {
     let (a0, a1) = (prev[a][k], next[a][k]);
     let (b0, b1) = (prev[b][k], next[b][k]);
-    (b0.min(b1) - a0.max(a1)).max(a0.min(a1) - b0.max(b1))
+    larger(
+        smaller(b0, b1) - larger(a0, a1),
+        smaller(a0, a1) - larger(b0, b1),
+    )
+}
+
+/// `f64::min` and `max` as one compare and select each, without their NaN handling (a few
+/// instructions more each, in the sweep's inner loop). The same results for any input: the
+/// same gap for finite positions (up to a zero's sign), and a pair with a NaN position has a
+/// NaN swept distance, which counts neither as the minimum nor as a loss, skipped or not.
+#[inline(always)]
+fn smaller(x: f64, y: f64) -> f64 {
+    if x < y {
+        x
+    } else {
+        y
+    }
+}
+
+#[inline(always)]
+fn larger(x: f64, y: f64) -> f64 {
+    if x > y {
+        x
+    } else {
+        y
+    }
 }
 
 /// Pairs of `airborne` drones closer than `r_min_m` during the tick, as sorted
