@@ -263,6 +263,7 @@ mod tests {
                 "bvc",
                 "bvc-robust",
                 "fixed-compute",
+                "fixed-delay",
                 "orca-alpha",
                 "orca-tracked",
                 "orca-zero",
@@ -307,7 +308,7 @@ mod tests {
         assert!(e.contains("\"nope\""), "{e}");
         assert!(
             e.contains(
-                "fixed-compute, mine, orca-alpha, orca-tracked, orca-zero, straight, vr-orca"
+                "fixed-compute, fixed-delay, mine, orca-alpha, orca-tracked, orca-zero, straight, vr-orca"
             ),
             "{e}"
         );
