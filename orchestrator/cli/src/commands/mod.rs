@@ -208,7 +208,7 @@ mod tests {
         assert!(text.contains("policy.name: \"potential-field\""), "{text}");
         assert!(
             text.contains(
-                "choose one of: bvc, bvc-robust, fixed-compute, orca-alpha, orca-tracked, orca-zero, straight, vr-orca"
+                "choose one of: bvc, bvc-robust, fixed-compute, fixed-delay, orca-alpha, orca-tracked, orca-zero, straight, vr-orca"
             ),
             "{text}"
         );
