@@ -4,24 +4,34 @@
 //! for bit (a box is skipped only when its gap cannot be below the minimum).
 use nalgebra::Vector3;
 
+/// The squared gap between the boxes min..max and lo..hi (0 when they overlap): the one
+/// box gap of the field (`Entry`'s bound and this scan), so their bits agree.
+#[inline(always)]
+pub(crate) fn box_gap2(
+    min_m: &Vector3<f64>,
+    max_m: &Vector3<f64>,
+    lo: &Vector3<f64>,
+    hi: &Vector3<f64>,
+) -> f64 {
+    let mut gap2 = 0.0;
+    for i in 0..3 {
+        let g = (min_m[i] - hi[i]).max(lo[i] - max_m[i]).max(0.0);
+        gap2 += g * g;
+    }
+    gap2
+}
+
 /// One obstacle's box.
 #[derive(Debug, Clone, Copy)]
 struct Aabb {
-    min_m: [f64; 3],
-    max_m: [f64; 3],
+    min_m: Vector3<f64>,
+    max_m: Vector3<f64>,
 }
 
 impl Aabb {
-    /// The squared gap to the box lo..hi (0 when they overlap): `Entry::box_gap2`'s
-    /// arithmetic, term for term.
     #[inline(always)]
     fn gap2(&self, lo: &Vector3<f64>, hi: &Vector3<f64>) -> f64 {
-        let mut gap2 = 0.0;
-        for i in 0..3 {
-            let g = (self.min_m[i] - hi[i]).max(lo[i] - self.max_m[i]).max(0.0);
-            gap2 += g * g;
-        }
-        gap2
+        box_gap2(&self.min_m, &self.max_m, lo, hi)
     }
 }
 
@@ -41,15 +51,10 @@ pub(crate) struct BoxesAlongX {
 
 impl BoxesAlongX {
     pub(crate) fn new(boxes: impl Iterator<Item = (Vector3<f64>, Vector3<f64>)>) -> Self {
-        let mut boxes: Vec<Aabb> = boxes
-            .map(|(lo, hi)| Aabb {
-                min_m: [lo.x, lo.y, lo.z],
-                max_m: [hi.x, hi.y, hi.z],
-            })
-            .collect();
+        let mut boxes: Vec<Aabb> = boxes.map(|(min_m, max_m)| Aabb { min_m, max_m }).collect();
         let ordered = boxes
             .iter()
-            .all(|b| b.min_m.iter().chain(&b.max_m).all(|v| v.is_finite()));
+            .all(|b| b.min_m.iter().chain(b.max_m.iter()).all(|v| v.is_finite()));
         boxes.sort_by(|a, b| a.min_m[0].total_cmp(&b.min_m[0]));
         let widest_x_m = boxes
             .iter()

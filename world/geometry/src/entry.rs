@@ -156,14 +156,7 @@ impl Entry {
 
     /// The squared gap between the box lo..hi and the obstacle's box (0 when they overlap).
     pub(crate) fn box_gap2(&self, lo: &Vector3<f64>, hi: &Vector3<f64>) -> f64 {
-        let mut gap2 = 0.0;
-        for i in 0..3 {
-            let g = (self.aabb_min_m[i] - hi[i])
-                .max(lo[i] - self.aabb_max_m[i])
-                .max(0.0);
-            gap2 += g * g;
-        }
-        gap2
+        crate::boxes::box_gap2(&self.aabb_min_m, &self.aabb_max_m, lo, hi)
     }
 
     pub(crate) fn aabb_overlaps(&self, lo: &Vector3<f64>, hi: &Vector3<f64>) -> bool {

@@ -145,7 +145,7 @@ impl SwarmLink {
         let n = 1 + local.len().min(MAX_LOCAL_WAKES);
         let timeout = libc::timespec {
             tv_sec: self.poll.as_secs() as libc::time_t,
-            tv_nsec: libc::c_long::from(self.poll.subsec_nanos() as i32),
+            tv_nsec: self.poll.subsec_nanos() as libc::c_long,
         };
         // SAFETY: `fds` holds `n` initialised entries; the timeout and the null signal mask
         // are valid for the call.
