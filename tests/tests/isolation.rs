@@ -14,6 +14,10 @@ use std::time::Duration;
 use common::*;
 
 const TICKS: &str = "150";
+/// Ticks of 20 ms: some 1.5 s of flight until the drones arrive, so the duplicate and the
+/// rogue meet live channels (a sleeping policy does not stretch under load as a spinning
+/// one did).
+const FIXED_DELAY_US: &str = "20000";
 
 #[test]
 fn duplicate_agent_and_rogue_are_refused_and_the_run_is_unaffected() {
@@ -29,13 +33,13 @@ fn duplicate_agent_and_rogue_are_refused_and_the_run_is_unaffected() {
             "--policy",
             "fixed-delay",
             "--fixed-compute-us",
-            "2000",
+            FIXED_DELAY_US,
         ]),
         &tmp.path().join("alone"),
     );
 
     let out = tmp.path().join("attacked");
-    let run = spawn_run(
+    let mut run = spawn_run(
         &[
             s,
             "--max-ticks",
@@ -43,7 +47,7 @@ fn duplicate_agent_and_rogue_are_refused_and_the_run_is_unaffected() {
             "--policy",
             "fixed-delay",
             "--fixed-compute-us",
-            "2000",
+            FIXED_DELAY_US,
             "--isolation",
             "off",
         ],
@@ -84,6 +88,7 @@ fn duplicate_agent_and_rogue_are_refused_and_the_run_is_unaffected() {
         .spawn()
         .unwrap();
     let rogue = wait_bounded(rogue, Duration::from_secs(60), "rogue agent");
+    common::assert_still_flying(&mut run, "rogue agent");
     let line = String::from_utf8_lossy(&rogue.stdout);
     let verdict: serde_json::Value =
         serde_json::from_str(line.trim()).unwrap_or_else(|e| panic!("rogue said {line:?}: {e}"));

@@ -127,14 +127,17 @@ fn a_python_rogue_on_another_drones_channels_is_refused() {
         "150",
         "--policy",
         "fixed-delay",
+        // Ticks of 80 ms: the drones arrive after some 5 s, far longer than a Python
+        // start, so the rogue meets live channels (a sleeping policy does not slow down
+        // under load as a spinning one did).
         "--fixed-compute-us",
-        "2000",
+        "80000",
     ];
     let alone = run_swarm(&in_process_twin(&base), &tmp.path().join("alone"));
     let out = tmp.path().join("attacked");
     // Without a sandbox (the flat layout the rogue speaks): the API's slots are then the
     // only guard (tests/sandbox.rs has the sandboxed colluders).
-    let run = spawn_run(&[&base[..], &["--isolation", "off"]].concat(), &out);
+    let mut run = spawn_run(&[&base[..], &["--isolation", "off"]].concat(), &out);
     let run_id = run_id_of(&out);
     // Drone 3's agent must hold its channels before the rogue tries them: it logs
     // "attached; flying" once its ports are claimed and its map read (a fixed sleep would
@@ -155,6 +158,7 @@ fn a_python_rogue_on_another_drones_channels_is_refused() {
         writeln!(stdin, "{}", "ab".repeat(16)).unwrap();
     }
     let rogue = wait_bounded(rogue, Duration::from_secs(60), "python rogue");
+    common::assert_still_flying(&mut run, "python rogue");
     let report = String::from_utf8_lossy(&rogue.stdout);
     assert!(
         rogue.status.success(),

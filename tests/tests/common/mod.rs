@@ -366,6 +366,17 @@ pub fn wait_for_attached(out: &Path, drone: u32) {
     }
 }
 
+/// Panics if the run has already ended: an attack that came after the run's end proves
+/// nothing (its services are gone), so the run is too short for this host's speed.
+pub fn assert_still_flying(run: &mut Child, attacker: &str) {
+    if let Ok(Some(status)) = run.try_wait() {
+        panic!(
+            "the run ended ({status}) before the {attacker} was done: lengthen the run \
+             (more ticks or a longer --fixed-compute-us) so the attack meets live channels"
+        );
+    }
+}
+
 /// `swarm sweep FILE --out OUT --quiet [--processes]`, bounded; its stderr on failure.
 pub fn sweep_ok(file: &Path, out: &Path, processes: bool) {
     let mut cmd = swarm();
