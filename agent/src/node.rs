@@ -85,6 +85,17 @@ pub enum AgentError {
         #[source]
         source: MapError,
     },
+    /// The policy could not answer a tick (a foreign policy raised or answered garbage:
+    /// [`Policy::take_failure`]); `reason` names the drone and the tick.
+    #[error("{reason}")]
+    PolicyFailed {
+        /// Drone id.
+        drone: u32,
+        /// The tick left unanswered.
+        tick: u64,
+        /// What went wrong.
+        reason: String,
+    },
     /// The policy could not be built.
     #[error("drone {drone}: {source}")]
     Policy {
@@ -122,7 +133,7 @@ pub fn command_for(
     scratch: &mut Vec<SensedNeighbour>,
 ) -> Command {
     let observation = observation_from_frame(frame, scratch);
-    let d = policy.decide(&observation);
+    let d = policy.decide_frame(frame, &observation);
     Command {
         tick: frame.tick,
         velocity_mps: d.velocity_mps.into(),
@@ -401,6 +412,15 @@ const HELLO_EVERY_MAX: Duration = Duration::from_millis(1600);
 /// Runs one agent until the world says stop (or disappears), flying the policy the map
 /// names from `registry` (the binary's own, so a user's binary flies the user's policies).
 pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError> {
+    run_with(args, |context| registry.build(context))
+}
+
+/// [`run`] with the policy `build` makes from the drone's context: a policy from outside
+/// any registry (the Python SDK's native loop wraps a Python callable this way).
+pub fn run_with(
+    args: &AgentArgs,
+    build: impl FnOnce(DroneContext) -> Result<Box<dyn Policy>, PolicyError>,
+) -> Result<(), AgentError> {
     let i = args.drone;
     let layout = protocol::DroneLayout::agent(&args.run_id, i).ipc_for(i, "drone folder")?;
     let config = layout.config(&args.run_id).ipc_for(i, "run config")?;
@@ -431,8 +451,7 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
     let wake_yield_us = map.wake_yield_us;
     let checkpoint_every = map.checkpoint_every_ticks.min(1 << 20);
     let max_ticks = map.max_ticks;
-    let mut policy = registry
-        .build(DroneContext::from_map(map))
+    let mut policy = build(DroneContext::from_map(map))
         .map_err(|source| AgentError::Policy { drone: i, source })?;
     tracing::info!(drone = i, policy = policy.name(), "attached; flying");
     let mut scratch = Vec::with_capacity(protocol::MAX_NEIGHBOURS);
@@ -479,6 +498,14 @@ pub fn run(args: &AgentArgs, registry: &PolicyRegistry) -> Result<(), AgentError
                 Some(c) => c,
                 None => {
                     let c = command_for(frame, policy.as_mut(), &mut scratch);
+                    // A foreign policy that could not answer: nothing is sent for the tick.
+                    if let Some(reason) = policy.take_failure() {
+                        return Err(AgentError::PolicyFailed {
+                            drone: i,
+                            tick: frame.tick,
+                            reason,
+                        });
+                    }
                     answered.insert(c);
                     c
                 }

@@ -13,14 +13,11 @@ import ctypes
 import json
 import os
 import platform
-import struct
 import sys
 import time
 from typing import Any, Callable, Optional
 
 import numpy as np
-
-import iceoryx2 as iox2
 
 from . import wire
 from .field import ObstacleField
@@ -109,6 +106,8 @@ def run_config(run_id: str, drone: int) -> Any:
             f"run id {run_id!r} is not usable as an iceoryx2 prefix "
             f"(use at most {MAX_RUN_ID_LEN} letters, digits, '-' and '_')"
         )
+    import iceoryx2 as iox2
+
     config = iox2.config.default()
     g = config.global_cfg
     g.prefix = iox2.FileName.new(f"swarm_{run_id}_")
@@ -185,6 +184,8 @@ def _retry(deadline: float, f: Callable[[], Any]) -> Any:
 
 class _Ports:
     def __init__(self, node: Any, run_id: str, drone: int, deadline: float, attach_timeout_s: float):
+        import iceoryx2 as iox2
+
         def opened(channel: str, f: Callable[[], Any]) -> Any:
             try:
                 return _retry(deadline, f)
@@ -235,6 +236,8 @@ class _Ports:
 def _receive_map(node: Any, run_id: str, drone: int, deadline: float, attach_timeout_s: float):
     """The map (history 1) and its subscriber, which must stay alive for the whole run: the
     world counts map subscribers to know that every agent has its map."""
+    import iceoryx2 as iox2
+
     no_world = SwarmError(
         f"drone {drone}: the world's map did not appear within {attach_timeout_s:.1f} s "
         f"(is a world running for run {run_id}?)"
@@ -366,12 +369,13 @@ def _args(run_id: Optional[str], drone: Optional[int], argv: Optional[list]) -> 
     return run_id, drone_id
 
 
-def announcement() -> str:
+def announcement(loop: str = "python") -> str:
     """The line `fly` writes to stderr (the agent's log) before anything else: the SDK's name
-    and version, for the run's provenance."""
+    and version, and which agent loop flies (`native` or `python`), for the run's
+    provenance."""
     from . import __version__
 
-    body = {"sdk": "python", "version": __version__, "python": platform.python_version()}
+    body = {"sdk": "python", "version": __version__, "python": platform.python_version(), "loop": loop}
     return SDK_PREFIX + json.dumps(body, separators=(",", ":"))
 
 
@@ -384,13 +388,23 @@ def fly(
     attach_timeout_s: float = 30.0,
     idle_timeout_s: float = 120.0,
 ) -> None:
-    """The agent loop; raises `SwarmError` (the agent could not fly) or `PolicyFailed`."""
+    """The agent loop; raises `SwarmError` (the agent could not fly) or `PolicyFailed`.
+
+    The native loop (`silent_swarm._engine`, the built-in agent's own loop calling `policy`)
+    flies where the extension is built, the pure-Python one below otherwise or with
+    `SILENT_SWARM_LOOP=python`: the same protocol, observations, checks and errors."""
     run_id, i = _args(run, drone, argv)
+    native = native_loop()
     token = take_token()
     try:
-        print(announcement(), file=sys.stderr, flush=True)
+        print(announcement("python" if native is None else "native"), file=sys.stderr, flush=True)
     except OSError:
         pass  # a closed stderr: the log is for the record only
+    if native is not None:
+        native(policy, run_id, i, token, attach_timeout_s, idle_timeout_s)
+        return
+    import iceoryx2 as iox2
+
     iox2.set_log_level_from_env_or(iox2.LogLevel.Warn)
     node = (
         iox2.NodeBuilder.new()
@@ -483,6 +497,28 @@ def fly(
             # SIGCONT after a stall (fault injection) interrupts the wait: just go on.
             if "Interrupt" not in str(e):
                 raise SwarmError(f"drone {i}: iceoryx2: wait for frame failed: {e}") from None
+
+
+#: `python` flies the pure-Python loop even where the native one is built; `native` requires
+#: the native one; unset or empty: native when built.
+LOOP_ENV = "SILENT_SWARM_LOOP"
+
+
+def native_loop() -> Optional[Callable[..., None]]:
+    """The native agent loop (`silent_swarm._engine.fly_agent`), or None for the pure-Python
+    one: the extension is not built, or `SILENT_SWARM_LOOP=python`."""
+    choice = os.environ.get(LOOP_ENV, "")
+    if choice == "python":
+        return None
+    if choice not in ("", "native"):
+        raise BadInput(f"{LOOP_ENV}={choice!r} is not a loop: use native or python")
+    try:
+        from ._engine import fly_agent
+    except ImportError as e:
+        if choice == "native":
+            raise BadInput(f"{LOOP_ENV}=native, but silent_swarm._engine is not built ({e}); pip install ./python builds it") from None
+        return None
+    return fly_agent
 
 
 def _poll_with_yield(sub: Any, window_s: float) -> bool:

@@ -142,8 +142,16 @@ class FakeWorld:
                 return c
 
 
+@pytest.fixture(params=["native", "python"])
+def loop(request, monkeypatch):
+    """Every test flies both agent loops: the native one (silent_swarm._engine) and the
+    pure-Python one, which must behave alike."""
+    monkeypatch.setenv(agent.LOOP_ENV, request.param)
+    return request.param
+
+
 @pytest.fixture
-def world():
+def world(loop):
     run_id = f"pytest-{os.getpid()}"
     w = FakeWorld(run_id)
     yield w

@@ -60,17 +60,26 @@ fn python_straight_gives_the_builtin_straight_digest() {
         &[&base[..], &["--in-process"]].concat(),
         &tmp.path().join("rust"),
     );
-    let cmd = agent_cmd(&py, "examples/straight.py");
-    let out = tmp.path().join("python");
-    let m = run_swarm(&[&base[..], &["--agent-cmd", &cmd]].concat(), &out);
-    assert_eq!(m["lost_agents"], 0, "{}", logs_of(&out));
-    assert_eq!(m["ticks"], builtin["ticks"]);
-    assert_eq!(
-        digest(&m),
-        digest(&builtin),
-        "the Python port of straight must fly bit for bit like the Rust one"
-    );
-    assert_nothing_left(&out);
+    // Both agent loops of the SDK: the native one (the default where the extension is
+    // built, as in this venv) and the pure-Python one.
+    for (lp, prefix) in [("native", ""), ("python", "SILENT_SWARM_LOOP=python ")] {
+        let cmd = format!("{prefix}{}", agent_cmd(&py, "examples/straight.py"));
+        let out = tmp.path().join(format!("python-{lp}"));
+        let m = run_swarm(&[&base[..], &["--agent-cmd", &cmd]].concat(), &out);
+        assert_eq!(m["lost_agents"], 0, "{}", logs_of(&out));
+        assert_eq!(m["ticks"], builtin["ticks"]);
+        assert_eq!(
+            digest(&m),
+            digest(&builtin),
+            "the Python port of straight ({lp} loop) must fly bit for bit like the Rust one"
+        );
+        let log = std::fs::read_to_string(out.join("logs/agent-0.log")).unwrap();
+        assert!(
+            log.contains(&format!("\"loop\":\"{lp}\"")),
+            "drone 0 must announce the {lp} loop:\n{log}"
+        );
+        assert_nothing_left(&out);
+    }
 }
 
 #[test]

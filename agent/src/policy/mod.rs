@@ -164,6 +164,23 @@ pub trait Policy: Send {
     fn name(&self) -> &'static str;
     /// Computes this tick's command.
     fn decide(&mut self, observation: &Observation<'_>) -> Decision;
+    /// Computes this tick's command from the whole frame: what a policy in another language
+    /// needs beyond the [`Observation`] (the frame's flags, its dropped-neighbour count).
+    /// Rust policies keep the default, [`Policy::decide`].
+    fn decide_frame(
+        &mut self,
+        frame: &swarm_protocol::SenseFrame,
+        observation: &Observation<'_>,
+    ) -> Decision {
+        let _ = frame;
+        self.decide(observation)
+    }
+    /// Why the last [`Policy::decide`] has no answer, taken once: a policy in another
+    /// language that raised or answered something invalid. The agent then sends nothing and
+    /// ends with this error. Pure policies of this crate always answer.
+    fn take_failure(&mut self) -> Option<String> {
+        None
+    }
 }
 
 /// The policy could not be built, or a registry refused a name.

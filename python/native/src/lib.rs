@@ -4,6 +4,9 @@
 //! in and observations go out as numpy arrays; the engines step with the GIL released, in
 //! parallel. Everything else (PettingZoo's and Gymnasium's APIs, rewards a user plugs in,
 //! rendering) is Python, in `silent_swarm/env/`.
+//!
+//! And [`fly::fly_agent`], the agent SDK's native loop (`silent_swarm.fly` uses it when this
+//! module is built, the pure-Python loop otherwise).
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -12,6 +15,8 @@ use pyo3::exceptions::{PyIndexError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use swarm_env::{Batch, EnvError, EnvOptions, EnvSpec, RewardWeights};
+
+mod fly;
 
 fn py_err(e: EnvError) -> PyErr {
     PyValueError::new_err(e.to_string())
@@ -291,6 +296,7 @@ impl VecEngine {
 #[pymodule]
 fn _engine(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<VecEngine>()?;
+    m.add_function(wrap_pyfunction!(fly::fly_agent, m)?)?;
     m.add("MAX_NEIGHBOURS", swarm_world::protocol::MAX_NEIGHBOURS)?;
     Ok(())
 }
