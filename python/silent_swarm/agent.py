@@ -10,6 +10,7 @@ receive the map, then answer the newest frame of every wake-up until a FRAME_STO
 
 import argparse
 import ctypes
+import gc
 import json
 import os
 import platform
@@ -400,6 +401,9 @@ def fly(
         print(announcement("python" if native is None else "native"), file=sys.stderr, flush=True)
     except OSError:
         pass  # a closed stderr: the log is for the record only
+    # Everything imported so far (numpy alone makes some 100 000 objects) lives until the
+    # end: out of the collector's sight, a collection per tick's garbage scans only that.
+    gc.freeze()
     if native is not None:
         native(policy, run_id, i, token, attach_timeout_s, idle_timeout_s)
         return

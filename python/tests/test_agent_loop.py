@@ -253,3 +253,44 @@ def test_no_token_is_bad_input(world):
     code, err = finish(p)
     assert code == 2
     assert "no session token on stdin" in err and "stdin is empty" in err
+
+
+PLAIN_POLICY = """
+import silent_swarm
+def policy(obs):
+    if obs.tick == 0:  # a tuple, no bend: the goal
+        return silent_swarm.Command(velocity_mps=(1.5, -0.25, 0.0), status=3, alpha_mps=0.5)
+    if obs.tick == 1:  # lists, a bend of its own
+        return silent_swarm.Command(velocity_mps=[0.1, 0.2, 0.3], bend_m=[1.0, 2.0, 3.0], slack=0.75)
+    if obs.tick == 2:  # just the velocity, ints inside
+        return (1, 2, 3)
+    return silent_swarm.Command(velocity_mps=(0.0, 0.0, 0.0), status=True)  # a bool status
+silent_swarm.run(policy)
+"""
+
+
+def test_plain_answers_go_on_the_wire_as_given_and_a_bool_status_is_refused(world):
+    """The native loop's fast path takes plain answers (tuples or lists of floats, an int
+    status): the same wire fields as the checked path, which takes the rest."""
+    p = start_agent(world, PLAIN_POLICY)
+    try:
+        world.command()
+        expected = {
+            0: ([1.5, -0.25, 0.0], [55.0, 15.0, 5.0], 3, 0.5, 0.0),
+            1: ([0.1, 0.2, 0.3], [1.0, 2.0, 3.0], 0, 0.0, 0.75),
+            2: ([1.0, 2.0, 3.0], [55.0, 15.0, 5.0], 0, 0.0, 0.0),
+        }
+        for tick, (v, b, status, alpha, slack) in expected.items():
+            world.frame(tick)
+            c = world.flight_command()
+            assert c.tick == tick
+            assert (list(c.velocity_mps), list(c.bend_m)) == (v, b)
+            assert (c.status, c.alpha_mps, c.slack, c.bend_count) == (status, alpha, slack, 0)
+        world.frame(3)
+        code, err = finish(p, world)
+        assert code == 1
+        assert "drone 3: tick 3: status must be an integer in 0..2**32, got True" in err
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()

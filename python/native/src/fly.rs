@@ -10,7 +10,7 @@ use std::sync::{Arc, Mutex};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyTuple};
+use pyo3::types::{PyDict, PyFloat, PyInt, PyList, PyTuple};
 use swarm_agent::nalgebra::Vector3;
 use swarm_agent::node::{run_with, AgentArgs, AgentError};
 use swarm_agent::{Decision, DroneContext, Observation, Policy, NO_LATER_BENDS};
@@ -23,6 +23,7 @@ type Failure = Arc<Mutex<Option<PyErr>>>;
 /// The SDK's Python pieces a tick needs, looked up once.
 struct Sdk {
     observation: Py<PyAny>,
+    command: Py<PyAny>,
     to_wire_fields: Py<PyAny>,
     policy_failed: Py<PyAny>,
 }
@@ -32,6 +33,7 @@ impl Sdk {
         let policy = py.import("silent_swarm.policy")?;
         Ok(Sdk {
             observation: policy.getattr("Observation")?.unbind(),
+            command: policy.getattr("Command")?.unbind(),
             to_wire_fields: policy.getattr("to_wire_fields")?.unbind(),
             policy_failed: policy.getattr("PolicyFailed")?.unbind(),
         })
@@ -70,6 +72,51 @@ fn python_map(
         .call_method1("from_map", (&map,))?;
     let goal = map.getattr("goal")?.getattr("centre_m")?;
     Ok((map.unbind(), field.unbind(), goal.unbind()))
+}
+
+/// The wire fields of the answers most policies give, without a Python call: a `Command`
+/// (the class itself) of three floats in a tuple or list for the velocity and for the bend
+/// (or `None`: the goal), an `int` status below 2³², and float α and slack, all finite.
+/// These are the values `to_wire_fields` returns for them (its fast paths take the same
+/// exact types); anything else is `None`, for `to_wire_fields` to convert or refuse with
+/// its message.
+type WireFields = ([f64; 3], [f64; 3], u32, f64, f64);
+
+fn plain_fields(
+    decision: &Bound<'_, PyAny>,
+    command: &Bound<'_, PyAny>,
+    goal: &Bound<'_, PyAny>,
+) -> Option<WireFields> {
+    if !decision.get_type().is(command) {
+        return None;
+    }
+    let finite = |v: &Bound<'_, PyAny>| -> Option<f64> {
+        let x = v.cast_exact::<PyFloat>().ok()?.value();
+        x.is_finite().then_some(x)
+    };
+    let vec3 = |v: &Bound<'_, PyAny>| -> Option<[f64; 3]> {
+        let items: Vec<Bound<'_, PyAny>> = if let Ok(t) = v.cast_exact::<PyTuple>() {
+            t.iter().collect()
+        } else {
+            v.cast_exact::<PyList>().ok()?.iter().collect()
+        };
+        match items.as_slice() {
+            [x, y, z] => Some([finite(x)?, finite(y)?, finite(z)?]),
+            _ => None,
+        }
+    };
+    let velocity = vec3(&decision.getattr("velocity_mps").ok()?)?;
+    let bend = decision.getattr("bend_m").ok()?;
+    let bend = if bend.is_none() {
+        vec3(goal)?
+    } else {
+        vec3(&bend)?
+    };
+    let status = decision.getattr("status").ok()?;
+    let status: u32 = status.cast_exact::<PyInt>().ok()?.extract().ok()?;
+    let alpha_mps = finite(&decision.getattr("alpha_mps").ok()?)?;
+    let slack = finite(&decision.getattr("slack").ok()?)?;
+    Some((velocity, bend, status, alpha_mps, slack))
 }
 
 impl PyPolicy {
@@ -128,13 +175,18 @@ impl PyPolicy {
                 return Err(failed);
             }
         };
-        let fields = self
-            .sdk
-            .to_wire_fields
-            .call1(py, (decision, self.drone, o.tick, goal))?;
-        let fields = fields.bind(py).cast::<PyTuple>()?;
-        let (velocity, bend, status, alpha_mps, slack): ([f64; 3], [f64; 3], u32, f64, f64) =
-            fields.extract()?;
+        let decision = decision.bind(py);
+        let (velocity, bend, status, alpha_mps, slack) =
+            match plain_fields(decision, self.sdk.command.bind(py), goal.bind(py)) {
+                Some(f) => f,
+                None => self
+                    .sdk
+                    .to_wire_fields
+                    .call1(py, (decision, self.drone, o.tick, goal))?
+                    .bind(py)
+                    .cast::<PyTuple>()?
+                    .extract()?,
+            };
         // What the pure-Python loop puts on the wire: no later bends, bend count 0.
         Ok(Decision {
             velocity_mps: Vector3::from(velocity),
