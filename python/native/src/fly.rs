@@ -238,7 +238,8 @@ impl Policy for PyPolicy {
 /// Flies drone `drone` of run `run_id` with `policy(observation) -> Command` until the run
 /// ends (the pure-Python loop's contract: returns when the world says stop or is gone).
 /// Raises the policy's `PolicyFailed` (with its cause), or `silent_swarm.SwarmError` when
-/// the agent could not fly. The GIL stays held: the loop is this thread's only work.
+/// the agent could not fly. The GIL is held only while Python runs (the policy, the
+/// `Observation`, the answer's check).
 #[pyfunction]
 #[pyo3(signature = (policy, run_id, drone, token, attach_timeout_s, idle_timeout_s))]
 pub fn fly_agent(
@@ -260,16 +261,20 @@ pub fn fly_agent(
     };
     let failure: Failure = Arc::new(Mutex::new(None));
     let slot = failure.clone();
-    let result = run_with(&args, move |context| {
-        let map = python_map(py, &context);
-        Ok(Box::new(PyPolicy {
-            drone: context.drone,
-            callable: policy,
-            sdk,
-            map,
-            failure: slot,
-            failed: None,
-        }))
+    // The GIL is released while the loop waits and taken for each call into Python, so the
+    // policy's own threads (a logger, a worker) run between ticks.
+    let result = py.detach(move || {
+        run_with(&args, move |context| {
+            let map = Python::attach(|py| python_map(py, &context));
+            Ok(Box::new(PyPolicy {
+                drone: context.drone,
+                callable: policy,
+                sdk,
+                map,
+                failure: slot,
+                failed: None,
+            }))
+        })
     });
     match result {
         Ok(()) => Ok(()),
