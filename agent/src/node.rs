@@ -88,7 +88,7 @@ pub enum AgentError {
         source: MapError,
     },
     /// The policy could not answer a tick (a foreign policy raised or answered garbage:
-    /// [`Policy::take_failure`]); `reason` names the drone and the tick.
+    /// [`Policy::answer_frame`]); `reason` names the drone and the tick.
     #[error("{reason}")]
     PolicyFailed {
         /// Drone id.
@@ -135,7 +135,24 @@ pub fn command_for(
     scratch: &mut Vec<SensedNeighbour>,
 ) -> Command {
     let observation = observation_from_frame(frame, scratch);
-    let d = policy.decide_frame(frame, &observation);
+    command_from(frame, policy.decide(&observation))
+}
+
+/// [`command_for`] through [`Policy::answer_frame`] (the agent process's path): `Err` when
+/// the policy could not answer.
+pub fn try_command_for(
+    frame: &SenseFrame,
+    policy: &mut dyn Policy,
+    scratch: &mut Vec<SensedNeighbour>,
+) -> Result<Command, String> {
+    let observation = observation_from_frame(frame, scratch);
+    Ok(command_from(
+        frame,
+        policy.answer_frame(frame, &observation)?,
+    ))
+}
+
+fn command_from(frame: &SenseFrame, d: crate::policy::Decision) -> Command {
     Command {
         tick: frame.tick,
         velocity_mps: d.velocity_mps.into(),
@@ -263,15 +280,14 @@ pub fn run_with(
             let mut cmd = match answered.get(frame.tick) {
                 Some(c) => c,
                 None => {
-                    let c = command_for(frame, policy.as_mut(), &mut scratch);
                     // A foreign policy that could not answer: nothing is sent for the tick.
-                    if let Some(reason) = policy.take_failure() {
-                        return Err(AgentError::PolicyFailed {
+                    let c = try_command_for(frame, policy.as_mut(), &mut scratch).map_err(
+                        |reason| AgentError::PolicyFailed {
                             drone: i,
                             tick: frame.tick,
                             reason,
-                        });
-                    }
+                        },
+                    )?;
                     answered.insert(c);
                     c
                 }

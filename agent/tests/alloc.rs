@@ -1,5 +1,6 @@
 //! No allocation per steady-state tick on the agent's frame → command path:
-//! `node::command_for` (frame → observation → policy → command) plus the replay ring
+//! `node::try_command_for` (frame → observation → policy → command, as the agent process
+//! calls it) plus the replay ring
 //! (`answered::Answered`), with neighbours in range. The world half (frames, step) runs
 //! between the measured calls and is not counted here (`world/tests/alloc.rs` counts it).
 //!
@@ -17,7 +18,7 @@ use std::sync::Arc;
 use swarm_world::alloc_count::{allocations, Counting};
 
 use swarm_agent::answered::Answered;
-use swarm_agent::node::command_for;
+use swarm_agent::node::try_command_for;
 use swarm_agent::{make_policy, DroneContext, Policy};
 use swarm_world::engine::Engine;
 use swarm_world::protocol::{Command, MAX_NEIGHBOURS};
@@ -65,7 +66,8 @@ fn frame_to_command_allocations(policy: &str, obstacles: bool) -> (u64, usize) {
             let c = match answered[i].get(frame.tick) {
                 Some(c) => c,
                 None => {
-                    let c = command_for(frame, policies[i].as_mut(), &mut scratch);
+                    let c = try_command_for(frame, policies[i].as_mut(), &mut scratch)
+                        .expect("a built-in policy always answers");
                     answered[i].insert(c);
                     c
                 }

@@ -14,7 +14,7 @@ import ctypes
 import timeit
 
 from silent_swarm import Command, STATUS_STRAIGHT, wire
-from silent_swarm.agent import _header, _observation
+from silent_swarm.pure_loop import _header, _observation
 from silent_swarm.policy import to_wire_fields
 
 GOAL = (55.0, 15.0, 5.0)

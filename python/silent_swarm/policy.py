@@ -56,6 +56,12 @@ class PolicyFailed(Exception):
     """The policy raised, or answered something that is not a valid command."""
 
 
+def policy_raised(drone: int, tick: int, error: BaseException) -> PolicyFailed:
+    """The error of a policy that raised `error` at `tick`, named as both agent loops name
+    it (the caller makes `error` its cause)."""
+    return PolicyFailed(f"drone {drone}: the policy raised at tick {tick}: {type(error).__name__}: {error}")
+
+
 def _vec3(value: Any, what: str, drone: int, tick: int) -> tuple:
     # Fast path (most answers): a tuple or list of three Python floats. `v - v == 0.0` is
     # False exactly for NaN and ±inf, so this is the same check as math.isfinite, cheaper.

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from silent_swarm import Command, ObstacleField, PolicyFailed, wire
-from silent_swarm.agent import _header, _observation
+from silent_swarm.pure_loop import _header, _observation
 from silent_swarm.wire import COMMAND_PACK, FRAME_HEADER as _HEADER
 from silent_swarm.policy import to_wire_fields
 

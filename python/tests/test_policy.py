@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from silent_swarm import Command, PolicyFailed, wire
-from silent_swarm.agent import _Answered
+from silent_swarm.pure_loop import _Answered
 from silent_swarm.policy import to_wire_fields
 
 GOAL = (55.0, 15.0, 5.0)

@@ -164,22 +164,17 @@ pub trait Policy: Send {
     fn name(&self) -> &'static str;
     /// Computes this tick's command.
     fn decide(&mut self, observation: &Observation<'_>) -> Decision;
-    /// Computes this tick's command from the whole frame: what a policy in another language
-    /// needs beyond the [`Observation`] (the frame's flags, its dropped-neighbour count).
-    /// Rust policies keep the default, [`Policy::decide`].
-    fn decide_frame(
+    /// This tick's command from the whole frame, or why there is none: what a policy in
+    /// another language needs (the frame's flags and dropped-neighbour count; a Python
+    /// policy that raised). On `Err` the agent sends nothing and ends with that error.
+    /// Rust policies keep the default, which always answers with [`Policy::decide`].
+    fn answer_frame(
         &mut self,
         frame: &swarm_protocol::SenseFrame,
         observation: &Observation<'_>,
-    ) -> Decision {
+    ) -> Result<Decision, String> {
         let _ = frame;
-        self.decide(observation)
-    }
-    /// Why the last [`Policy::decide`] has no answer, taken once: a policy in another
-    /// language that raised or answered something invalid. The agent then sends nothing and
-    /// ends with this error. Pure policies of this crate always answer.
-    fn take_failure(&mut self) -> Option<String> {
-        None
+        Ok(self.decide(observation))
     }
 }
 

@@ -25,7 +25,7 @@ struct Sdk {
     observation: Py<PyAny>,
     command: Py<PyAny>,
     to_wire_fields: Py<PyAny>,
-    policy_failed: Py<PyAny>,
+    policy_raised: Py<PyAny>,
 }
 
 impl Sdk {
@@ -35,7 +35,7 @@ impl Sdk {
             observation: policy.getattr("Observation")?.unbind(),
             command: policy.getattr("Command")?.unbind(),
             to_wire_fields: policy.getattr("to_wire_fields")?.unbind(),
-            policy_failed: policy.getattr("PolicyFailed")?.unbind(),
+            policy_raised: policy.getattr("policy_raised")?.unbind(),
         })
     }
 }
@@ -50,7 +50,6 @@ struct PyPolicy {
     /// map: the first tick fails with it.
     map: PyResult<(Py<PyAny>, Py<PyAny>, Py<PyAny>)>,
     failure: Failure,
-    failed: Option<String>,
 }
 
 /// The map as the pure-Python loop decodes it: from the JSON the world sends (the Rust map
@@ -95,15 +94,10 @@ fn plain_fields(
         x.is_finite().then_some(x)
     };
     let vec3 = |v: &Bound<'_, PyAny>| -> Option<[f64; 3]> {
-        let items: Vec<Bound<'_, PyAny>> = if let Ok(t) = v.cast_exact::<PyTuple>() {
-            t.iter().collect()
-        } else {
-            v.cast_exact::<PyList>().ok()?.iter().collect()
-        };
-        match items.as_slice() {
-            [x, y, z] => Some([finite(x)?, finite(y)?, finite(z)?]),
-            _ => None,
-        }
+        let item = |i| v.get_item(i).ok();
+        let exact = v.cast_exact::<PyTuple>().is_ok() || v.cast_exact::<PyList>().is_ok();
+        (exact && v.len().ok()? == 3).then_some(())?;
+        Some([finite(&item(0)?)?, finite(&item(1)?)?, finite(&item(2)?)?])
     };
     let velocity = vec3(&decision.getattr("velocity_mps").ok()?)?;
     let bend = decision.getattr("bend_m").ok()?;
@@ -163,14 +157,12 @@ impl PyPolicy {
             // KeyboardInterrupt, SystemExit: not the policy's failure; they end the agent.
             Err(e) if !e.is_instance_of::<PyException>(py) => return Err(e),
             Err(e) => {
-                let message = format!(
-                    "drone {}: the policy raised at tick {}: {}: {}",
-                    self.drone,
-                    o.tick,
-                    e.get_type(py).name()?,
-                    e.value(py).str()?
-                );
-                let failed = PyErr::from_value(self.sdk.policy_failed.bind(py).call1((message,))?);
+                let failed =
+                    self.sdk
+                        .policy_raised
+                        .bind(py)
+                        .call1((self.drone, o.tick, e.value(py)))?;
+                let failed = PyErr::from_value(failed);
                 failed.set_cause(py, Some(e));
                 return Err(failed);
             }
@@ -206,32 +198,25 @@ impl Policy for PyPolicy {
     }
 
     fn decide(&mut self, _observation: &Observation<'_>) -> Decision {
-        unreachable!("the agent loop calls decide_frame")
+        unreachable!("the agent process calls answer_frame")
     }
 
-    fn decide_frame(&mut self, frame: &SenseFrame, observation: &Observation<'_>) -> Decision {
-        let answer = Python::attach(|py| {
+    fn answer_frame(
+        &mut self,
+        frame: &SenseFrame,
+        observation: &Observation<'_>,
+    ) -> Result<Decision, String> {
+        Python::attach(|py| {
             self.answer(py, frame, observation).map_err(|e| {
                 let text = e.value(py).str().map_or_else(
                     |_| "the policy failed".to_string(),
                     |s| s.to_string_lossy().into_owned(),
                 );
-                (e, text)
-            })
-        });
-        match answer {
-            Ok(d) => d,
-            Err((e, text)) => {
+                // Raised by `fly_agent` as it is, with its traceback.
                 *self.failure.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
-                self.failed = Some(text);
-                // Never sent: the loop takes the failure first.
-                Decision::toward(Vector3::zeros(), Vector3::zeros())
-            }
-        }
-    }
-
-    fn take_failure(&mut self) -> Option<String> {
-        self.failed.take()
+                text
+            })
+        })
     }
 }
 
@@ -272,7 +257,6 @@ pub fn fly_agent(
                 sdk,
                 map,
                 failure: slot,
-                failed: None,
             }))
         })
     });
